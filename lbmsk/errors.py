@@ -1,0 +1,46 @@
+"""Exceptions with one-line messages that name what was wrong (file, line, column or field)."""
+
+from __future__ import annotations
+
+
+class LbmskError(Exception):
+    """Base class of every error lbmsk raises for bad input; its message is one line."""
+
+
+class SubjectError(LbmskError, ValueError):
+    """An impossible subject field, or a subject file that cannot be read."""
+
+
+class SubjectRangeWarning(UserWarning):
+    """A subject field outside the range of the paper's reference subjects (results extrapolate)."""
+
+
+class DataFileError(LbmskError, ValueError):
+    """A packaged or user-supplied parameter table that is malformed."""
+
+
+class MotionFileError(LbmskError, ValueError):
+    """A motion, force or storage file that cannot be read; names the file, line and column."""
+
+    def __init__(self, path: object, message: str, line: int | None = None, column: str | None = None):
+        where = str(path)
+        if line is not None:
+            where += f", line {line}"
+        if column is not None:
+            where += f", column '{column}'"
+        super().__init__(f"{where}: {message}")
+        self.path = path
+        self.line = line
+        self.column = column
+
+
+class ExternalLoadsError(LbmskError, ValueError):
+    """An ExternalLoads XML file or force mapping that is malformed."""
+
+
+class CoordinateMappingError(LbmskError, ValueError):
+    """Motion columns that do not map onto the model's coordinates."""
+
+
+class SimulationError(LbmskError, RuntimeError):
+    """A simulation or optimisation that could not proceed (non-finite state, solver failure)."""

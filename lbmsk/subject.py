@@ -1,0 +1,183 @@
+"""The subject whose body the model is scaled to: sex, age, height, mass, side, activity, skin temperature.
+
+Units: age in years, height in m, mass in kg, skin temperature in degC, workouts in sessions per week.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .errors import SubjectError, SubjectRangeWarning
+from .resources import parse_float, read_table
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+SEXES = ("male", "female")
+DOMINANT_SIDES = ("right", "left", "unknown")
+
+# Physically impossible beyond these (error); the regressions are for adults, hence age >= 18.
+AGE_BOUNDS_YR = (18.0, 120.0)
+HEIGHT_BOUNDS_M = (0.5, 2.5)
+MASS_BOUNDS_KG = (20.0, 350.0)
+WORKOUT_BOUNDS_PER_WEEK = (0.0, 50.0)
+SKIN_TEMP_BOUNDS_C = (0.0, 50.0)
+# Eq. 6's temperature term is defined for 20-40 degC (beyond it the factor saturates).
+SKIN_TEMP_VALID_C = (20.0, 40.0)
+
+_ALIASES = {"m": "male", "f": "female", "r": "right", "l": "left", "": "unknown", "none": "unknown"}
+FIELDS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature")
+_FIELD_ALIASES = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "dominant_side": "dominant"}
+
+
+def reference_ranges(sex: str) -> dict[str, tuple[float, float]]:
+    """Range of age, height and mass over the paper's reference subjects (Table 5) of one sex."""
+    prefix = "M" if sex == "male" else "F"
+    rows = read_table("strength.csv")
+    ranges = {}
+    for field, column in (("age", "age_yr"), ("height", "height_m"), ("mass", "mass_kg")):
+        values = [parse_float(row, f"{prefix}_{column}", "strength.csv") for row in rows]
+        ranges[field] = (min(values), max(values))
+    return ranges
+
+
+def _number(field: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise SubjectError(f"subject field '{field}' must be a number, got {value!r}")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise SubjectError(f"subject field '{field}' must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise SubjectError(f"subject field '{field}' must be finite, got {value!r}")
+    return number
+
+
+def _check_bounds(field: str, value: float, bounds: tuple[float, float], unit: str) -> None:
+    low, high = bounds
+    if not low <= value <= high:
+        raise SubjectError(f"subject field '{field}' = {value:g} {unit} is outside the possible range [{low:g}, {high:g}] {unit}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Subject:
+    """A subject. Impossible values raise :class:`SubjectError` naming the field; values outside
+    the paper's reference subjects warn with :class:`SubjectRangeWarning`."""
+
+    sex: str
+    age: float  # years
+    height: float  # m
+    mass: float  # kg
+    dominant: str = "unknown"  # "right", "left" or "unknown"
+    workouts_per_week: float = 0.0  # sessions per week
+    skin_temperature: float | None = None  # degC; None: no temperature factor (decision 9)
+
+    def __post_init__(self) -> None:
+        sex = _ALIASES.get(str(self.sex).strip().lower(), str(self.sex).strip().lower())
+        if sex not in SEXES:
+            raise SubjectError(f"subject field 'sex' must be 'male' or 'female', got {self.sex!r}")
+        dominant = str(self.dominant if self.dominant is not None else "unknown").strip().lower()
+        dominant = _ALIASES.get(dominant, dominant)
+        if dominant not in DOMINANT_SIDES:
+            raise SubjectError(f"subject field 'dominant' must be 'right', 'left' or 'unknown', got {self.dominant!r}")
+        age = _number("age", self.age)
+        height = _number("height", self.height)
+        mass = _number("mass", self.mass)
+        workouts = _number("workouts_per_week", self.workouts_per_week)
+        if height > 3.0 * HEIGHT_BOUNDS_M[1]:
+            raise SubjectError(f"subject field 'height' = {height:g} looks like centimetres; give it in metres")
+        _check_bounds("age", age, AGE_BOUNDS_YR, "yr")
+        _check_bounds("height", height, HEIGHT_BOUNDS_M, "m")
+        _check_bounds("mass", mass, MASS_BOUNDS_KG, "kg")
+        _check_bounds("workouts_per_week", workouts, WORKOUT_BOUNDS_PER_WEEK, "sessions/week")
+        skin = None
+        if self.skin_temperature is not None:
+            skin = _number("skin_temperature", self.skin_temperature)
+            _check_bounds("skin_temperature", skin, SKIN_TEMP_BOUNDS_C, "degC")
+        for name, value in (("sex", sex), ("dominant", dominant), ("age", age), ("height", height),
+                            ("mass", mass), ("workouts_per_week", workouts), ("skin_temperature", skin)):
+            object.__setattr__(self, name, value)
+        self._warn_outside_reference()
+
+    def _warn_outside_reference(self) -> None:
+        for field, (low, high) in reference_ranges(self.sex).items():
+            value = getattr(self, field)
+            if not low <= value <= high:
+                warnings.warn(
+                    f"subject field '{field}' = {value:g} is outside the paper's {self.sex} reference subjects "
+                    f"[{low:g}, {high:g}]: the strength regression extrapolates",
+                    SubjectRangeWarning,
+                    stacklevel=4,
+                )
+        if self.skin_temperature is not None and not SKIN_TEMP_VALID_C[0] <= self.skin_temperature <= SKIN_TEMP_VALID_C[1]:
+            warnings.warn(
+                f"subject field 'skin_temperature' = {self.skin_temperature:g} degC is outside Eq. 6's 20-40 degC: "
+                "the temperature factor saturates",
+                SubjectRangeWarning,
+                stacklevel=4,
+            )
+
+    @property
+    def is_male(self) -> bool:
+        return self.sex == "male"
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], source: str = "subject") -> Subject:
+        """A subject from a mapping of field names (as in :data:`FIELDS`, or the CLI's short aliases)."""
+        fields: dict[str, Any] = {}
+        for key, value in values.items():
+            name = _FIELD_ALIASES.get(key, key)
+            if name not in FIELDS:
+                raise SubjectError(f"{source}: unknown subject field '{key}' (expected one of {', '.join(FIELDS)})")
+            fields[name] = value
+        missing = [name for name in ("sex", "age", "height", "mass") if fields.get(name) is None]
+        if missing:
+            raise SubjectError(f"{source}: missing subject field '{missing[0]}'")
+        try:
+            return cls(**fields)
+        except SubjectError as exc:
+            raise SubjectError(f"{source}: {exc}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Subject:
+        """A subject from a TOML file: the fields at top level or in a ``[subject]`` table."""
+        path = Path(path)
+        try:
+            with open(path, "rb") as handle:
+                document = tomllib.load(handle)
+        except FileNotFoundError:
+            raise SubjectError(f"{path}: subject file not found") from None
+        except OSError as exc:
+            raise SubjectError(f"{path}: cannot read subject file ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise SubjectError(f"{path}: not valid TOML ({exc})") from None
+        table = document.get("subject", document)
+        if not isinstance(table, Mapping):
+            raise SubjectError(f"{path}: 'subject' must be a table")
+        return cls.from_mapping(table, source=str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def describe(self) -> str:
+        """One line, for file headers and plot titles."""
+        text = f"{self.sex}, {self.age:g} yr, {self.height:g} m, {self.mass:g} kg, dominant {self.dominant}, {self.workouts_per_week:g} workouts/week"
+        if self.skin_temperature is not None:
+            text += f", skin {self.skin_temperature:g} degC"
+        return text
+
+    def to_toml(self) -> str:
+        lines = ["[subject]"]
+        for key, value in self.to_dict().items():
+            if value is None:
+                continue
+            lines.append(f"{key} = {value!r}" if not isinstance(value, str) else f'{key} = "{value}"')
+        return "\n".join(lines) + "\n"
