@@ -1,0 +1,154 @@
+"""Segment masses, lengths, centres of mass, inertia tensors and landmarks (Tables 2-3, Eqs. 1-3).
+
+Every position is in metres in the frame of the segment it belongs to (ISB axes: X anterior,
+Y superior, Z right; origins: pelvis at LJC, thigh at HJC, leg at KJC, foot at AJC). Inertia
+tensors are in kg*m^2 about the segment COM, in the segment axes (Dumas' convention, decision 5).
+The left limb is the mirror of the right one: p_L = R_R2L p_R, I_L = R_R2L I_R R_R2L (Eqs. 1, 3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from .coordinates import R_R2L, SIDES
+from .errors import DataFileError
+from .resources import parse_float, read_table
+from .subject import Subject
+
+SEGMENTS = ("pelvis", "thigh", "leg", "foot")
+LIMB_SEGMENTS = ("thigh", "leg", "foot")
+# The landmark that is the distal joint centre of each limb segment (decision 3).
+DISTAL_JOINT_CENTRE = {"thigh": "KJC", "leg": "AJC"}
+# Table 2 rows whose paper cells are missing (no value proposed): not emitted as frames.
+_INCOMPLETE_LANDMARKS = {("leg", "FH")}
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """One rigid body of the scaled model."""
+
+    name: str  # "pelvis", "thigh_r", "leg_l", ...
+    kind: str  # "pelvis", "thigh", "leg" or "foot"
+    side: str | None  # "r", "l" or None for the pelvis
+    mass: float  # kg
+    length: float  # m (Table 3 length definition)
+    com: np.ndarray  # m, in the segment frame
+    inertia: np.ndarray  # kg*m^2, 3x3, about the COM in the segment axes
+    landmarks: dict[str, np.ndarray]  # m, in the segment frame, keyed by Table 2 name ("LFE", ...)
+    provenance: dict[str, str]  # "mass", "length", "inertia", "com", "landmark:<name>" -> src codes
+
+
+@dataclasses.dataclass(frozen=True)
+class Anthropometry:
+    """All segments of a subject, right and mirrored left limb."""
+
+    subject: Subject
+    segments: dict[str, Segment]
+
+    @property
+    def total_mass(self) -> float:
+        """kg: 50.8 % (male) or 54.8 % (female) of body mass: the model has no trunk, arms or head."""
+        return float(sum(s.mass for s in self.segments.values()))
+
+    def hip_joint_centre(self, side: str) -> np.ndarray:
+        """m, in the pelvis frame."""
+        return self.segments["pelvis"].landmarks[f"{side}_HJC"]
+
+    def distal_joint_centre(self, segment_name: str) -> np.ndarray:
+        """m, in the segment frame: KJC of a thigh, AJC of a leg."""
+        segment = self.segments[segment_name]
+        return segment.landmarks[DISTAL_JOINT_CENTRE[segment.kind]]
+
+
+def _sex_key(subject: Subject) -> str:
+    return "male" if subject.is_male else "female"
+
+
+def _anthropometry_row(kind: str, sex: str) -> dict[str, str]:
+    for row in read_table("anthropometry.csv"):
+        if row["segment"] == kind and row["sex"] == sex:
+            return row
+    raise DataFileError(f"data/anthropometry.csv: no row for segment '{kind}', sex '{sex}'")
+
+
+def _landmark_rows(kind: str) -> list[dict[str, str]]:
+    return [row for row in read_table("landmarks.csv") if row["segment"] == kind]
+
+
+def inertia_factor_matrix(row: dict[str, str]) -> np.ndarray:
+    """The signed r^2 matrix of Eq. 2 (an imaginary factor 'ki' is -(k/100)^2)."""
+    r2 = {key: parse_float(row, f"r2_{key}", "anthropometry.csv") for key in ("xx", "yy", "zz", "xy", "xz", "yz")}
+    return np.array(
+        [[r2["xx"], r2["xy"], r2["xz"]], [r2["xy"], r2["yy"], r2["yz"]], [r2["xz"], r2["yz"], r2["zz"]]]
+    )
+
+
+def _right_segment(kind: str, subject: Subject) -> Segment:
+    sex = _sex_key(subject)
+    row = _anthropometry_row(kind, sex)
+    mass = parse_float(row, "mass_pct_body_mass", "anthropometry.csv") / 100.0 * subject.mass
+    length = parse_float(row, "length_pct_height", "anthropometry.csv") / 100.0 * subject.height
+    inertia = mass * length**2 * inertia_factor_matrix(row)
+    if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
+        raise DataFileError(f"data/anthropometry.csv: {kind} ({sex}) inertia is not positive definite")
+    columns = ("M_X", "M_Y", "M_Z") if subject.is_male else ("F_X", "F_Y", "F_Z")
+    # Decision 6: the printed male foot COM repeats the female one; use Dumas 2007's.
+    com_name = "COM_Dumas2007_recommended" if (kind == "foot" and subject.is_male) else "COM"
+    com = None
+    landmarks: dict[str, np.ndarray] = {}
+    provenance = {"mass": row["src_mass"], "length": row["src_length"], "inertia": row["src_r"]}
+    for lm in _landmark_rows(kind):
+        name = lm["landmark"]
+        if (kind, name) in _INCOMPLETE_LANDMARKS or name.startswith("COM") and name != com_name:
+            continue
+        position = np.array([parse_float(lm, c, "landmarks.csv") for c in columns]) / 100.0 * subject.height
+        src = "/".join(lm[f"src_{c}"] for c in columns)
+        if name == com_name:
+            com, provenance["com"] = position, src
+        else:
+            landmarks[name] = position
+            provenance[f"landmark:{name}"] = src
+    if com is None:
+        raise DataFileError(f"data/landmarks.csv: no {com_name} row for segment '{kind}'")
+    # Decision 3: the distal joint centre lies on the segment's Y axis at its Table 3 length.
+    if kind in DISTAL_JOINT_CENTRE:
+        landmarks[DISTAL_JOINT_CENTRE[kind]] = np.array([0.0, -length, 0.0])
+        provenance[f"landmark:{DISTAL_JOINT_CENTRE[kind]}"] = "D"
+    return Segment(kind, kind, None, mass, length, com, inertia, landmarks, provenance)
+
+
+def _sided(segment: Segment, side: str) -> Segment:
+    mirror = R_R2L if side == "l" else np.eye(3)
+    return dataclasses.replace(
+        segment,
+        name=f"{segment.kind}_{side}",
+        side=side,
+        com=mirror @ segment.com,
+        inertia=mirror @ segment.inertia @ mirror,
+        landmarks={name: mirror @ p for name, p in segment.landmarks.items()},
+    )
+
+
+def _pelvis(subject: Subject) -> Segment:
+    right = _right_segment("pelvis", subject)
+    hjc_right = right.landmarks.pop("HJC")
+    src = right.provenance.pop("landmark:HJC")
+    # The pelvis carries both hip joint centres; Table 2 gives the right one (Z > 0).
+    for side in SIDES:
+        right.landmarks[f"{side}_HJC"] = (R_R2L @ hjc_right) if side == "l" else hjc_right
+        right.provenance[f"landmark:{side}_HJC"] = src
+    return right
+
+
+@functools.lru_cache(maxsize=64)
+def anthropometry(subject: Subject) -> Anthropometry:
+    """The scaled segments of a subject (cached per subject: the tables are read once)."""
+    segments = {"pelvis": _pelvis(subject)}
+    for side in SIDES:
+        for kind in LIMB_SEGMENTS:
+            segment = _sided(_right_segment(kind, subject), side)
+            segments[segment.name] = segment
+    return Anthropometry(subject, segments)

@@ -1,0 +1,28 @@
+"""Human-readable tables of a model: segments (mass, length, COM) and coordinates (axis, range)."""
+
+from __future__ import annotations
+
+import math
+
+from .model import Model
+
+
+def model_info_text(model: Model) -> str:
+    lines = [f"lbmsk model: {model.subject.describe()}",
+             f"segments: {len(model.anthropometry.segments)}, total {model.total_mass:.3f} kg "
+             f"({100 * model.total_mass / model.subject.mass:.1f} % of body mass; no trunk, arms or head)", "",
+             f"{'segment':<10}{'mass kg':>10}{'length m':>10}{'COM x m':>10}{'COM y m':>10}{'COM z m':>10}"]
+    for seg in model.anthropometry.segments.values():
+        x, y, z = seg.com
+        lines.append(f"{seg.name:<10}{seg.mass:>10.3f}{seg.length:>10.4f}{x:>10.4f}{y:>10.4f}{z:>10.4f}")
+    lines += ["", "COM in the segment frame (origin LJC / HJC / KJC / AJC; X anterior, Y superior, Z right)", "",
+              f"{'#':>2} {'coordinate':<18}{'DoF':<6}{'axis':<16}{'unit':<6}{'range of motion':>24}"]
+    for joint in model.skeleton.joints:
+        c = joint.coordinate
+        axis = "(" + ", ".join(f"{v:+.0f}" for v in c.axis) + ")"
+        if c.joint == "pelvis":
+            rom = "free"
+        else:
+            rom = f"{math.degrees(joint.lower):7.1f} .. {math.degrees(joint.upper):6.1f} deg"
+        lines.append(f"{c.index:>2} {c.name:<18}{c.dof:<6}{axis:<16}{c.unit:<6}{rom:>24}")
+    return "\n".join(lines) + "\n"

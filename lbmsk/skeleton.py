@@ -1,0 +1,126 @@
+"""The kinematic tree of the scaled model: links, 1-DoF joints and landmark frames.
+
+One description feeds both the direct Pinocchio builder (:mod:`lbmsk.model`) and the URDF emitter
+(:mod:`lbmsk.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
+massless links (translations X, Y, Z, then rotations Z, X, Y); hips Z-X-Y, knees Z, ankles Z-X-Y.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .anthropometry import Anthropometry
+from .coordinates import COORDINATES, SIDES, Coordinate
+from .resources import parse_float, read_table
+
+GROUND = "ground"
+# Pelvis DoFs have no range in Table 4; these bounds only satisfy URDF (dynamics never clip).
+PELVIS_TRANSLATION_LIMIT_M = 100.0
+PELVIS_ROTATION_LIMIT_RAD = math.pi
+
+
+@dataclasses.dataclass(frozen=True)
+class Link:
+    name: str
+    mass: float  # kg (0 for the massless links between the DoFs of one joint)
+    com: np.ndarray  # m, in the link frame
+    inertia: np.ndarray  # kg*m^2 about the COM, link axes
+
+
+@dataclasses.dataclass(frozen=True)
+class Joint:
+    coordinate: Coordinate  # name, axis (in the parent link frame), unit
+    parent: str  # parent link
+    child: str  # child link
+    origin: np.ndarray  # m, child frame origin in the parent frame (no rotation: all frames ISB-aligned at q=0)
+    lower: float  # range of motion, rad or m (URDF only: the dynamics never clip)
+    upper: float
+    velocity: float  # |omega_max| in rad/s (Table 4), m/s for translations
+
+
+@dataclasses.dataclass(frozen=True)
+class LandmarkFrame:
+    name: str  # "r_LFE", "l_CAL", "r_HJC", ...
+    parent: str  # link
+    position: np.ndarray  # m, in the parent link frame
+
+
+@dataclasses.dataclass(frozen=True)
+class Skeleton:
+    links: tuple[Link, ...]
+    joints: tuple[Joint, ...]  # in coordinate order (q/v order)
+    landmarks: tuple[LandmarkFrame, ...]
+    gravity: np.ndarray  # m/s^2 in ground
+
+
+def _ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
+    """(DoF, '+'/'-') -> (theta_max in rad for the sex, |omega_max| in rad/s) from Table 4."""
+    column = "theta_max_M_rad" if sex == "male" else "theta_max_F_rad"
+    out = {}
+    for row in read_table("joints.csv"):
+        if row["joint"] == "Pelvis":
+            continue
+        out[(row["dof"], row["direction_sign"])] = (
+            parse_float(row, column, "joints.csv"),
+            parse_float(row, "omega_max_abs_rad_s", "joints.csv"),
+        )
+    return out
+
+
+def _limb_links(coord: Coordinate, segment_names: dict[str, str]) -> str:
+    return segment_names.get(coord.name, f"{coord.name}_link")
+
+
+def build_skeleton(anthro: Anthropometry) -> Skeleton:
+    """The kinematic tree of a subject."""
+    from .resources import constants
+
+    ranges = _ranges(anthro.subject.sex)
+    segments = anthro.segments
+    zero3 = np.zeros(3)
+    links = [Link(GROUND, 0.0, zero3, np.zeros((3, 3)))]
+    joints: list[Joint] = []
+    # The last DoF of each joint carries the segment; the others end in massless links.
+    carrier = {"pelvis_rotation": "pelvis"}
+    for side in SIDES:
+        carrier.update({f"hip_rotation_{side}": f"thigh_{side}", f"knee_angle_{side}": f"leg_{side}",
+                        f"ankle_adduction_{side}": f"foot_{side}"})
+    joint_parent = {"pelvis": GROUND, "hip": "pelvis", "knee": "thigh", "ankle": "leg"}
+    previous_link = GROUND
+    previous_joint = None
+    for coord in COORDINATES:
+        child = _limb_links(coord, carrier)
+        starts_joint = previous_joint is None or coord.joint != previous_joint.joint or coord.side != previous_joint.side
+        if starts_joint:
+            if coord.joint == "pelvis":
+                parent, origin = GROUND, zero3
+            elif coord.joint == "hip":
+                parent, origin = "pelvis", anthro.hip_joint_centre(coord.side)
+            else:
+                parent = f"{joint_parent[coord.joint]}_{coord.side}"
+                origin = anthro.distal_joint_centre(parent)
+        else:
+            parent, origin = previous_link, zero3
+        if coord.joint == "pelvis":
+            bound = PELVIS_TRANSLATION_LIMIT_M if coord.translational else PELVIS_ROTATION_LIMIT_RAD
+            lower, upper, velocity = -bound, bound, 100.0
+        else:
+            (upper, w_pos), (lower, w_neg) = ranges[(coord.dof, "+")], ranges[(coord.dof, "-")]
+            velocity = max(w_pos, w_neg)
+        joints.append(Joint(coord, parent, child, np.asarray(origin, dtype=float), lower, upper, velocity))
+        if child in segments:
+            seg = segments[child]
+            links.append(Link(child, seg.mass, seg.com, seg.inertia))
+        else:
+            links.append(Link(child, 0.0, zero3, np.zeros((3, 3))))
+        previous_link, previous_joint = child, coord
+    landmarks = []
+    for seg in segments.values():
+        for name, position in seg.landmarks.items():
+            label = name if seg.side is None else f"{seg.side}_{name}"
+            landmarks.append(LandmarkFrame(label, seg.name, position))
+    gravity = np.array([0.0, -constants()["gravity"], 0.0])
+    return Skeleton(tuple(links), tuple(joints), tuple(landmarks), gravity)

@@ -1,0 +1,82 @@
+import warnings
+
+import pytest
+
+from lbmsk import Subject, SubjectError, SubjectRangeWarning
+
+
+def test_valid_subject_normalises_fields():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = Subject("M", 25, 1.8, 80, dominant="R", workouts_per_week=2)
+    assert (s.sex, s.dominant, s.workouts_per_week, s.skin_temperature) == ("male", "right", 2.0, None)
+
+
+@pytest.mark.parametrize(
+    "fields, name",
+    [
+        (dict(sex="x"), "sex"),
+        (dict(age=17), "age"),
+        (dict(age=float("nan")), "age"),
+        (dict(height=0.2), "height"),
+        (dict(height=180), "height"),
+        (dict(mass=5), "mass"),
+        (dict(mass="heavy"), "mass"),
+        (dict(workouts_per_week=-1), "workouts_per_week"),
+        (dict(dominant="both"), "dominant"),
+        (dict(skin_temperature=80), "skin_temperature"),
+    ],
+)
+def test_impossible_values_name_the_field(fields, name):
+    base = dict(sex="female", age=22, height=1.65, mass=60)
+    with pytest.raises(SubjectError) as info:
+        Subject(**{**base, **fields})
+    message = str(info.value)
+    assert f"'{name}'" in message and "\n" not in message
+
+
+def test_outside_reference_range_warns_but_builds():
+    with pytest.warns(SubjectRangeWarning, match="age"):
+        Subject("female", 60, 1.65, 60)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Subject("female", 22, 1.65, 60)  # inside every female reference range: no warning
+
+
+def test_from_toml_top_level_and_table(tmp_path):
+    top = tmp_path / "a.toml"
+    top.write_text('sex = "male"\nage = 25\nheight = 1.8\nmass = 80\nskin_temp = 33\n')
+    table = tmp_path / "b.toml"
+    table.write_text('[subject]\nsex = "male"\nage = 25\nheight = 1.8\nmass = 80\nskin_temperature = 33\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert Subject.from_toml(top) == Subject.from_toml(table)
+        assert Subject.from_toml(top).skin_temperature == 33.0
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('sex = "male"\nage = 25\nheight = 1.8\n', "'mass'"),
+        ('sex = "male"\nage = 25\nheight = 1.8\nmass = 80\nshoe = 9\n', "'shoe'"),
+        ("sex = male\n", "TOML"),
+        ('sex = "male"\nage = 25\nheight = -1\nmass = 80\n', "'height'"),
+    ],
+)
+def test_bad_toml_names_file_and_field(tmp_path, text, needle):
+    path = tmp_path / "subject.toml"
+    path.write_text(text)
+    with pytest.raises(SubjectError) as info:
+        Subject.from_toml(path)
+    assert str(path) in str(info.value) and needle in str(info.value)
+
+
+def test_missing_subject_file(tmp_path):
+    with pytest.raises(SubjectError, match="not found"):
+        Subject.from_toml(tmp_path / "nope.toml")
+
+
+def test_toml_round_trip(tmp_path, male):
+    path = tmp_path / "s.toml"
+    path.write_text(male.to_toml())
+    assert Subject.from_toml(path) == male
