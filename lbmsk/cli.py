@@ -184,13 +184,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.sto", help=".sto/.mot (Storage v1) or .csv")
     p.set_defaults(func=_cmd_id)
 
-    for register in _EXTRA_COMMANDS:
-        register(sub)
+    p = sub.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
+    add_subject_arguments(p)
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_strength)
     return parser
 
 
-# Commands of later modules register themselves here (kept in their own small functions below).
-_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = []
+def _cmd_strength(args: argparse.Namespace) -> int:
+    from .mtg import load_overrides, mtg_parameters
+    from .strength import write_strength_report
+
+    subject = subject_from_args(args)
+    overrides = load_overrides(args.mtg_params) if args.mtg_params else None
+    paths = write_strength_report(subject, args.output, params=mtg_parameters(subject, overrides))
+    print(f"wrote {len(paths)} files to {args.output}: {', '.join(p.name for p in paths)}")
+    return EXIT_OK
 
 
 def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -44,3 +44,14 @@ class CoordinateMappingError(LbmskError, ValueError):
 
 class SimulationError(LbmskError, RuntimeError):
     """A simulation or optimisation that could not proceed (non-finite state, solver failure)."""
+
+
+class ColumnNotFoundError(MotionFileError, KeyError):
+    """A column asked of a storage file that the file does not have (also a KeyError)."""
+
+    # KeyError's own __str__ would wrap the message in quotes; keep the plain one-line message.
+    __str__ = BaseException.__str__
+
+
+class ExternalLoadsWarning(UserWarning):
+    """An ExternalLoads file that is read as written but looks wrong (e.g. a left torque on a right foot)."""

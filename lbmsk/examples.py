@@ -1,0 +1,143 @@
+"""The bundled example trial (``data/examples/``), made by lbmsk itself: a two-legged squat.
+
+The feet stay flat and fixed on the floor (y = 0) while the pelvis sinks 0.25 m and tilts forward;
+hips, knees and ankles follow from planar two-link inverse kinematics. The ground reaction forces
+are the ones that balance the model's whole-body dynamics exactly (Pinocchio's centroidal momentum
+rate), split equally between the feet, with the centre of pressure placed so that the sagittal
+moment balances too. Inverse dynamics on these files therefore leaves pelvis residuals close to
+zero: the example doubles as a consistency check of the whole pipeline.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .filtering import spline_derivatives
+from .model import Model, build_model
+from .subject import Subject
+
+EXAMPLE_SUBJECT = Subject("male", 24.0, 1.80, 78.0, dominant="right")
+SQUAT_DURATION_S = 2.0
+SQUAT_DEPTH_M = 0.25
+SQUAT_HIP_BACK_M = 0.12
+SQUAT_TILT_RAD = -0.25  # pelvis_tilt at the bottom (forward lean)
+MOTION_RATE_HZ = 100.0
+FORCE_RATE_HZ = 500.0
+STANDING_KNEE_FLEXION_RAD = 0.15
+
+
+def squat_coordinates(model: Model, time: np.ndarray) -> np.ndarray:
+    """q (n, 20) of the squat at the given times (s)."""
+    anthro = model.anthropometry
+    l_thigh = anthro.segments["thigh_r"].length
+    l_leg = anthro.segments["leg_r"].length
+    hip_right = anthro.hip_joint_centre("r")
+    hip_mid = np.array([hip_right[0], hip_right[1], 0.0])
+    sole_below_ankle = -anthro.segments["foot_r"].landmarks["CAL"][1]
+    ankle = np.array([0.0, sole_below_ankle])  # sagittal (x, y) of both ankles, fixed
+    standing = math.sqrt(l_thigh**2 + l_leg**2 + 2 * l_thigh * l_leg * math.cos(STANDING_KNEE_FLEXION_RAD))
+    s = 0.5 * (1.0 - np.cos(2.0 * math.pi * time / SQUAT_DURATION_S))  # 0 -> 1 -> 0
+    hip = np.stack([ankle[0] - 0.04 - SQUAT_HIP_BACK_M * s, ankle[1] + standing - SQUAT_DEPTH_M * s], axis=1)
+    tilt = SQUAT_TILT_RAD * s
+    to_ankle = ankle - hip
+    d = np.linalg.norm(to_ankle, axis=1)
+    flexion = np.arccos((d**2 - l_thigh**2 - l_leg**2) / (2 * l_thigh * l_leg))
+    alpha = np.arctan2(to_ankle[:, 0], -to_ankle[:, 1])  # hip->ankle line from the downward vertical
+    beta = np.arccos((l_thigh**2 + d**2 - l_leg**2) / (2 * l_thigh * d))
+    thigh = alpha + beta  # thigh angle from vertical, + anterior (knees forward)
+    q = np.zeros((time.size, 20))
+    rotation = np.zeros((time.size, 3, 3))
+    c, sn = np.cos(tilt), np.sin(tilt)
+    rotation[:, 0, 0], rotation[:, 0, 1], rotation[:, 1, 0], rotation[:, 1, 1], rotation[:, 2, 2] = c, -sn, sn, c, 1.0
+    pelvis = np.column_stack([hip, np.zeros(time.size)]) - rotation @ hip_mid
+    q[:, 0:3] = pelvis
+    q[:, 3] = tilt
+    for side in ("r", "l"):
+        i = model.q_index
+        q[:, i[f"hip_flexion_{side}"]] = thigh - tilt
+        q[:, i[f"knee_angle_{side}"]] = -flexion
+        q[:, i[f"ankle_angle_{side}"]] = -(thigh - flexion)  # foot stays flat
+    return q
+
+
+def balancing_ground_reactions(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-foot force (N), centre of pressure (m) and free torque (N*m), all in ground, (n, 3) each,
+    that make the whole-body dynamics balance exactly."""
+    pm, pd = model.pin_model, model.pin_data
+    mass = model.total_mass
+    gravity = pm.gravity.linear
+    n = q.shape[0]
+    force, moment = np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        rate = pin.computeCentroidalMomentumTimeVariation(pm, pd, q[k], qd[k], qdd[k])
+        com = pd.com[0]
+        force[k] = rate.linear - mass * gravity
+        moment[k] = rate.angular + np.cross(com, force[k])  # about the ground origin
+    cop_x = moment[:, 2] / force[:, 1]
+    out = {}
+    for side, sign in (("r", 1.0), ("l", -1.0)):
+        ankle = model.frame_position(f"foot_{side}", q[0])
+        point = np.column_stack([cop_x, np.zeros(n), np.full(n, ankle[2])])
+        out[f"{side}_force"] = 0.5 * force
+        out[f"{side}_point"] = point
+    explained = np.cross(out["r_point"], out["r_force"]) + np.cross(out["l_point"], out["l_force"])
+    for side in ("r", "l"):
+        out[f"{side}_torque"] = 0.5 * (moment - explained)
+    return out
+
+
+LOADS_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<OpenSimDocument Version="40000">
+\t<ExternalLoads name="squat_loads">
+\t\t<objects>
+{forces}\t\t</objects>
+\t\t<groups/>
+\t\t<datafile>{datafile}</datafile>
+\t</ExternalLoads>
+</OpenSimDocument>
+"""
+FORCE_XML = """\t\t\t<ExternalForce name="{name}">
+\t\t\t\t<applied_to_body>calcn_{side}</applied_to_body>
+\t\t\t\t<force_expressed_in_body>ground</force_expressed_in_body>
+\t\t\t\t<point_expressed_in_body>ground</point_expressed_in_body>
+\t\t\t\t<force_identifier>{prefix}ground_force_v</force_identifier>
+\t\t\t\t<point_identifier>{prefix}ground_force_p</point_identifier>
+\t\t\t\t<torque_identifier>{prefix}ground_torque_</torque_identifier>
+\t\t\t</ExternalForce>
+"""
+
+
+def write_squat_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
+    """Write subject.toml, squat.mot (degrees), squat_grf.mot and squat_loads.xml into ``out_dir``."""
+    from .atomic import atomic_write_text
+    from .motion_io import write_storage
+
+    out = Path(out_dir)
+    model = build_model(subject)
+    fine_time = np.round(np.arange(0.0, SQUAT_DURATION_S + 0.5 / FORCE_RATE_HZ, 1.0 / FORCE_RATE_HZ), 10)
+    q_fine = squat_coordinates(model, fine_time)
+    _, qd_fine, qdd_fine = spline_derivatives(fine_time, q_fine)
+    grf = balancing_ground_reactions(model, q_fine, qd_fine, qdd_fine)
+    step = int(round(FORCE_RATE_HZ / MOTION_RATE_HZ))
+    time, q = fine_time[::step], q_fine[::step].copy()
+    degrees = [not c.translational for c in model.coordinates]
+    q[:, degrees] = np.degrees(q[:, degrees])
+    paths = [out / "subject.toml", out / "squat.mot", out / "squat_grf.mot", out / "squat_loads.xml"]
+    atomic_write_text(paths[0], "# The bundled example subject (lbmsk.examples)\n" + subject.to_toml())
+    write_storage(paths[1], time, model.coordinate_names, q, name="squat", in_degrees=True,
+                  header={"generated_by": "lbmsk.examples.write_squat_example"})
+    labels, columns = [], []
+    for side, prefix in (("r", ""), ("l", "1_")):
+        for key, stem in (("force", "ground_force_v"), ("point", "ground_force_p"), ("torque", "ground_torque_")):
+            labels += [f"{prefix}{stem}{axis}" for axis in "xyz"]
+            columns.append(grf[f"{side}_{key}"])
+    write_storage(paths[2], fine_time, labels, np.hstack(columns), name="squat_grf",
+                  header={"generated_by": "lbmsk.examples.write_squat_example"})
+    forces = "".join(FORCE_XML.format(name=name, side=side, prefix=prefix)
+                     for name, side, prefix in (("right", "r", ""), ("left", "l", "1_")))
+    atomic_write_text(paths[3], LOADS_XML.format(forces=forces, datafile=paths[2].name))
+    return paths

@@ -1,0 +1,341 @@
+"""External loads (ground reaction forces) from an OpenSim ExternalLoads XML file or a column mapping.
+
+Units and frames: force in N, point of application in m, torque in N*m, all expressed in the
+ground frame as in the data file. OpenSim's ground and lbmsk's share the ISB convention (X anterior,
+Y superior, Z right), so no rotation is applied. Nothing is resampled or filtered here (the
+inverse-dynamics module does that); each force keeps the data file's own time base.
+
+Body names are mapped onto the lbmsk model's 7 bodies: OpenSim ``calcn_*``, ``talus_*``, ``toes_*``
+and ``foot_*`` -> ``foot_*``; ``tibia_*`` -> ``leg_*``; ``femur_*`` -> ``thigh_*``; ``pelvis``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ExternalLoadsError, ExternalLoadsWarning
+from .motion_io import Storage, read_storage
+
+__all__ = [
+    "ExternalForce",
+    "default_grf_mapping",
+    "external_forces_from_storage",
+    "model_body",
+    "parse_grf_map",
+    "read_external_loads",
+]
+
+# OpenSim body stem -> lbmsk body stem (the side suffix _r/_l is kept).
+BODY_STEMS: dict[str, str] = {
+    "calcn": "foot",
+    "talus": "foot",
+    "toes": "foot",
+    "foot": "foot",
+    "tibia": "leg",
+    "leg": "leg",
+    "femur": "thigh",
+    "thigh": "thigh",
+}
+
+# The common OpenSim GRF column namings: body -> (force, point, torque) identifiers.
+# In OpenSim's examples the unprefixed ground_force_* is the right foot and 1_ground_force_* the left.
+KNOWN_GRF_NAMINGS: tuple[dict[str, tuple[str, str, str]], ...] = (
+    {"foot_r": ("ground_force_v", "ground_force_p", "ground_torque_"),
+     "foot_l": ("1_ground_force_v", "1_ground_force_p", "1_ground_torque_")},
+    {"foot_r": ("right_foot_force_v", "right_foot_force_p", "right_foot_torque_"),
+     "foot_l": ("left_foot_force_v", "left_foot_force_p", "left_foot_torque_")},
+    {"foot_r": ("ground_force_r_v", "ground_force_r_p", "ground_torque_r_"),
+     "foot_l": ("ground_force_l_v", "ground_force_l_p", "ground_torque_l_")},
+)
+
+
+@dataclasses.dataclass(eq=False)
+class ExternalForce:
+    """One external load on a body of the lbmsk model, sampled at the data file's times.
+
+    ``time`` in s, shape (n,). ``force`` in N, shape (n, 3), in ground. ``point`` (m, (n, 3), in
+    ground) is None when the load has no point identifier (OpenSim then applies it at the body's
+    origin). ``torque`` (N*m, (n, 3), in ground; the free moment for a force plate) is None when
+    the load has no torque identifier. The identifiers are the column-name prefixes the data came
+    from (columns ``<identifier>x``, ``y``, ``z``).
+    """
+
+    name: str
+    body: str
+    time: np.ndarray
+    force: np.ndarray
+    point: np.ndarray | None
+    torque: np.ndarray | None
+    force_identifier: str | None
+    point_identifier: str | None
+    torque_identifier: str | None
+
+
+def model_body(name: str) -> str | None:
+    """lbmsk body for an OpenSim (or lbmsk) body name, e.g. ``calcn_r`` -> ``foot_r``; None if none."""
+    name = name.strip()
+    if name == "pelvis":
+        return "pelvis"
+    stem, sep, side = name.rpartition("_")
+    if sep and side in ("r", "l") and stem in BODY_STEMS:
+        return f"{BODY_STEMS[stem]}_{side}"
+    return None
+
+
+def _body_or_error(where: object, owner: str, name: str) -> str:
+    body = model_body(name)
+    if body is None:
+        raise ExternalLoadsError(
+            f"{where}: {owner}: body '{name}' has no counterpart in the lbmsk model "
+            "(expected calcn_*, talus_*, toes_*, foot_*, tibia_*, leg_*, femur_*, thigh_* or pelvis)"
+        )
+    return body
+
+
+# --------------------------------------------------------------------------------------- XML files
+
+
+def read_external_loads(
+    xml_path: str | os.PathLike[str], datafile: str | os.PathLike[str] | None = None
+) -> list[ExternalForce]:
+    """The enabled ExternalForces of an OpenSim ExternalLoads XML file (OpenSim 3 or 4 format).
+
+    Forces with ``isDisabled`` true (OpenSim 3) or ``appliesForce`` false (OpenSim 4) are skipped.
+    The data file is ``<datafile>``, relative to the XML's folder, unless ``datafile`` is given.
+    Force and point must be expressed in ``ground``. Identifiers are used as written, as OpenSim
+    does; an identifier that names the other side than the body (e.g. ``left_foot_torque_`` on
+    ``calcn_r``) gives an :class:`~lbmsk.errors.ExternalLoadsWarning`.
+    Raises :class:`~lbmsk.errors.ExternalLoadsError` (one line, naming the file and force) for a
+    missing or malformed XML file, an unknown body, a frame other than ground, or missing columns;
+    the data file's own errors are :class:`~lbmsk.errors.MotionFileError`.
+    """
+    xml_path = Path(xml_path)
+    try:
+        root = ET.parse(xml_path).getroot()
+    except FileNotFoundError:
+        raise ExternalLoadsError(f"{xml_path}: file not found") from None
+    except ET.ParseError as exc:
+        raise ExternalLoadsError(f"{xml_path}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise ExternalLoadsError(f"{xml_path}: cannot read file: {exc.strerror or exc}") from None
+    loads = root if root.tag == "ExternalLoads" else root.find("ExternalLoads")
+    if loads is None:
+        raise ExternalLoadsError(f"{xml_path}: no <ExternalLoads> element")
+    objects = loads.find("objects")  # ExternalForces live in <objects>; never read <defaults>
+    elements = (objects if objects is not None else loads).findall("ExternalForce")
+    if not elements:
+        raise ExternalLoadsError(f"{xml_path}: no <ExternalForce> in <ExternalLoads>")
+
+    if datafile is None:
+        text = _text(loads, "datafile")
+        if not text or text == "Unassigned":
+            raise ExternalLoadsError(f"{xml_path}: no <datafile> (give the GRF data file explicitly)")
+        if os.sep == "/":
+            text = text.replace("\\", "/")  # files written on Windows
+        data_path = Path(text) if Path(text).is_absolute() else xml_path.parent / text
+    else:
+        data_path = Path(datafile)
+
+    specs = []
+    for number, element in enumerate(elements, start=1):
+        name = (element.get("name") or "").strip() or f"#{number}"
+        owner = f"ExternalForce '{name}'"
+        if not _enabled(xml_path, owner, element):
+            continue
+        applied_to = _text(element, "applied_to_body")
+        if not applied_to:
+            raise ExternalLoadsError(f"{xml_path}: {owner}: no <applied_to_body>")
+        body = _body_or_error(xml_path, owner, applied_to)
+        ids = tuple(_text(element, f"{kind}_identifier") or None for kind in ("force", "point", "torque"))
+        if ids[0] is None and ids[2] is None:
+            raise ExternalLoadsError(f"{xml_path}: {owner}: neither a force nor a torque identifier")
+        # OpenSim expresses the torque in the force's frame, so that frame matters for either.
+        for field, used in (("force_expressed_in_body", True), ("point_expressed_in_body", ids[1] is not None)):
+            frame = _text(element, field) or "ground"
+            if used and frame != "ground":
+                raise ExternalLoadsError(
+                    f"{xml_path}: {owner}: {field} is '{frame}'; only 'ground' is supported"
+                )
+        _warn_other_side(xml_path, owner, applied_to, ids)
+        specs.append((name, body, ids))
+    if not specs:
+        return []
+    storage = read_storage(data_path)
+    return [_make_force(xml_path, f"ExternalForce '{name}'", storage, name, body, ids) for name, body, ids in specs]
+
+
+def _text(element: ET.Element, tag: str) -> str:
+    child = element.find(tag)
+    return (child.text or "").strip() if child is not None else ""
+
+
+def _enabled(xml_path: Path, owner: str, element: ET.Element) -> bool:
+    flags = {}
+    for tag in ("isDisabled", "appliesForce"):
+        text = _text(element, tag)
+        if not text:
+            continue
+        word = text.lower()
+        if word not in ("true", "false", "1", "0"):
+            raise ExternalLoadsError(f"{xml_path}: {owner}: <{tag}> is '{text}', expected true or false")
+        flags[tag] = word in ("true", "1")
+    return flags.get("appliesForce", True) and not flags.get("isDisabled", False)
+
+
+def _identifier_side(identifier: str) -> str | None:
+    words = set(re.split(r"[^a-z]+", identifier.lower()))
+    right, left = bool(words & {"right", "r"}), bool(words & {"left", "l"})
+    return "r" if right and not left else "l" if left and not right else None
+
+
+def _warn_other_side(where: object, owner: str, applied_to: str, ids: Sequence[str | None]) -> None:
+    suffix = applied_to.strip()[-2:]
+    body_side = suffix[1] if suffix in ("_r", "_l") else None
+    for kind, identifier in zip(("force", "point", "torque"), ids):
+        side = _identifier_side(identifier) if identifier else None
+        if body_side and side and side != body_side:
+            warnings.warn(
+                f"{where}: {owner} on {applied_to} takes its {kind} from '{identifier}', which names the "
+                "other side; read as written (as OpenSim does)",
+                ExternalLoadsWarning,
+                stacklevel=3,
+            )
+
+
+def _vector(storage: Storage, prefix: str) -> tuple[np.ndarray | None, list[str]]:
+    """Columns ``prefix`` + x, y, z as an (n, 3) array, or None and the missing column names."""
+    names = [f"{prefix}{axis}" for axis in "xyz"]
+    missing = [name for name in names if name not in storage.column_names and name not in storage.source_labels]
+    if missing:
+        return None, missing
+    return np.column_stack([storage.column(name) for name in names]), []
+
+
+def _make_force(
+    where: object, owner: str, storage: Storage, name: str, body: str, ids: Sequence[str | None]
+) -> ExternalForce:
+    arrays: list[np.ndarray | None] = []
+    missing: list[str] = []
+    for identifier in ids:
+        if identifier is None:
+            arrays.append(None)
+            continue
+        array, lacking = _vector(storage, identifier)
+        arrays.append(array)
+        missing += lacking
+    if missing:
+        raise ExternalLoadsError(
+            f"{where}: {owner}: data file {storage.path or storage.name} has no column(s) {', '.join(missing)}"
+        )
+    force = arrays[0] if arrays[0] is not None else np.zeros((storage.n_rows, 3))
+    return ExternalForce(
+        name=name,
+        body=body,
+        time=storage.time.copy(),
+        force=force,
+        point=arrays[1],
+        torque=arrays[2],
+        force_identifier=ids[0],
+        point_identifier=ids[1],
+        torque_identifier=ids[2],
+    )
+
+
+# ------------------------------------------------------------------------------ mappings without XML
+
+
+def external_forces_from_storage(
+    storage: Storage, mapping: Mapping[str, Sequence[str | None]]
+) -> list[ExternalForce]:
+    """External forces from a storage's columns, without an XML file.
+
+    ``mapping``: body (lbmsk or OpenSim name) -> (force_prefix, point_prefix or None, torque_prefix
+    or None); shorter tuples mean no point/torque. Columns are ``<prefix>x``, ``y``, ``z``; all
+    quantities in ground (N, m, N*m). Each force is named after its lbmsk body.
+    Raises :class:`~lbmsk.errors.ExternalLoadsError` for an unknown body or missing columns.
+    """
+    where = storage.path if storage.path is not None else f"storage '{storage.name}'"
+    forces = []
+    for body_name, spec in mapping.items():
+        body = _body_or_error(where, "GRF mapping", body_name)
+        ids = _spec(where, body_name, spec)
+        forces.append(_make_force(where, f"force on {body_name}", storage, body, body, ids))
+    return forces
+
+
+def _spec(where: object, body_name: str, spec: Sequence[str | None]) -> tuple[str, str | None, str | None]:
+    if isinstance(spec, str):
+        spec = (spec,)
+    items = [item.strip() or None if isinstance(item, str) else item for item in spec]
+    if not 1 <= len(items) <= 3 or not items[0]:
+        raise ExternalLoadsError(
+            f"{where}: GRF mapping for '{body_name}' must be (force_prefix, point_prefix, torque_prefix), got {spec!r}"
+        )
+    items += [None] * (3 - len(items))
+    return items[0], items[1], items[2]
+
+
+def parse_grf_map(text: str) -> dict[str, tuple[str, str | None, str | None]]:
+    """Parse the command-line GRF mapping into ``{lbmsk body: (force, point, torque prefix)}``.
+
+    Grammar: entries separated by ``;``, each ``BODY=FORCE[,POINT[,TORQUE]]``, e.g.
+    ``foot_r=ground_force_v,ground_force_p,ground_torque_;foot_l=1_ground_force_v,1_ground_force_p,1_ground_torque_``.
+    Spaces around items are ignored, an empty POINT or TORQUE means none, a trailing ``;`` is
+    allowed, BODY may be an OpenSim name (``calcn_r``). Raises ExternalLoadsError on bad syntax.
+    """
+    if not text or not text.strip():
+        raise ExternalLoadsError("GRF map is empty; expected BODY=FORCE,POINT,TORQUE;BODY=...")
+    result: dict[str, tuple[str, str | None, str | None]] = {}
+    entries = [entry.strip() for entry in text.strip().rstrip(";").split(";")]
+    for entry in entries:
+        where = f"GRF map entry '{entry}'"
+        body_name, sep, rest = entry.partition("=")
+        if not sep or not body_name.strip() or not rest.strip():
+            raise ExternalLoadsError(f"{where}: expected BODY=FORCE,POINT,TORQUE")
+        prefixes = [item.strip() for item in rest.split(",")]
+        if len(prefixes) > 3 or not prefixes[0]:
+            raise ExternalLoadsError(f"{where}: expected 1 to 3 comma-separated prefixes, the first (force) not empty")
+        if any(re.search(r"[\s=]", item) for item in prefixes):
+            raise ExternalLoadsError(f"{where}: column prefixes may not contain spaces or '='")
+        body = _body_or_error(where, "GRF map", body_name.strip())
+        if body in result:
+            raise ExternalLoadsError(f"{where}: body {body} appears twice in the GRF map")
+        prefixes += [""] * (3 - len(prefixes))
+        result[body] = (prefixes[0], prefixes[1] or None, prefixes[2] or None)
+    return result
+
+
+def default_grf_mapping(storage: Storage) -> dict[str, tuple[str, str | None, str | None]]:
+    """Guess the GRF mapping from a storage's column names (the namings in :data:`KNOWN_GRF_NAMINGS`).
+
+    The first naming with a complete force triple for at least one foot wins; point and torque
+    prefixes are included only when all three of their columns exist. Raises ExternalLoadsError,
+    listing the file's columns, when no known naming matches.
+    """
+    columns = set(storage.column_names)
+
+    def has(prefix: str) -> bool:
+        return all(f"{prefix}{axis}" in columns for axis in "xyz")
+
+    for naming in KNOWN_GRF_NAMINGS:
+        mapping = {
+            body: (force, point if has(point) else None, torque if has(torque) else None)
+            for body, (force, point, torque) in naming.items()
+            if has(force)
+        }
+        if mapping:
+            return mapping
+    where = storage.path if storage.path is not None else f"storage '{storage.name}'"
+    known = "; ".join(", ".join(f"{force}x/y/z" for force, _, _ in naming.values()) for naming in KNOWN_GRF_NAMINGS)
+    raise ExternalLoadsError(
+        f"{where}: no ground-reaction columns of a known naming ({known}); "
+        f"columns are: {', '.join(storage.column_names) or 'none'}; give the mapping explicitly"
+    )

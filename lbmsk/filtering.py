@@ -1,0 +1,101 @@
+"""Signal conditioning for motion and force data: zero-lag Butterworth low-pass, resampling, and
+velocities and accelerations from quintic splines.
+
+Conventions: time in s along axis 0, any number of channels along axis 1.
+
+- ``lowpass`` designs a Butterworth filter of the given order (default 4) at the cutoff and runs it
+  forward and backward (scipy ``sosfiltfilt``): zero phase lag, magnitude squared, so the response
+  at the cutoff is -6 dB. So that the first and last frames are usable, each end is padded over
+  six periods of the cutoff with a quadratic fitted to the end samples (a quarter period, at least
+  5) plus the odd reflection of what the quadratic leaves. Plain odd reflection (MATLAB's filtfilt) keeps value and slope but
+  flips the curvature, which corrupts accelerations near the ends (measured on the bundled squat:
+  acceleration errors at the ends 100 % with odd reflection, 0.3 % with this padding).
+- ``spline_derivatives`` interpolates each channel with a quintic (degree-5) B-spline through every
+  sample (scipy ``make_interp_spline``) and differentiates it analytically; for smooth data its
+  errors fall as dt^4 for velocities and dt^3 for accelerations (first and last few samples less
+  accurate: that is the price of no extrapolation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import interpolate, signal
+
+# A time base counts as uniform when no step deviates from the mean by more than this fraction;
+# files printed with few decimals (e.g. 600 Hz at 4 decimals) alternate steps by a few percent.
+UNIFORM_STEP_TOLERANCE = 0.1
+PAD_CUTOFF_PERIODS = 6.0
+FIT_CUTOFF_PERIODS = 0.25
+
+
+def sample_rate(time: np.ndarray) -> float:
+    """Hz, from the mean step of a strictly increasing time vector."""
+    time = np.asarray(time, dtype=float)
+    if time.size < 2:
+        raise ValueError("at least two samples are needed for a sample rate")
+    return (time.size - 1) / (time[-1] - time[0])
+
+
+def is_uniform(time: np.ndarray, tolerance: float = UNIFORM_STEP_TOLERANCE) -> bool:
+    steps = np.diff(time)
+    mean = steps.mean()
+    return bool(np.all(np.abs(steps - mean) <= tolerance * mean))
+
+
+def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.ndarray:
+    """Values at ``new_time`` by cubic interpolation (linear when there are fewer than 4 samples)."""
+    values = np.asarray(values, dtype=float)
+    if time.size < 4:
+        return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
+            (new_time.size,) + values.shape[1:])
+    return interpolate.CubicSpline(time, values, axis=0)(new_time)
+
+
+def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: int = 4) -> np.ndarray:
+    """Zero-lag Butterworth low-pass along axis 0; ``cutoff_hz`` None or 0 returns a copy."""
+    values = np.asarray(values, dtype=float)
+    if not cutoff_hz:
+        return values.copy()
+    nyquist = 0.5 * rate_hz
+    if not 0.0 < cutoff_hz < nyquist:
+        raise ValueError(f"low-pass cutoff {cutoff_hz:g} Hz must lie between 0 and the Nyquist frequency {nyquist:g} Hz")
+    sos = signal.butter(order, cutoff_hz / nyquist, btype="low", output="sos")
+    n = values.shape[0]
+    # Six cutoff periods of padding let the filter's transient die out before the record starts;
+    # the end curvature comes from a quadratic over a quarter period (at least 5 samples).
+    pad = min(n - 1, int(np.ceil(PAD_CUTOFF_PERIODS * rate_hz / cutoff_hz)))
+    window = min(n, max(5, int(np.ceil(FIT_CUTOFF_PERIODS * rate_hz / cutoff_hz))))
+    if pad < 3:
+        return signal.sosfiltfilt(sos, values, axis=0)
+    head = _curvature_preserving_pad(values[: pad + 1][::-1], pad, window)[::-1]
+    tail = _curvature_preserving_pad(values[-(pad + 1):], pad, window)
+    padded = np.concatenate([head, values, tail], axis=0)
+    return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)[pad: pad + n]
+
+
+def _curvature_preserving_pad(end: np.ndarray, pad: int, window: int) -> np.ndarray:
+    """``pad`` samples continuing ``end`` (the last pad+1 samples, in time order) past its last one:
+    a least-squares quadratic through the last ``window`` samples, extrapolated, plus the odd
+    reflection about the last sample of what that quadratic leaves."""
+    m = end.shape[0]
+    flat = end.reshape(m, -1)
+    s = np.arange(m, dtype=float) - (m - 1)  # sample index, 0 at the last sample
+    window = min(window, m)
+    fit_basis = np.stack([np.ones(window), s[-window:], s[-window:] ** 2], axis=1)
+    coeffs, *_ = np.linalg.lstsq(fit_basis, flat[-window:], rcond=None)
+    residual = flat - np.stack([np.ones(m), s, s**2], axis=1) @ coeffs
+    ahead = np.arange(1, pad + 1, dtype=float)
+    trend = np.stack([np.ones(pad), ahead, ahead**2], axis=1) @ coeffs
+    reflected = 2.0 * residual[-1] - residual[-2::-1][:pad]
+    return (trend + reflected).reshape((pad,) + end.shape[1:])
+
+
+def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(values, first derivative, second derivative) at the samples, from an interpolating spline."""
+    time = np.asarray(time, dtype=float)
+    values = np.asarray(values, dtype=float)
+    degree = min(degree, time.size - 1)
+    if degree < 2:
+        raise ValueError("at least three samples are needed for accelerations")
+    spline = interpolate.make_interp_spline(time, values, k=degree, axis=0)
+    return values.copy(), spline.derivative(1)(time), spline.derivative(2)(time)

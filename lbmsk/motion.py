@@ -1,0 +1,195 @@
+"""Motions in the model's coordinates, and the mapping from motion-file columns onto them.
+
+A :class:`Motion` holds q(t) for the 20 coordinates in model order, SI units (m, rad), whatever the
+file had: degrees are converted here, once. Columns map by name (decision 12). The ``opensim``
+profile adds what OpenSim gait models (Gait2354, Gait2392, Rajagopal) need:
+
+- ``subtalar_angle_s`` -> ``ankle_eversion_s`` with the sign flipped (subtalar + is inversion);
+- ``ankle_adduction_s`` has no counterpart: zero, reported;
+- ``mtp_angle_*``, ``lumbar_*``, ``*_beta`` and arm coordinates are reported as ignored;
+- the pelvis translation is re-referenced from the source model's pelvis origin to ours (the lumbar
+  joint centre) by aligning the mid-point of the hip joint centres:
+  p_ours = p_source + ground_R_pelvis (hip_mid_source - hip_mid_ours), both hip mid-points in
+  their pelvis frames (m). The source offset comes from ``source_hip_offset``, a ``.osim`` file, or
+  Gait2392's generic (-0.0707, -0.0661, +-0.0835) m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
+from .errors import CoordinateMappingError, LbmskError, MotionFileError
+from .model import Model
+
+PROFILES = ("none", "opensim")
+GAIT2392_HIP_OFFSET_M = np.array([-0.0707, -0.0661, 0.0835])  # right hip in Gait2392's pelvis frame
+_OPENSIM_IGNORED = re.compile(
+    r"^(mtp_angle_[rl]|subtalar_angle_[rl]_.*|lumbar_.*|.*_beta(_[rl])?|arm_(flex|add|rot)_[rl]|elbow_flex_[rl]|"
+    r"pro_sup_[rl]|wrist_(flex|dev)_[rl]|knee_angle_[rl]_beta)$"
+)
+
+
+@dataclasses.dataclass
+class Motion:
+    """q(t) in model order: ``time`` (s, (n,)), ``q`` ((n, 20); m for pelvis_t*, rad otherwise)."""
+
+    time: np.ndarray
+    q: np.ndarray
+    source: Path | None = None
+    notes: list[str] = dataclasses.field(default_factory=list)  # what the mapping did, for headers and logs
+    coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+
+    def __post_init__(self) -> None:
+        self.time = np.asarray(self.time, dtype=float)
+        self.q = np.asarray(self.q, dtype=float)
+        if self.q.shape != (self.time.size, N_COORDINATES):
+            raise LbmskError(f"motion q has shape {self.q.shape}, expected ({self.time.size}, {N_COORDINATES})")
+
+    @property
+    def n_frames(self) -> int:
+        return self.time.size
+
+    def window(self, t0: float | None, t1: float | None) -> Motion:
+        """The frames with t0 <= t <= t1."""
+        lo = -np.inf if t0 is None else t0
+        hi = np.inf if t1 is None else t1
+        keep = (self.time >= lo - 1e-12) & (self.time <= hi + 1e-12)
+        if keep.sum() < 3:
+            raise LbmskError(f"time range [{t0}, {t1}] s keeps {keep.sum()} frames of {self.source or 'the motion'} "
+                             f"(which spans {self.time[0]:g} to {self.time[-1]:g} s); at least 3 are needed")
+        return dataclasses.replace(self, time=self.time[keep], q=self.q[keep], notes=list(self.notes))
+
+
+def hip_offset_from_osim(path: str | Path) -> np.ndarray:
+    """The right hip joint centre in the source model's pelvis frame (m), read from an OpenSim
+    model file (OpenSim 4 PhysicalOffsetFrame or OpenSim 3 location_in_parent)."""
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except FileNotFoundError:
+        raise LbmskError(f"{path}: source model not found") from None
+    except ET.ParseError as exc:
+        raise LbmskError(f"{path}: not a readable OpenSim model ({exc})") from None
+    for joint in root.iter():
+        if joint.get("name") != "hip_r":
+            continue
+        parent_frame = (joint.findtext("socket_parent_frame") or "").strip()
+        for frame in joint.iter("PhysicalOffsetFrame"):
+            if frame.get("name") == parent_frame and "pelvis" in (frame.findtext("socket_parent") or ""):
+                return _vector(frame.findtext("translation"), path, "hip_r parent offset translation")
+        location = joint.findtext("location_in_parent")
+        if location is not None:
+            return _vector(location, path, "hip_r location_in_parent")
+    raise LbmskError(f"{path}: no hip_r joint with a pelvis offset found")
+
+
+def _vector(text: str | None, path: Path, what: str) -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in (text or "").split()])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (3,):
+        raise LbmskError(f"{path}: {what} is not three numbers ({text!r})")
+    return values
+
+
+def pelvis_rotation_matrices(tilt: np.ndarray, list_: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """ground_R_pelvis, shape (n, 3, 3), for body-fixed rotations Z (tilt), X (list), Y (rotation)."""
+    def rot(axis: int, angle: np.ndarray) -> np.ndarray:
+        c, s = np.cos(angle), np.sin(angle)
+        out = np.zeros(angle.shape + (3, 3))
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        out[..., axis, axis] = 1.0
+        out[..., i, i] = c
+        out[..., j, j] = c
+        out[..., i, j] = -s
+        out[..., j, i] = s
+        return out
+
+    return rot(2, tilt) @ rot(0, list_) @ rot(1, rotation)
+
+
+def motion_from_storage(storage, model: Model, *, profile: str = "none", missing: str = "error",
+                        in_degrees: bool | None = None, source_hip_offset: Sequence[float] | None = None,
+                        source_model: str | Path | None = None) -> Motion:
+    """Map a :class:`lbmsk.motion_io.Storage` onto the model's coordinates (see the module doc).
+
+    ``missing``: "error" (a missing coordinate lists them all) or "zero". ``in_degrees`` overrides
+    the file's header; a file that states no unit and no override is an error.
+    """
+    if profile not in PROFILES:
+        raise LbmskError(f"unknown profile '{profile}' (expected one of {', '.join(PROFILES)})")
+    if missing not in ("error", "zero"):
+        raise LbmskError(f"--missing must be 'error' or 'zero', got '{missing}'")
+    path = storage.path
+    degrees = storage.in_degrees if in_degrees is None else in_degrees
+    if degrees is None:
+        raise MotionFileError(path, "the file does not say whether angles are in degrees or radians: pass --units deg or --units rad")
+    columns = {name: i for i, name in enumerate(storage.column_names)}
+    n = storage.time.size
+    q = np.zeros((n, N_COORDINATES))
+    notes: list[str] = []
+    absent: list[str] = []
+    used: set[str] = set()
+    angle_scale = math.pi / 180.0 if degrees else 1.0
+    for coord in BY_NAME.values():
+        source, sign = coord.name, 1.0
+        if coord.name not in columns and profile == "opensim":
+            if coord.dof == "AEI" and f"subtalar_angle_{coord.side}" in columns:
+                source, sign = f"subtalar_angle_{coord.side}", -1.0
+                notes.append(f"{coord.name} = -{source} (subtalar + is inversion)")
+            elif coord.dof == "AAA":
+                notes.append(f"{coord.name}: no counterpart in OpenSim gait models, set to 0")
+                used.add(coord.name)
+                continue
+        if source not in columns:
+            absent.append(coord.name)
+            continue
+        used.add(source)
+        values = storage.data[:, columns[source]]
+        q[:, coord.index] = sign * values * (1.0 if coord.translational else angle_scale)
+    if absent:
+        if missing == "error":
+            raise CoordinateMappingError(f"{path}: missing coordinate column(s) {', '.join(absent)} "
+                                         "(use --missing zero to set them to 0, or --profile opensim for OpenSim gait models)")
+        notes.append(f"missing, set to 0: {', '.join(absent)}")
+    ignored = [name for name in storage.column_names if name not in used]
+    if ignored:
+        unexpected = [name for name in ignored if profile != "opensim" or not _OPENSIM_IGNORED.match(name)]
+        notes.append(f"ignored columns: {', '.join(ignored)}")
+        if unexpected and profile == "opensim":
+            notes.append(f"unrecognised columns (ignored): {', '.join(unexpected)}")
+    if profile == "opensim" or source_hip_offset is not None or source_model is not None:
+        if source_hip_offset is not None:
+            hip_source = np.asarray(source_hip_offset, dtype=float)
+            origin = "given offset"
+        elif source_model is not None:
+            hip_source, origin = hip_offset_from_osim(source_model), str(source_model)
+        else:
+            hip_source, origin = GAIT2392_HIP_OFFSET_M, "Gait2392 generic"
+        q[:, :3] = rereference_pelvis(q, hip_source, model.anthropometry.hip_joint_centre("r"))
+        notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
+                     f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
+    return Motion(storage.time.copy(), q, source=path, notes=notes)
+
+
+def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_right: np.ndarray) -> np.ndarray:
+    """New pelvis translations (n, 3) so that the hip mid-points coincide (module doc)."""
+    offset = np.array([hip_source_right[0] - hip_ours_right[0], hip_source_right[1] - hip_ours_right[1], 0.0])
+    rotations = pelvis_rotation_matrices(q[:, 3], q[:, 4], q[:, 5])
+    return q[:, :3] + rotations @ offset
+
+
+def read_motion(path: str | Path, model: Model, **options) -> Motion:
+    """Read a motion file (.mot, .sto, .csv) and map it (options as :func:`motion_from_storage`)."""
+    from .motion_io import read_storage
+
+    return motion_from_storage(read_storage(path), model, **options)
