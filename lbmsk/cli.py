@@ -184,12 +184,92 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.sto", help=".sto/.mot (Storage v1) or .csv")
     p.set_defaults(func=_cmd_id)
 
+    p = sub.add_parser("so", help="static optimisation: inverse dynamics, then MTG activations and excitations")
+    add_motion_arguments(p)
+    add_subject_arguments(p)
+    p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
+    p.add_argument("--solver", choices=["exact", "qp", "qp-batched"], default="exact", help="default exact (closed form)")
+    p.add_argument("--rate-limits", action="store_true", help="activation-rate limits from Eq. 9 between frames (qp-batched only)")
+    p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
+    p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")
+    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --rate-limits: cost of a reserve as large as the DoF's peak capacity, in fully active MTGs (default 1e3)")
+    p.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR")
+    p.set_defaults(func=_cmd_so)
+
     p = sub.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
     add_subject_arguments(p)
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=_cmd_strength)
     return parser
+
+
+def _load_weights(path: Path | None):
+    if path is None:
+        return 1.0
+    from .subject import tomllib
+
+    try:
+        with open(path, "rb") as handle:
+            document = tomllib.load(handle)
+    except FileNotFoundError:
+        raise LbmskError(f"{path}: weights file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise LbmskError(f"{path}: not valid TOML ({exc})") from None
+    return document.get("weights", document)
+
+
+def _cmd_so(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from .inverse_dynamics import kinematics, provenance_header
+    from .model import build_model
+    from .mtg import load_overrides, mtg_parameters
+    from .static_optimization import generalized_forces_from_storage, static_optimization, write_static_optimization
+
+    subject = subject_from_args(args)
+    model = build_model(subject)
+    params = mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
+    weights = _load_weights(args.weights)
+    if args.rate_limits and args.solver != "qp-batched":
+        raise LbmskError("--rate-limits couples frames: use --solver qp-batched")
+    if args.cocontraction and args.solver == "exact":
+        raise LbmskError("--cocontraction needs --solver qp or qp-batched")
+    start = time.perf_counter()
+    if args.torques is not None:
+        from .motion import motion_from_storage
+        from .motion_io import read_storage
+
+        motion = motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
+                                     in_degrees=None if args.units is None else args.units == "deg",
+                                     source_hip_offset=args.source_hip_offset, source_model=args.source_model)
+        if args.time_range:
+            motion = motion.window(*args.time_range)
+        q, qd, _ = kinematics(motion, args.lowpass)
+        t = motion.time
+        tau = generalized_forces_from_storage(read_storage(args.torques), t)
+        inputs = [("motion", args.motion), ("torques", args.torques)]
+    else:
+        id_result, inputs = run_inverse_dynamics_from_args(args, model)
+        t, q, qd, tau = id_result.time, id_result.q, id_result.qd, id_result.generalized_forces
+    id_seconds = time.perf_counter() - start
+    result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
+                                 rate_limits=args.rate_limits, reserve_weight=args.reserve_weight,
+                                 excitation_lowpass_hz=args.excitation_lowpass)
+    result.timing["inverse_dynamics_s"] = id_seconds
+    header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
+    paths = write_static_optimization(result, args.output, args.format, header)
+    summary = result.summary()
+    worst = max(summary["max_reserve_Nm"].items(), key=lambda item: item[1])
+    print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
+          f"max reserve {worst[1]:.2f} N*m ({worst[0]}); excitations outside [0, 1] in "
+          f"{summary['percent_frames_excitation_outside_0_1']['any']:.1f} % of frames")
+    return EXIT_OK
 
 
 def _cmd_strength(args: argparse.Namespace) -> int:

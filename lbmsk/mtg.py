@@ -336,6 +336,20 @@ def _selector_mask(selector: str, per_mtg: bool, where: str) -> tuple[int, np.nd
     return rank + (1 if direction else 0), rows[:, None] & joints[None, :]
 
 
+def per_mtg_array(spec: Mapping[str, Any] | float, default: float, where: str) -> np.ndarray:
+    """A (2, 14) array from a number or a mapping of selectors ("*", a DoF code, a coordinate,
+    each optionally with ":+" or ":-", as in the overrides) to numbers; more specific wins."""
+    values = np.full((2, N_JOINTS), float(default))
+    items = spec.items() if isinstance(spec, Mapping) else [("*", spec)]
+    ranked = []
+    for selector, raw in items:
+        rank, mask = _selector_mask(selector, True, f"{where}[{selector}]")
+        ranked.append((rank, mask, _number(raw, f"{where}[{selector}]")))
+    for _, mask, value in sorted(ranked, key=lambda item: item[0]):
+        values[mask] = value
+    return values
+
+
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise DataFileError(f"{where}: expected a number, got {value!r}")

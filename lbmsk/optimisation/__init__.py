@@ -1,0 +1,15 @@
+"""Static optimisation: split joint torques between the 28 MTGs, frame by frame.
+
+:class:`Problem` states it (capacities, target torques, weights, options) and every solver returns
+a :class:`Solution`; one module per solver, as in qpsolvers:
+
+- ``exact`` (:mod:`.exact`): the closed form; the problem separates per DoF. Fast default and test oracle.
+- ``qp`` (:mod:`.osqp_frames`): one OSQP problem per frame, set up once and updated (warm start).
+- ``qp-batched`` (:mod:`.batched`): all frames in one block-diagonal sparse QP through qpsolvers;
+  the only one that takes the time-coupled activation-rate limits.
+"""
+
+from .problem import Problem, RateLimits, Solution, SolverError
+from .solve import SOLVERS, solve
+
+__all__ = ["Problem", "RateLimits", "SOLVERS", "Solution", "SolverError", "solve"]

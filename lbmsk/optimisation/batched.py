@@ -1,0 +1,157 @@
+"""All frames in one sparse QP, solved by OSQP.
+
+Without rate limits: the per-frame problem of :mod:`.osqp_frames` (MTG torques as variables,
+reserves the shortfall beyond capacity, saturated DoFs fixed) repeated block-diagonally,
+frame-major x_k = [t+ (m), t- (m)].
+
+Both forms are warm-started from the closed-form solution of the problem without co-contraction
+term and rate limits (:mod:`.exact`): one ADMM run over all frames has a single step size for
+frames of very different scale and needs thousands of iterations from zero (measured: 1,400 for
+2,000 gait-like frames). The first form is set up with OSQP directly, so that it can be given the
+duals of that solution too (:func:`~.osqp_frames.separable_duals`); the rate-limited form goes
+through qpsolvers (its Problem checks the matrices), which warm-starts the primal only.
+
+With rate limits (:class:`~lbmsk.optimisation.problem.RateLimits`) a torque within capacity may be
+out of reach, so the reserves become variables: x_k = [t+ (m), t- (m), r (m)], the torque balance
+t+ + t- + r = tau an equality, the cost adds w_r (r / R)^2 with R the DoF's peak capacity over the
+trial, and the Eq. 9 limits between consecutive frames are linear inequalities on a = t / C.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from .exact import solve_exact
+import osqp
+
+from .osqp_frames import CAPACITY_FLOOR, SOLVED, floored, fixed_and_free, objective_matrix, objective_values, separable_duals, solution_from_torques
+from .problem import Problem, RateLimits, Solution, SolverError, quiet_stdout
+
+DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 50000, "verbose": False}
+RATE_LIMITED_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 100000, "verbose": False}
+
+
+def _symmetric(upper_blocks: list[sp.csc_matrix]) -> sp.csc_matrix:
+    P = sp.block_diag(upper_blocks, format="csc")
+    return (P + sp.triu(P, 1).T).tocsc()  # qpsolvers takes the full symmetric matrix
+
+
+def _separable_start(problem: Problem) -> Solution:
+    relaxed = Problem(problem.capacity, problem.target, problem.weights)
+    return solve_exact(relaxed)
+
+
+def _solve(qp: qpsolvers.Problem, options: dict, n: int, start: np.ndarray):
+    with quiet_stdout():
+        solution = qpsolvers.solve_problem(qp, solver="osqp", initvals=start, **options)
+    if solution.x is None or not np.all(np.isfinite(solution.x)):
+        raise SolverError(f"OSQP did not solve the batched problem ({n} frames)")
+    return solution
+
+
+def solve_qp_batched(problem: Problem, **settings) -> Solution:
+    if problem.rate_limits is not None and problem.n_frames > 1:
+        return _solve_rate_limited(problem, {**RATE_LIMITED_SETTINGS, **settings})
+    options = {**DEFAULT_SETTINGS, **settings}
+    start = time.perf_counter()
+    n, m = problem.n_frames, problem.n_dofs
+    p_pp, p_pn, p_nn = objective_values(problem)
+    P = objective_matrix(p_pp, p_pn, p_nn)
+    # Torque balance: frame k, DoF j -> columns 2mk + j (t+) and 2mk + m + j (t-); then the bounds.
+    k, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    row, base = (k * m + j).ravel(), (2 * m * k + j).ravel()
+    balance = sp.csc_matrix((np.ones(2 * n * m), (np.tile(row, 2), np.concatenate([base, base + m]))), shape=(n * m, 2 * m * n))
+    A = sp.vstack([balance, sp.identity(2 * m * n)], format="csc")
+    fixed, reachable, t_lower, t_upper = fixed_and_free(problem)
+    lower = np.concatenate([reachable.ravel(), np.concatenate([t_lower[0], t_lower[1]], axis=1).ravel()])
+    upper = np.concatenate([reachable.ravel(), np.concatenate([t_upper[0], t_upper[1]], axis=1).ravel()])
+    guess = _separable_start(problem).mtg_torques - fixed
+    duals = separable_duals(problem, guess, p_pp, p_nn)
+    solver = osqp.OSQP()
+    with quiet_stdout():
+        solver.setup(P, np.zeros(2 * m * n), A, lower, upper, **options)
+        solver.warm_start(x=np.concatenate([guess[0], guess[1]], axis=1).ravel(),
+                          y=np.concatenate([duals[:, :m].ravel(), duals[:, m:].ravel()]))
+        result = solver.solve(raise_error=False)
+    if result.info.status_val not in SOLVED:
+        raise SolverError(f"OSQP did not solve the batched problem ({n} frames): {result.info.status}")
+    x = result.x.reshape(n, 2, m)
+    return solution_from_torques(problem, np.stack([x[:, 0], x[:, 1]]) + fixed, "qp-batched", start, options)
+
+
+def _rate_limit_rows(limits: RateLimits, n: int, m: int, stride: int) -> tuple[sp.csr_matrix, np.ndarray]:
+    """G x <= h, conservative linear forms of the Eq. 9 limits for every frame pair and MTG (the
+    MTG i of frame k is column stride k + i, the + MTGs first, then the - MTGs):
+
+    - rise, a_{k+1} <= g(a_k) with g convex: below every tangent of g at the tangent points (the
+      minimum of tangents is a concave under-estimate of g, so the set stays convex);
+    - fall, a_{k+1} >= h(a_k) with h concave: above its tangent at 0, a_{k+1} >= (1 - 0.5 dt /
+      t_deact) a_k. That is the only tangent that lets a resting MTG stay at rest; it limits
+      deactivation to the rate Eq. 9 gives near a = 0, up to 4 times slower than at a = 1.
+    """
+    points = np.asarray(limits.tangent_points, dtype=float)
+    dt = np.asarray(limits.dt, dtype=float)
+    k, i, t = (x.ravel() for x in np.meshgrid(np.arange(n - 1), np.arange(2 * m), np.arange(points.size), indexing="ij"))
+    a_t, step = points[t], dt[k]
+    # rise: a_{k+1} - g'(a_t) a_k <= g(a_t) - g'(a_t) a_t,  g(a) = a + dt (1 - a) / (t_act (0.5 + 1.5 a))
+    g, g_slope = limits.rise_bound(a_t, step), 1.0 - step / limits.t_act * 2.0 / (0.5 + 1.5 * a_t) ** 2
+    rise_rows = k.size
+    r = np.arange(rise_rows)
+    rise = sp.csr_matrix((np.concatenate([np.ones(rise_rows), -g_slope]), (np.concatenate([r, r]),
+                          np.concatenate([stride * (k + 1) + i, stride * k + i]))), shape=(rise_rows, stride * n))
+    # fall: -a_{k+1} + (1 - 0.5 dt / t_deact) a_k <= 0
+    kf, i_f = (x.ravel() for x in np.meshgrid(np.arange(n - 1), np.arange(2 * m), indexing="ij"))
+    fall_rows = kf.size
+    r = np.arange(fall_rows)
+    fall = sp.csr_matrix((np.concatenate([-np.ones(fall_rows), 1.0 - 0.5 * dt[kf] / limits.t_deact]),
+                          (np.concatenate([r, r]), np.concatenate([stride * (kf + 1) + i_f, stride * kf + i_f]))),
+                         shape=(fall_rows, stride * n))
+    return sp.vstack([rise, fall], format="csr"), np.concatenate([g - g_slope * a_t, np.zeros(fall_rows)])
+
+
+def _solve_rate_limited(problem: Problem, options: dict) -> Solution:
+    start = time.perf_counter()
+    n, m = problem.n_frames, problem.n_dofs
+    c_floor = floored(problem.capacity)
+    # Reserve cost w_r (r / R)^2 with R the DoF's peak capacity over the trial (see Problem).
+    peak = np.maximum(np.abs(problem.capacity).max(axis=(0, 1)), CAPACITY_FLOOR)
+    p_pp, p_pn, p_nn = objective_values(problem)
+    diagonal = np.concatenate([p_pp, p_nn, np.broadcast_to(2.0 * problem.reserve_weight / peak**2, (n, m))], axis=1)
+    P = sp.diags(diagonal.ravel(), format="lil")
+    if problem.cocontraction:
+        frame_base = (3 * m * np.arange(n))[:, None] + np.arange(m)[None, :]
+        P[frame_base.ravel(), (frame_base + m).ravel()] = p_pn.ravel()
+    P = P.tocsc()
+    P = P + sp.triu(P, 1).T
+    k, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    row, base = (k * m + j).ravel(), (3 * m * k + j).ravel()
+    A = sp.csc_matrix((np.ones(3 * n * m), (np.tile(row, 3), np.concatenate([base, base + m, base + 2 * m]))),
+                      shape=(n * m, 3 * m * n))
+    c_pos, c_neg = problem.capacity
+    infinite = np.full((n, m), np.inf)
+    lower = np.concatenate([np.zeros((n, m)), c_neg, -infinite], axis=1).ravel()
+    upper = np.concatenate([c_pos, np.zeros((n, m)), infinite], axis=1).ravel()
+    G, h = _rate_limit_rows(problem.rate_limits, n, m, 3 * m)
+    # The limits act on activations a = t / C: scale the torque columns.
+    G = (G @ sp.diags(np.concatenate([1.0 / c_floor[0], 1.0 / c_floor[1], np.ones((n, m))], axis=1).ravel())).tocsr()
+    guess = _separable_start(problem)
+    x0 = np.concatenate([guess.mtg_torques[0], guess.mtg_torques[1], guess.reserves], axis=1).ravel()
+    qp = qpsolvers.Problem(P, np.zeros(3 * m * n), G, h, A, problem.target.ravel(), lower, upper)
+    with quiet_stdout():
+        solution = qpsolvers.solve_problem(qp, solver="osqp", initvals=x0, **options)
+    if solution.x is None or not np.all(np.isfinite(solution.x)):
+        raise SolverError(f"OSQP did not solve the rate-limited problem ({n} frames)")
+    status = "solved" if solution.found else "inaccurate"
+    if not solution.found:
+        warnings.warn("OSQP stopped before its tolerances on the rate-limited problem: the activations may not "
+                      "be optimal", stacklevel=3)
+    x = solution.x.reshape(n, 3, m)
+    torques = np.stack([x[:, 0], x[:, 1]])
+    activations = np.clip(torques / c_floor, 0.0, 1.0)  # the limits hold for t / C (C floored)
+    reserves = problem.target - (activations * problem.capacity).sum(axis=0)
+    return Solution(problem, activations, reserves, "qp-batched", time.perf_counter() - start, options, status)

@@ -1,0 +1,201 @@
+"""Static optimisation: inverse-dynamics torques -> MTG activations, reserves and excitations.
+
+Per frame, the 14 joint torques of inverse dynamics minus the passive torques (Eq. 5) are split
+between the 28 MTGs (Eq. 12) by :mod:`lbmsk.optimisation`; the 6 pelvis generalized forces have no
+MTG and are reported as residuals. Excitations come from inverting Eq. 9 (decision 11) with da/dt
+from second-order central differences of the activations (optionally low-passed first; a spline
+would ring where an MTG switches on or off); an excitation outside [0, 1] means the activation
+history is faster than Eq. 9 allows, and is reported, not clipped.
+
+Arrays: per-MTG (2, n, 14) with index 0 the "+" MTG (positive torque) and 1 the "-" MTG; joint
+arrays (n, 14) in :data:`lbmsk.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time as _time
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ._version import __version__
+from .coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
+from .errors import LbmskError
+from .filtering import lowpass, sample_rate
+from .mtg import MTGParameters, capacities, excitation_from_activation, passive_torque
+from .optimisation import Problem, RateLimits, Solution, solve
+
+RESERVE_REPORT_THRESHOLD_NM = 1e-3  # reserves above this count as "non-zero" in the report
+EXCITATION_TOLERANCE = 1e-3  # excitations beyond [0, 1] by more than this count as saturated
+
+
+@dataclasses.dataclass
+class StaticOptimizationResult:
+    time: np.ndarray  # s (n,)
+    activations: np.ndarray  # (2, n, 14), in [0, 1]
+    mtg_torques: np.ndarray  # (2, n, 14) N*m, a C
+    passive_torques: np.ndarray  # (n, 14) N*m
+    reserves: np.ndarray  # (n, 14) N*m
+    excitations: np.ndarray  # (2, n, 14), not clipped
+    residuals: np.ndarray  # (n, 6) pelvis generalized forces: N (tx, ty, tz), N*m (rotations)
+    joint_torques: np.ndarray  # (n, 14) N*m, the inverse-dynamics torques
+    solution: Solution
+    timing: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return self.time.size
+
+    def summary(self) -> dict:
+        """Max reserve per DoF, saturation of excitations, solver, tolerances and timing."""
+        n = max(self.n_frames, 1)
+        outside = (self.excitations < -EXCITATION_TOLERANCE) | (self.excitations > 1.0 + EXCITATION_TOLERANCE)
+        with_reserve = np.abs(self.reserves) > RESERVE_REPORT_THRESHOLD_NM
+        return {
+            "lbmsk_version": __version__,
+            "frames": self.n_frames,
+            "time_range_s": [float(self.time[0]), float(self.time[-1])] if self.n_frames else [],
+            "solver": self.solution.solver,
+            "solver_status": self.solution.status,
+            "solver_settings": {k: v for k, v in self.solution.settings.items()},
+            "cocontraction": self.solution.problem.cocontraction,
+            "rate_limits": self.solution.problem.rate_limits is not None,
+            "max_reserve_Nm": {name: float(np.abs(self.reserves[:, j]).max(initial=0.0)) for j, name in enumerate(JOINT_NAMES)},
+            "frames_with_reserve": {name: int(with_reserve[:, j].sum()) for j, name in enumerate(JOINT_NAMES)},
+            "reserve_threshold_Nm": RESERVE_REPORT_THRESHOLD_NM,
+            "excitation_tolerance": EXCITATION_TOLERANCE,
+            "percent_frames_excitation_outside_0_1": {
+                "any": 100.0 * float(outside.any(axis=(0, 2)).sum()) / n,
+                **{f"{name}_{d}": 100.0 * float(outside[i, :, j].sum()) / n
+                   for i, d in enumerate(("pos", "neg")) for j, name in enumerate(JOINT_NAMES)},
+            },
+            "max_abs_residual": {name: float(np.abs(self.residuals[:, i]).max(initial=0.0)) for i, name in enumerate(PELVIS_NAMES)},
+            "max_reconstruction_error_Nm": self.solution.equality_error,
+            "timing_s": self.timing,
+        }
+
+
+def mtg_columns() -> list[str]:
+    """Column labels of per-MTG outputs: ``<coordinate>_pos``, ``<coordinate>_neg`` per joint coordinate."""
+    return [f"{name}_{d}" for name in JOINT_NAMES for d in ("pos", "neg")]
+
+
+def _interleave(per_mtg: np.ndarray) -> np.ndarray:
+    """(2, n, 14) -> (n, 28) in :func:`mtg_columns` order."""
+    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
+
+
+def activation_rates(time: np.ndarray, activations: np.ndarray, lowpass_hz: float | None = None) -> np.ndarray:
+    """da/dt (2, n, 14) in 1/s: second-order central differences (one-sided at the ends) of the
+    (optionally low-passed) activations."""
+    a = activations
+    if lowpass_hz:
+        a = lowpass(a.transpose(1, 0, 2).reshape(time.size, -1), sample_rate(time), lowpass_hz).reshape(
+            time.size, 2, -1).transpose(1, 0, 2)
+    if time.size < 3:
+        return np.zeros_like(a) if time.size < 2 else np.gradient(a, time, axis=1)
+    return np.gradient(a, time, axis=1, edge_order=2)
+
+
+def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                        generalized_forces: np.ndarray, *, solver: str = "exact",
+                        weights: Mapping[str, float] | float | np.ndarray = 1.0, cocontraction: float = 0.0,
+                        rate_limits: bool = False, reserve_weight: float | None = None,
+                        excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
+    """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
+    ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
+    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.mtg.per_mtg_array`)."""
+    from .mtg import per_mtg_array
+
+    timing: dict[str, float] = {}
+    start = _time.perf_counter()
+    time = np.asarray(time, dtype=float)
+    theta, omega = q[:, JOINT_SLICE], qd[:, JOINT_SLICE]
+    joint_torques = generalized_forces[:, JOINT_SLICE]
+    capacity = capacities(params, theta, omega)
+    passive = passive_torque(params, theta, omega)
+    if isinstance(weights, np.ndarray):
+        weight_array = np.broadcast_to(weights, (2, len(JOINT_NAMES)))
+    else:
+        weight_array = per_mtg_array(weights, 1.0, "weights")
+    limits = None
+    if rate_limits:
+        if time.size < 2:
+            raise LbmskError("rate limits need at least two frames")
+        limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
+    options = {} if reserve_weight is None else {"reserve_weight": reserve_weight}
+    problem = Problem(capacity, joint_torques - passive, weight_array, cocontraction, limits, **options)
+    timing["mtg_s"] = _time.perf_counter() - start
+    solution = solve(problem, solver, **solver_settings)
+    timing["solve_s"] = solution.solve_seconds
+    start = _time.perf_counter()
+    rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
+    excitations = excitation_from_activation(solution.activations, rates, params.t_act, params.t_deact)
+    timing["excitations_s"] = _time.perf_counter() - start
+    return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
+                                    excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
+
+
+OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals")
+
+
+def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
+                              header: Mapping[str, str] | None = None) -> list[Path]:
+    """Write the six tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
+    each atomically; returns the paths."""
+    from .atomic import atomic_write_text
+    from .motion_io import write_storage
+
+    if fmt not in ("sto", "csv"):
+        raise LbmskError(f"output format must be 'sto' or 'csv', got '{fmt}'")
+    out = Path(out_dir)
+    items = dict(header or {})
+    tables = {
+        "activations": (mtg_columns(), _interleave(result.activations), "activations (0-1)"),
+        "mtg_torques": (mtg_columns(), _interleave(result.mtg_torques), "MTG torques in N*m"),
+        "passive_torques": (list(JOINT_NAMES), result.passive_torques, "passive torques (Eq. 5) in N*m"),
+        "reserves": ([f"{name}_reserve" for name in JOINT_NAMES], result.reserves, "reserve torques in N*m"),
+        "excitations": (mtg_columns(), _interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
+        "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
+                      result.residuals, "pelvis residuals: forces in N, moments in N*m"),
+    }
+    paths = []
+    for stem in OUTPUT_STEMS:
+        labels, data, what = tables[stem]
+        path = out / f"{stem}.{fmt}"
+        write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
+                      header={**items, "contents": what, "solver": result.solution.solver})
+        paths.append(path)
+    summary_path = out / "summary.json"
+    atomic_write_text(summary_path, json.dumps({**result.summary(), "inputs": dict(items)}, indent=2) + "\n")
+    paths.append(summary_path)
+    return paths
+
+
+def generalized_forces_from_storage(storage, time: np.ndarray) -> np.ndarray:
+    """(n, 20) generalized forces at ``time`` from a stored inverse-dynamics result (lbmsk's or
+    OpenSim's: columns ``<coordinate>_moment`` / ``<coordinate>_force``), linearly interpolated.
+    The 14 joint columns are required; absent pelvis columns are zero (no residuals known)."""
+    from .coordinates import COORDINATES
+    from .errors import MotionFileError
+
+    columns = {name: i for i, name in enumerate(storage.column_names)}
+    out = np.zeros((time.size, len(COORDINATES)))
+    missing = []
+    for c in COORDINATES:
+        label = f"{c.name}_force" if c.translational else f"{c.name}_moment"
+        if label not in columns:
+            if c.joint != "pelvis":
+                missing.append(label)
+            continue
+        out[:, c.index] = np.interp(time, storage.time, storage.data[:, columns[label]])
+    if missing:
+        raise MotionFileError(storage.path, f"missing joint torque column(s) {', '.join(missing)}")
+    span = storage.time[0] - 1e-9, storage.time[-1] + 1e-9
+    if time[0] < span[0] or time[-1] > span[1]:
+        raise MotionFileError(storage.path, f"covers {storage.time[0]:g} to {storage.time[-1]:g} s, the motion "
+                                            f"{time[0]:g} to {time[-1]:g} s (use --time-range)")
+    return out
