@@ -8,6 +8,7 @@ line ``lbmsk: warning: ...`` each.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -204,7 +205,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=_cmd_strength)
+
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(sub)
     return parser
+
+
+# Commands that live beside the module they drive: each of these modules has register(subparsers),
+# adding its sub-command(s) with a handler that returns an exit code (see _cmd_id for the pattern).
+COMMAND_MODULES = ("lbmsk.simulation_cli", "lbmsk.batch_cli", "lbmsk.export_cli")
 
 
 def _load_weights(path: Path | None):
