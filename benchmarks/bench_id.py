@@ -100,6 +100,12 @@ def best_of(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
 # ------------------------------------------------------------------------------ synthetic inputs
 
 
+def opensim_precision(values: np.ndarray) -> np.ndarray:
+    """Values rounded to 8 decimals, the precision of OpenSim's own .mot/.sto output, so that both
+    tools read files like the ones users have (17-digit numbers take twice as long to parse)."""
+    return np.round(values, 8)
+
+
 def synthetic_coordinates(time_s: np.ndarray) -> np.ndarray:
     """q (n, 20) in SI units: the sinusoids of tests/test_inverse_dynamics.py ``_analytic_motion``."""
     rng = np.random.default_rng(11)
@@ -128,7 +134,7 @@ def write_grf(path: Path, time_s: np.ndarray, weight_n: float, cop_right: np.nda
         labels += [f"{prefix}ground_force_v{a}" for a in "xyz"] + [f"{prefix}ground_force_p{a}" for a in "xyz"]
         labels += [f"{prefix}ground_torque_{a}" for a in "xyz"]
         columns += [force, point, torque]
-    write_storage(path, time_s, labels, np.hstack(columns), name=path.stem)
+    write_storage(path, time_s, labels, opensim_precision(np.hstack(columns)), name=path.stem)
 
 
 def write_loads_xml(path: Path, grf_path: Path) -> None:
@@ -147,7 +153,7 @@ def write_lbmsk_trial(folder: Path, model: Model, n_frames: int) -> tuple[Path, 
     rotational = [not c.translational for c in model.coordinates]
     q_file[:, rotational] = np.degrees(q_file[:, rotational])
     motion = folder / "bench.mot"
-    write_storage(motion, time_s, model.coordinate_names, q_file, in_degrees=True, name="bench")
+    write_storage(motion, time_s, model.coordinate_names, opensim_precision(q_file), in_degrees=True, name="bench")
     # Centres of pressure under the feet of the mean pose, carried along with the pelvis.
     q_mean = q.mean(axis=0)
     cops = []
@@ -177,7 +183,7 @@ def write_gait2354_trial(folder: Path, n_frames: int) -> tuple[Path, Path]:
     time_s = np.arange(n_frames) / RATE_HZ
     q = mean + amp * np.sin(np.outer(time_s, 2 * math.pi * freq) + phase)
     motion = folder / "gait2354_bench.mot"
-    write_storage(motion, time_s, names, q, in_degrees=True, name="gait2354_bench")
+    write_storage(motion, time_s, names, opensim_precision(q), in_degrees=True, name="gait2354_bench")
     pelvis_tx = q[:, names.index("pelvis_tx")]
     cops = [np.column_stack([pelvis_tx + 0.05, np.zeros(n_frames), np.full(n_frames, z)]) for z in (0.09, -0.09)]
     grf = folder / "gait2354_bench_grf.mot"

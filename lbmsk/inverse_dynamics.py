@@ -102,53 +102,154 @@ def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | 
     return wrenches
 
 
-def _rotation_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotations about a unit axis (Rodrigues)."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+def _rotated(columns: list[np.ndarray], axis: np.ndarray, sin: np.ndarray, cos: np.ndarray) -> list[np.ndarray]:
+    """rotation @ Rot(axis, angle) given sin and cos of the angle (n,). A rotation is held as its
+    three columns, each (3, n): about a coordinate axis (every lbmsk joint) one column is shared
+    unchanged and the other two mix, with no copying of the rest."""
+    nonzero = np.flatnonzero(axis)
+    if nonzero.size == 1 and abs(axis[nonzero[0]]) == 1.0:
+        i = int(nonzero[0])
+        j, k = (i + 1) % 3, (i + 2) % 3  # right-handed: Rot(e_i, a) maps e_j -> c e_j + s e_k
+        s = sin if axis[i] > 0 else -sin
+        out = list(columns)
+        out[j] = cos * columns[j] + s * columns[k]
+        out[k] = cos * columns[k] - s * columns[j]
+        return out
+    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    local = np.eye(3)[:, :, None] + sin * skew[:, :, None] + (1.0 - cos) * (skew @ skew)[:, :, None]
+    return [sum(columns[a] * local[a, b] for a in range(3)) for b in range(3)]
+
+
+def _walk(model: Model, q: np.ndarray, links: set[str]):
+    """Yield (joint, rotation columns (3 x (3, n)), origin (3, n)) for the joints whose child link
+    is in ``links``, parents first: ground_R_joint and ground_p_joint of every frame of q (n, 20)."""
+    n = q.shape[0]
+    angles = np.ascontiguousarray(q.T)
+    sines, cosines = np.sin(angles), np.cos(angles)
+    unit = [np.repeat(np.eye(3)[:, b:b + 1], n, axis=1) for b in range(3)]
+    by_link = {"ground": (unit, np.zeros((3, n)))}
+    for joint in model.skeleton.joints:
+        if joint.child not in links:
+            continue
+        coord = joint.coordinate
+        columns, position = by_link[joint.parent]
+        if joint.origin.any():
+            position = position + sum(columns[b] * joint.origin[b] for b in range(3) if joint.origin[b])
+        axis = np.asarray(coord.axis, dtype=float)
+        if coord.translational:
+            position = position + sum(columns[b] * axis[b] for b in range(3) if axis[b]) * q[:, coord.index]
+        else:
+            columns = _rotated(columns, axis, sines[coord.index], cosines[coord.index])
+        by_link[joint.child] = (columns, position)
+        yield joint, columns, position
+
+
+def _ancestor_links(model: Model, links: Sequence[str]) -> set[str]:
+    """The given links and every link between them and ground."""
+    parent = {joint.child: joint.parent for joint in model.skeleton.joints}
+    out: set[str] = set()
+    for link in links:
+        while link in parent and link not in out:
+            out.add(link)
+            link = parent[link]
+    return out
 
 
 def joint_placements(model: Model, q: np.ndarray, joints: Sequence[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """ground_R_joint (n, 3, 3) and ground_p_joint (n, 3, m) of the named joints' frames for every frame
-    of q (n, 20), vectorised over frames (the same tree as Pinocchio's forwardKinematics)."""
-    n = q.shape[0]
+    """ground_R_joint (n, 3, 3) and ground_p_joint (n, 3) in m of the named joints' frames for every
+    frame of q (n, 20), vectorised over frames (the same tree as Pinocchio's forwardKinematics).
+    Only the joints on the paths from ground to the named ones are computed."""
+    child_of = {joint.coordinate.name: joint.child for joint in model.skeleton.joints}
     wanted = set(joints)
-    placements: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    by_link: dict[str, tuple[np.ndarray, np.ndarray]] = {"ground": (np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3)))}
-    for joint in model.skeleton.joints:
-        coord = joint.coordinate
-        rotation, position = by_link[joint.parent]
-        position = position + rotation @ joint.origin
-        axis = np.asarray(coord.axis)
-        if coord.translational:
-            position = position + (rotation @ axis) * q[:, coord.index, None]
-        else:
-            rotation = rotation @ _rotation_about(axis, q[:, coord.index])
-        by_link[joint.child] = (rotation, position)
-        if coord.name in wanted:
-            placements[coord.name] = (rotation, position)
+    placements = {}
+    for joint, columns, position in _walk(model, q, _ancestor_links(model, [child_of[name] for name in wanted])):
+        if joint.coordinate.name in wanted:
+            placements[joint.coordinate.name] = (np.stack(columns, axis=2).transpose(1, 0, 2), position.T)
     return placements
 
 
-def rnea_frames(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                wrenches: Sequence[ExternalWrench] = (), progress: ProgressCallback | None = None) -> np.ndarray:
-    """Generalized forces (n, 20) from Pinocchio's RNEA at every frame, external wrenches applied
-    through its ``fext`` argument (each expressed in its body's joint frame)."""
+def external_generalized_forces(model: Model, q: np.ndarray, wrenches: Sequence[ExternalWrench]) -> np.ndarray:
+    """Q_ext (n, 20) = sum over loads of J_body(q)^T w: the generalized forces (N, N*m) that the
+    external wrenches exert, from the world-frame joint axes a_i and origins p_i: a_i . (n0 - p_i x f)
+    for a rotation, a_i . f for a translation (w = force f and moment n0 about the ground origin)."""
+    _check_bodies(model, wrenches)
     n = q.shape[0]
-    pm, pd = model.pin_model, model.pin_data
-    tau = np.empty((n, pm.nv))
-    q, qd, qdd = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd))
-    if not wrenches:
-        for k in range(n):
-            tau[k] = pin.rnea(pm, pd, q[k], qd[k], qdd[k])
-            if progress is not None and k % 2000 == 0:
-                progress(k, n)
-        return tau
+    total_force = {w.body: np.zeros((3, n)) for w in wrenches}
+    total_moment = {w.body: np.zeros((3, n)) for w in wrenches}
+    for w in wrenches:
+        total_force[w.body] += w.force.T
+        total_moment[w.body] += w.moment.T
+    # Every joint on the path from ground to a loaded body feels that body's load.
+    loaded_below = {}
+    parent = {joint.child: joint.parent for joint in model.skeleton.joints}
+    for body in total_force:
+        link = body
+        while link in parent:
+            loaded_below.setdefault(link, []).append(body)
+            link = parent[link]
+    q_ext = np.zeros((n, model.nq))
+    for joint, columns, position in _walk(model, q, set(loaded_below)):
+        axis = np.asarray(joint.coordinate.axis, dtype=float)
+        world_axis = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # (3, n)
+        for body in loaded_below[joint.child]:
+            f = total_force[body]
+            if joint.coordinate.translational:
+                q_ext[:, joint.coordinate.index] += np.einsum("in,in->n", world_axis, f)
+            else:
+                moment_at_joint = total_moment[body] - np.cross(position, f, axis=0)
+                q_ext[:, joint.coordinate.index] += np.einsum("in,in->n", world_axis, moment_at_joint)
+    return q_ext
+
+
+def _check_bodies(model: Model, wrenches: Sequence[ExternalWrench]) -> None:
     body_joint = model.body_joint
     unknown = [w.body for w in wrenches if w.body not in body_joint]
     if unknown:
         raise ExternalLoadsError(f"external loads on unknown bodies: {', '.join(unknown)} (model bodies: {', '.join(body_joint)})")
+
+
+RNEA_CHUNK_FRAMES = 5000  # frames per rneaInParallel call (for progress reports on long trials)
+
+
+def rnea_frames(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                wrenches: Sequence[ExternalWrench] = (), progress: ProgressCallback | None = None,
+                method: str = "parallel") -> np.ndarray:
+    """Generalized forces (n, 20) of every frame: the joint-space dynamics minus the generalized
+    forces of the external wrenches.
+
+    ``method="parallel"`` (default): Pinocchio's ``rneaInParallel`` over all frames (one thread per
+    core) and the loads as J^T w, vectorised (:func:`external_generalized_forces`).
+    ``method="fext"``: a loop over frames of ``pin.rnea`` with the loads passed through its
+    external-force argument as spatial forces in the joint frames; the same numbers (tested to
+    1e-9), about twice as slow.
+    """
+    q, qd, qdd = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd))
+    if method == "fext":
+        return _rnea_fext(model, q, qd, qdd, wrenches, progress)
+    if method != "parallel":
+        raise LbmskError(f"unknown RNEA method '{method}' (expected 'parallel' or 'fext')")
+    n = q.shape[0]
+    tau = np.empty((n, model.nq))
+    threads, pool = model.model_pool()
+    for start in range(0, n, RNEA_CHUNK_FRAMES):
+        stop = min(n, start + RNEA_CHUNK_FRAMES)
+        block = np.empty((model.nq, stop - start), order="F")
+        pin.rneaInParallel(threads, pool, q[start:stop].T, qd[start:stop].T, qdd[start:stop].T, block)
+        tau[start:stop] = block.T
+        if progress is not None:
+            progress(stop, n)
+    if wrenches:
+        tau -= external_generalized_forces(model, q, wrenches)
+    return tau
+
+
+def _rnea_fext(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+               wrenches: Sequence[ExternalWrench], progress: ProgressCallback | None) -> np.ndarray:
+    n = q.shape[0]
+    pm, pd = model.pin_model, model.pin_data
+    tau = np.empty((n, pm.nv))
+    _check_bodies(model, wrenches)
+    body_joint = model.body_joint
     joint_names = {w.body: model.skeleton.joints[body_joint[w.body] - 1].coordinate.name for w in wrenches}
     placements = joint_placements(model, q, list(joint_names.values()))
     # Sum the wrenches per joint, then express each in its joint frame: f_j = R^T f, n_j = R^T (n0 - p x f).
@@ -169,8 +270,10 @@ def rnea_frames(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
         for view, values in views:
             view[:] = values[k]
         tau[k] = pin.rnea(pm, pd, q[k], qd[k], qdd[k], fext)
-        if progress is not None and k % 2000 == 0:
-            progress(k, n)
+        if progress is not None and (k + 1) % RNEA_CHUNK_FRAMES == 0:
+            progress(k + 1, n)
+    if progress is not None:
+        progress(n, n)
     return tau
 
 

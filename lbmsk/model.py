@@ -8,6 +8,7 @@ forces: N for pelvis_t*, N*m otherwise. Gravity (0, -9.80665, 0) m/s^2 in ground
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,6 +18,8 @@ from .anthropometry import Anthropometry, anthropometry
 from .coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, Coordinate
 from .skeleton import GROUND, Skeleton, build_skeleton
 from .subject import Subject
+
+MAX_THREADS = 8  # for Pinocchio's parallel algorithms
 
 _AXIS_JOINTS = {
     (False, (1.0, 0.0, 0.0)): pin.JointModelRX,
@@ -79,6 +82,7 @@ class Model:
 
     coordinates: tuple[Coordinate, ...] = COORDINATES
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+    _pool: tuple[int, pin.ModelPool] | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 
     @property
     def nq(self) -> int:
@@ -100,6 +104,13 @@ class Model:
     def total_mass(self) -> float:
         """kg, the sum of the 7 segments (50.8 % / 54.8 % of body mass)."""
         return float(sum(inertia.mass for inertia in self.pin_model.inertias))
+
+    def model_pool(self) -> tuple[int, pin.ModelPool]:
+        """(threads, pool) for Pinocchio's *InParallel algorithms: one thread per core, created once."""
+        if self._pool is None:
+            threads = max(1, min(os.cpu_count() or 1, MAX_THREADS))
+            self._pool = (threads, pin.ModelPool(self.pin_model, threads))
+        return self._pool
 
     def neutral(self) -> np.ndarray:
         return np.zeros(self.nq)

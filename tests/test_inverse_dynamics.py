@@ -151,6 +151,24 @@ def test_external_wrench_equals_jacobian_transpose(model):
         np.testing.assert_allclose(tau[k], bare - jacobian.T @ np.hstack([force[k], moment[k]]), atol=1e-9)
 
 
+def test_parallel_and_fext_methods_agree(model):
+    """rneaInParallel + J^T w against the per-frame loop with Pinocchio's external-force argument."""
+    from lbmsk.inverse_dynamics import ExternalWrench
+
+    rng = np.random.default_rng(8)
+    n = 300
+    q, qd, qdd = rng.uniform(-1, 1, (3, n, 20))
+    wrenches = [ExternalWrench(body, *(rng.normal(size=(2, n, 3)) * 200)) for body in ("foot_r", "foot_l", "leg_r")]
+    parallel = rnea_frames(model, q, qd, qdd, wrenches)
+    fext = rnea_frames(model, q, qd, qdd, wrenches, method="fext")
+    np.testing.assert_allclose(parallel, fext, atol=1e-9)
+    bare = rnea_frames(model, q, qd, qdd)
+    assert np.abs(parallel - bare).max() > 1.0  # the loads matter
+    done = []
+    rnea_frames(model, q, qd, qdd, wrenches, progress=lambda k, total: done.append((k, total)))
+    assert done[-1] == (n, n)
+
+
 def test_bundled_example_is_current_and_balances(tmp_path, model):
     from lbmsk.examples import write_squat_example
 
