@@ -40,7 +40,8 @@ def squat_coordinates(model: Model, time: np.ndarray) -> np.ndarray:
     sole_below_ankle = -anthro.segments["foot_r"].landmarks["CAL"][1]
     ankle = np.array([0.0, sole_below_ankle])  # sagittal (x, y) of both ankles, fixed
     standing = math.sqrt(l_thigh**2 + l_leg**2 + 2 * l_thigh * l_leg * math.cos(STANDING_KNEE_FLEXION_RAD))
-    s = 0.5 * (1.0 - np.cos(2.0 * math.pi * time / SQUAT_DURATION_S))  # 0 -> 1 -> 0
+    # 0 -> 1 -> 0, starting and ending at rest with zero acceleration (standing still).
+    s = (0.5 * (1.0 - np.cos(2.0 * math.pi * time / SQUAT_DURATION_S))) ** 2
     hip = np.stack([ankle[0] - 0.04 - SQUAT_HIP_BACK_M * s, ankle[1] + standing - SQUAT_DEPTH_M * s], axis=1)
     tilt = SQUAT_TILT_RAD * s
     to_ankle = ankle - hip

@@ -180,8 +180,8 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
     exact = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=0)
     assert np.abs(exact.pelvis_residuals[:, :3]).max() < 2e-3 * weight
     filtered = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=6)
-    inner = slice(10, -10)
-    assert np.abs(filtered.pelvis_residuals[inner, :3]).max() < 0.02 * weight
+    # the squat starts and ends at rest: with the curvature-preserving padding even the end frames balance
+    assert np.abs(filtered.pelvis_residuals[:, :3]).max() < 0.005 * weight
     # knees carry the squat: a large extension moment at the bottom
     assert filtered.column("knee_angle_r").max() > 30
 
