@@ -107,17 +107,24 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
 
 
+def read_motion_from_args(args: argparse.Namespace, model):
+    """The motion named on the command line, mapped onto the model's coordinates."""
+    from .motion import motion_from_storage
+    from .motion_io import read_storage
+
+    in_degrees = None if args.units is None else args.units == "deg"
+    return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
+                               in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
+                               source_model=args.source_model)
+
+
 def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     """Read the motion and loads named on the command line and run inverse dynamics; returns
     (result, input files)."""
     from .inverse_dynamics import inverse_dynamics
-    from .motion import motion_from_storage
     from .motion_io import read_storage
 
-    storage = read_storage(args.motion)
-    in_degrees = None if args.units is None else args.units == "deg"
-    motion = motion_from_storage(storage, model, profile=args.profile, missing=args.missing, in_degrees=in_degrees,
-                                 source_hip_offset=args.source_hip_offset, source_model=args.source_model)
+    motion = read_motion_from_args(args, model)
     inputs = [("motion", args.motion)]
     loads = None
     if args.loads is not None:
@@ -232,7 +239,7 @@ def _load_weights(path: Path | None):
             document = tomllib.load(handle)
     except FileNotFoundError:
         raise LbmskError(f"{path}: weights file not found") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise LbmskError(f"{path}: not valid TOML ({exc})") from None
     return document.get("weights", document)
 
@@ -240,9 +247,7 @@ def _load_weights(path: Path | None):
 def _cmd_so(args: argparse.Namespace) -> int:
     import time
 
-    import numpy as np
-
-    from .inverse_dynamics import kinematics, provenance_header
+    from .inverse_dynamics import kinematics, provenance_header, window_mask
     from .model import build_model
     from .mtg import load_overrides, mtg_parameters
     from .static_optimization import generalized_forces_from_storage, static_optimization, write_static_optimization
@@ -255,19 +260,21 @@ def _cmd_so(args: argparse.Namespace) -> int:
         raise LbmskError("--rate-limits couples frames: use --solver qp-batched")
     if args.cocontraction and args.solver == "exact":
         raise LbmskError("--cocontraction needs --solver qp or qp-batched")
+    if args.reserve_weight is not None and not args.rate_limits:
+        raise LbmskError("--reserve-weight applies with --rate-limits only (otherwise reserves are the exact shortfall)")
     start = time.perf_counter()
     if args.torques is not None:
-        from .motion import motion_from_storage
         from .motion_io import read_storage
 
-        motion = motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
-                                     in_degrees=None if args.units is None else args.units == "deg",
-                                     source_hip_offset=args.source_hip_offset, source_model=args.source_model)
-        if args.time_range:
-            motion = motion.window(*args.time_range)
+        if args.loads is not None or args.grf is not None:
+            raise LbmskError("--torques already holds the joint torques: drop --loads / --grf")
+        motion = read_motion_from_args(args, model)
         q, qd, _ = kinematics(motion, args.lowpass)
         t = motion.time
-        tau = generalized_forces_from_storage(read_storage(args.torques), t)
+        if args.time_range:
+            keep = window_mask(t, tuple(args.time_range))
+            t, q, qd = t[keep], q[keep], qd[keep]
+        tau = generalized_forces_from_storage(read_storage(args.torques), t, profile=args.profile)
         inputs = [("motion", args.motion), ("torques", args.torques)]
     else:
         id_result, inputs = run_inverse_dynamics_from_args(args, model)

@@ -42,6 +42,10 @@ class CoordinateMappingError(LbmskError, ValueError):
     """Motion columns that do not map onto the model's coordinates."""
 
 
+class FilterError(LbmskError, ValueError):
+    """A signal that cannot be filtered or differentiated (too few samples, cutoff above Nyquist)."""
+
+
 class SimulationError(LbmskError, RuntimeError):
     """A simulation or optimisation that could not proceed (non-finite state, solver failure)."""
 

@@ -167,6 +167,8 @@ def read_external_loads(
         _warn_other_side(xml_path, owner, applied_to, ids)
         specs.append((name, body, ids))
     if not specs:
+        warnings.warn(f"{xml_path}: every ExternalForce is disabled: no external loads are applied",
+                      ExternalLoadsWarning, stacklevel=2)
         return []
     storage = read_storage(data_path)
     return [_make_force(xml_path, f"ExternalForce '{name}'", storage, name, body, ids) for name, body, ids in specs]

@@ -21,10 +21,13 @@ from __future__ import annotations
 import numpy as np
 from scipy import interpolate, signal
 
+from .errors import FilterError
+
 # A time base counts as uniform when no step deviates from the mean by more than this fraction;
 # files printed with few decimals (e.g. 600 Hz at 4 decimals) alternate steps by a few percent.
 UNIFORM_STEP_TOLERANCE = 0.1
 PAD_CUTOFF_PERIODS = 6.0
+MIN_FILTER_SAMPLES = 6  # the end fits need a few samples
 FIT_CUTOFF_PERIODS = 0.25
 
 
@@ -32,7 +35,7 @@ def sample_rate(time: np.ndarray) -> float:
     """Hz, from the mean step of a strictly increasing time vector."""
     time = np.asarray(time, dtype=float)
     if time.size < 2:
-        raise ValueError("at least two samples are needed for a sample rate")
+        raise FilterError("at least two samples are needed for a sample rate")
     return (time.size - 1) / (time[-1] - time[0])
 
 
@@ -57,16 +60,18 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     if not cutoff_hz:
         return values.copy()
     nyquist = 0.5 * rate_hz
-    if not 0.0 < cutoff_hz < nyquist:
-        raise ValueError(f"low-pass cutoff {cutoff_hz:g} Hz must lie between 0 and the Nyquist frequency {nyquist:g} Hz")
+    if not 0.0 < cutoff_hz < nyquist:  # also rejects NaN
+        raise FilterError(f"low-pass cutoff {cutoff_hz:g} Hz must lie between 0 and the Nyquist frequency "
+                          f"{nyquist:g} Hz of data sampled at {rate_hz:g} Hz (or turn the filter off with 0)")
+    if values.shape[0] < MIN_FILTER_SAMPLES:
+        raise FilterError(f"{values.shape[0]} samples are too few to low-pass filter (at least {MIN_FILTER_SAMPLES}; "
+                          "or turn the filter off with 0)")
     sos = signal.butter(order, cutoff_hz / nyquist, btype="low", output="sos")
     n = values.shape[0]
     # Six cutoff periods of padding let the filter's transient die out before the record starts;
     # the end curvature comes from a quadratic over a quarter period (at least 5 samples).
     pad = min(n - 1, int(np.ceil(PAD_CUTOFF_PERIODS * rate_hz / cutoff_hz)))
     window = min(n, max(5, int(np.ceil(FIT_CUTOFF_PERIODS * rate_hz / cutoff_hz))))
-    if pad < 3:
-        return signal.sosfiltfilt(sos, values, axis=0)
     head = _curvature_preserving_pad(values[: pad + 1][::-1], pad, window)[::-1]
     tail = _curvature_preserving_pad(values[-(pad + 1):], pad, window)
     padded = np.concatenate([head, values, tail], axis=0)
@@ -96,6 +101,6 @@ def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) ->
     values = np.asarray(values, dtype=float)
     degree = min(degree, time.size - 1)
     if degree < 2:
-        raise ValueError("at least three samples are needed for accelerations")
+        raise FilterError("at least three frames are needed for accelerations")
     spline = interpolate.make_interp_spline(time, values, k=degree, axis=0)
     return values.copy(), spline.derivative(1)(time), spline.derivative(2)(time)

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .coordinates import COORDINATE_NAMES, COORDINATES
-from .errors import ExternalLoadsError, LbmskError
+from .errors import ExternalLoadsError, FilterError, LbmskError
 from .filtering import is_uniform, lowpass, resample, sample_rate, spline_derivatives
 from .model import Model
 from .motion import Motion
@@ -96,7 +96,10 @@ def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | 
             if not is_uniform(ft):
                 uniform = np.linspace(ft[0], ft[-1], ft.size)
                 data, ft = resample(ft, data, uniform), uniform
-            data = lowpass(data, sample_rate(ft), lowpass_hz, order)
+            try:
+                data = lowpass(data, sample_rate(ft), lowpass_hz, order)
+            except FilterError as exc:
+                raise FilterError(f"external force '{ext.name}': {exc} (--no-filter-loads skips it)") from None
         on_time = resample(ft, data, np.clip(time, ft[0], ft[-1]))
         wrenches.append(ExternalWrench(ext.body, on_time[:, :3], on_time[:, 3:], ext.name))
     return wrenches
@@ -277,6 +280,18 @@ def _rnea_fext(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     return tau
 
 
+def window_mask(time: np.ndarray, time_range: tuple[float | None, float | None]) -> np.ndarray:
+    """Frames with t0 <= t <= t1 (s; None for an open end), to within 1e-9 s. The window is taken
+    after filtering the whole record, so that its first and last frames are as accurate as the rest."""
+    lo, hi = time_range
+    lo = -np.inf if lo is None else lo
+    hi = np.inf if hi is None else hi
+    keep = (time >= lo - 1e-9) & (time <= hi + 1e-9)
+    if not keep.any():
+        raise LbmskError(f"time range {lo:g} to {hi:g} s is outside the motion ({time[0]:g} to {time[-1]:g} s)")
+    return keep
+
+
 def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FILTER_ORDER) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Filtered q and its spline derivatives (n, 20) each."""
     q = motion.q
@@ -285,9 +300,12 @@ def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FI
             raise LbmskError(f"{motion.source or 'motion'}: time steps are not uniform, cannot low-pass filter (use --lowpass 0)")
         try:
             q = lowpass(q, sample_rate(motion.time), lowpass_hz, order)
-        except ValueError as exc:
-            raise LbmskError(f"{motion.source or 'motion'}: {exc}") from None
-    return spline_derivatives(motion.time, q)
+        except FilterError as exc:
+            raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
+    try:
+        return spline_derivatives(motion.time, q)
+    except FilterError as exc:
+        raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
 
 
 def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float | None = DEFAULT_LOWPASS_HZ, *,
@@ -315,10 +333,7 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
     q, qd, qdd = kinematics(motion, lowpass, filter_order)
     time = motion.time
     if time_range is not None:
-        lo, hi = time_range
-        keep = (time >= (-np.inf if lo is None else lo) - 1e-9) & (time <= (np.inf if hi is None else hi) + 1e-9)
-        if keep.sum() < 1:
-            raise LbmskError(f"time range {lo}..{hi} s is outside the motion ({time[0]:g} to {time[-1]:g} s)")
+        keep = window_mask(time, time_range)
         time, q, qd, qdd = time[keep], q[keep], qd[keep], qdd[keep]
     wrenches = _wrenches(external_loads, time, lowpass if filter_loads else None, filter_order)
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)

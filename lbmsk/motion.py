@@ -57,15 +57,6 @@ class Motion:
     def n_frames(self) -> int:
         return self.time.size
 
-    def window(self, t0: float | None, t1: float | None) -> Motion:
-        """The frames with t0 <= t <= t1."""
-        lo = -np.inf if t0 is None else t0
-        hi = np.inf if t1 is None else t1
-        keep = (self.time >= lo - 1e-12) & (self.time <= hi + 1e-12)
-        if keep.sum() < 3:
-            raise LbmskError(f"time range [{t0}, {t1}] s keeps {keep.sum()} frames of {self.source or 'the motion'} "
-                             f"(which spans {self.time[0]:g} to {self.time[-1]:g} s); at least 3 are needed")
-        return dataclasses.replace(self, time=self.time[keep], q=self.q[keep], notes=list(self.notes))
 
 
 def hip_offset_from_osim(path: str | Path) -> np.ndarray:
@@ -96,8 +87,8 @@ def _vector(text: str | None, path: Path, what: str) -> np.ndarray:
         values = np.array([float(x) for x in (text or "").split()])
     except ValueError:
         values = np.array([])
-    if values.shape != (3,):
-        raise LbmskError(f"{path}: {what} is not three numbers ({text!r})")
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise LbmskError(f"{path}: {what} is not three finite numbers ({text!r})")
     return values
 
 
@@ -170,6 +161,8 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     if profile == "opensim" or source_hip_offset is not None or source_model is not None:
         if source_hip_offset is not None:
             hip_source = np.asarray(source_hip_offset, dtype=float)
+            if hip_source.shape != (3,) or not np.all(np.isfinite(hip_source)):
+                raise LbmskError(f"source hip offset must be three finite numbers (m), got {source_hip_offset!r}")
             origin = "given offset"
         elif source_model is not None:
             hip_source, origin = hip_offset_from_osim(source_model), str(source_model)

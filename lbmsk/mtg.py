@@ -412,7 +412,7 @@ def load_overrides(path: str | Path) -> dict[str, Any]:
         raise DataFileError(f"{path}: MTG override file not found") from None
     except OSError as exc:
         raise DataFileError(f"{path}: cannot read MTG override file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DataFileError(f"{path}: not valid TOML ({exc})") from None
     table = document.get("mtg", document)
     if not isinstance(table, Mapping):

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import shutil
+import tempfile
 import time as _time
 from collections.abc import Mapping
 from pathlib import Path
@@ -49,12 +52,13 @@ class StaticOptimizationResult:
     def n_frames(self) -> int:
         return self.time.size
 
-    def summary(self) -> dict:
-        """Max reserve per DoF, saturation of excitations, solver, tolerances and timing."""
+    def summary(self, *, include_timing: bool = True) -> dict:
+        """Max reserve per DoF, saturation of excitations, solver, tolerances and timing (without
+        ``timing_s`` when ``include_timing`` is False, so that equal inputs give equal summaries)."""
         n = max(self.n_frames, 1)
         outside = (self.excitations < -EXCITATION_TOLERANCE) | (self.excitations > 1.0 + EXCITATION_TOLERANCE)
         with_reserve = np.abs(self.reserves) > RESERVE_REPORT_THRESHOLD_NM
-        return {
+        summary = {
             "lbmsk_version": __version__,
             "frames": self.n_frames,
             "time_range_s": [float(self.time[0]), float(self.time[-1])] if self.n_frames else [],
@@ -74,8 +78,10 @@ class StaticOptimizationResult:
             },
             "max_abs_residual": {name: float(np.abs(self.residuals[:, i]).max(initial=0.0)) for i, name in enumerate(PELVIS_NAMES)},
             "max_reconstruction_error_Nm": self.solution.equality_error,
-            "timing_s": self.timing,
         }
+        if include_timing:
+            summary["timing_s"] = self.timing
+        return summary
 
 
 def mtg_columns() -> list[str]:
@@ -88,16 +94,17 @@ def _interleave(per_mtg: np.ndarray) -> np.ndarray:
     return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
 
 
-def activation_rates(time: np.ndarray, activations: np.ndarray, lowpass_hz: float | None = None) -> np.ndarray:
-    """da/dt (2, n, 14) in 1/s: second-order central differences (one-sided at the ends) of the
-    (optionally low-passed) activations."""
+def activation_rates(time: np.ndarray, activations: np.ndarray, lowpass_hz: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(a, da/dt), (2, n, 14) each, da/dt in 1/s: second-order central differences (one-sided at the
+    ends) of the activations, low-passed first when ``lowpass_hz`` is given (then a is the
+    low-passed activation too, so that the Eq. 9 inverse uses one consistent history)."""
     a = activations
     if lowpass_hz:
-        a = lowpass(a.transpose(1, 0, 2).reshape(time.size, -1), sample_rate(time), lowpass_hz).reshape(
-            time.size, 2, -1).transpose(1, 0, 2)
+        flat = a.transpose(1, 0, 2).reshape(time.size, -1)
+        a = lowpass(flat, sample_rate(time), lowpass_hz).reshape(time.size, 2, -1).transpose(1, 0, 2)
     if time.size < 3:
-        return np.zeros_like(a) if time.size < 2 else np.gradient(a, time, axis=1)
-    return np.gradient(a, time, axis=1, edge_order=2)
+        return a, (np.zeros_like(a) if time.size < 2 else np.gradient(a, time, axis=1))
+    return a, np.gradient(a, time, axis=1, edge_order=2)
 
 
 def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, qd: np.ndarray,
@@ -132,8 +139,8 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     solution = solve(problem, solver, **solver_settings)
     timing["solve_s"] = solution.solve_seconds
     start = _time.perf_counter()
-    rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
-    excitations = excitation_from_activation(solution.activations, rates, params.t_act, params.t_deact)
+    smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
+    excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
     timing["excitations_s"] = _time.perf_counter() - start
     return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
                                     excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
@@ -143,9 +150,10 @@ OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "ex
 
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
-                              header: Mapping[str, str] | None = None) -> list[Path]:
+                              header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
     """Write the six tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
-    each atomically; returns the paths."""
+    each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
+    out of ``summary.json`` (byte-identical files for identical inputs)."""
     from .atomic import atomic_write_text
     from .motion_io import write_storage
 
@@ -162,23 +170,38 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
                       result.residuals, "pelvis residuals: forces in N, moments in N*m"),
     }
-    paths = []
-    for stem in OUTPUT_STEMS:
-        labels, data, what = tables[stem]
-        path = out / f"{stem}.{fmt}"
-        write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
-                      header={**items, "contents": what, "solver": result.solution.solver})
-        paths.append(path)
-    summary_path = out / "summary.json"
-    atomic_write_text(summary_path, json.dumps({**result.summary(), "inputs": dict(items)}, indent=2) + "\n")
-    paths.append(summary_path)
-    return paths
+    # Write the whole set into a temporary folder beside the target, then move each file in: a
+    # failure anywhere leaves the target as it was (no partial set of results).
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        staged = []
+        for stem in OUTPUT_STEMS:
+            labels, data, what = tables[stem]
+            path = staging / f"{stem}.{fmt}"
+            write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
+                          header={**items, "contents": what, "solver": result.solution.solver})
+            staged.append(path)
+        summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
+        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
+        staged.append(staging / "summary.json")
+        out.mkdir(parents=True, exist_ok=True)
+        blocked = [str(out / path.name) for path in staged if (out / path.name).is_dir()]
+        if blocked:  # checked before moving anything, so that the set is replaced whole or not at all
+            raise LbmskError(f"{blocked[0]}: is a folder, cannot write an output file there")
+        for path in staged:
+            os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [out / path.name for path in staged]
 
 
-def generalized_forces_from_storage(storage, time: np.ndarray) -> np.ndarray:
-    """(n, 20) generalized forces at ``time`` from a stored inverse-dynamics result (lbmsk's or
-    OpenSim's: columns ``<coordinate>_moment`` / ``<coordinate>_force``), linearly interpolated.
-    The 14 joint columns are required; absent pelvis columns are zero (no residuals known)."""
+def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "none") -> np.ndarray:
+    """(n, 20) generalized forces at ``time`` from a stored inverse-dynamics result (columns
+    ``<coordinate>_moment`` / ``<coordinate>_force``), linearly interpolated. The 14 joint columns
+    are required; absent pelvis columns are zero (no residuals known). With ``profile="opensim"``
+    an OpenSim gait-model result maps as its motion does: ankle_eversion = -subtalar_angle (so its
+    moment is minus the subtalar moment), ankle_adduction (no counterpart) 0."""
     from .coordinates import COORDINATES
     from .errors import MotionFileError
 
@@ -186,16 +209,22 @@ def generalized_forces_from_storage(storage, time: np.ndarray) -> np.ndarray:
     out = np.zeros((time.size, len(COORDINATES)))
     missing = []
     for c in COORDINATES:
-        label = f"{c.name}_force" if c.translational else f"{c.name}_moment"
+        label, sign = (f"{c.name}_force" if c.translational else f"{c.name}_moment"), 1.0
+        if label not in columns and profile == "opensim" and c.joint == "ankle":
+            if c.dof == "AEI" and f"subtalar_angle_{c.side}_moment" in columns:
+                label, sign = f"subtalar_angle_{c.side}_moment", -1.0
+            elif c.dof == "AAA":
+                continue
         if label not in columns:
             if c.joint != "pelvis":
                 missing.append(label)
             continue
-        out[:, c.index] = np.interp(time, storage.time, storage.data[:, columns[label]])
+        out[:, c.index] = sign * np.interp(time, storage.time, storage.data[:, columns[label]])
     if missing:
-        raise MotionFileError(storage.path, f"missing joint torque column(s) {', '.join(missing)}")
-    span = storage.time[0] - 1e-9, storage.time[-1] + 1e-9
-    if time[0] < span[0] or time[-1] > span[1]:
+        raise MotionFileError(storage.path, f"missing joint torque column(s) {', '.join(missing)}"
+                                            + ("" if profile == "opensim" else " (--profile opensim maps OpenSim results)"))
+    slack = 0.5 * float(np.min(np.diff(storage.time))) if storage.time.size > 1 else 1e-9  # files print times rounded
+    if time[0] < storage.time[0] - slack or time[-1] > storage.time[-1] + slack:
         raise MotionFileError(storage.path, f"covers {storage.time[0]:g} to {storage.time[-1]:g} s, the motion "
                                             f"{time[0]:g} to {time[-1]:g} s (use --time-range)")
     return out

@@ -157,7 +157,7 @@ class Subject:
             raise SubjectError(f"{path}: subject file not found") from None
         except OSError as exc:
             raise SubjectError(f"{path}: cannot read subject file ({exc.strerror})") from None
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise SubjectError(f"{path}: not valid TOML ({exc})") from None
         table = document.get("subject", document)
         if not isinstance(table, Mapping):

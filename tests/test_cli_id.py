@@ -68,3 +68,43 @@ def test_missing_files_and_bad_options(tmp_path, capsys):
     assert main(["id", str(motion), *FLAGS, "-o", str(tmp_path / "id.txt")]) == 2
     assert "id.txt" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _subprocess_lbmsk(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "lbmsk", *map(str, args)], capture_output=True, text=True)
+
+
+def _motion_rows(n, rate=100.0):
+    return "\n".join(f"{k / rate:.4f}\t{1.0 + 0.01 * k}\t{2.0 + 0.02 * k}" for k in range(n))
+
+
+@pytest.mark.parametrize("case", ["three frames filtered", "nan cocontraction", "nan hip offset", "bad bytes subject",
+                                  "low-rate grf"])
+def test_no_traceback_on_hostile_input(tmp_path, case):
+    motion = _file(tmp_path, HEADER.format(rows=40) + "time\thip_flexion_r\tknee_angle_r\n" + _motion_rows(40) + "\n")
+    out = tmp_path / "out"
+    base = ["--sex", "female", "--age", "22", "--height", "1.65", "--mass", "60", "--missing", "zero"]
+    if case == "three frames filtered":
+        short = _file(tmp_path, HEADER.format(rows=3) + "time\thip_flexion_r\tknee_angle_r\n" + _motion_rows(3) + "\n", "short.mot")
+        args = ["id", short, *base, "-o", out / "id.sto"]
+    elif case == "nan cocontraction":
+        args = ["so", motion, *base, "--lowpass", "0", "--solver", "qp", "--cocontraction", "nan", "-o", out]
+    elif case == "nan hip offset":
+        args = ["id", motion, *base, "--source-hip-offset", "nan", "0", "0", "-o", out / "id.sto"]
+    elif case == "bad bytes subject":
+        subject = tmp_path / "s.toml"
+        subject.write_bytes(b'sex = "\xff\xfe"\n')
+        args = ["id", motion, "--subject", subject, "--missing", "zero", "-o", out / "id.sto"]
+    else:  # a 10 Hz force file cannot be low-passed at 6 Hz
+        grf = _file(tmp_path, "grf\nversion=1\ninDegrees=no\nendheader\ntime\tground_force_vx\tground_force_vy\tground_force_vz\n"
+                    + "\n".join(f"{k / 10:.2f}\t0\t300\t0" for k in range(10)) + "\n", "grf.mot")
+        args = ["id", motion, *base, "--grf", grf, "-o", out / "id.sto"]
+    result = _subprocess_lbmsk(*args)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("lbmsk: error")]
+    assert len(errors) == 1, result.stderr
+    assert not out.exists() or not any(out.iterdir())

@@ -70,6 +70,22 @@ def test_filter_leaves_slow_motion_nearly_unchanged(model):
     np.testing.assert_allclose(result.q, q, atol=2e-4)
 
 
+@pytest.mark.parametrize("rate", [60.0, 100.0, 1000.0])
+def test_filtered_derivatives_at_the_ends(rate):
+    """The documented accuracy of the default filter + quintic spline on a 1 Hz sine."""
+    from lbmsk.filtering import lowpass, spline_derivatives
+
+    t = np.arange(0, 3, 1 / rate)
+    w = 2 * math.pi
+    x = np.sin(w * t + 0.3)[:, None]
+    _, v, a = spline_derivatives(t, lowpass(x, rate, 6.0))
+    v_error = np.abs(v[:, 0] - w * np.cos(w * t + 0.3)) / w
+    a_error = np.abs(a[:, 0] + w * w * np.sin(w * t + 0.3)) / w**2
+    inner = slice(int(0.1 * rate), -int(0.1 * rate))
+    assert v_error.max() < 0.03 and a_error.max() < 0.25  # at the first and last frames
+    assert v_error[inner].max() < 0.003 and a_error[inner].max() < 0.03
+
+
 def _standing_pose(model):
     q = model.neutral()
     q[model.q_index["pelvis_ty"]] = 0.95

@@ -97,14 +97,14 @@ def test_weights_shift_load_between_mtgs(params):
 
 
 def test_rate_limits_respected_and_binding(params):
-    n = 120
-    time = np.linspace(0, 0.6, n)
+    n = 180
+    time = np.linspace(0, 0.9, n)
     rng = np.random.default_rng(5)
     theta = np.tile(rng.uniform(params.theta_min * 0.5, params.theta_max * 0.5), (n, 1))
     omega = np.zeros((n, 14))
     capacity = capacities(params, theta, omega)
     # torque steps: a sudden demand that Eq. 9 cannot follow
-    target = np.where((time > 0.2) & (time < 0.4), 0.8, 0.05)[:, None] * capacity[0]
+    target = np.where((time > 0.2) & (time < 0.7), 0.8, 0.05)[:, None] * capacity[0]
     limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
     free = solve(Problem(capacity, target), "exact").activations
     with warnings.catch_warnings():
@@ -118,6 +118,10 @@ def test_rate_limits_respected_and_binding(params):
     steps = np.diff(time)[None, :, None]
     assert np.any(free[:, 1:] > limits.rise_bound(free[:, :-1], steps) + 1e-3)  # the limits bind
     assert np.abs(limited.reserves).max() > 1.0  # reserves cover what the MTGs cannot reach in time
+    # ... but only after the step: activations catch up and hold the plateau (0.8 of capacity)
+    plateau = (time > 0.4) & (time < 0.55)
+    np.testing.assert_allclose(a[0, plateau], 0.8, atol=0.03)
+    assert np.abs(limited.reserves[plateau]).max() < 0.05 * np.abs(target[plateau]).max()
     np.testing.assert_allclose((a * capacity).sum(axis=0) + limited.reserves, target, atol=1e-9)
     assert limited.status == "solved"
 
@@ -127,7 +131,9 @@ def test_excitations_reproduce_activations(params):
     a = np.empty((2, time.size, 14))
     a[0] = 0.3 + 0.2 * np.sin(2 * np.pi * 2.0 * time)[:, None] * np.linspace(0.2, 1, 14)
     a[1] = 0.1 + 0.05 * np.cos(2 * np.pi * 1.0 * time)[:, None]
-    u = excitation_from_activation(a, activation_rates(time, a), params.t_act, params.t_deact)
+    smoothed, rates = activation_rates(time, a)
+    np.testing.assert_array_equal(smoothed, a)
+    u = excitation_from_activation(a, rates, params.t_act, params.t_deact)
 
     def excitation_at(t):  # linear between the frames
         k = min(max(np.searchsorted(time, t) - 1, 0), time.size - 2)
@@ -217,3 +223,46 @@ def test_real_gait2392_static_optimization(tmp_path):
     print("max reserves (N*m):", {k: round(v, 2) for k, v in summary["max_reserve_Nm"].items()})
     print("max |pelvis residual|:", {k: round(v, 1) for k, v in summary["max_abs_residual"].items()})
     assert exact.n_frames == 1500
+
+
+def test_cli_so_from_opensim_id_result(tmp_path):
+    folder = shared_data("opensim_gait2354_walk1")
+    out = tmp_path / "so"
+    code = main(["so", str(folder / "subject01_walk1_ik.mot"), "--torques", str(folder / "opensim_id_output.sto"),
+                 "--profile", "opensim", "--source-model", str(folder / "subject01_simbody.osim"),
+                 "--sex", "male", "--age", "25", "--height", "1.75", "--mass", "72.6", "--format", "csv", "-o", str(out)])
+    assert code == 0
+    reserves = read_storage(out / "reserves.csv")
+    assert reserves.time.size == 73 and np.all(np.isfinite(reserves.data))
+    assert np.all(reserves.column("ankle_adduction_r_reserve") == 0.0)  # no counterpart in OpenSim: torque 0
+
+
+def test_cli_so_torques_window_equals_id_window(tmp_path):
+    flags = ["--subject", str(EXAMPLE / "subject.toml"), "--time-range", "0.5", "1.5", "--format", "csv"]
+    id_file = tmp_path / "id.sto"
+    assert main(["id", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
+                 "--subject", str(EXAMPLE / "subject.toml"), "-o", str(id_file)]) == 0
+    assert main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), *flags, "-o", str(tmp_path / "a")]) == 0
+    assert main(["so", str(EXAMPLE / "squat.mot"), "--torques", str(id_file), *flags, "-o", str(tmp_path / "b")]) == 0
+    a, b = (read_storage(tmp_path / d / "activations.csv") for d in ("a", "b"))
+    np.testing.assert_allclose(a.time, b.time)
+    np.testing.assert_allclose(a.data, b.data, atol=1e-9)
+
+
+def test_cli_so_failure_leaves_no_partial_outputs(tmp_path, capsys):
+    out = tmp_path / "so"
+    (out / "passive_torques.sto").mkdir(parents=True)  # cannot be replaced by a file
+    code = main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
+                 "--subject", str(EXAMPLE / "subject.toml"), "-o", str(out)])
+    assert code == 2 and "error" in capsys.readouterr().err
+    leftovers = sorted(p.name for p in out.iterdir())
+    assert leftovers in (["passive_torques.sto"], ["activations.sto", "excitations.sto", "mtg_torques.sto", "passive_torques.sto"])
+    assert not list(tmp_path.glob(".so.*"))  # the staging folder is gone
+
+
+@pytest.mark.parametrize("flags, needle", [(["--reserve-weight", "10"], "--rate-limits"),
+                                          (["--torques", "x.sto"], "--torques")])
+def test_cli_so_rejects_ignored_options(tmp_path, capsys, flags, needle):
+    code = main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
+                 "--subject", str(EXAMPLE / "subject.toml"), *flags, "-o", str(tmp_path / "so")])
+    assert code == 2 and needle in capsys.readouterr().err

@@ -23,35 +23,22 @@ import time
 import warnings
 
 import numpy as np
+import osqp
 import qpsolvers
 import scipy.sparse as sp
 
 from .exact import solve_exact
-import osqp
-
-from .osqp_frames import CAPACITY_FLOOR, SOLVED, floored, fixed_and_free, objective_matrix, objective_values, separable_duals, solution_from_torques
+from .osqp_frames import (CAPACITY_FLOOR, SOLVED, fixed_and_free, floored, objective_matrix, objective_values,
+                          separable_duals, solution_from_torques)
 from .problem import Problem, RateLimits, Solution, SolverError, quiet_stdout
 
 DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 50000, "verbose": False}
 RATE_LIMITED_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 100000, "verbose": False}
 
 
-def _symmetric(upper_blocks: list[sp.csc_matrix]) -> sp.csc_matrix:
-    P = sp.block_diag(upper_blocks, format="csc")
-    return (P + sp.triu(P, 1).T).tocsc()  # qpsolvers takes the full symmetric matrix
-
-
 def _separable_start(problem: Problem) -> Solution:
     relaxed = Problem(problem.capacity, problem.target, problem.weights)
     return solve_exact(relaxed)
-
-
-def _solve(qp: qpsolvers.Problem, options: dict, n: int, start: np.ndarray):
-    with quiet_stdout():
-        solution = qpsolvers.solve_problem(qp, solver="osqp", initvals=start, **options)
-    if solution.x is None or not np.all(np.isfinite(solution.x)):
-        raise SolverError(f"OSQP did not solve the batched problem ({n} frames)")
-    return solution
 
 
 def solve_qp_batched(problem: Problem, **settings) -> Solution:
@@ -85,33 +72,30 @@ def solve_qp_batched(problem: Problem, **settings) -> Solution:
 
 
 def _rate_limit_rows(limits: RateLimits, n: int, m: int, stride: int) -> tuple[sp.csr_matrix, np.ndarray]:
-    """G x <= h, conservative linear forms of the Eq. 9 limits for every frame pair and MTG (the
-    MTG i of frame k is column stride k + i, the + MTGs first, then the - MTGs):
+    """G x <= h: conservative linear forms of the Eq. 9 limits for every frame pair and MTG (the
+    MTG i of frame k is column stride k + i, the + MTGs first, then the - MTGs). Both exact bounds
+    are non-convex in a_k (a_{k+1} <= g(a_k) with g convex, a_{k+1} >= h(a_k) with h concave), so
+    each is replaced by one of its tangents, which lies inside the feasible set:
 
-    - rise, a_{k+1} <= g(a_k) with g convex: below every tangent of g at the tangent points (the
-      minimum of tangents is a concave under-estimate of g, so the set stays convex);
-    - fall, a_{k+1} >= h(a_k) with h concave: above its tangent at 0, a_{k+1} >= (1 - 0.5 dt /
-      t_deact) a_k. That is the only tangent that lets a resting MTG stay at rest; it limits
-      deactivation to the rate Eq. 9 gives near a = 0, up to 4 times slower than at a = 1.
+    - rise: the tangent of g at a = 1, a_{k+1} <= a_k + dt (1 - a_k) / (2 t_act): the only tangent
+      that lets an MTG hold full activation; activation rises up to 4 times slower than Eq. 9
+      allows from rest;
+    - fall: the tangent of h at a = 0, a_{k+1} >= (1 - 0.5 dt / t_deact) a_k: the only tangent that
+      lets a resting MTG stay at rest; deactivation is up to 4 times slower than Eq. 9 allows at
+      full activation.
+    (Several tangents at once would intersect to something far stricter than either bound.)
     """
-    points = np.asarray(limits.tangent_points, dtype=float)
     dt = np.asarray(limits.dt, dtype=float)
-    k, i, t = (x.ravel() for x in np.meshgrid(np.arange(n - 1), np.arange(2 * m), np.arange(points.size), indexing="ij"))
-    a_t, step = points[t], dt[k]
-    # rise: a_{k+1} - g'(a_t) a_k <= g(a_t) - g'(a_t) a_t,  g(a) = a + dt (1 - a) / (t_act (0.5 + 1.5 a))
-    g, g_slope = limits.rise_bound(a_t, step), 1.0 - step / limits.t_act * 2.0 / (0.5 + 1.5 * a_t) ** 2
-    rise_rows = k.size
-    r = np.arange(rise_rows)
-    rise = sp.csr_matrix((np.concatenate([np.ones(rise_rows), -g_slope]), (np.concatenate([r, r]),
-                          np.concatenate([stride * (k + 1) + i, stride * k + i]))), shape=(rise_rows, stride * n))
-    # fall: -a_{k+1} + (1 - 0.5 dt / t_deact) a_k <= 0
-    kf, i_f = (x.ravel() for x in np.meshgrid(np.arange(n - 1), np.arange(2 * m), indexing="ij"))
-    fall_rows = kf.size
-    r = np.arange(fall_rows)
-    fall = sp.csr_matrix((np.concatenate([-np.ones(fall_rows), 1.0 - 0.5 * dt[kf] / limits.t_deact]),
-                          (np.concatenate([r, r]), np.concatenate([stride * (kf + 1) + i_f, stride * kf + i_f]))),
-                         shape=(fall_rows, stride * n))
-    return sp.vstack([rise, fall], format="csr"), np.concatenate([g - g_slope * a_t, np.zeros(fall_rows)])
+    k, i = (x.ravel() for x in np.meshgrid(np.arange(n - 1), np.arange(2 * m), indexing="ij"))
+    rows = k.size
+    r = np.arange(rows)
+    now, following = stride * k + i, stride * (k + 1) + i
+    rise_rate = dt[k] / (2.0 * limits.t_act)  # a_{k+1} - (1 - rise_rate) a_k <= rise_rate
+    fall_keep = 1.0 - 0.5 * dt[k] / limits.t_deact  # -a_{k+1} + fall_keep a_k <= 0
+    data = np.concatenate([np.ones(rows), -(1.0 - rise_rate), -np.ones(rows), fall_keep])
+    G = sp.csr_matrix((data, (np.concatenate([r, r, rows + r, rows + r]), np.concatenate([following, now, following, now]))),
+                      shape=(2 * rows, stride * n))
+    return G, np.concatenate([rise_rate, np.zeros(rows)])
 
 
 def _solve_rate_limited(problem: Problem, options: dict) -> Solution:

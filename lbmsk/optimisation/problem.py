@@ -48,13 +48,13 @@ class SolverError(SimulationError):
 class RateLimits:
     """Activation-rate limits between consecutive frames from Eq. 9 (Euler form):
     -a_k (0.5 + 1.5 a_k) / t_deact <= (a_{k+1} - a_k) / dt_k <= (1 - a_k) / (t_act (0.5 + 1.5 a_k)),
-    imposed through tangent lines (the rise bound at ``tangent_points``, the fall bound at 0): a
-    linear inner approximation, so every solution also meets the exact bounds."""
+    imposed through one tangent line each (the rise bound at a = 1, the fall bound at a = 0): a
+    linear inner approximation, so every solution also meets the exact bounds, at the price of
+    rates up to 4 times slower than Eq. 9 allows (see lbmsk.optimisation.batched)."""
 
     dt: np.ndarray  # s, (n - 1,)
     t_act: float  # s
     t_deact: float  # s
-    tangent_points: tuple[float, ...] = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0)
 
     def rise_bound(self, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """Largest a_{k+1} reachable from a_k = a (u = 1)."""
@@ -87,9 +87,9 @@ class Problem:
             raise LbmskError("static optimisation inputs contain NaN or inf")
         if np.any(capacity[0] < 0) or np.any(capacity[1] > 0):
             raise LbmskError("capacities must be >= 0 for the + MTGs and <= 0 for the - MTGs")
-        if np.any(weights <= 0) or not self.reserve_weight > 0:
+        if not np.all(np.isfinite(weights)) or np.any(weights <= 0) or not (np.isfinite(self.reserve_weight) and self.reserve_weight > 0):
             raise LbmskError("activation and reserve weights must be positive")
-        if np.any(np.abs(self.cocontraction) >= 2.0 * np.sqrt(weights[0] * weights[1])):
+        if not np.isfinite(self.cocontraction) or np.any(np.abs(self.cocontraction) >= 2.0 * np.sqrt(weights[0] * weights[1])):
             raise LbmskError(f"cocontraction weight {self.cocontraction:g} makes the problem non-convex "
                              "(need |c| < 2 sqrt(w+ w-))")
         if self.rate_limits is not None and np.asarray(self.rate_limits.dt).shape != (max(target.shape[0] - 1, 0),):

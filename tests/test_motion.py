@@ -1,0 +1,99 @@
+"""Coordinate mapping (lbmsk.motion): names, units, the OpenSim profile, pelvis re-referencing."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
+from lbmsk.model import build_model
+from lbmsk.motion import (GAIT2392_HIP_OFFSET_M, hip_offset_from_osim, motion_from_storage,
+                          pelvis_rotation_matrices, rereference_pelvis)
+from lbmsk.motion_io import Storage
+
+from conftest import shared_data
+
+
+@pytest.fixture(scope="module")
+def model(male):
+    return build_model(male)
+
+
+def _storage(names, data, in_degrees=True):
+    data = np.asarray(data, dtype=float)
+    return Storage(path=None, name="t", column_names=tuple(names), time=np.arange(data.shape[0]) * 0.01, data=data,
+                   in_degrees=in_degrees, header={}, source_labels=tuple(names))
+
+
+def test_degrees_converted_once_translations_untouched(model):
+    names = list(model.coordinate_names)
+    row = np.arange(20, dtype=float) + 1.0
+    motion = motion_from_storage(_storage(names, [row, row, row]), model)
+    np.testing.assert_allclose(motion.q[0, :3], row[:3])  # m stay m
+    np.testing.assert_allclose(motion.q[0, 3:], np.radians(row[3:]))
+
+
+def test_missing_unit_is_an_error_unless_given(model):
+    names = list(model.coordinate_names)
+    storage = _storage(names, np.zeros((3, 20)), in_degrees=None)
+    with pytest.raises(MotionFileError, match="--units"):
+        motion_from_storage(storage, model)
+    motion_from_storage(storage, model, in_degrees=False)
+
+
+def test_opensim_profile_maps_subtalar_and_ignores_extras(model):
+    names = [n for n in model.coordinate_names if not n.startswith(("ankle_eversion", "ankle_adduction"))]
+    names += ["subtalar_angle_r", "subtalar_angle_l", "mtp_angle_r", "lumbar_extension"]
+    data = np.zeros((3, len(names)))
+    data[:, names.index("subtalar_angle_r")] = 10.0  # degrees of inversion
+    with pytest.raises(CoordinateMappingError, match="ankle_eversion_r"):
+        motion_from_storage(_storage(names, data), model)
+    motion = motion_from_storage(_storage(names, data), model, profile="opensim", source_hip_offset=[0, 0, 0.08])
+    assert motion.q[0, model.q_index["ankle_eversion_r"]] == pytest.approx(-math.radians(10.0))
+    assert motion.q[0, model.q_index["ankle_adduction_r"]] == 0.0
+    assert any("mtp_angle_r" in note and "lumbar_extension" in note for note in motion.notes)
+
+
+def test_pelvis_rereferencing_aligns_hip_centres(model):
+    rng = np.random.default_rng(1)
+    q = np.zeros((5, 20))
+    q[:, :3] = rng.normal(size=(5, 3))
+    q[:, 3:6] = rng.uniform(-0.5, 0.5, (5, 3))
+    hip_source = np.array([-0.07, -0.066, 0.0835])
+    hip_ours = model.anthropometry.hip_joint_centre("r")
+    moved = rereference_pelvis(q, hip_source, hip_ours)
+    rotations = pelvis_rotation_matrices(q[:, 3], q[:, 4], q[:, 5])
+    mid_source = q[:, :3] + rotations @ np.array([hip_source[0], hip_source[1], 0.0])
+    q_ours = q.copy()
+    q_ours[:, :3] = moved
+    for k in range(5):  # the mid-point of our two hip joint centres, by forward kinematics
+        mid_ours = 0.5 * (model.frame_position("r_HJC", q_ours[k]) + model.frame_position("l_HJC", q_ours[k]))
+        np.testing.assert_allclose(mid_ours, mid_source[k], atol=1e-12)
+
+
+def test_pelvis_rotation_matches_the_model(model):
+    q = np.zeros(20)
+    q[3:6] = [0.3, -0.2, 0.4]
+    expected = model.frame_placement("pelvis", q).rotation
+    np.testing.assert_allclose(pelvis_rotation_matrices(*(np.array([v]) for v in q[3:6]))[0], expected, atol=1e-12)
+
+
+def test_hip_offset_from_osim_and_errors(tmp_path):
+    folder = shared_data("opensim_gait2354_walk1")
+    np.testing.assert_allclose(hip_offset_from_osim(folder / "subject01_simbody.osim"), [-0.0724376, -0.0677245, 0.0855522], atol=1e-6)
+    legacy = tmp_path / "old.osim"
+    legacy.write_text("<OpenSimDocument><Model><BodySet><objects><Body name='femur_r'><Joint><CustomJoint name='hip_r'>"
+                      "<parent_body>pelvis</parent_body><location_in_parent>-0.07 -0.066 0.083</location_in_parent>"
+                      "</CustomJoint></Joint></Body></objects></BodySet></Model></OpenSimDocument>")
+    np.testing.assert_allclose(hip_offset_from_osim(legacy), [-0.07, -0.066, 0.083])
+    broken = tmp_path / "broken.osim"
+    broken.write_text("<OpenSimDocument><Model>")
+    with pytest.raises(LbmskError, match="broken.osim"):
+        hip_offset_from_osim(broken)
+    assert GAIT2392_HIP_OFFSET_M[2] > 0
+
+
+def test_nonfinite_hip_offset_rejected(model):
+    storage = _storage(list(model.coordinate_names), np.zeros((3, 20)))
+    with pytest.raises(LbmskError, match="finite"):
+        motion_from_storage(storage, model, source_hip_offset=[float("nan"), 0, 0])
