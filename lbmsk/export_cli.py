@@ -1,0 +1,37 @@
+"""``lbmsk export-equations``: a subject's equations of motion as CasADi functions and C code."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .cli import EXIT_OK, add_subject_arguments, subject_from_args
+
+
+def _cmd_export_equations(args: argparse.Namespace) -> int:
+    from .export import export_equations
+    from .mtg import load_overrides, mtg_parameters
+    from .symbolic import require_casadi, symbolic_model
+
+    require_casadi()  # the one-line "install lbmsk[symbolic]" error before any other work
+    subject = subject_from_args(args)
+    params = mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
+    model = symbolic_model(subject, params)
+    result = export_equations(model, args.output, c_code=not args.no_c, compile=args.compile, compiler=args.cc)
+    names = ", ".join(f.name() for f in model.functions)
+    print(f"wrote {len(result.files)} files to {result.directory}: {names}"
+          + ("" if args.no_c else " (CasADi functions, C code and header)")
+          + (f"; compiled {result.library.name}" if result.library else ""))
+    return EXIT_OK
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("export-equations",
+                              help="write the subject's M(q), F(q, qd), inverse dynamics and MTG torque as CasADi functions and C code")
+    add_subject_arguments(p)
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
+    p.add_argument("--no-c", action="store_true", help="serialised CasADi functions and the manifest only (no C code)")
+    p.add_argument("--compile", action="store_true", help="also build liblbmsk_equations.so with the system C compiler")
+    p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed)")
+    p.set_defaults(func=_cmd_export_equations)
