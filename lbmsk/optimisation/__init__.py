@@ -5,8 +5,8 @@ a :class:`Solution`; one module per solver, as in qpsolvers:
 
 - ``exact`` (:mod:`.exact`): the closed form; the problem separates per DoF. Fast default and test oracle.
 - ``qp`` (:mod:`.osqp_frames`): one OSQP problem per frame, set up once and updated (warm start).
-- ``qp-batched`` (:mod:`.batched`): all frames in one block-diagonal sparse QP through qpsolvers;
-  the only one that takes the time-coupled activation-rate limits.
+- ``qp-batched`` (:mod:`.batched`): all frames in one block-diagonal sparse QP (OSQP); the only
+  one that takes the time-coupled activation-rate limits (then solved by Clarabel through qpsolvers).
 """
 
 from .problem import Problem, RateLimits, Solution, SolverError

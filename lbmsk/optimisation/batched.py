@@ -8,8 +8,13 @@ Both forms are warm-started from the closed-form solution of the problem without
 term and rate limits (:mod:`.exact`): one ADMM run over all frames has a single step size for
 frames of very different scale and needs thousands of iterations from zero (measured: 1,400 for
 2,000 gait-like frames). The first form is set up with OSQP directly, so that it can be given the
-duals of that solution too (:func:`~.osqp_frames.separable_duals`); the rate-limited form goes
-through qpsolvers (its Problem checks the matrices), which warm-starts the primal only.
+duals of that solution too (:func:`~.osqp_frames.separable_duals`).
+
+The rate-limited form goes through qpsolvers to Clarabel, an interior-point solver: the limits
+chain every frame to the next, and ADMM moves information about one frame per iteration, so OSQP
+needed tens of thousands of iterations (measured on the real gait trial at 1 kHz: 52 s and still
+inaccurate for 300 frames) where Clarabel takes some tens (2.8 s for all 1,500 frames, limits met
+to 1e-11).
 
 With rate limits (:class:`~lbmsk.optimisation.problem.RateLimits`) a torque within capacity may be
 out of reach, so the reserves become variables: x_k = [t+ (m), t- (m), r (m)], the torque balance
@@ -33,7 +38,7 @@ from .osqp_frames import (CAPACITY_FLOOR, SOLVED, fixed_and_free, floored, objec
 from .problem import Problem, RateLimits, Solution, SolverError, quiet_stdout
 
 DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 50000, "verbose": False}
-RATE_LIMITED_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 100000, "verbose": False}
+RATE_LIMITED_SETTINGS = {"verbose": False}  # Clarabel's defaults (gap and feasibility tolerances 1e-8)
 
 
 def _separable_start(problem: Problem) -> Solution:
@@ -122,17 +127,15 @@ def _solve_rate_limited(problem: Problem, options: dict) -> Solution:
     upper = np.concatenate([c_pos, np.zeros((n, m)), infinite], axis=1).ravel()
     G, h = _rate_limit_rows(problem.rate_limits, n, m, 3 * m)
     # The limits act on activations a = t / C: scale the torque columns.
-    G = (G @ sp.diags(np.concatenate([1.0 / c_floor[0], 1.0 / c_floor[1], np.ones((n, m))], axis=1).ravel())).tocsr()
-    guess = _separable_start(problem)
-    x0 = np.concatenate([guess.mtg_torques[0], guess.mtg_torques[1], guess.reserves], axis=1).ravel()
+    G = (G @ sp.diags(np.concatenate([1.0 / c_floor[0], 1.0 / c_floor[1], np.ones((n, m))], axis=1).ravel())).tocsc()
     qp = qpsolvers.Problem(P, np.zeros(3 * m * n), G, h, A, problem.target.ravel(), lower, upper)
     with quiet_stdout():
-        solution = qpsolvers.solve_problem(qp, solver="osqp", initvals=x0, **options)
+        solution = qpsolvers.solve_problem(qp, solver="clarabel", **options)
     if solution.x is None or not np.all(np.isfinite(solution.x)):
-        raise SolverError(f"OSQP did not solve the rate-limited problem ({n} frames)")
+        raise SolverError(f"Clarabel did not solve the rate-limited problem ({n} frames)")
     status = "solved" if solution.found else "inaccurate"
     if not solution.found:
-        warnings.warn("OSQP stopped before its tolerances on the rate-limited problem: the activations may not "
+        warnings.warn("Clarabel stopped before its tolerances on the rate-limited problem: the activations may not "
                       "be optimal", stacklevel=3)
     x = solution.x.reshape(n, 3, m)
     torques = np.stack([x[:, 0], x[:, 1]])
