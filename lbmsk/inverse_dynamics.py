@@ -174,33 +174,32 @@ def joint_placements(model: Model, q: np.ndarray, joints: Sequence[str]) -> dict
 def external_generalized_forces(model: Model, q: np.ndarray, wrenches: Sequence[ExternalWrench]) -> np.ndarray:
     """Q_ext (n, 20) = sum over loads of J_body(q)^T w: the generalized forces (N, N*m) that the
     external wrenches exert, from the world-frame joint axes a_i and origins p_i: a_i . (n0 - p_i x f)
-    for a rotation, a_i . f for a translation (w = force f and moment n0 about the ground origin)."""
+    for a rotation, a_i . f for a translation, with (f, n0) the sum of the wrenches (force, moment
+    about the ground origin) on the bodies beyond joint i."""
     _check_bodies(model, wrenches)
     n = q.shape[0]
-    total_force = {w.body: np.zeros((3, n)) for w in wrenches}
-    total_moment = {w.body: np.zeros((3, n)) for w in wrenches}
-    for w in wrenches:
-        total_force[w.body] += w.force.T
-        total_moment[w.body] += w.moment.T
-    # Every joint on the path from ground to a loaded body feels that body's load.
-    loaded_below = {}
     parent = {joint.child: joint.parent for joint in model.skeleton.joints}
-    for body in total_force:
-        link = body
+    # The wrench beyond each link: the loads on it and on every link below it, summed once.
+    force: dict[str, np.ndarray] = {}
+    moment: dict[str, np.ndarray] = {}
+    for w in wrenches:
+        link = w.body
         while link in parent:
-            loaded_below.setdefault(link, []).append(body)
+            force[link] = force.get(link, 0.0) + w.force.T
+            moment[link] = moment.get(link, 0.0) + w.moment.T
             link = parent[link]
     q_ext = np.zeros((n, model.nq))
-    for joint, columns, position in _walk(model, q, set(loaded_below)):
+    for joint, columns, position in _walk(model, q, set(force)):
         axis = np.asarray(joint.coordinate.axis, dtype=float)
-        world_axis = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # (3, n)
-        for body in loaded_below[joint.child]:
-            f = total_force[body]
-            if joint.coordinate.translational:
-                q_ext[:, joint.coordinate.index] += np.einsum("in,in->n", world_axis, f)
-            else:
-                moment_at_joint = total_moment[body] - np.cross(position, f, axis=0)
-                q_ext[:, joint.coordinate.index] += np.einsum("in,in->n", world_axis, moment_at_joint)
+        a = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # world axis (3, n)
+        f, n0 = force[joint.child], moment[joint.child]
+        if joint.coordinate.translational:
+            q_ext[:, joint.coordinate.index] = a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
+        else:  # a . (n0 - p x f) = a . n0 - f . (a x p)
+            p = position
+            a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
+            q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
+                                                - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
     return q_ext
 
 
