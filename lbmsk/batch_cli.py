@@ -1,0 +1,189 @@
+"""``lbmsk batch``: many trials in one command (see :mod:`lbmsk.batch`)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+EXIT_INTERRUPTED = 130
+_MANIFEST_SUFFIXES = (".csv", ".toml")
+_SHOWN_FAILURES = 5
+
+
+def register(subparsers) -> None:
+    from .cli import add_subject_arguments
+
+    p = subparsers.add_parser(
+        "batch", help="inverse dynamics (and static optimisation) of many trials: a manifest or a glob of motion files",
+        description="Run every trial of MANIFEST (a CSV or TOML file, one row per trial) or of a glob of motion "
+                    "files, in parallel, into OUTDIR/<trial>/, with OUTDIR/summary.csv listing each trial's status. "
+                    "The options below fill what the manifest leaves empty. Exit code 0: every trial ran; 1: some "
+                    "failed (see the summary); 2: bad input; 130: interrupted (run again with --resume).")
+    p.epilog = ("On a cluster: pip install 'lbmsk[cluster]' on every machine; 'dask scheduler --port 8786' on one, "
+                "'dask worker tcp://HOST:8786 --nworkers N --nthreads 1' on each compute machine, then "
+                "'lbmsk batch MANIFEST -o OUTDIR --scheduler tcp://HOST:8786'. The manifest's files and OUTDIR must be "
+                "on a file system that every machine sees at the same paths.")
+    p.add_argument("manifest", nargs="+", metavar="MANIFEST",
+                   help="a .csv or .toml manifest, or motion files / a quoted glob ('trials/*.mot') with one subject")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR")
+    p.add_argument("--steps", default="id", metavar="STEPS", help="'id' (default) or 'id,so'")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores; 0: in this process)")
+    engine.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="run on a Dask distributed cluster (pip install 'lbmsk[cluster]'; shared file system)")
+    p.add_argument("--resume", action="store_true", help="skip trials whose outputs are complete and match the inputs")
+    p.add_argument("--solver", choices=["exact", "qp", "qp-batched"], default="exact", help="static optimisation solver (default exact)")
+    p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
+    p.add_argument("--loads-pattern", metavar="PATTERN", help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' (beside the motion)")
+    p.add_argument("--grf-pattern", metavar="PATTERN", help="with a glob: each motion's force file, e.g. '{stem}_grf.mot'")
+    p.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes for force files (see lbmsk id --help)")
+    p.add_argument("--lowpass", type=float, metavar="HZ", help="low-pass cutoff (default 6; 0: off)")
+    p.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
+    p.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep")
+    p.add_argument("--profile", choices=["none", "opensim"], help="'opensim': map OpenSim gait-model coordinates")
+    p.add_argument("--missing", choices=["error", "zero"], help="what to do with absent coordinates")
+    p.add_argument("--units", choices=["deg", "rad"], help="angle unit when a file does not say")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motions (pelvis re-referencing)")
+    source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
+    add_subject_arguments(p, required=False)
+    p.set_defaults(func=_cmd_batch)
+
+
+def _defaults_from_args(args: argparse.Namespace) -> dict:
+    values = {
+        "subject": args.subject, "sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
+        "dominant": args.dominant, "workouts": args.workouts, "skin_temp": args.skin_temp,
+        "lowpass": args.lowpass, "profile": args.profile, "missing": args.missing, "units": args.units,
+        "grf_map": args.grf_map, "source_model": args.source_model,
+        "filter_loads": False if args.no_filter_loads else None,
+    }
+    if args.time_range:
+        values["t0"], values["t1"] = args.time_range
+    if args.source_hip_offset:
+        values["source_hip_offset"] = list(args.source_hip_offset)
+    return {key: (str(value) if isinstance(value, Path) else value) for key, value in values.items() if value is not None}
+
+
+def _trials(args: argparse.Namespace):
+    from glob import has_magic
+
+    from .batch import read_manifest, trials_from_glob
+    from .errors import LbmskError
+
+    names = args.manifest
+    defaults = _defaults_from_args(args)
+    single = names[0] if len(names) == 1 else None
+    if single is not None and not has_magic(single) and Path(single).suffix.lower() in _MANIFEST_SUFFIXES:
+        if args.loads_pattern or args.grf_pattern:
+            raise LbmskError("--loads-pattern and --grf-pattern apply to a glob of motion files; a manifest names its loads")
+        return read_manifest(single, defaults)
+    return trials_from_glob(names, defaults, loads_pattern=args.loads_pattern, grf_pattern=args.grf_pattern)
+
+
+class _Progress:
+    """One stderr line, rewritten: count, failures, rate and ETA (a terminal only)."""
+
+    def __init__(self, stream) -> None:
+        self.stream = stream
+        self.start = time.monotonic()
+        self.first: tuple[float, int] | None = None  # (time, trials computed) at the first computed trial
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done: int, total: int, failed: int, reused: int) -> None:
+        now = time.monotonic()
+        if done < total and now - self.last < 0.2:
+            return
+        self.last = now
+        computed = done - reused
+        if self.first is None and computed:
+            self.first = (now, computed)
+        # The rate since the first computed trial: worker start-up is not in it.
+        rate = 0.0
+        if self.first is not None and computed > self.first[1] and now > self.first[0]:
+            rate = (computed - self.first[1]) / (now - self.first[0])
+        eta = _duration((total - done) / rate) if rate else "?"
+        text = f"lbmsk: batch {done}/{total} trials"
+        if failed:
+            text += f", {failed} failed"
+        if reused:
+            text += f", {reused} already complete"
+        text += f", {rate:.2f} trials/s, ETA {eta}"
+        self.stream.write(f"\r{text}\x1b[K")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    seconds = round(seconds)
+    hours, rest = divmod(seconds, 3600)
+    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a job scheduler's stop, ``kill``) stops the batch as cleanly as Ctrl-C."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import STEPS, BatchInterrupted, run_batch
+    from .cli import EXIT_FAILURE, EXIT_OK
+    from .errors import LbmskError
+
+    steps = tuple(step.strip().lower() for step in args.steps.split(",") if step.strip())
+    if steps not in (("id",), ("id", "so")):
+        raise LbmskError(f"--steps must be 'id' or 'id,so' (steps: {', '.join(STEPS)}), got '{args.steps}'")
+    trials = _trials(args)
+    progress = _Progress(sys.stderr) if sys.stderr.isatty() else None
+    try:
+        with _sigterm_as_interrupt():
+            summary = run_batch(trials, args.output, steps=steps, solver=args.solver, fmt=args.format,
+                                workers=args.workers, resume=args.resume, scheduler=args.scheduler, progress=progress)
+    except BatchInterrupted as exc:
+        if progress is not None:
+            progress.close()
+        done = exc.summary.n_ok + exc.summary.n_failed
+        print(f"lbmsk: interrupted: {done} of {len(trials)} trials finished ({exc.summary.n_failed} failed), "
+              f"summary in {exc.summary.path}; run the same command with --resume to finish", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if progress is not None:
+        progress.close()
+    rate = (summary.n_ok + summary.n_failed - summary.n_reused) / summary.seconds if summary.seconds > 0 else 0.0
+    text = f"wrote {summary.n_ok - summary.n_reused} trials to {args.output}"
+    if summary.n_reused:
+        text += f" ({summary.n_reused} more were already complete)"
+    text += f"; {summary.n_failed} failed; {summary.seconds:.1f} s, {rate:.2f} trials/s; summary in {summary.path}"
+    print(text)
+    for result in summary.failed[:_SHOWN_FAILURES]:
+        print(f"lbmsk: error: trial {result.trial}: {result.error}", file=sys.stderr)
+    if summary.n_failed > _SHOWN_FAILURES:
+        print(f"lbmsk: error: ... and {summary.n_failed - _SHOWN_FAILURES} more failed trials (see {summary.path})", file=sys.stderr)
+    warned = [r for r in summary.results if r.warnings]
+    if warned:
+        print(f"lbmsk: warning: {len(warned)} trial(s) gave warnings (column 'warnings' of {summary.path}), "
+              f"e.g. {warned[0].trial}: {warned[0].warnings[0]}", file=sys.stderr)
+    return EXIT_FAILURE if summary.n_failed else EXIT_OK
