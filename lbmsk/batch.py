@@ -448,7 +448,7 @@ def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Tria
 
 
 def _read_toml_manifest(path: Path, text: str, base: Path, cli_defaults) -> list[Trial]:
-    from .subject import tomllib
+    from .resources import tomllib
 
     try:
         document = tomllib.loads(text)

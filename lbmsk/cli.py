@@ -232,16 +232,9 @@ COMMAND_MODULES = ("lbmsk.simulation_cli", "lbmsk.batch_cli", "lbmsk.export_cli"
 def _load_weights(path: Path | None):
     if path is None:
         return 1.0
-    from .subject import tomllib
+    from .resources import read_toml_table
 
-    try:
-        with open(path, "rb") as handle:
-            document = tomllib.load(handle)
-    except FileNotFoundError:
-        raise LbmskError(f"{path}: weights file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise LbmskError(f"{path}: not valid TOML ({exc})") from None
-    return document.get("weights", document)
+    return read_toml_table(path, "weights file", "weights")
 
 
 def _cmd_so(args: argparse.Namespace) -> int:

@@ -60,7 +60,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -70,13 +69,9 @@ import numpy as np
 
 from .coordinates import BY_NAME, JOINT_DOFS, JOINT_NAMES
 from .errors import DataFileError, SubjectRangeWarning
-from .resources import constants, parse_float, read_table
+from .resources import constants, parse_float, read_table, read_toml_table
 from .subject import Subject
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 DIRECTIONS = ("+", "-")
 DOF_CODES: tuple[str, ...] = tuple(d[0] for d in JOINT_DOFS)  # HFE HAA HIER KFE ADPF AEI AAA
@@ -404,21 +399,9 @@ def load_overrides(path: str | Path) -> dict[str, Any]:
 
     The result is checked (unknown keys or selectors raise :class:`DataFileError`) and can be
     passed to :func:`mtg_parameters`."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            document = tomllib.load(handle)
-    except FileNotFoundError:
-        raise DataFileError(f"{path}: MTG override file not found") from None
-    except OSError as exc:
-        raise DataFileError(f"{path}: cannot read MTG override file ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{path}: not valid TOML ({exc})") from None
-    table = document.get("mtg", document)
-    if not isinstance(table, Mapping):
-        raise DataFileError(f"{path}: 'mtg' must be a table")
+    table = read_toml_table(path, "MTG override file", "mtg", DataFileError)
     _parse_overrides(table, str(path))  # fail early, naming the file
-    return dict(table)
+    return table
 
 
 def _prov_keys(field: str, mask: np.ndarray) -> list[str]:

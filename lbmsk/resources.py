@@ -8,9 +8,17 @@ from __future__ import annotations
 
 import csv
 import functools
+import sys
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
-from .errors import DataFileError
+from .errors import DataFileError, LbmskError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -57,3 +65,23 @@ def parse_float(row: dict[str, str], column: str, table: str) -> float:
 def constants() -> dict[str, float]:
     """The scalar model constants of ``data/constants.csv`` by name (SI units, see its unit column)."""
     return {row["name"]: parse_float(row, "value", "constants.csv") for row in read_table("constants.csv")}
+
+
+def read_toml_table(path: str | Path, what: str, table: str | None = None,
+                    error: type[LbmskError] = LbmskError) -> dict[str, Any]:
+    """A TOML file's ``[table]`` (or its top level when it has none) as a dict; every failure is
+    ``error`` with a one-line message naming the file and ``what`` it is (e.g. "subject file")."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            document = tomllib.load(handle)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
+    found = document.get(table, document) if table else document
+    if not isinstance(found, Mapping):
+        raise error(f"{path}: '{table}' must be a table")
+    return dict(found)

@@ -7,19 +7,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from .errors import SubjectError, SubjectRangeWarning
-from .resources import parse_float, read_table
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from .resources import parse_float, read_table, read_toml_table
 
 SEXES = ("male", "female")
 DOMINANT_SIDES = ("right", "left", "unknown")
@@ -149,19 +143,7 @@ class Subject:
     @classmethod
     def from_toml(cls, path: str | Path) -> Subject:
         """A subject from a TOML file: the fields at top level or in a ``[subject]`` table."""
-        path = Path(path)
-        try:
-            with open(path, "rb") as handle:
-                document = tomllib.load(handle)
-        except FileNotFoundError:
-            raise SubjectError(f"{path}: subject file not found") from None
-        except OSError as exc:
-            raise SubjectError(f"{path}: cannot read subject file ({exc.strerror})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise SubjectError(f"{path}: not valid TOML ({exc})") from None
-        table = document.get("subject", document)
-        if not isinstance(table, Mapping):
-            raise SubjectError(f"{path}: 'subject' must be a table")
+        table = read_toml_table(path, "subject file", "subject", SubjectError)
         return cls.from_mapping(table, source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
