@@ -85,3 +85,23 @@ class _nullcontext:
 
     def __exit__(self, *exc):
         return False
+
+
+def test_top_level_library_api(tmp_path):
+    import numpy as np
+
+    import lbmsk
+
+    from conftest import REPO
+
+    example = REPO / "data" / "examples"
+    model = lbmsk.build_model(lbmsk.Subject.from_toml(example / "subject.toml"))
+    result = lbmsk.inverse_dynamics(model, example / "squat.mot", example / "squat_loads.xml", lowpass=6.0)
+    assert result.generalized_forces.shape == (201, 20) and result.names[9] == "knee_angle_r"
+    from lbmsk.mtg import mtg_parameters
+
+    so = lbmsk.static_optimization(mtg_parameters(model.subject), result.time, result.q, result.qd, result.generalized_forces)
+    assert so.activations.shape == (2, 201, 14) and np.all(so.activations <= 1)
+    from lbmsk.inverse_dynamics import rnea_frames  # the module stays importable
+
+    assert callable(rnea_frames)
