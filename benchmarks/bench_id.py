@@ -36,12 +36,10 @@ from __future__ import annotations
 
 import argparse
 import gc
-import importlib.util
 import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -57,6 +55,7 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 import pinocchio as pin
 
+from _opensim import opensim_interpreter, run_opensim_worker
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.examples import FORCE_XML, LOADS_XML
@@ -329,33 +328,15 @@ json.dump({"version": osim.__version__, "load_s": load, "run_s": run, "output_ro
 """
 
 
-def opensim_interpreter(requested: str | None) -> tuple[str | None, str]:
-    """(interpreter path or None, why): the requested one, else this one if it can import opensim."""
-    if requested:
-        return requested, "--opensim-python"
-    if importlib.util.find_spec("opensim") is not None:
-        return sys.executable, "this interpreter"
-    return None, ("opensim is not importable here; pass --opensim-python PATH "
-                  "(e.g. /tmp/opensim-venv/bin/python, see benchmarks/README.md)")
-
-
 def bench_opensim(folder: Path, n_frames: int, repeats: int, python: str) -> dict:
     motion, xml = write_gait2354_trial(folder, n_frames)
     results_dir = folder / "opensim_results"
     results_dir.mkdir(exist_ok=True)
-    spec_path, out_path = folder / "opensim_spec.json", folder / "opensim_times.json"
+    out_path = folder / "opensim_times.json"
     spec = {"model": str(GAIT2354_MODEL), "coordinates": str(motion), "external_loads": str(xml),
             "lowpass_hz": LOWPASS_HZ, "t0": 0.0, "t1": (n_frames - 1) / RATE_HZ, "repeats": repeats,
             "results_dir": str(results_dir), "output": "gait2354_bench_id.sto", "out": str(out_path)}
-    spec_path.write_text(json.dumps(spec), encoding="utf-8")
-    log_path = folder / "opensim_stdout.log"
-    with open(log_path, "w", encoding="utf-8") as log:
-        done = subprocess.run([python, "-c", OPENSIM_WORKER, str(spec_path)], check=False, cwd=folder,
-                              stdout=log, stderr=subprocess.STDOUT)
-    if done.returncode != 0 or not out_path.exists():
-        tail = log_path.read_text(encoding="utf-8", errors="replace").splitlines()[-15:]
-        raise RuntimeError(f"OpenSim worker failed (exit {done.returncode}):\n  " + "\n  ".join(tail))
-    times = json.loads(out_path.read_text(encoding="utf-8"))
+    times = run_opensim_worker(python, OPENSIM_WORKER, spec, folder)
     return {
         "interpreter": python, "version": times["version"], "model": str(GAIT2354_MODEL), "dof": 23,
         "frames": n_frames, "repeats": repeats, "output_rows": times["output_rows"],

@@ -46,13 +46,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
-import importlib.util
 import json
 import math
 import os
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -69,6 +67,7 @@ import numpy as np
 import osqp
 import qpsolvers
 
+from _opensim import opensim_interpreter, run_opensim_worker
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.coordinates import JOINT_SLICE, N_COORDINATES
@@ -311,20 +310,6 @@ json.dump({"version": osim.__version__, "construct_s": construct, "run_s": run, 
 """
 
 
-def opensim_interpreter(requested: str | None) -> tuple[str | None, str]:
-    """(interpreter path or None, why): the requested one, else this one if it can import opensim,
-    else /tmp/opensim-venv/bin/python if present (see benchmarks/README.md)."""
-    if requested:
-        return requested, "--opensim-python"
-    if importlib.util.find_spec("opensim") is not None:
-        return sys.executable, "this interpreter"
-    fallback = Path("/tmp/opensim-venv/bin/python")
-    if fallback.exists():
-        return str(fallback), "/tmp/opensim-venv (default)"
-    return None, ("opensim is not importable here; pass --opensim-python PATH "
-                  "(e.g. /tmp/opensim-venv/bin/python, see benchmarks/README.md)")
-
-
 def prepare_opensim_folder(folder: Path) -> Path:
     """Copy the shared files into ``folder`` (a temporary folder, never the repository) and fix the
     setup's model file name; returns the setup's path."""
@@ -345,18 +330,10 @@ def bench_opensim(folder: Path, repeats: int, python: str) -> dict:
     setup = prepare_opensim_folder(folder)
     results_dir = folder / "results"
     results_dir.mkdir(exist_ok=True)
-    spec_path, out_path = folder / "opensim_spec.json", folder / "opensim_times.json"
+    out_path = folder / "opensim_times.json"
     spec = {"setup": str(setup), "results_dir": str(results_dir), "repeats": repeats, "out": str(out_path),
             "activation": "subject01_StaticOptimization_activation.sto"}
-    spec_path.write_text(json.dumps(spec), encoding="utf-8")
-    log_path = folder / "opensim_stdout.log"
-    with open(log_path, "w", encoding="utf-8") as log:
-        done = subprocess.run([python, "-c", OPENSIM_WORKER, str(spec_path)], check=False, cwd=folder,
-                              stdout=log, stderr=subprocess.STDOUT)
-    if done.returncode != 0 or not out_path.exists():
-        tail = log_path.read_text(encoding="utf-8", errors="replace").splitlines()[-15:]
-        raise RuntimeError(f"OpenSim worker failed (exit {done.returncode}):\n  " + "\n  ".join(tail))
-    times = json.loads(out_path.read_text(encoding="utf-8"))
+    times = run_opensim_worker(python, OPENSIM_WORKER, spec, folder)
     rows = times["output_rows"]
     result = {"interpreter": python, "version": times["version"], "model": GAIT_MODEL, "muscles": times["muscles"],
               "actuators": times["actuators"], "frames": rows, "output_columns": times["output_columns"],

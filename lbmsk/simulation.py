@@ -437,23 +437,8 @@ def _k_lerp(times, values, slopes, t, out):  # pragma: no cover - compiled
 
 def _k_lerp_table(times, table, t, out):  # pragma: no cover - compiled
     # _k_lerp with values and slopes side by side in one (n, 2w) table (one argument fewer).
-    n, w = times.size, out.size
-    if n == 1 or t <= times[0]:
-        out[:] = table[0, :w]
-        return
-    if t >= times[n - 1]:
-        out[:] = table[n - 1, :w]
-        return
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if times[mid] <= t:
-            lo = mid
-        else:
-            hi = mid
-    dt = t - times[lo]
-    for k in range(w):
-        out[k] = table[lo, k] + dt * table[lo, w + k]
+    w = out.size
+    _k_lerp(times, table[:, :w], table[:, w:], t, out)
 
 
 def _k_free_state_terms(x, t, times, table, inputs, coef, tau, out):  # pragma: no cover - compiled

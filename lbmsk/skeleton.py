@@ -14,7 +14,7 @@ import numpy as np
 
 from .anthropometry import Anthropometry
 from .coordinates import COORDINATES, SIDES, Coordinate
-from .resources import parse_float, read_table
+from .resources import constants, parse_float, read_table
 
 GROUND = "ground"
 # Pelvis DoFs have no range in Table 4; these bounds only satisfy URDF (dynamics never clip).
@@ -70,14 +70,8 @@ def _ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
     return out
 
 
-def _limb_links(coord: Coordinate, segment_names: dict[str, str]) -> str:
-    return segment_names.get(coord.name, f"{coord.name}_link")
-
-
 def build_skeleton(anthro: Anthropometry) -> Skeleton:
     """The kinematic tree of a subject."""
-    from .resources import constants
-
     ranges = _ranges(anthro.subject.sex)
     segments = anthro.segments
     zero3 = np.zeros(3)
@@ -92,7 +86,7 @@ def build_skeleton(anthro: Anthropometry) -> Skeleton:
     previous_link = GROUND
     previous_joint = None
     for coord in COORDINATES:
-        child = _limb_links(coord, carrier)
+        child = carrier.get(coord.name, f"{coord.name}_link")
         starts_joint = previous_joint is None or coord.joint != previous_joint.joint or coord.side != previous_joint.side
         if starts_joint:
             if coord.joint == "pelvis":

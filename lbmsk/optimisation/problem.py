@@ -115,11 +115,6 @@ class Problem:
         """The torque beyond capacity, tau - clip(tau, C-, C+) (n, m) N*m: the reserves without rate limits."""
         return self.target - np.clip(self.target, self.capacity[1], self.capacity[0])
 
-    def activation_cost(self, activations: np.ndarray) -> np.ndarray:
-        """Per-frame sum of w a^2 + c a+ a- (n,)."""
-        w = self.weights[:, None, :]
-        return (w * activations**2).sum(axis=(0, 2)) + self.cocontraction * (activations[0] * activations[1]).sum(axis=1)
-
 
 @dataclasses.dataclass
 class Solution:
