@@ -59,9 +59,9 @@ from _opensim import opensim_interpreter, run_opensim_worker
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.examples import FORCE_XML, LOADS_XML
-from lbmsk.external_loads import read_external_loads
-from lbmsk.filtering import lowpass, sample_rate, spline_derivatives
-from lbmsk.inverse_dynamics import (
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.dynamics.filtering import lowpass, sample_rate, spline_derivatives
+from lbmsk.dynamics.inverse import (
     DEFAULT_FILTER_ORDER,
     InverseDynamicsResult,
     inverse_dynamics,
@@ -69,9 +69,9 @@ from lbmsk.inverse_dynamics import (
     wrenches_from_external_forces,
     write_inverse_dynamics,
 )
-from lbmsk.model import Model, build_model
-from lbmsk.motion import motion_from_storage
-from lbmsk.motion_io import read_storage, write_storage
+from lbmsk.model.multibody import Model, build_model
+from lbmsk.io.motion import motion_from_storage
+from lbmsk.io.storage import read_storage, write_storage
 
 RATE_HZ = 1000.0
 LOWPASS_HZ = 6.0

@@ -1,4 +1,4 @@
-"""Real-time factor of forward simulation (lbmsk.simulation) against an ABA-only baseline.
+"""Real-time factor of forward simulation (lbmsk.dynamics.forward) against an ABA-only baseline.
 
 Scenario: the excitation-driven model (20 free coordinates, 28 MTGs with Eq. 9 activation states,
 passive torques on) of a male subject (25 y, 1.80 m, 80 kg), no contact (free flight), excitations
@@ -39,10 +39,10 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lbmsk import Subject
-from lbmsk import simulation as S
+from lbmsk.dynamics import forward as S
 from lbmsk._version import __version__
-from lbmsk.model import build_model
-from lbmsk.mtg import mtg_parameters
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import mtg_parameters
 
 
 def best(func, repeats: int) -> tuple[float, object]:

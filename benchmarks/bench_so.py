@@ -6,11 +6,11 @@ Two sets of frames, each a :class:`lbmsk.optimisation.Problem` of ``--frames`` f
 (28 MTGs):
 
 - ``synthetic``: random joint angles within the range of motion (``params.theta_min`` ..
-  ``theta_max``), velocities uniform in +-3 rad/s, capacities from :func:`lbmsk.mtg.capacities`,
+  ``theta_max``), velocities uniform in +-3 rad/s, capacities from :func:`lbmsk.muscle.mtg.capacities`,
   and target torques on a random side of every DoF: 90 % at 0-100 % of that side's capacity, 10 %
   at 100-150 % (beyond capacity: a reserve). Frames have no time order.
 - ``gait``: the real walking trial of ``/work/shared/data/opensim_gait2392_so`` (Gait2392
-  tutorial, 1500 frames at 1 kHz) through :func:`lbmsk.inverse_dynamics.inverse_dynamics`
+  tutorial, 1500 frames at 1 kHz) through :func:`lbmsk.dynamics.inverse.inverse_dynamics`
   (``profile="opensim"``, 6 Hz), its 1500 frames tiled up to ``--frames`` (there are seams where
   a copy starts again). Skipped with a message when that folder is absent; the data are read in
   place (no licence: never copy them into the repository).
@@ -23,7 +23,7 @@ Measured (wall clock, ``time.perf_counter``, best of N; ``Solution.solve_seconds
 - For information: qp-batched on the first 1000, 2500 and 5000 frames (one run each), to show
   how its cost grows with the batch; qp and qp-batched with ``cocontraction=0.5`` (no closed form, so the warm start
   from exact's solution is no longer the answer), one repeat.
-- the whole :func:`lbmsk.static_optimization.static_optimization` call with the exact solver
+- the whole :func:`lbmsk.optimisation.static.static_optimization` call with the exact solver
   (capacities, passive torques, solve, excitation back-solve), with its own timing breakdown.
 - the rate-limited qp-batched (``rate_limits=True``) on the first ``--rate-limited-frames``
   (default 500) frames of the real trial (contiguous, no seam), once, with OSQP's iteration count.
@@ -70,12 +70,12 @@ import qpsolvers
 from _opensim import opensim_interpreter, run_opensim_worker
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
-from lbmsk.coordinates import JOINT_SLICE, N_COORDINATES
-from lbmsk.inverse_dynamics import inverse_dynamics
-from lbmsk.model import build_model
-from lbmsk.mtg import MTGParameters, capacities, mtg_parameters, passive_torque
+from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
+from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import MTGParameters, capacities, mtg_parameters, passive_torque
 from lbmsk.optimisation import Problem, Solution, solve
-from lbmsk.static_optimization import static_optimization
+from lbmsk.optimisation.static import static_optimization
 
 SOLVER_NAMES = ("exact", "qp-batched", "qp")
 TARGET_FRAMES_PER_S = {"exact": 200_000, "qp-batched": 20_000, "qp": 2_000}
@@ -347,7 +347,7 @@ def bench_opensim(folder: Path, repeats: int, python: str) -> dict:
 def compare_with_reference(path: Path) -> dict | str:
     """Max |difference| of this run's activations from the shipped OpenSim output (same setup)."""
     from lbmsk.errors import LbmskError
-    from lbmsk.motion_io import read_storage
+    from lbmsk.io.storage import read_storage
 
     try:
         ours, ref = read_storage(path, in_degrees=False), read_storage(GAIT_DIR / GAIT_REFERENCE_ACTIVATION, in_degrees=False)

@@ -1,5 +1,5 @@
 """A short activation-driven tracking problem in the form of the paper's NMPC (Eqs. 15-16), solved
-with CasADi's IPOPT on lbmsk's symbolic equations (:mod:`lbmsk.symbolic`).
+with CasADi's IPOPT on lbmsk's symbolic equations (:mod:`lbmsk.dynamics.symbolic`).
 
 Setting: the model hangs from a fixed pelvis (the 6 pelvis coordinates held at 0: the pelvis
 rows of Eq. 10 are the fixture's reaction and drop out); the 14 joints are driven by the 28 MTGs
@@ -38,10 +38,10 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 
 from lbmsk import Subject
-from lbmsk.coordinates import JOINT_NAMES
-from lbmsk.model import build_model
-from lbmsk.mtg import mtg_parameters
-from lbmsk.symbolic import require_casadi, symbolic_model
+from lbmsk.model.coordinates import JOINT_NAMES
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import mtg_parameters
+from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
 
 # Joint -> swing amplitude A (rad) of the reference; the other joints track 0.
 DEFAULT_TRACKED = {"hip_flexion_r": 0.5, "knee_angle_r": -0.8, "ankle_angle_r": 0.2}

@@ -1,5 +1,5 @@
 import sys
 
-from .cli import main
+from lbmsk.cli.main import main
 
 sys.exit(main())

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .filtering import spline_derivatives
-from .model import Model, build_model
-from .subject import Subject
+from lbmsk.dynamics.filtering import spline_derivatives
+from lbmsk.model.multibody import Model, build_model
+from lbmsk.model.subject import Subject
 
 EXAMPLE_SUBJECT = Subject("male", 24.0, 1.80, 78.0, dominant="right")
 SQUAT_DURATION_S = 2.0
@@ -114,8 +114,8 @@ FORCE_XML = """\t\t\t<ExternalForce name="{name}">
 
 def write_squat_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
     """Write subject.toml, squat.mot (degrees), squat_grf.mot and squat_loads.xml into ``out_dir``."""
-    from .atomic import atomic_write_text
-    from .motion_io import write_storage
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.io.storage import write_storage
 
     out = Path(out_dir)
     model = build_model(subject)

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import DataFileError, LbmskError
+from lbmsk.errors import DataFileError, LbmskError
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -21,7 +21,7 @@ import pytest
 
 import lbmsk
 from lbmsk import Subject
-from lbmsk.batch import (
+from lbmsk.batch.run import (
     MARKER_NAME,
     STAGING_NAME,
     SUMMARY_COLUMNS,
@@ -35,7 +35,7 @@ from lbmsk.batch import (
     run_trial,
     trials_from_glob,
 )
-from lbmsk.cli import main
+from lbmsk.cli.main import main
 from lbmsk.errors import LbmskError
 from lbmsk.examples import write_squat_example
 

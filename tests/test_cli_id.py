@@ -2,7 +2,7 @@
 
 import pytest
 
-from lbmsk.cli import main
+from lbmsk.cli.main import main
 
 FLAGS = ["--sex", "female", "--age", "22", "--height", "1.65", "--mass", "60", "--missing", "zero"]
 HEADER = "trial\nversion=1\nnRows={rows}\nnColumns=3\ninDegrees=yes\nendheader\n"

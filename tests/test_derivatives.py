@@ -1,4 +1,4 @@
-"""lbmsk.derivatives: Pinocchio's analytic ID/FD derivatives and the closed-form MTG derivatives
+"""lbmsk.dynamics.derivatives: Pinocchio's analytic ID/FD derivatives and the closed-form MTG derivatives
 against central finite differences, to 1e-6 relative: |J - J_fd| <= 1e-6 max(|J|, 1) entry by entry.
 
 Steps: the rigid-body Jacobians use the fourth-order central stencil with h = 1e-3 max(|x|, 1)
@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lbmsk.derivatives import (
+from lbmsk.dynamics.derivatives import (
     aba_derivatives,
     forward_dynamics_state_jacobian,
     mtg_torque_derivatives,
@@ -23,8 +23,8 @@ from lbmsk.derivatives import (
     torque_angle_derivative,
     torque_velocity_derivative,
 )
-from lbmsk.model import build_model
-from lbmsk.mtg import capacities, joint_torque, mtg_parameters, passive_torque, torque_angle, torque_velocity
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import capacities, joint_torque, mtg_parameters, passive_torque, torque_angle, torque_velocity
 
 H = 1e-5  # second-order stencil (MTG)
 H4 = 1e-3  # fourth-order stencil (rigid-body dynamics)

@@ -1,4 +1,4 @@
-"""The virtual dynamometer (lbmsk.dynamometer): forward-simulated isometric and isokinetic tests
+"""The virtual dynamometer (lbmsk.dynamics.dynamometer): forward-simulated isometric and isokinetic tests
 against the direct MTG evaluation."""
 
 from __future__ import annotations
@@ -8,12 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from lbmsk import dynamometer as D
-from lbmsk.cli import main
-from lbmsk.coordinates import JOINT_NAMES
+from lbmsk.dynamics import dynamometer as D
+from lbmsk.cli.main import main
+from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import LbmskError
-from lbmsk.model import build_model
-from lbmsk.mtg import capacities, mtg_parameters, optimum_angle, passive_torque
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import capacities, mtg_parameters, optimum_angle, passive_torque
 
 
 @pytest.fixture(scope="module")

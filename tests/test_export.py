@@ -1,4 +1,4 @@
-"""lbmsk.export and ``lbmsk export-equations``: serialised functions, generated C code that
+"""lbmsk.dynamics.export and ``lbmsk export-equations``: serialised functions, generated C code that
 compiles with the system compiler and, called through ctypes, returns the same values; the header
 names every input and output; bad input writes nothing."""
 
@@ -15,9 +15,9 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
-from lbmsk.cli import main
+from lbmsk.cli.main import main
 from lbmsk.errors import LbmskError
-from lbmsk.export import (
+from lbmsk.dynamics.export import (
     C_BASENAME,
     LIBRARY_NAME,
     CompiledEquations,
@@ -26,9 +26,9 @@ from lbmsk.export import (
     find_compiler,
     load_functions,
 )
-from lbmsk.model import build_model
-from lbmsk.mtg import joint_torque, mtg_parameters
-from lbmsk.symbolic import FUNCTION_SPECS, symbolic_model
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import joint_torque, mtg_parameters
+from lbmsk.dynamics.symbolic import FUNCTION_SPECS, symbolic_model
 
 SUBJECT_FLAGS = ["--sex", "female", "--age", "30", "--height", "1.68", "--mass", "62"]
 CASADI_FILES = [f"{spec.name}.casadi" for spec in FUNCTION_SPECS]

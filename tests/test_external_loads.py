@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning, MotionFileError
-from lbmsk.external_loads import (
+from lbmsk.io.external_loads import (
     default_grf_mapping,
     external_forces_from_storage,
     model_body,
     parse_grf_map,
     read_external_loads,
 )
-from lbmsk.motion_io import Storage, read_storage, write_storage
+from lbmsk.io.storage import Storage, read_storage, write_storage
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAIT2354 = SHARED / "opensim_gait2354_walk1"

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from lbmsk.cli import main
-from lbmsk.coordinates import COORDINATES
-from lbmsk.inverse_dynamics import inverse_dynamics, joint_placements, rnea_frames
-from lbmsk.model import build_model
-from lbmsk.motion import Motion
-from lbmsk.motion_io import read_storage, write_storage
+from lbmsk.cli.main import main
+from lbmsk.model.coordinates import COORDINATES
+from lbmsk.dynamics.inverse import inverse_dynamics, joint_placements, rnea_frames
+from lbmsk.model.multibody import build_model
+from lbmsk.io.motion import Motion
+from lbmsk.io.storage import read_storage, write_storage
 
 from conftest import REPO, shared_data
 
@@ -73,7 +73,7 @@ def test_filter_leaves_slow_motion_nearly_unchanged(model):
 @pytest.mark.parametrize("rate", [60.0, 100.0, 1000.0])
 def test_filtered_derivatives_at_the_ends(rate):
     """The documented accuracy of the default filter + quintic spline on a 1 Hz sine."""
-    from lbmsk.filtering import lowpass, spline_derivatives
+    from lbmsk.dynamics.filtering import lowpass, spline_derivatives
 
     t = np.arange(0, 3, 1 / rate)
     w = 2 * math.pi
@@ -151,7 +151,7 @@ def test_external_wrench_equals_jacobian_transpose(model):
     """The fext path against an independent computation: tau = rnea - J^T w (world jacobian)."""
     import pinocchio as pin
 
-    from lbmsk.inverse_dynamics import ExternalWrench
+    from lbmsk.dynamics.inverse import ExternalWrench
 
     rng = np.random.default_rng(4)
     n = 5
@@ -169,7 +169,7 @@ def test_external_wrench_equals_jacobian_transpose(model):
 
 def test_parallel_and_fext_methods_agree(model):
     """rneaInParallel + J^T w against the per-frame loop with Pinocchio's external-force argument."""
-    from lbmsk.inverse_dynamics import ExternalWrench
+    from lbmsk.dynamics.inverse import ExternalWrench
 
     rng = np.random.default_rng(8)
     n = 300
@@ -189,8 +189,18 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
     from lbmsk.examples import write_squat_example
 
     write_squat_example(tmp_path)
-    for name in ("subject.toml", "squat.mot", "squat_grf.mot", "squat_loads.xml"):
+    for name in ("subject.toml", "squat_loads.xml"):
         assert filecmp.cmp(tmp_path / name, REPO / "data" / "examples" / name, shallow=False), name
+    # The tables to 1e-12 relative, not byte for byte: the last digit of a shortest round-trip float
+    # moves with the Pinocchio/numpy build.
+    from lbmsk.io.storage import read_storage
+
+    for name in ("squat.mot", "squat_grf.mot"):
+        fresh, bundled = read_storage(tmp_path / name), read_storage(REPO / "data" / "examples" / name)
+        assert fresh.column_names == bundled.column_names, name
+        np.testing.assert_allclose(fresh.time, bundled.time, rtol=1e-12, atol=1e-12, err_msg=name)
+        scale = np.abs(bundled.data).max(axis=0)  # per column: a near-zero sample carries the column's rounding
+        np.testing.assert_array_less(np.abs(fresh.data - bundled.data), 1e-10 * scale + 1e-9, err_msg=name)
     example = build_model(__import__("lbmsk").Subject.from_toml(tmp_path / "subject.toml"))
     weight = example.total_mass * 9.80665
     exact = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=0)

@@ -1,4 +1,4 @@
-"""Coordinate mapping (lbmsk.motion): names, units, the OpenSim profile, pelvis re-referencing."""
+"""Coordinate mapping (lbmsk.io.motion): names, units, the OpenSim profile, pelvis re-referencing."""
 
 import math
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
-from lbmsk.model import build_model
-from lbmsk.motion import (GAIT2392_HIP_OFFSET_M, hip_offset_from_osim, motion_from_storage,
+from lbmsk.model.multibody import build_model
+from lbmsk.io.motion import (GAIT2392_HIP_OFFSET_M, hip_offset_from_osim, motion_from_storage,
                           pelvis_rotation_matrices, rereference_pelvis)
-from lbmsk.motion_io import Storage
+from lbmsk.io.storage import Storage
 
 from conftest import shared_data
 

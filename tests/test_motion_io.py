@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lbmsk import motion_io
-from lbmsk.atomic import atomic_output, atomic_write_text
+from lbmsk.io import storage as motion_io
+from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.errors import ColumnNotFoundError, LbmskError, MotionFileError
-from lbmsk.motion_io import Storage, file_sha256, normalise_label, read_storage, write_storage
+from lbmsk.io.storage import Storage, file_sha256, normalise_label, read_storage, write_storage
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
@@ -414,7 +414,7 @@ def test_atomic_output_mode_follows_umask(tmp_path: Path) -> None:
 
 
 def motion_io_umask() -> int:
-    from lbmsk import atomic
+    from lbmsk.io import atomic as atomic
 
     return atomic._UMASK
 

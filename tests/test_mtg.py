@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from lbmsk import Subject
-from lbmsk.coordinates import JOINT_NAMES
+from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import DataFileError, LbmskError, SubjectRangeWarning
-from lbmsk.mtg import (
+from lbmsk.muscle.mtg import (
     DIRECTIONS,
     DOF_CODES,
     MTGBuffers,

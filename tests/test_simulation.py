@@ -1,4 +1,4 @@
-"""Forward dynamics (lbmsk.simulation): the four levels, the integrators, files and the CLI."""
+"""Forward dynamics (lbmsk.dynamics.forward): the four levels, the integrators, files and the CLI."""
 
 from __future__ import annotations
 
@@ -8,15 +8,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lbmsk import simulation as S
-from lbmsk.cli import main
-from lbmsk.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
+from lbmsk.dynamics import forward as S
+from lbmsk.cli.main import main
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
 from lbmsk.errors import LbmskError, SimulationError
-from lbmsk.inverse_dynamics import ExternalWrench, inverse_dynamics, rnea_frames
-from lbmsk.model import build_model
-from lbmsk.motion import motion_from_storage
-from lbmsk.motion_io import read_storage, write_storage
-from lbmsk.mtg import activation_rate, joint_torque, mtg_parameters, passive_torque
+from lbmsk.dynamics.inverse import ExternalWrench, inverse_dynamics, rnea_frames
+from lbmsk.model.multibody import build_model
+from lbmsk.io.motion import motion_from_storage
+from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.muscle.mtg import activation_rate, joint_torque, mtg_parameters, passive_torque
 
 G = 9.80665
 TIGHT = S.Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)

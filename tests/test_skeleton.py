@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lbmsk.coordinates import COORDINATE_NAMES, R_R2L
-from lbmsk.model import build_model
+from lbmsk.model.coordinates import COORDINATE_NAMES, R_R2L
+from lbmsk.model.multibody import build_model
 
 from conftest import REPO
 

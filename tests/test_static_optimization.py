@@ -10,13 +10,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lbmsk import Subject
-from lbmsk.cli import main
-from lbmsk.inverse_dynamics import inverse_dynamics
-from lbmsk.model import build_model
-from lbmsk.motion_io import read_storage
-from lbmsk.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters
+from lbmsk.cli.main import main
+from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.model.multibody import build_model
+from lbmsk.io.storage import read_storage
+from lbmsk.muscle.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters
 from lbmsk.optimisation import Problem, RateLimits, solve
-from lbmsk.static_optimization import activation_rates, mtg_columns, static_optimization
+from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
 
 from conftest import REPO, shared_data
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from lbmsk import Subject
-from lbmsk.coordinates import BY_NAME, JOINT_NAMES
+from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.errors import SubjectRangeWarning
-from lbmsk.mtg import mtg_parameters, optimum_angle
-from lbmsk.strength import (
+from lbmsk.muscle.mtg import mtg_parameters, optimum_angle
+from lbmsk.muscle.strength import (
     FILES,
     ISOKINETIC_COLUMNS,
     ISOMETRIC_COLUMNS,
@@ -37,7 +37,7 @@ def read_csv(path) -> tuple[list[str], list[dict[str, str]]]:
 
 
 def test_documented_columns_are_in_the_docstring():
-    import lbmsk.strength as module
+    import lbmsk.muscle.strength as module
 
     for column in PEAK_COLUMNS + ISOMETRIC_COLUMNS + ISOKINETIC_COLUMNS:
         assert column in module.__doc__
@@ -121,7 +121,7 @@ def test_report_with_user_parameters(subject, tmp_path):
 
 
 def test_report_failure_leaves_no_temporary_files(subject, tmp_path, monkeypatch):
-    import lbmsk.strength as module
+    import lbmsk.muscle.strength as module
 
     def broken(*args, **kwargs):
         raise RuntimeError("plotting failed")

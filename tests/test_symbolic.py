@@ -1,5 +1,5 @@
-"""lbmsk.symbolic: the CasADi M(q), F(q, q̇), inverse dynamics and MTG torque equal Pinocchio's
-and lbmsk.mtg's at 1,000 random states to 1e-9 (|Δ| <= 1e-9 max(|reference|, 1) entry by entry),
+"""lbmsk.dynamics.symbolic: the CasADi M(q), F(q, q̇), inverse dynamics and MTG torque equal Pinocchio's
+and lbmsk.muscle.mtg's at 1,000 random states to 1e-9 (|Δ| <= 1e-9 max(|reference|, 1) entry by entry),
 and their CasADi derivatives equal Pinocchio's analytic ones."""
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
-from lbmsk.derivatives import mtg_torque_derivatives, rnea_derivatives
+from lbmsk.dynamics.derivatives import mtg_torque_derivatives, rnea_derivatives
 from lbmsk.errors import LbmskError
-from lbmsk.model import build_model
-from lbmsk.mtg import joint_torque, mtg_parameters
-from lbmsk.symbolic import (
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg import joint_torque, mtg_parameters
+from lbmsk.dynamics.symbolic import (
     SymbolicModel,
     bias_force_expr,
     mass_matrix_expr,
@@ -169,7 +169,7 @@ def test_tracking_example_reduced(male):
     assert np.all(result.theta >= params.theta_min - tol) and np.all(result.theta <= params.theta_max + tol)
     assert np.all(result.activations >= -tol) and np.all(result.activations <= 1 + tol)
     assert np.all(result.activation_rate <= 2 / params.t_act + tol) and np.all(result.activation_rate >= -2 / params.t_deact - tol)
-    # the solution satisfies Eq. 10 with Eq. 12, checked independently with Pinocchio and lbmsk.mtg
+    # the solution satisfies Eq. 10 with Eq. 12, checked independently with Pinocchio and lbmsk.muscle.mtg
     model = build_model(male)
     h = duration / nodes
     for k in range(nodes):

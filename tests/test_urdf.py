@@ -5,9 +5,9 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from lbmsk.coordinates import COORDINATE_NAMES
-from lbmsk.model import build_model
-from lbmsk.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string, write_urdf
+from lbmsk.model.coordinates import COORDINATE_NAMES
+from lbmsk.model.multibody import build_model
+from lbmsk.model.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string, write_urdf
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ a :class:`Solution`; one module per solver, as in qpsolvers:
   one that takes the time-coupled activation-rate limits (then solved by Clarabel through qpsolvers).
 """
 
-from .problem import Problem, RateLimits, Solution, SolverError
-from .solve import SOLVERS, solve
+from lbmsk.optimisation.problem import Problem, RateLimits, Solution, SolverError
+from lbmsk.optimisation.solve import SOLVERS, solve
 
 __all__ = ["Problem", "RateLimits", "SOLVERS", "Solution", "SolverError", "solve"]

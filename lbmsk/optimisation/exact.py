@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from .problem import Problem, Solution, SolverError, activations_from_torques
+from lbmsk.optimisation.problem import Problem, Solution, SolverError, activations_from_torques
 
 
 def solve_exact(problem: Problem) -> Solution:

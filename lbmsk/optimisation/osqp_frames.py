@@ -23,7 +23,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .problem import Problem, Solution, SolverError, activations_from_torques, quiet_stdout
+from lbmsk.optimisation.problem import Problem, Solution, SolverError, activations_from_torques, quiet_stdout
 
 CAPACITY_FLOOR = 1e-6  # N*m
 DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 20000, "verbose": False}
@@ -113,7 +113,7 @@ def solve_qp_frames(problem: Problem, **settings) -> Solution:
     solver = osqp.OSQP()
     torques = np.empty_like(problem.capacity)
     Px = np.empty(3 * m)
-    from .exact import solve_exact
+    from lbmsk.optimisation.exact import solve_exact
 
     guess = solve_exact(Problem(problem.capacity, problem.target, problem.weights)).mtg_torques - fixed
     duals = separable_duals(problem, guess, p_pp, p_nn)

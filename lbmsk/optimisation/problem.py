@@ -1,11 +1,11 @@
 """The static-optimisation problem and its solution.
 
-Per frame k and joint DoF j (14 DoFs, :data:`lbmsk.coordinates.JOINT_NAMES`), unknowns a+ and a-
+Per frame k and joint DoF j (14 DoFs, :data:`lbmsk.model.coordinates.JOINT_NAMES`), unknowns a+ and a-
 in [0, 1] (the activations of the DoF's two MTGs) and a reserve torque r (N*m) with
 
     a+ C+ + a- C- + r = tau          (tau = tau_ID - tau_passive, N*m)
 
-C+ >= 0 and C- <= 0 are the MTG capacities at full activation (N*m, :func:`lbmsk.mtg.capacities`).
+C+ >= 0 and C- <= 0 are the MTG capacities at full activation (N*m, :func:`lbmsk.muscle.mtg.capacities`).
 
 Reserves come first: the reserve weight is infinite (lexicographic). A reserve of any size costs
 more than all activations together, so r is exactly the torque beyond capacity,
@@ -35,7 +35,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from ..errors import LbmskError, SimulationError
+from lbmsk.errors import LbmskError, SimulationError
 
 DEFAULT_RESERVE_WEIGHT = 1e3  # relative to the DoF's peak capacity, with rate limits only
 

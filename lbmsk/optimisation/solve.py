@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..errors import LbmskError
-from .batched import solve_qp_batched
-from .exact import solve_exact
-from .osqp_frames import solve_qp_frames
-from .problem import Problem, Solution
+from lbmsk.errors import LbmskError
+from lbmsk.optimisation.batched import solve_qp_batched
+from lbmsk.optimisation.exact import solve_exact
+from lbmsk.optimisation.osqp_frames import solve_qp_frames
+from lbmsk.optimisation.problem import Problem, Solution
 
 SOLVERS: dict[str, Callable[..., Solution]] = {"exact": solve_exact, "qp": solve_qp_frames, "qp-batched": solve_qp_batched}
 

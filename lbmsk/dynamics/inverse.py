@@ -1,6 +1,6 @@
 """Inverse dynamics: motion (+ ground reaction forces) -> generalized forces, frame by frame.
 
-Pipeline: low-pass the coordinates (zero-lag Butterworth, :mod:`lbmsk.filtering`), differentiate
+Pipeline: low-pass the coordinates (zero-lag Butterworth, :mod:`lbmsk.dynamics.filtering`), differentiate
 them with quintic splines, resample and filter the external loads, then run Pinocchio's RNEA at
 every frame with the loads passed through its external-force argument (spatial forces in the
 joint frames).
@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .coordinates import COORDINATE_NAMES, COORDINATES
-from .errors import ExternalLoadsError, FilterError, LbmskError
-from .filtering import is_uniform, lowpass, resample, sample_rate, spline_derivatives
-from .model import Model
-from .motion import Motion
+from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.errors import ExternalLoadsError, FilterError, LbmskError
+from lbmsk.dynamics.filtering import is_uniform, lowpass, resample, sample_rate, spline_derivatives
+from lbmsk.model.multibody import Model
+from lbmsk.io.motion import Motion
 
 DEFAULT_LOWPASS_HZ = 6.0
 DEFAULT_FILTER_ORDER = 4
@@ -75,7 +75,7 @@ class InverseDynamicsResult:
 
 def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | None,
                                   order: int = DEFAULT_FILTER_ORDER) -> list[ExternalWrench]:
-    """Express each :class:`lbmsk.external_loads.ExternalForce` as a wrench about the ground
+    """Express each :class:`lbmsk.io.external_loads.ExternalForce` as a wrench about the ground
     origin, low-pass it at its own sample rate (``lowpass_hz`` None or 0: no filter), and resample
     it onto ``time``. Filtering force and moment, rather than the centre of pressure, keeps the
     wrench well defined when the foot is unloaded (the COP is meaningless there)."""
@@ -313,15 +313,15 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
                      **mapping_options) -> InverseDynamicsResult:
     """Joint torques of a motion.
 
-    ``motion``: a :class:`Motion`, a :class:`lbmsk.motion_io.Storage` or a path (.mot/.sto/.csv;
-    ``mapping_options`` as :func:`lbmsk.motion.motion_from_storage`: profile, missing, in_degrees,
+    ``motion``: a :class:`Motion`, a :class:`lbmsk.io.storage.Storage` or a path (.mot/.sto/.csv;
+    ``mapping_options`` as :func:`lbmsk.io.motion.motion_from_storage`: profile, missing, in_degrees,
     source_hip_offset, source_model). ``external_loads``: None, an ExternalLoads XML path, or a
-    list of :class:`lbmsk.external_loads.ExternalForce` / :class:`ExternalWrench`. ``lowpass``: Hz
+    list of :class:`lbmsk.io.external_loads.ExternalForce` / :class:`ExternalWrench`. ``lowpass``: Hz
     for the coordinates (None or 0: no filter); the loads are filtered at the same cutoff unless
     ``filter_loads`` is False. ``time_range``: (t0, t1) in s, applied after filtering the whole record.
     """
-    from .motion import motion_from_storage
-    from .motion_io import Storage, read_storage
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import Storage, read_storage
 
     if isinstance(motion, (str, Path)):
         motion = read_storage(motion)
@@ -344,7 +344,7 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
     if external_loads is None:
         return []
     if isinstance(external_loads, (str, Path)):
-        from .external_loads import read_external_loads
+        from lbmsk.io.external_loads import read_external_loads
 
         external_loads = read_external_loads(external_loads)
     loads = list(external_loads)
@@ -355,8 +355,8 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
 
 def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (), **items) -> dict[str, str]:
     """Header items recording how a result was made: lbmsk version, subject, inputs and their SHA-256."""
-    from ._version import __version__
-    from .motion_io import file_sha256
+    from lbmsk._version import __version__
+    from lbmsk.io.storage import file_sha256
 
     header = {"lbmsk_version": __version__, "subject": model.subject.describe()}
     for role, path in inputs:
@@ -369,7 +369,7 @@ def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (
 def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, header: dict[str, str] | None = None) -> Path:
     """Write generalized forces as Storage v1 (.sto/.mot) or CSV (.csv), atomically, with a
     provenance header; columns ``<coordinate>_force`` (N) / ``<coordinate>_moment`` (N*m)."""
-    from .motion_io import write_storage
+    from lbmsk.io.storage import write_storage
 
     items = dict(header or {})
     items["lowpass_hz"] = f"{result.lowpass_hz:g}" if result.lowpass_hz else "none"

@@ -86,7 +86,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import LbmskError
+from lbmsk.errors import LbmskError
 
 STEPS = ("id", "so")
 FORMATS = ("sto", "csv")
@@ -448,7 +448,7 @@ def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Tria
 
 
 def _read_toml_manifest(path: Path, text: str, base: Path, cli_defaults) -> list[Trial]:
-    from .resources import tomllib
+    from lbmsk.resources import tomllib
 
     try:
         document = tomllib.loads(text)
@@ -556,7 +556,7 @@ def _shorten(message: str, base: Path) -> str:
 
 
 def _subject(trial: Trial):
-    from .subject import Subject
+    from lbmsk.model.subject import Subject
 
     fields = dict(trial.subject_fields)
     if trial.subject_file is not None:
@@ -597,8 +597,8 @@ def _input_files(trial: Trial) -> list[tuple[str, Path]]:
 def _fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
     """SHA-256 over everything the outputs depend on: lbmsk version, steps and options, the subject
     and the inputs' bytes (incl. the loads' data file and the source model); and the document hashed."""
-    from ._version import __version__
-    from .motion_io import file_sha256
+    from lbmsk._version import __version__
+    from lbmsk.io.storage import file_sha256
 
     trial = task.trial
     files = list(_input_files(trial))
@@ -626,7 +626,7 @@ def _fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
 
 
 def _output_names(task: TrialTask) -> list[str]:
-    from .static_optimization import OUTPUT_STEMS
+    from lbmsk.optimisation.static import OUTPUT_STEMS
 
     names = [f"{ID_STEM}.{task.fmt}"]
     if "so" in task.steps:
@@ -729,9 +729,9 @@ def run_trial(task: TrialTask) -> TrialResult:
 def _run_trial(task: TrialTask) -> TrialResult:
     import numpy as np
 
-    from .atomic import atomic_write_text
-    from .inverse_dynamics import provenance_header, write_inverse_dynamics
-    from .model import build_model
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.model.multibody import build_model
 
     trial = task.trial
     out_dir = Path(task.out_dir)
@@ -761,8 +761,8 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                "max_reserve_Nm": None}
     so_result = None
     if "so" in task.steps:
-        from .mtg import mtg_parameters
-        from .static_optimization import static_optimization
+        from lbmsk.muscle.mtg import mtg_parameters
+        from lbmsk.optimisation.static import static_optimization
 
         so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,
                                         id_result.generalized_forces, solver=task.solver)
@@ -775,7 +775,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
         header = {**provenance_header(model, inputs, profile=trial.profile), **relative}
         write_inverse_dynamics(id_result, stage / f"{ID_STEM}.{task.fmt}", header)
         if so_result is not None:
-            from .static_optimization import write_static_optimization
+            from lbmsk.optimisation.static import write_static_optimization
 
             so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"), **relative}
             write_static_optimization(so_result, stage, task.fmt, so_header, include_timing=False)
@@ -795,10 +795,10 @@ def _run_trial(task: TrialTask) -> TrialResult:
 
 
 def _inverse_dynamics(trial: Trial, model):
-    """As ``lbmsk id`` runs it (:func:`lbmsk.cli.run_inverse_dynamics_from_args`), without progress output."""
-    from .inverse_dynamics import inverse_dynamics
-    from .motion import motion_from_storage
-    from .motion_io import read_storage
+    """As ``lbmsk id`` runs it (:func:`lbmsk.cli.main.run_inverse_dynamics_from_args`), without progress output."""
+    from lbmsk.dynamics.inverse import inverse_dynamics
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import read_storage
 
     storage = read_storage(trial.motion)
     in_degrees = None if trial.units is None else trial.units == "deg"
@@ -806,11 +806,11 @@ def _inverse_dynamics(trial: Trial, model):
                                  source_hip_offset=trial.source_hip_offset, source_model=trial.source_model)
     loads = None
     if trial.loads is not None:
-        from .external_loads import read_external_loads
+        from lbmsk.io.external_loads import read_external_loads
 
         loads = read_external_loads(trial.loads)
     elif trial.grf is not None:
-        from .external_loads import (
+        from lbmsk.io.external_loads import (
             default_grf_mapping,
             external_forces_from_storage,
             parse_grf_map,
@@ -885,7 +885,7 @@ def _format(value: Any, digits: str = ".6g") -> str:
 
 def write_summary(summary: BatchSummary) -> Path:
     """OUTDIR/summary.csv, atomically: one row per trial in manifest order (see SUMMARY_COLUMNS)."""
-    from .atomic import atomic_write_text
+    from lbmsk.io.atomic import atomic_write_text
 
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -988,7 +988,7 @@ def _worker_init() -> None:
     with contextlib.suppress(ValueError, OSError):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     with contextlib.suppress(Exception):
-        from . import external_loads, inverse_dynamics, motion, static_optimization  # noqa: F401
+        import lbmsk.io.external_loads, lbmsk.dynamics.inverse, lbmsk.io.motion, lbmsk.optimisation.static  # noqa: F401
 
 
 @contextlib.contextmanager
@@ -1040,8 +1040,8 @@ def _stop(executor, terminate: bool) -> None:
 # Imported once by the fork server; its workers start with them loaded (and share their pages).
 # Workers still import the caller's __main__ (as with spawn), so a script calling run_batch needs
 # the usual ``if __name__ == "__main__":`` guard.
-_PRELOAD = ("lbmsk.batch", "lbmsk.inverse_dynamics", "lbmsk.static_optimization",
-            "lbmsk.external_loads", "lbmsk.motion", "lbmsk.mtg")
+_PRELOAD = ("lbmsk.batch.run", "lbmsk.dynamics.inverse", "lbmsk.optimisation.static",
+            "lbmsk.io.external_loads", "lbmsk.io.motion", "lbmsk.muscle.mtg")
 
 
 def _mp_context():
@@ -1114,7 +1114,7 @@ def _run_local(tasks: Sequence[TrialTask], workers: int, function, record: Calla
         dead_pools = dead_pools + 1 if broken and not returned else 0
         if dead_pools >= (10 if healthy else 3):
             raise LbmskError("worker processes die as soon as they start (see the messages above; a script that "
-                             "calls lbmsk.batch.run_batch needs 'if __name__ == \"__main__\":'); "
+                             "calls lbmsk.batch.run.run_batch needs 'if __name__ == \"__main__\":'); "
                              f"{len(crashed) + len(suspects) + len(queue)} trials were not run")
         if alone:
             for task in crashed:

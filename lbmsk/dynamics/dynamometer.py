@@ -1,6 +1,6 @@
 """Virtual dynamometer (the paper's Section 7): isometric and isokinetic strength by forward simulation.
 
-A trial is a forward simulation of the activation-driven model (:mod:`lbmsk.simulation`, level
+A trial is a forward simulation of the activation-driven model (:mod:`lbmsk.dynamics.forward`, level
 "activation", passive torques on) in which
 
 * every coordinate but the tested one is **held** (an ideal lock: the subject strapped to the
@@ -14,7 +14,7 @@ The measured strength is the servo's reaction torque corrected for the limb's we
 (as a dynamometer's gravity correction does): T = h(q, qd) - τs, h = RNEA(q, qd, 0) of the tested
 coordinate. It is what the joint produces, a·C(θ, ω) + τp(θ, ω) (N·m, signed as the coordinate),
 up to the limb's inertia times the arm's residual acceleration -- and it is compared with that
-direct MTG evaluation (:func:`lbmsk.mtg.capacities` + :func:`lbmsk.mtg.passive_torque`, the
+direct MTG evaluation (:func:`lbmsk.muscle.mtg.capacities` + :func:`lbmsk.muscle.mtg.passive_torque`, the
 curves of ``lbmsk strength``) at the measured angle and velocity.
 
 Protocols (:class:`Protocol`):
@@ -45,11 +45,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .atomic import atomic_output, atomic_write_text
-from .coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
-from .errors import LbmskError
-from .model import Model
-from .mtg import (
+from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
+from lbmsk.errors import LbmskError
+from lbmsk.model.multibody import Model
+from lbmsk.muscle.mtg import (
     DIRECTIONS,
     DOF_CODES,
     MTGParameters,
@@ -58,7 +58,7 @@ from .mtg import (
     optimum_angle,
     passive_torque,
 )
-from .simulation import Integrator, simulate
+from lbmsk.dynamics.forward import Integrator, simulate
 
 TESTS = ("isometric", "isokinetic")
 COLUMNS = ("coordinate", "dof", "side", "direction", "angle_ref_rad", "angle_rad", "angle_deg", "velocity_ref_rad_s",

@@ -7,14 +7,14 @@ Rigid-body dynamics, through Pinocchio's analytic derivatives (Carpentier & Mans
 * :func:`aba_derivatives` -- forward dynamics q̈ = FD(q, q̇, τ) (``computeABADerivatives``):
   ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (= M⁻¹, full and symmetric).
 
-Every array is in lbmsk's coordinate order (:data:`lbmsk.coordinates.COORDINATE_NAMES`), rows the
+Every array is in lbmsk's coordinate order (:data:`lbmsk.model.coordinates.COORDINATE_NAMES`), rows the
 output and columns the input: ``J[i, j] = ∂out_i / ∂in_j``. All 20 joints are 1-DoF revolute or
 prismatic, so q and q̇ have the same size and the tangent-space derivative Pinocchio returns for
 q is the ordinary partial derivative. Units: N or N·m per m, rad, m/s, rad/s, ... as the
 coordinates; q̈ in m/s² or rad/s². The arrays returned are fresh copies (Pinocchio's own live in
 its Data and are overwritten by the next call).
 
-The MTG torque of Eq. 12 (:func:`lbmsk.mtg.joint_torque`), τ = a+ C+ + a- C- + τp with
+The MTG torque of Eq. 12 (:func:`lbmsk.muscle.mtg.joint_torque`), τ = a+ C+ + a- C- + τp with
 C± = τω±(ω) τθ±(θ) τ0±, couples no joints: each of the 14 joint torques depends only on its own
 θ, ω and a±, so its Jacobians are diagonal and :func:`mtg_torque_derivatives` returns their
 diagonals, shape (..., 14), in closed form::
@@ -28,7 +28,7 @@ diagonals, shape (..., 14), in closed form::
 
 The derivative is one-sided at the kinks (τθ's ramp where the polynomial crosses 0; ω = 0 between
 the concentric and eccentric branches, where the slope jumps by the factor S; v = |ωmax|): there it
-returns the value of the branch selected by the same tests as :mod:`lbmsk.mtg` (x = 0 and z = 0
+returns the value of the branch selected by the same tests as :mod:`lbmsk.muscle.mtg` (x = 0 and z = 0
 count as "not on the branch", the ramp's 0 as "off"), which is one of the one-sided derivatives.
 """
 
@@ -40,8 +40,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .coordinates import COORDINATE_NAMES, N_COORDINATES
-from .mtg import N_JOINTS, MTGParameters
+from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
+from lbmsk.muscle.mtg import N_JOINTS, MTGParameters
 
 _SIGN = np.array([1.0, -1.0])
 
@@ -107,7 +107,7 @@ def _symmetric(m: np.ndarray) -> np.ndarray:
 
 
 def _pin_of(model: Any) -> tuple[pin.Model, pin.Data]:
-    """(pin.Model, pin.Data) from an :class:`lbmsk.model.Model` or a (model, data) pair."""
+    """(pin.Model, pin.Data) from an :class:`lbmsk.model.multibody.Model` or a (model, data) pair."""
     if hasattr(model, "pin_model"):
         return model.pin_model, model.pin_data
     pin_model, pin_data = model
@@ -142,9 +142,9 @@ def _fext(fext: Sequence[pin.Force] | None, pin_model: pin.Model):
 def rnea_derivatives(model: Any, q: Any, v: Any, a: Any, fext: Sequence[pin.Force] | None = None) -> RNEADerivatives:
     """∂τ/∂q, ∂τ/∂q̇, ∂τ/∂q̈ of inverse dynamics at one state (Pinocchio ``computeRNEADerivatives``).
 
-    ``model`` is an :class:`lbmsk.model.Model` (or a ``(pin.Model, pin.Data)`` pair with joints
+    ``model`` is an :class:`lbmsk.model.multibody.Model` (or a ``(pin.Model, pin.Data)`` pair with joints
     named after the coordinates); q, v, a are (20,) in coordinate order; ``fext`` as for
-    :meth:`lbmsk.model.Model.rnea` (one ``pin.Force`` per Pinocchio joint, in the joint frames,
+    :meth:`lbmsk.model.multibody.Model.rnea` (one ``pin.Force`` per Pinocchio joint, in the joint frames,
     held fixed in those frames while q varies)."""
     pin_model, pin_data = _pin_of(model)
     order = _ordering(pin_model)
@@ -219,13 +219,13 @@ def torque_angle_derivative(params: MTGParameters, theta: Any) -> tuple[np.ndarr
     p = params.poly
     shape = (2,) + (1,) * (theta.ndim - 1) + (N_JOINTS,)
     p1, p2, p3 = (p[..., k].reshape(shape) for k in range(3))
-    poly = (p3 * theta + p2) * theta + p1  # Horner, as lbmsk.mtg
+    poly = (p3 * theta + p2) * theta + p1  # Horner, as lbmsk.muscle.mtg
     on = poly > 0.0
     return np.where(on, poly, 0.0), np.where(on, p2 + 2.0 * p3 * theta, 0.0)
 
 
 def torque_velocity_derivative(params: MTGParameters, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(τω±, ∂τω±/∂ω) of Eq. 8 (intended form, lbmsk.mtg's branch-free evaluation), each (2, ..., 14)."""
+    """(τω±, ∂τω±/∂ω) of Eq. 8 (intended form, lbmsk.muscle.mtg's branch-free evaluation), each (2, ..., 14)."""
     omega = _joint(omega, "omega")
     shape = (2,) + (1,) * (omega.ndim - 1) + (N_JOINTS,)
     sign = _SIGN.reshape((2,) + (1,) * omega.ndim)
@@ -259,7 +259,7 @@ def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> 
 
 
 def mtg_torque_derivatives(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> MTGDerivatives:
-    """Eq. 12 joint torque (as :func:`lbmsk.mtg.joint_torque`) and its closed-form derivatives with
+    """Eq. 12 joint torque (as :func:`lbmsk.muscle.mtg.joint_torque`) and its closed-form derivatives with
     respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad), ω (rad/s) are (..., 14)."""
     theta = _joint(theta, "theta")
     omega = _joint(omega, "omega")

@@ -4,7 +4,7 @@ C compiler. :class:`CompiledEquations` calls such a library through ctypes.
 
 Files written by :func:`export_equations` into the output folder::
 
-    lbmsk_mass_matrix.casadi        CasADi Function.save of each function of lbmsk.symbolic
+    lbmsk_mass_matrix.casadi        CasADi Function.save of each function of lbmsk.dynamics.symbolic
     lbmsk_bias_force.casadi         (load with casadi.Function.load(path))
     lbmsk_inverse_dynamics.casadi
     lbmsk_mtg_torque.casadi
@@ -37,11 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from ._version import __version__
-from .atomic import atomic_write_bytes, atomic_write_text
-from .coordinates import COORDINATES, JOINT_NAMES
-from .errors import LbmskError
-from .symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
+from lbmsk._version import __version__
+from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
+from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
+from lbmsk.errors import LbmskError
+from lbmsk.dynamics.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
 
 C_BASENAME = "lbmsk_equations"
 LIBRARY_NAME = f"lib{C_BASENAME}.so"
@@ -199,7 +199,7 @@ def _generate(model: SymbolicModel, tmp: Path) -> tuple[dict[str, bytes], str]:
 def export_equations(source: Any, directory: str | os.PathLike[str], *, params: Any = None, c_code: bool = True,
                      compile: bool = False, compiler: str | None = None) -> ExportResult:
     """Write a subject's equations to ``directory`` (created if needed; files of the same names are
-    replaced). ``source`` is a :class:`SymbolicModel`, or anything :func:`lbmsk.symbolic.symbolic_model`
+    replaced). ``source`` is a :class:`SymbolicModel`, or anything :func:`lbmsk.dynamics.symbolic.symbolic_model`
     takes (with ``params``). ``c_code=False`` writes the serialised functions and the manifest only;
     ``compile=True`` also builds ``liblbmsk_equations.so`` with the system compiler."""
     require_casadi()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .model import Model
+from lbmsk.model.multibody import Model
 
 
 def model_info_text(model: Model) -> str:

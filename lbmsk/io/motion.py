@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
-from .errors import CoordinateMappingError, LbmskError, MotionFileError
-from .model import Model
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
+from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
+from lbmsk.model.multibody import Model
 
 PROFILES = ("none", "opensim")
 GAIT2392_HIP_OFFSET_M = np.array([-0.0707, -0.0661, 0.0835])  # right hip in Gait2392's pelvis frame
@@ -111,7 +111,7 @@ def pelvis_rotation_matrices(tilt: np.ndarray, list_: np.ndarray, rotation: np.n
 def motion_from_storage(storage, model: Model, *, profile: str = "none", missing: str = "error",
                         in_degrees: bool | None = None, source_hip_offset: Sequence[float] | None = None,
                         source_model: str | Path | None = None) -> Motion:
-    """Map a :class:`lbmsk.motion_io.Storage` onto the model's coordinates (see the module doc).
+    """Map a :class:`lbmsk.io.storage.Storage` onto the model's coordinates (see the module doc).
 
     ``missing``: "error" (a missing coordinate lists them all) or "zero". ``in_degrees`` overrides
     the file's header; a file that states no unit and no override is an error.
@@ -183,6 +183,6 @@ def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_rig
 
 def read_motion(path: str | Path, model: Model, **options) -> Motion:
     """Read a motion file (.mot, .sto, .csv) and map it (options as :func:`motion_from_storage`)."""
-    from .motion_io import read_storage
+    from lbmsk.io.storage import read_storage
 
     return motion_from_storage(read_storage(path), model, **options)

@@ -9,9 +9,9 @@ Levels (``level=``)
                   state, driven by the excitations u± through Eq. 9.
 
 The state is x = [q (20), qd (20)] (+ a (28) at the excitation level), in
-:data:`lbmsk.coordinates.COORDINATE_NAMES` order, SI units: m and m/s for ``pelvis_t*``, rad and
+:data:`lbmsk.model.coordinates.COORDINATE_NAMES` order, SI units: m and m/s for ``pelvis_t*``, rad and
 rad/s otherwise; activations are ordered as ``a.reshape(2, 14)`` -- row 0 the "+" MTGs, row 1 the
-"-" MTGs, over :data:`lbmsk.coordinates.JOINT_NAMES` (the MTG module's convention). Gravity is
+"-" MTGs, over :data:`lbmsk.model.coordinates.JOINT_NAMES` (the MTG module's convention). Gravity is
 (0, -9.80665, 0) m/s² in ground (ISB, Y up). Accelerations come from Pinocchio's ABA; coordinates
 held with ``locked=`` are ideal constraints instead (zero velocity and acceleration) and the free
 ones follow M_FF q̈_F = Q_F - h_F(q, qd, f_ext), with M from CRBA and h from RNEA.
@@ -55,7 +55,7 @@ Files
 Speed
 -----
 The MTG torques and activation rates are evaluated by small compiled kernels (numba) when numba is
-installed (``kernel="auto"``); otherwise by :mod:`lbmsk.mtg`'s vectorised numpy functions, which
+installed (``kernel="auto"``); otherwise by :mod:`lbmsk.muscle.mtg`'s vectorised numpy functions, which
 are the reference (the kernels are tested against them). See ``benchmarks/bench_simulation.py``.
 """
 
@@ -74,7 +74,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .coordinates import (
+from lbmsk.model.coordinates import (
     BY_NAME,
     COORDINATE_NAMES,
     COORDINATES,
@@ -82,9 +82,9 @@ from .coordinates import (
     N_COORDINATES,
     PELVIS_NAMES,
 )
-from .errors import LbmskError, MotionFileError, SimulationError
-from .model import Model
-from .mtg import MTGBuffers, MTGParameters, activation_rate, mtg_parameters, mtg_terms
+from lbmsk.errors import LbmskError, MotionFileError, SimulationError
+from lbmsk.model.multibody import Model
+from lbmsk.muscle.mtg import MTGBuffers, MTGParameters, activation_rate, mtg_parameters, mtg_terms
 
 LEVELS = ("torque", "active", "activation", "excitation")
 SOLVE_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -305,7 +305,7 @@ class PrescribedLoads:
     """External wrenches given over time: per body, force (N) and moment about the ground origin
     (N·m), both in ground, ``(n, 3)`` on ``time`` (s, (n,)); linearly interpolated, held outside.
 
-    Build from :class:`lbmsk.inverse_dynamics.ExternalWrench` lists (their own time base) with
+    Build from :class:`lbmsk.dynamics.inverse.ExternalWrench` lists (their own time base) with
     ``PrescribedLoads(time, wrenches)``, or from ExternalLoads data with :meth:`from_external_forces`."""
 
     def __init__(self, time: np.ndarray, wrenches: Sequence[Any]):
@@ -323,9 +323,9 @@ class PrescribedLoads:
     @classmethod
     def from_external_forces(cls, forces: Sequence[Any], time: np.ndarray | None = None,
                              lowpass_hz: float | None = None) -> PrescribedLoads:
-        """From :class:`lbmsk.external_loads.ExternalForce` objects (an ExternalLoads file's),
+        """From :class:`lbmsk.io.external_loads.ExternalForce` objects (an ExternalLoads file's),
         resampled onto ``time`` (default: the first force's own times); ``lowpass_hz`` as in ID."""
-        from .inverse_dynamics import wrenches_from_external_forces
+        from lbmsk.dynamics.inverse import wrenches_from_external_forces
 
         forces = list(forces)
         if not forces:
@@ -336,7 +336,7 @@ class PrescribedLoads:
     @classmethod
     def from_file(cls, path: str | Path, lowpass_hz: float | None = None) -> PrescribedLoads:
         """From an OpenSim ExternalLoads XML file (and the data file it names)."""
-        from .external_loads import read_external_loads
+        from lbmsk.io.external_loads import read_external_loads
 
         return cls.from_external_forces(read_external_loads(path), lowpass_hz=lowpass_hz)
 
@@ -382,7 +382,7 @@ def _k_mtg_torque(theta, omega, act, cm, cj, passive, out):  # pragma: no cover 
         total = 0.0
         for d in range(2):
             tt = (cm[3, d, j] * th + cm[2, d, j]) * th + cm[1, d, j]
-            # Clamps written as ifs, not max(): a NaN passes through, as np.maximum lets it in lbmsk.mtg.
+            # Clamps written as ifs, not max(): a NaN passes through, as np.maximum lets it in lbmsk.muscle.mtg.
             if tt < 0.0:
                 tt = 0.0
             x = cm[4, d, j] * om
@@ -483,7 +483,7 @@ _KERNEL_NAMES = ("_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "
 @functools.cache
 def _numba_kernels():
     """Compile (or load from numba's on-disk cache) the per-evaluation kernels, in the order of
-    _KERNEL_NAMES. They re-state Eqs. 5, 7, 8, 9 of :mod:`lbmsk.mtg` for one frame as scalar
+    _KERNEL_NAMES. They re-state Eqs. 5, 7, 8, 9 of :mod:`lbmsk.muscle.mtg` for one frame as scalar
     loops; tests check them against it."""
     import numba
 
@@ -498,7 +498,7 @@ def _numba_kernels():
 
 def _kernel_coefficients(params: MTGParameters) -> tuple[np.ndarray, np.ndarray]:
     """The per-MTG (8, 2, 14) and per-joint (5, 14) constants of the compiled kernel, from the
-    public parameter fields (the same algebra as lbmsk.mtg's precomputed coefficients)."""
+    public parameter fields (the same algebra as lbmsk.muscle.mtg's precomputed coefficients)."""
     sign = np.array([1.0, -1.0])[:, None]
     gamma, r = params.gamma, params.asymptote_r
     cm = np.stack([
@@ -1010,8 +1010,8 @@ def write_simulation(result: SimulationResult, path: str | Path, header: Mapping
     of :func:`simulation_columns`; radians (``inDegrees=no``) unless ``in_degrees`` (rotations in
     deg and deg/s). The file reads back with ``lbmsk id`` as a motion (the extra columns are
     ignored and reported)."""
-    from ._version import __version__
-    from .motion_io import write_storage
+    from lbmsk._version import __version__
+    from lbmsk.io.storage import write_storage
 
     scale = np.array([1.0 if c.translational or not in_degrees else 180.0 / math.pi for c in COORDINATES])
     blocks = [result.q * scale, result.qd * scale]
@@ -1195,7 +1195,7 @@ def input_columns(level: str) -> tuple[list[str], list[str]]:
 
 
 def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[Signal, list[str]]:
-    """A level's input Signal from a :class:`lbmsk.motion_io.Storage` (columns of
+    """A level's input Signal from a :class:`lbmsk.io.storage.Storage` (columns of
     :func:`input_columns`; other columns are ignored). Activations/excitations outside [0, 1] are
     an error naming the column and time, or clipped with ``clip`` (reported). Returns
     (signal, notes)."""
@@ -1235,7 +1235,7 @@ def initial_state_from_storage(storage: Any, model: Model, time: float | None = 
     (s; default the first row; linearly interpolated). Coordinates map as for inverse dynamics
     (degrees converted); ``<coordinate>_speed`` columns give qd0 (0 where absent; deg/s when the
     file is in degrees), ``<coordinate>_pos/_neg`` give a0 (None unless all 28 are present)."""
-    from .motion import motion_from_storage
+    from lbmsk.io.motion import motion_from_storage
 
     degrees = storage.in_degrees if in_degrees is None else in_degrees
     motion = motion_from_storage(storage, model, in_degrees=degrees)

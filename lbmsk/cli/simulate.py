@@ -3,7 +3,7 @@
 ``lbmsk simulate --level LEVEL --inputs FILE SUBJECT --t-end T -o OUT.sto``
 
 The inputs file is a Storage (``.sto``/``.mot``) or CSV table of time (s) plus the level's columns
-(:func:`lbmsk.simulation.input_columns`), linearly interpolated between rows:
+(:func:`lbmsk.dynamics.forward.input_columns`), linearly interpolated between rows:
 
 =============  ==========================================================================
 level          columns
@@ -27,7 +27,7 @@ first time (or ``--t-start``) to ``--t-end``, from the neutral posture at rest o
 contact model: without ``--loads`` or ``--lock pelvis`` the body falls freely.
 
 ``lbmsk dynamometer SUBJECT [--dof KFE ...] -o DIR`` runs the isometric and isokinetic sweeps of
-:mod:`lbmsk.dynamometer` and writes its CSV, PNG and summary files.
+:mod:`lbmsk.dynamics.dynamometer` and writes its CSV, PNG and summary files.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     """Add the ``simulate`` and ``dynamometer`` sub-commands (imports stay lazy: fast CLI start)."""
-    from .cli import add_subject_arguments
+    from lbmsk.cli.main import add_subject_arguments
 
     p = subparsers.add_parser("simulate", help="forward dynamics of one model level (torque, active, activation, excitation)",
                               description=_simulate_description(), formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -61,7 +61,7 @@ def register(subparsers) -> None:
     p.add_argument("--output-dt", type=float, metavar="S", help="s, output sample interval (default --dt)")
     p.add_argument("--no-passive", action="store_true", help="leave out the passive joint torques (Eq. 5)")
     p.add_argument("--clip", action="store_true", help="clip activations/excitations outside [0, 1] instead of stopping")
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
     p.add_argument("--degrees", action="store_true", help="write rotations in degrees (inDegrees=yes) instead of radians")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.sto", help=".sto/.mot (Storage v1) or .csv")
     p.set_defaults(func=_cmd_simulate)
@@ -90,8 +90,8 @@ def _simulate_description() -> str:
 
 
 def _lock_list(text: str | None) -> list[str]:
-    from .coordinates import PELVIS_NAMES
-    from .errors import LbmskError
+    from lbmsk.model.coordinates import PELVIS_NAMES
+    from lbmsk.errors import LbmskError
 
     if not text:
         return []
@@ -102,7 +102,7 @@ def _lock_list(text: str | None) -> list[str]:
         if item == "pelvis":
             names += [n for n in PELVIS_NAMES if n not in names]
             continue
-        from .coordinates import BY_NAME
+        from lbmsk.model.coordinates import BY_NAME
 
         if item not in BY_NAME:
             raise LbmskError(f"--lock: unknown coordinate '{item}'")
@@ -112,13 +112,13 @@ def _lock_list(text: str | None) -> list[str]:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .cli import EXIT_OK, subject_from_args
-    from .errors import LbmskError
-    from .inverse_dynamics import provenance_header
-    from .model import build_model
-    from .motion_io import read_storage
-    from .mtg import load_overrides, mtg_parameters
-    from .simulation import (
+    from lbmsk.cli.main import EXIT_OK, subject_from_args
+    from lbmsk.errors import LbmskError
+    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.model.multibody import build_model
+    from lbmsk.io.storage import read_storage
+    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.dynamics.forward import (
         Integrator,
         PrescribedLoads,
         initial_state_from_storage,
@@ -175,17 +175,17 @@ def _progress(total_label: str):
 
 
 def _cmd_dynamometer(args: argparse.Namespace) -> int:
-    from .cli import EXIT_OK, subject_from_args
-    from .dynamometer import (
+    from lbmsk.cli.main import EXIT_OK, subject_from_args
+    from lbmsk.dynamics.dynamometer import (
         TESTS,
         Servo,
         resolve_coordinates,
         run_dynamometer,
         write_dynamometer_report,
     )
-    from .errors import LbmskError
-    from .model import build_model
-    from .mtg import load_overrides, mtg_parameters
+    from lbmsk.errors import LbmskError
+    from lbmsk.model.multibody import build_model
+    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
 
     if args.angles < 1 or args.velocities < 1:
         raise LbmskError("--angles and --velocities must be >= 1")

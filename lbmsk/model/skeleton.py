@@ -1,7 +1,7 @@
 """The kinematic tree of the scaled model: links, 1-DoF joints and landmark frames.
 
-One description feeds both the direct Pinocchio builder (:mod:`lbmsk.model`) and the URDF emitter
-(:mod:`lbmsk.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
+One description feeds both the direct Pinocchio builder (:mod:`lbmsk.model.multibody`) and the URDF emitter
+(:mod:`lbmsk.model.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
 massless links (translations X, Y, Z, then rotations Z, X, Y); hips Z-X-Y, knees Z, ankles Z-X-Y.
 """
 
@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from .anthropometry import Anthropometry
-from .coordinates import COORDINATES, SIDES, Coordinate
-from .resources import constants, parse_float, read_table
+from lbmsk.model.anthropometry import Anthropometry
+from lbmsk.model.coordinates import COORDINATES, SIDES, Coordinate
+from lbmsk.resources import constants, parse_float, read_table
 
 GROUND = "ground"
 # Pelvis DoFs have no range in Table 4; these bounds only satisfy URDF (dynamics never clip).

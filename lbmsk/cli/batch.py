@@ -1,4 +1,4 @@
-"""``lbmsk batch``: many trials in one command (see :mod:`lbmsk.batch`)."""
+"""``lbmsk batch``: many trials in one command (see :mod:`lbmsk.batch.run`)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ _SHOWN_FAILURES = 5
 
 
 def register(subparsers) -> None:
-    from .cli import add_subject_arguments
+    from lbmsk.cli.main import add_subject_arguments
 
     p = subparsers.add_parser(
         "batch", help="inverse dynamics (and static optimisation) of many trials: a manifest or a glob of motion files",
@@ -74,8 +74,8 @@ def _defaults_from_args(args: argparse.Namespace) -> dict:
 def _trials(args: argparse.Namespace):
     from glob import has_magic
 
-    from .batch import read_manifest, trials_from_glob
-    from .errors import LbmskError
+    from lbmsk.batch.run import read_manifest, trials_from_glob
+    from lbmsk.errors import LbmskError
 
     names = args.manifest
     defaults = _defaults_from_args(args)
@@ -150,9 +150,9 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from .batch import STEPS, BatchInterrupted, run_batch
-    from .cli import EXIT_FAILURE, EXIT_OK
-    from .errors import LbmskError
+    from lbmsk.batch.run import STEPS, BatchInterrupted, run_batch
+    from lbmsk.cli.main import EXIT_FAILURE, EXIT_OK
+    from lbmsk.errors import LbmskError
 
     steps = tuple(step.strip().lower() for step in args.steps.split(",") if step.strip())
     if steps not in (("id",), ("id", "so")):

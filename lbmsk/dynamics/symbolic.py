@@ -1,11 +1,11 @@
 """The equations of motion as CasADi expressions (the paper's symbolic extraction, Eqs. 10-12).
 
 Pinocchio's PyPI wheel has no CasADi bindings, so the recursive algorithms are written here over
-the kinematic tree of :func:`lbmsk.skeleton.build_skeleton` -- the same description that feeds
+the kinematic tree of :func:`lbmsk.model.skeleton.build_skeleton` -- the same description that feeds
 the URDF and the Pinocchio model -- in CasADi ``SX`` symbols. CasADi is an optional dependency
 (``pip install 'lbmsk[symbolic]'``); it is imported only when a function here is called.
 
-Equations (n = 20 coordinates in :data:`lbmsk.coordinates.COORDINATE_NAMES` order, m = 14 joints)::
+Equations (n = 20 coordinates in :data:`lbmsk.model.coordinates.COORDINATE_NAMES` order, m = 14 joints)::
 
     Eq. 10   M(θ) dω/dt = F(ω, θ) + Q
              F(ω, θ) = -(C(θ, ω) ω + g(θ)) = -nonLinearEffects(θ, ω)        (SIGN: F is the
@@ -13,7 +13,7 @@ Equations (n = 20 coordinates in :data:`lbmsk.coordinates.COORDINATE_NAMES` orde
              centrifugal and gravity forces moved to the right-hand side)
              ID(θ, ω, dω/dt) = M dω/dt - F = RNEA(θ, ω, dω/dt) = Q
     Eq. 12   Q_joints = a+ ∘ τω+(ω) ∘ τθ+(θ) ∘ τ0+ + a- ∘ τω-(ω) ∘ τθ-(θ) ∘ τ0- + τp(θ, ω)
-             (exactly :func:`lbmsk.mtg.joint_torque`, with the intended Eq. 8 and the ramp of Eq. 7)
+             (exactly :func:`lbmsk.muscle.mtg.joint_torque`, with the intended Eq. 8 and the ramp of Eq. 7)
 
 Here θ is the whole q (m for pelvis_t*, rad otherwise) and ω = q̇. Units: M in kg, kg·m, kg·m²;
 F, Q, ID in N (pelvis_t*) and N·m; MTG torques in N·m.
@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from .coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
-from .errors import LbmskError
-from .skeleton import GROUND, Skeleton
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
+from lbmsk.errors import LbmskError
+from lbmsk.model.skeleton import GROUND, Skeleton
 
 INSTALL_HINT = "CasADi is not installed: install lbmsk[symbolic] (pip install 'lbmsk[symbolic]', which brings PyPI casadi)"
 
@@ -371,7 +371,7 @@ def bias_force_expr(skeleton: Skeleton, q: Any, qd: Any):
 
 def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any):
     """Eq. 12 joint torques (N·m), a (14, 1) SX: the same branch-free form of Eqs. 5, 7, 8 as
-    :mod:`lbmsk.mtg` (``fmax`` for the ramp and the concentric/eccentric switch)."""
+    :mod:`lbmsk.muscle.mtg` (``fmax`` for the ramp and the concentric/eccentric switch)."""
     cs = require_casadi()
     m = N_JOINT_COORDINATES
     th, om = _elements(theta, m, "theta"), _elements(omega, m, "omega")
@@ -395,7 +395,7 @@ def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any)
             torque = _add(torque, act * capacity)
         k1, k2, k3, k4 = (float(getattr(params, k)[j]) for k in ("k1", "k2", "k3", "k4"))
         passive: Any = 0.0
-        if k1 > 0.0:  # k1 exp(-k2 (θ - θmax-)) as exp(-k2 θ + k2 θmax- + ln k1), as lbmsk.mtg
+        if k1 > 0.0:  # k1 exp(-k2 (θ - θmax-)) as exp(-k2 θ + k2 θmax- + ln k1), as lbmsk.muscle.mtg
             passive = cs.exp(-k2 * th[j] + (k2 * float(params.theta_min[j]) + np.log(k1)))
         if k3 > 0.0:
             passive = _sub(passive, cs.exp(k4 * th[j] + (-k4 * float(params.theta_max[j]) + np.log(k3))))
@@ -483,17 +483,17 @@ def _function(name: str, inputs: list[Any], output: Any):
 def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     """The CasADi equations of a subject.
 
-    ``source`` is a :class:`lbmsk.Subject`, an :class:`lbmsk.model.Model` or a
-    :class:`lbmsk.skeleton.Skeleton` (then ``params`` is required); ``params`` are the
-    :class:`lbmsk.mtg.MTGParameters` (default: :func:`lbmsk.mtg.mtg_parameters` of the subject)."""
+    ``source`` is a :class:`lbmsk.Subject`, an :class:`lbmsk.model.multibody.Model` or a
+    :class:`lbmsk.model.skeleton.Skeleton` (then ``params`` is required); ``params`` are the
+    :class:`lbmsk.muscle.mtg.MTGParameters` (default: :func:`lbmsk.muscle.mtg.mtg_parameters` of the subject)."""
     cs = require_casadi()
-    from .subject import Subject
+    from lbmsk.model.subject import Subject
 
     if isinstance(source, Skeleton):
         skeleton, subject = source, None
     elif isinstance(source, Subject):
-        from .anthropometry import anthropometry
-        from .skeleton import build_skeleton
+        from lbmsk.model.anthropometry import anthropometry
+        from lbmsk.model.skeleton import build_skeleton
 
         skeleton, subject = build_skeleton(anthropometry(source)), source
     elif hasattr(source, "skeleton"):
@@ -503,7 +503,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     if params is None:
         if subject is None:
             raise ValueError("MTG parameters are needed with a bare Skeleton")
-        from .mtg import mtg_parameters
+        from lbmsk.muscle.mtg import mtg_parameters
 
         params = mtg_parameters(subject)
     q, qd, qdd = (cs.SX.sym(s, _N) for s in ("q", "qd", "qdd"))

@@ -1,6 +1,6 @@
 """The Pinocchio model of a subject, wrapped with its coordinate maps (a configuration object).
 
-q: the 20 coordinates in :data:`lbmsk.coordinates.COORDINATE_NAMES` order (m for pelvis_t*, rad
+q: the 20 coordinates in :data:`lbmsk.model.coordinates.COORDINATE_NAMES` order (m for pelvis_t*, rad
 otherwise); v = dq/dt, a = d2q/dt2 in the same order (nq == nv, every joint is 1-DoF). Generalized
 forces: N for pelvis_t*, N*m otherwise. Gravity (0, -9.80665, 0) m/s^2 in ground (ISB, Y up).
 """
@@ -14,10 +14,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .anthropometry import Anthropometry, anthropometry
-from .coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, Coordinate
-from .skeleton import GROUND, Skeleton, build_skeleton
-from .subject import Subject
+from lbmsk.model.anthropometry import Anthropometry, anthropometry
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, Coordinate
+from lbmsk.model.skeleton import GROUND, Skeleton, build_skeleton
+from lbmsk.model.subject import Subject
 
 MAX_THREADS = 8  # for Pinocchio's parallel algorithms
 

@@ -1,5 +1,5 @@
 """Strength report of one subject: peak torques, isometric and isokinetic curves (the paper's
-Figs. 8-11), from the MTG parameters of :mod:`lbmsk.mtg`.
+Figs. 8-11), from the MTG parameters of :mod:`lbmsk.muscle.mtg`.
 
 Files written by :func:`write_strength_report` (plain CSV, one header line, SI units, angles in rad
 unless the column says deg; every file is written atomically):
@@ -48,9 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_output, atomic_write_text
-from .coordinates import BY_NAME, JOINT_NAMES
-from .mtg import (
+from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
+from lbmsk.muscle.mtg import (
     DIRECTIONS,
     DOF_CODES,
     MTGParameters,
@@ -59,8 +59,8 @@ from .mtg import (
     optimum_angle,
     passive_torque,
 )
-from .resources import read_table
-from .subject import Subject
+from lbmsk.resources import read_table
+from lbmsk.model.subject import Subject
 
 PEAK_COLUMNS = ("coordinate", "dof", "side", "direction", "direction_name", "tau0_Nm", "regression_Nm",
                 "side_factor", "activity_factor", "temperature_factor", "provenance")

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ExternalLoadsError, ExternalLoadsWarning
-from .motion_io import Storage, read_storage
+from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning
+from lbmsk.io.storage import Storage, read_storage
 
 __all__ = [
     "ExternalForce",

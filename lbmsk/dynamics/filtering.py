@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import interpolate, signal
 
-from .errors import FilterError
+from lbmsk.errors import FilterError
 
 # A time base counts as uniform when no step deviates from the mean by more than this fraction;
 # files printed with few decimals (e.g. 600 Hz at 4 decimals) alternate steps by a few percent.

@@ -13,10 +13,10 @@ import functools
 
 import numpy as np
 
-from .coordinates import R_R2L, SIDES
-from .errors import DataFileError
-from .resources import parse_float, read_table
-from .subject import Subject
+from lbmsk.model.coordinates import R_R2L, SIDES
+from lbmsk.errors import DataFileError
+from lbmsk.resources import parse_float, read_table
+from lbmsk.model.subject import Subject
 
 SEGMENTS = ("pelvis", "thigh", "leg", "foot")
 LIMB_SEGMENTS = ("thigh", "leg", "foot")

@@ -1,7 +1,7 @@
 """URDF emitter: writes the scaled skeleton from the Jinja2 template in ``urdf_templates/``.
 
 The URDF is a description for other tools (viewers, planners); lbmsk itself builds its Pinocchio
-model in memory from the same :class:`lbmsk.skeleton.Skeleton`, so both agree by construction
+model in memory from the same :class:`lbmsk.model.skeleton.Skeleton`, so both agree by construction
 (checked in the tests). Numbers are written with 17 significant digits so they round-trip exactly.
 """
 
@@ -13,9 +13,9 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from ._version import __version__
-from .model import Model
-from .resources import templates_dir
+from lbmsk._version import __version__
+from lbmsk.model.multibody import Model
+from lbmsk.resources import templates_dir
 
 TEMPLATE = "lbmsk.urdf.j2"
 
@@ -44,8 +44,8 @@ def _environment() -> jinja2.Environment:
 def joint_efforts(model: Model) -> dict[str, float]:
     """URDF effort limits (N*m): the larger peak isometric MTG torque |tau0| of each joint
     coordinate; 0 for the unactuated pelvis."""
-    from .coordinates import JOINT_NAMES
-    from .mtg import mtg_parameters
+    from lbmsk.model.coordinates import JOINT_NAMES
+    from lbmsk.muscle.mtg import mtg_parameters
 
     peak = np.max(np.abs(np.asarray(mtg_parameters(model.subject).tau0)), axis=0)
     return dict(zip(JOINT_NAMES, (float(x) for x in peak)))
@@ -69,7 +69,7 @@ def urdf_string(model: Model) -> str:
 
 def write_urdf(model: Model, path: str | Path) -> Path:
     """Write the URDF of a model atomically; returns the path."""
-    from .atomic import atomic_write_text
+    from lbmsk.io.atomic import atomic_write_text
 
     path = Path(path)
     atomic_write_text(path, urdf_string(model))
@@ -83,7 +83,7 @@ def pinocchio_model_from_urdf_string(text: str):
     right: map coordinates by joint name (:func:`urdf_coordinate_order`), not by position."""
     import pinocchio as pin
 
-    from .resources import constants
+    from lbmsk.resources import constants
 
     model = pin.buildModelFromXML(text)
     model.gravity = pin.Motion(np.array([0.0, -constants()["gravity"], 0.0]), np.zeros(3))
@@ -93,7 +93,7 @@ def pinocchio_model_from_urdf_string(text: str):
 def urdf_coordinate_order(pin_model) -> np.ndarray:
     """Indices ``order`` such that ``q_lbmsk[order]`` is the q of a Pinocchio model built from the
     URDF (its joints matched to lbmsk coordinates by name)."""
-    from .coordinates import COORDINATE_NAMES
+    from lbmsk.model.coordinates import COORDINATE_NAMES
 
     index = {name: i for i, name in enumerate(COORDINATE_NAMES)}
     return np.array([index[pin_model.names[j]] for j in range(1, pin_model.njoints)])

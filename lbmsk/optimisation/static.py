@@ -8,7 +8,7 @@ would ring where an MTG switches on or off); an excitation outside [0, 1] means 
 history is faster than Eq. 9 allows, and is reported, not clipped.
 
 Arrays: per-MTG (2, n, 14) with index 0 the "+" MTG (positive torque) and 1 the "-" MTG; joint
-arrays (n, 14) in :data:`lbmsk.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
+arrays (n, 14) in :data:`lbmsk.model.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ._version import __version__
-from .coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
-from .errors import LbmskError
-from .filtering import lowpass, sample_rate
-from .mtg import MTGParameters, capacities, excitation_from_activation, passive_torque
-from .optimisation import Problem, RateLimits, Solution, solve
+from lbmsk._version import __version__
+from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
+from lbmsk.errors import LbmskError
+from lbmsk.dynamics.filtering import lowpass, sample_rate
+from lbmsk.muscle.mtg import MTGParameters, capacities, excitation_from_activation, passive_torque
+from lbmsk.optimisation import Problem, RateLimits, Solution, solve
 
 RESERVE_REPORT_THRESHOLD_NM = 1e-3  # reserves above this count as "non-zero" in the report
 EXCITATION_TOLERANCE = 1e-3  # excitations beyond [0, 1] by more than this count as saturated
@@ -114,8 +114,8 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
-    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.mtg.per_mtg_array`)."""
-    from .mtg import per_mtg_array
+    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.mtg.per_mtg_array`)."""
+    from lbmsk.muscle.mtg import per_mtg_array
 
     timing: dict[str, float] = {}
     start = _time.perf_counter()
@@ -154,8 +154,8 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
     """Write the six tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
     each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
     out of ``summary.json`` (byte-identical files for identical inputs)."""
-    from .atomic import atomic_write_text
-    from .motion_io import write_storage
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.io.storage import write_storage
 
     if fmt not in ("sto", "csv"):
         raise LbmskError(f"output format must be 'sto' or 'csv', got '{fmt}'")
@@ -202,8 +202,8 @@ def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "n
     are required; absent pelvis columns are zero (no residuals known). With ``profile="opensim"``
     an OpenSim gait-model result maps as its motion does: ankle_eversion = -subtalar_angle (so its
     moment is minus the subtalar moment), ankle_adduction (no counterpart) 0."""
-    from .coordinates import COORDINATES
-    from .errors import MotionFileError
+    from lbmsk.model.coordinates import COORDINATES
+    from lbmsk.errors import MotionFileError
 
     columns = {name: i for i, name in enumerate(storage.column_names)}
     out = np.zeros((time.size, len(COORDINATES)))

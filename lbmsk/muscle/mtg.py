@@ -1,6 +1,6 @@
 """Muscle torque generators (MTGs): per-subject parameters (Eqs. 5-9) and vectorised torques.
 
-Each of the 14 joint coordinates (:data:`lbmsk.coordinates.JOINT_NAMES`) has two active MTGs,
+Each of the 14 joint coordinates (:data:`lbmsk.model.coordinates.JOINT_NAMES`) has two active MTGs,
 "+" (Table 4's "+" row, positive torque) and "-" (the "-" row, negative torque), and one passive
 element (decisions 8 and 10). With lbmsk's mirrored left axes (decision 4) the Table 4/5 rows
 apply to both sides unchanged; left and right differ only through the side factor of Eq. 6.
@@ -67,10 +67,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .coordinates import BY_NAME, JOINT_DOFS, JOINT_NAMES
-from .errors import DataFileError, SubjectRangeWarning
-from .resources import constants, parse_float, read_table, read_toml_table
-from .subject import Subject
+from lbmsk.model.coordinates import BY_NAME, JOINT_DOFS, JOINT_NAMES
+from lbmsk.errors import DataFileError, SubjectRangeWarning
+from lbmsk.resources import constants, parse_float, read_table, read_toml_table
+from lbmsk.model.subject import Subject
 
 
 DIRECTIONS = ("+", "-")

@@ -12,8 +12,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import SubjectError, SubjectRangeWarning
-from .resources import parse_float, read_table, read_toml_table
+from lbmsk.errors import SubjectError, SubjectRangeWarning
+from lbmsk.resources import parse_float, read_table, read_toml_table
 
 SEXES = ("male", "female")
 DOMINANT_SIDES = ("right", "left", "unknown")

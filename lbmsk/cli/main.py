@@ -14,9 +14,9 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ._version import __version__
-from .errors import LbmskError
-from .subject import Subject
+from lbmsk._version import __version__
+from lbmsk.errors import LbmskError
+from lbmsk.model.subject import Subject
 
 EXIT_OK = 0
 EXIT_FAILURE = 1  # the work ran but part of it failed (e.g. a batch with failed trials)
@@ -58,8 +58,8 @@ def subject_from_args(args: argparse.Namespace) -> Subject | None:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from .model import build_model
-    from .urdf import write_urdf
+    from lbmsk.model.multibody import build_model
+    from lbmsk.model.urdf import write_urdf
 
     model = build_model(subject_from_args(args))
     path = write_urdf(model, args.output)
@@ -68,8 +68,8 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .info import model_info_text
-    from .model import build_model
+    from lbmsk.model.info import model_info_text
+    from lbmsk.model.multibody import build_model
 
     print(model_info_text(build_model(subject_from_args(args))), end="")
     return EXIT_OK
@@ -109,8 +109,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
 
 def read_motion_from_args(args: argparse.Namespace, model):
     """The motion named on the command line, mapped onto the model's coordinates."""
-    from .motion import motion_from_storage
-    from .motion_io import read_storage
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import read_storage
 
     in_degrees = None if args.units is None else args.units == "deg"
     return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
@@ -121,19 +121,19 @@ def read_motion_from_args(args: argparse.Namespace, model):
 def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     """Read the motion and loads named on the command line and run inverse dynamics; returns
     (result, input files)."""
-    from .inverse_dynamics import inverse_dynamics
-    from .motion_io import read_storage
+    from lbmsk.dynamics.inverse import inverse_dynamics
+    from lbmsk.io.storage import read_storage
 
     motion = read_motion_from_args(args, model)
     inputs = [("motion", args.motion)]
     loads = None
     if args.loads is not None:
-        from .external_loads import read_external_loads
+        from lbmsk.io.external_loads import read_external_loads
 
         loads = read_external_loads(args.loads)
         inputs.append(("loads", args.loads))
     elif args.grf is not None:
-        from .external_loads import default_grf_mapping, external_forces_from_storage, parse_grf_map
+        from lbmsk.io.external_loads import default_grf_mapping, external_forces_from_storage, parse_grf_map
 
         grf = read_storage(args.grf)
         mapping = parse_grf_map(args.grf_map) if args.grf_map else default_grf_mapping(grf)
@@ -150,8 +150,8 @@ def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
 def _cmd_id(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .inverse_dynamics import provenance_header, write_inverse_dynamics
-    from .model import build_model
+    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.model.multibody import build_model
 
     _check_output_suffix(args.output, (".sto", ".mot", ".csv"))
     model = build_model(subject_from_args(args))
@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
     add_subject_arguments(p)
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=_cmd_strength)
 
@@ -220,13 +220,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Commands that live beside the module they drive: each of these modules has register(subparsers),
 # adding its sub-command(s) with a handler that returns an exit code (see _cmd_id for the pattern).
-COMMAND_MODULES = ("lbmsk.simulation_cli", "lbmsk.batch_cli", "lbmsk.export_cli")
+COMMAND_MODULES = ("lbmsk.cli.simulate", "lbmsk.cli.batch", "lbmsk.cli.export")
 
 
 def _load_weights(path: Path | None):
     if path is None:
         return 1.0
-    from .resources import read_toml_table
+    from lbmsk.resources import read_toml_table
 
     return read_toml_table(path, "weights file", "weights")
 
@@ -234,10 +234,10 @@ def _load_weights(path: Path | None):
 def _cmd_so(args: argparse.Namespace) -> int:
     import time
 
-    from .inverse_dynamics import kinematics, provenance_header, window_mask
-    from .model import build_model
-    from .mtg import load_overrides, mtg_parameters
-    from .static_optimization import generalized_forces_from_storage, static_optimization, write_static_optimization
+    from lbmsk.dynamics.inverse import kinematics, provenance_header, window_mask
+    from lbmsk.model.multibody import build_model
+    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.optimisation.static import generalized_forces_from_storage, static_optimization, write_static_optimization
 
     subject = subject_from_args(args)
     model = build_model(subject)
@@ -251,7 +251,7 @@ def _cmd_so(args: argparse.Namespace) -> int:
         raise LbmskError("--reserve-weight applies with --rate-limits only (otherwise reserves are the exact shortfall)")
     start = time.perf_counter()
     if args.torques is not None:
-        from .motion_io import read_storage
+        from lbmsk.io.storage import read_storage
 
         if args.loads is not None or args.grf is not None:
             raise LbmskError("--torques already holds the joint torques: drop --loads / --grf")
@@ -282,8 +282,8 @@ def _cmd_so(args: argparse.Namespace) -> int:
 
 
 def _cmd_strength(args: argparse.Namespace) -> int:
-    from .mtg import load_overrides, mtg_parameters
-    from .strength import write_strength_report
+    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.strength import write_strength_report
 
     subject = subject_from_args(args)
     overrides = load_overrides(args.mtg_params) if args.mtg_params else None

@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_output, atomic_write_text
-from .errors import ColumnNotFoundError, MotionFileError
+from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.errors import ColumnNotFoundError, MotionFileError
 
 __all__ = [
     "Storage",
