@@ -200,7 +200,7 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
         assert fresh.column_names == bundled.column_names, name
         np.testing.assert_allclose(fresh.time, bundled.time, rtol=1e-12, atol=1e-12, err_msg=name)
         scale = np.abs(bundled.data).max(axis=0)  # per column: a near-zero sample carries the column's rounding
-        np.testing.assert_array_less(np.abs(fresh.data - bundled.data), 1e-10 * scale + 1e-9, err_msg=name)
+        assert np.all(np.abs(fresh.data - bundled.data) <= 1e-10 * scale + 1e-9), name
     example = build_model(__import__("lbmsk").Subject.from_toml(tmp_path / "subject.toml"))
     weight = example.total_mass * 9.80665
     exact = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=0)
