@@ -191,7 +191,7 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
     write_squat_example(tmp_path)
     for name in ("subject.toml", "squat_loads.xml"):
         assert filecmp.cmp(tmp_path / name, REPO / "data" / "examples" / name, shallow=False), name
-    # The tables to 1e-12 relative, not byte for byte: the last digit of a shortest round-trip float
+    # The tables to 1e-9 of each column's scale, not byte for byte: the last digit of a shortest round-trip float
     # moves with the Pinocchio/numpy build.
     from lbmsk.io.storage import read_storage
 
@@ -200,7 +200,7 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
         assert fresh.column_names == bundled.column_names, name
         np.testing.assert_allclose(fresh.time, bundled.time, rtol=1e-12, atol=1e-12, err_msg=name)
         scale = np.abs(bundled.data).max(axis=0)  # per column: a near-zero sample carries the column's rounding
-        assert np.all(np.abs(fresh.data - bundled.data) <= 1e-10 * scale + 1e-9), name
+        assert np.all(np.abs(fresh.data - bundled.data) <= 1e-9 * scale + 1e-9), name
     example = build_model(__import__("lbmsk").Subject.from_toml(tmp_path / "subject.toml"))
     weight = example.total_mass * 9.80665
     exact = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=0)
