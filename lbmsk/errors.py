@@ -1,25 +1,64 @@
-"""Exceptions with one-line messages that name what was wrong (file, line, column or field)."""
+"""lbmsk's errors: one-line messages that name what was wrong (file, line, column, field or argument),
+each class with the exit code the command line returns for it.
+
+Exit codes (the ``lbmsk`` command):
+
+====  ========================================================================================
+0     success
+1     the work ran but part of it failed (a batch with failed trials)
+2     bad input: a file, field, option or argument that cannot be used (:class:`InputError`),
+      including an output that would replace a user's data (:class:`OutputPathError`)
+3     an optimisation solver failed or did not converge (:class:`SolverError`)
+4     a simulation diverged or left the model's range (:class:`SimulationError`)
+5     not enough memory, or a request that would need more than the documented limits
+      (:class:`ResourceLimitError`, and Python's MemoryError)
+130   interrupted (Ctrl-C, SIGTERM)
+====  ========================================================================================
+"""
 
 from __future__ import annotations
 
+EXIT_OK = 0
+EXIT_PARTIAL_FAILURE = 1
+EXIT_BAD_INPUT = 2
+EXIT_SOLVER_FAILED = 3
+EXIT_SIMULATION_FAILED = 4
+EXIT_RESOURCES = 5
+EXIT_INTERRUPTED = 130
+
 
 class LbmskError(Exception):
-    """Base class of every error lbmsk raises for bad input; its message is one line."""
+    """Base class of every error lbmsk raises; its message is one line. Raise a subclass."""
+
+    exit_code = EXIT_BAD_INPUT
 
 
-class SubjectError(LbmskError, ValueError):
+# -- bad input (exit 2) ------------------------------------------------------------------------
+
+
+class InputError(LbmskError, ValueError):
+    """Input that cannot be used: a file, field, option or argument. Base of the bad-input errors."""
+
+    exit_code = EXIT_BAD_INPUT
+
+
+class ArgumentError(InputError, TypeError):
+    """A library argument of the wrong type, shape or value; the message names the argument."""
+
+    def __init__(self, argument: str, message: str):
+        super().__init__(f"{argument}: {message}")
+        self.argument = argument
+
+
+class SubjectError(InputError):
     """An impossible subject field, or a subject file that cannot be read."""
 
 
-class SubjectRangeWarning(UserWarning):
-    """A subject field outside the range of the paper's reference subjects (results extrapolate)."""
+class DataFileError(InputError):
+    """A packaged or user-supplied parameter table (MTG overrides, weights, marker maps) that is malformed."""
 
 
-class DataFileError(LbmskError, ValueError):
-    """A packaged or user-supplied parameter table that is malformed."""
-
-
-class MotionFileError(LbmskError, ValueError):
+class MotionFileError(InputError):
     """A motion, force or storage file that cannot be read; names the file, line and column."""
 
     def __init__(self, path: object, message: str, line: int | None = None, column: str | None = None):
@@ -34,22 +73,6 @@ class MotionFileError(LbmskError, ValueError):
         self.column = column
 
 
-class ExternalLoadsError(LbmskError, ValueError):
-    """An ExternalLoads XML file or force mapping that is malformed."""
-
-
-class CoordinateMappingError(LbmskError, ValueError):
-    """Motion columns that do not map onto the model's coordinates."""
-
-
-class FilterError(LbmskError, ValueError):
-    """A signal that cannot be filtered or differentiated (too few samples, cutoff above Nyquist)."""
-
-
-class SimulationError(LbmskError, RuntimeError):
-    """A simulation or optimisation that could not proceed (non-finite state, solver failure)."""
-
-
 class ColumnNotFoundError(MotionFileError, KeyError):
     """A column asked of a storage file that the file does not have (also a KeyError)."""
 
@@ -57,5 +80,59 @@ class ColumnNotFoundError(MotionFileError, KeyError):
     __str__ = BaseException.__str__
 
 
+class ExternalLoadsError(InputError):
+    """An ExternalLoads XML file or force mapping that is malformed."""
+
+
+class CoordinateMappingError(InputError):
+    """Motion columns that do not map onto the model's coordinates."""
+
+
+class FilterError(InputError):
+    """A signal that cannot be filtered or differentiated (too few samples, cutoff above Nyquist)."""
+
+
+class ManifestError(InputError):
+    """A batch manifest (or glob) that cannot be turned into trials; names the file, row and column."""
+
+
+class OutputPathError(InputError):
+    """An output that would replace or delete a user's data: an input, a file lbmsk did not write,
+    or an earlier result that was not asked to be replaced."""
+
+
+# -- failures of the work itself ---------------------------------------------------------------
+
+
+class SolverError(LbmskError, RuntimeError):
+    """An optimisation solver that failed or returned an inaccurate solution."""
+
+    exit_code = EXIT_SOLVER_FAILED
+
+
+class SimulationError(LbmskError, RuntimeError):
+    """A simulation that could not proceed: a non-finite state, a step or time budget exhausted."""
+
+    exit_code = EXIT_SIMULATION_FAILED
+
+
+class ResourceLimitError(LbmskError, MemoryError):
+    """A request that would need more memory or time than lbmsk allows (the message says what to change)."""
+
+    exit_code = EXIT_RESOURCES
+
+
+# -- warnings ---------------------------------------------------------------------------------
+
+
+class SubjectRangeWarning(UserWarning):
+    """A subject field outside the range of the paper's reference subjects (results extrapolate)."""
+
+
 class ExternalLoadsWarning(UserWarning):
     """An ExternalLoads file that is read as written but looks wrong (e.g. a left torque on a right foot)."""
+
+
+class PlausibilityWarning(UserWarning):
+    """A value no human body produces (an angle far outside the range of motion, an excitation
+    outside [0, 1]); the result is computed but should not be believed without a look."""

@@ -86,7 +86,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lbmsk.errors import LbmskError
+from lbmsk.errors import LbmskError, ManifestError
 
 STEPS = ("id", "so")
 FORMATS = ("sto", "csv")
@@ -113,10 +113,6 @@ MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS)
 _CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero")}
 _TRUE, _FALSE = ("yes", "true", "1", "y", "on"), ("no", "false", "0", "n", "off")
 _SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-class ManifestError(LbmskError):
-    """A manifest (or glob) that cannot make a batch: names the file, line or trial, and column."""
 
 
 class BatchInterrupted(KeyboardInterrupt):

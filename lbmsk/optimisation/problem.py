@@ -35,13 +35,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from lbmsk.errors import LbmskError, SimulationError
+from lbmsk.errors import LbmskError, SimulationError, SolverError  # noqa: F401  (SolverError re-exported)
 
 DEFAULT_RESERVE_WEIGHT = 1e3  # relative to the DoF's peak capacity, with rate limits only
-
-
-class SolverError(SimulationError):
-    """A solver that failed or returned an inaccurate solution."""
 
 
 @dataclasses.dataclass(frozen=True)

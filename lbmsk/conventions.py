@@ -1,0 +1,44 @@
+"""One place for the names and defaults every module shares: output column labels, the default
+filter, and the names of solvers, model levels and integration methods.
+
+Column labels (all outputs, all formats):
+
+* generalized forces: ``<coordinate>_force`` (N, pelvis translations) or ``<coordinate>_moment`` (N·m);
+* per-MTG quantities: ``<coordinate>_pos`` (the "+" MTG, positive torque) and ``<coordinate>_neg``;
+* speeds in motions lbmsk writes: ``<coordinate>_speed`` (m/s or rad/s).
+"""
+
+from __future__ import annotations
+
+# -- column labels ------------------------------------------------------------------------------
+
+FORCE_SUFFIX = "_force"
+MOMENT_SUFFIX = "_moment"
+SPEED_SUFFIX = "_speed"
+MTG_SUFFIXES = ("_pos", "_neg")  # index 0: the "+" MTG, index 1: the "-" MTG
+DIRECTIONS = ("+", "-")
+
+
+def generalized_force_label(coordinate: str, translational: bool) -> str:
+    """``pelvis_tx_force`` for a translation (N), ``knee_angle_r_moment`` for a rotation (N·m)."""
+    return coordinate + (FORCE_SUFFIX if translational else MOMENT_SUFFIX)
+
+
+def mtg_labels(coordinates: "tuple[str, ...] | list[str]") -> list[str]:
+    """``<c>_pos, <c>_neg`` for each coordinate in turn (the column order of every per-MTG table)."""
+    return [c + suffix for c in coordinates for suffix in MTG_SUFFIXES]
+
+
+# -- defaults -----------------------------------------------------------------------------------
+
+DEFAULT_LOWPASS_HZ = 6.0  # zero-lag Butterworth cutoff for coordinates and loads (0/None: off)
+DEFAULT_FILTER_ORDER = 4  # overall order of the zero-lag (forward-backward) filter
+
+# -- names --------------------------------------------------------------------------------------
+
+SO_SOLVERS = ("exact", "qp", "qp-batched")  # static optimisation (lbmsk.optimisation)
+MODEL_LEVELS = ("torque", "active", "activation", "excitation")  # forward dynamics (Eqs. 10-14)
+SOLVE_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+INTEGRATION_METHODS = ("rk4",) + SOLVE_IVP_METHODS
+KERNELS = ("auto", "numba", "numpy")  # MTG evaluation in forward simulation
+OUTPUT_FORMATS = ("sto", "csv")
