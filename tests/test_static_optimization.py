@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import warnings
 
 import numpy as np
@@ -14,7 +15,8 @@ from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.model.multibody import build_model
 from lbmsk.io.storage import read_storage
-from lbmsk.muscle.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters
+from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
+from lbmsk.muscle.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, solve
 from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
 
@@ -152,14 +154,100 @@ def _example_id(model):
     return inverse_dynamics(model, EXAMPLE / "squat.mot", EXAMPLE / "squat_loads.xml", lowpass=6.0)
 
 
-def test_pipeline_reconstructs_id_torques(params):
+# -- one frame computed by hand ------------------------------------------------------------------
+# The `male` fixture: 25 yr, 1.80 m, 80 kg, right dominant, w = 0, no skin temperature. Numbers
+# copied from the data files (row named), Eqs. 5-8 and 12 evaluated here in plain arithmetic.
+_AGE, _HEIGHT, _MASS = 25.0, 1.80, 80.0
+_SIDE = 1.0 - 0.09 / 2 + 0.09 * 1.0  # Eq. 6 side factor, mu = 0.09 (paper §3.1, Eq. 6 text), d = 1 (decision 9)
+_GAMMA, _S, _R = 3.0, 2.0, 1.5  # Eq. 8 defaults (decision 8; constants.csv tv_shape_Gamma, tv_eccentric_*)
+
+
+def _tau0(b1, b2, b3, b4, b5):  # Eq. 6 linear part for the male subject (s = 1), times the side factor
+    return (b1 + b2 * 1.0 + b3 * _AGE + b4 * _HEIGHT + b5 * _MASS) * _SIDE
+
+
+def _tau_omega(v, omega_max):  # Eq. 8 (intended form) in the MTG's own shortening velocity v
+    if v >= 0:
+        return max(0.0, (omega_max - v) / (omega_max + _GAMMA * v))
+    return ((1 - _R) * omega_max + _S * v * _R * (_GAMMA + 1)) / ((1 - _R) * omega_max + _S * v * (_GAMMA + 1))
+
+
+def _passive(theta, omega, k1, k2, k3, k4, c, theta_minus, theta_plus):  # Eq. 5
+    return k1 * math.exp(-k2 * (theta - theta_minus)) - k3 * math.exp(k4 * (theta - theta_plus)) - c * omega
+
+
+def _hand_frame():
+    """(theta, omega, tau_ID) at three DoFs of the right limb and the expected (C+, C-, tau_p)."""
+    frame = {}
+    # knee_angle_r, theta -0.8 rad (flexed), omega +1.2 rad/s: the "+" (extensor) MTG shortens.
+    # strength.csv KFE+: b1..b5 = -12.13, 37.84, -1.22, 90, 1.025; KFE-: -90.83, 39.09, -1.22, 90, 1.025
+    # joints.csv KFE+: p = 0.3385, -1.066, -0.4294, |w_max| 28.40, theta_max_M 0.035
+    # joints.csv KFE-: p = 0.5369, -0.8421, -0.3828, |w_max| 18.60, theta_max_M -2.567
+    # passive.csv KFE: k1..k4 = 2, 5, 2, 5, c = 0.1
+    th, w = -0.8, 1.2
+    c_pos = _tau0(-12.13, 37.84, -1.22, 90, 1.025) * (0.3385 - 1.066 * th - 0.4294 * th**2) * _tau_omega(+w, 28.40)
+    c_neg = -_tau0(-90.83, 39.09, -1.22, 90, 1.025) * (0.5369 - 0.8421 * th - 0.3828 * th**2) * _tau_omega(-w, 18.60)
+    frame["knee_angle_r"] = (th, w, 100.0, c_pos, c_neg, _passive(th, w, 2, 5, 2, 5, 0.1, -2.567, 0.035))
+    # ankle_angle_r, theta 0.1 rad, omega -0.5 rad/s (the plantar flexor, "-", shortens); tau_ID
+    # -150 N*m lies beyond its capacity (about -106 N*m), so a reserve carries the rest.
+    # strength.csv ADPF+: -24.57, -0.21, -0.04, 14, 0.515; ADPF-: 51.03, 17.99, -0.04, 14, 0.515
+    # joints.csv ADPF+: p = 0.9403, -0.535, -1.1989, 12.70, theta_max_M 0.389
+    # joints.csv ADPF-: p = 0.955, -0.5544, -1.7042, 12.60, theta_max_M -0.874; passive.csv ADPF: 2, 5, 2, 5, 0.1
+    th, w = 0.1, -0.5
+    c_pos = _tau0(-24.57, -0.21, -0.04, 14, 0.515) * (0.9403 - 0.535 * th - 1.1989 * th**2) * _tau_omega(+w, 12.70)
+    c_neg = -_tau0(51.03, 17.99, -0.04, 14, 0.515) * (0.955 - 0.5544 * th - 1.7042 * th**2) * _tau_omega(-w, 12.60)
+    frame["ankle_angle_r"] = (th, w, -150.0, c_pos, c_neg, _passive(th, w, 2, 5, 2, 5, 0.1, -0.874, 0.389))
+    # hip_flexion_r, theta 0.3 rad, omega 0: the extensor ("-") MTG holds -50 N*m isometrically.
+    # strength.csv HFE+: -121.16, 0.68, -0.32, 125, 0.62; HFE-: -41.80, -44.08, -0.32, 125, 0.62
+    # joints.csv HFE+: p = 1, -0.0044, -0.1492, theta_max_M 2.120; HFE-: p = 0.4187, 0.7945, -0.2715,
+    # theta_max_M -0.312; passive.csv HFE: 2, 5, 2, 5, 0.1
+    th, w = 0.3, 0.0
+    c_pos = _tau0(-121.16, 0.68, -0.32, 125, 0.62) * (1 - 0.0044 * th - 0.1492 * th**2)
+    c_neg = -_tau0(-41.80, -44.08, -0.32, 125, 0.62) * (0.4187 + 0.7945 * th - 0.2715 * th**2)
+    frame["hip_flexion_r"] = (th, w, -50.0, c_pos, c_neg, _passive(th, w, 2, 5, 2, 5, 0.1, -0.312, 2.120))
+    return frame
+
+
+def test_one_frame_by_hand(male, params):
+    """Capacities, passive torques, activations and reserves of one frame against Eqs. 5-8 and 12
+    evaluated by hand (fails if the passive torque or the capacities are off by any factor)."""
+    frame = _hand_frame()
+    q, qd, forces = np.zeros((1, 20)), np.zeros((1, 20)), np.zeros((1, 20))
+    forces[0, :6] = [1.0, -2.0, 3.0, -4.0, 5.0, -6.0]  # pelvis: passed through as residuals
+    for name, (th, w, tau, *_) in frame.items():
+        j = 6 + JOINT_NAMES.index(name)
+        q[0, j], qd[0, j], forces[0, j] = th, w, tau
+    result = static_optimization(params, np.array([0.0]), q, qd, forces)
+    for name, (th, w, tau, c_pos, c_neg, passive) in frame.items():
+        j = JOINT_NAMES.index(name)
+        assert result.passive_torques[0, j] == pytest.approx(passive, rel=1e-12, abs=1e-12), name
+        capacity = result.solution.problem.capacity[:, 0, j]
+        np.testing.assert_allclose(capacity, [c_pos, c_neg], rtol=1e-12, err_msg=name)
+        demand = tau - passive  # Eq. 12: what the MTGs and the reserve must produce
+        reserve = demand - min(max(demand, c_neg), c_pos)  # the torque beyond capacity (lexicographic reserve)
+        a_pos = (demand - reserve) / c_pos if demand > 0 else 0.0  # the MTG on the demand's side carries it alone
+        a_neg = (demand - reserve) / c_neg if demand < 0 else 0.0
+        np.testing.assert_allclose(result.activations[:, 0, j], [a_pos, a_neg], rtol=1e-12, atol=1e-15, err_msg=name)
+        assert result.reserves[0, j] == pytest.approx(reserve, rel=1e-12, abs=1e-12), name
+        rebuilt = result.mtg_torques[:, 0, j].sum() + result.passive_torques[0, j] + result.reserves[0, j]
+        assert rebuilt == pytest.approx(tau, rel=1e-12), name
+    # the three frames cover the three cases: within capacity (+ and -), and beyond it (reserve)
+    knee, ankle, hip = (frame[n] for n in ("knee_angle_r", "ankle_angle_r", "hip_flexion_r"))
+    assert 0.3 < (knee[2] - knee[5]) / knee[3] < 0.8
+    assert ankle[2] - ankle[5] < ankle[4] - 20.0
+    assert 0.3 < (hip[2] - hip[5]) / hip[4] < 0.8
+    np.testing.assert_array_equal(result.residuals, forces[:, :6])
+
+
+def test_pipeline_solvers_agree_and_residuals_pass_through(params):
     subject = Subject.from_toml(EXAMPLE / "subject.toml")
     model = build_model(subject)
     identified = _example_id(model)
     so_params = mtg_parameters(subject)
     result = static_optimization(so_params, identified.time, identified.q, identified.qd, identified.generalized_forces)
-    rebuilt = result.mtg_torques.sum(axis=0) + result.passive_torques + result.reserves
-    np.testing.assert_allclose(rebuilt, identified.generalized_forces[:, 6:], atol=1e-6)
+    # the passive torques are Eq. 5 at the trial's own angles and velocities
+    theta, omega = identified.q[:, 6:], identified.qd[:, 6:]
+    np.testing.assert_allclose(result.passive_torques, passive_torque(so_params, theta, omega), rtol=1e-12)
     np.testing.assert_array_equal(result.residuals, identified.generalized_forces[:, :6])
     assert np.all((result.activations >= 0) & (result.activations <= 1))
     for solver in ("qp", "qp-batched"):
@@ -219,10 +307,32 @@ def test_real_gait2392_static_optimization(tmp_path):
         np.testing.assert_allclose(other.reserves, exact.reserves, atol=1e-6)
     rebuilt = exact.mtg_torques.sum(axis=0) + exact.passive_torques + exact.reserves
     np.testing.assert_allclose(rebuilt, identified.generalized_forces[:, 6:], atol=1e-6)
-    summary = exact.summary()
-    print("max reserves (N*m):", {k: round(v, 2) for k, v in summary["max_reserve_Nm"].items()})
-    print("max |pelvis residual|:", {k: round(v, 1) for k, v in summary["max_abs_residual"].items()})
     assert exact.n_frames == 1500
+    summary = exact.summary()
+    # Walking asks at most 0.67 of the hip and 0.41 of the knee MTG capacities (measured, max over
+    # frames of |tau_ID - tau_p| / |C|): no reserve there. A capacity halved, or a passive torque
+    # grossly off, makes reserves appear.
+    for name in JOINT_NAMES:
+        if name.startswith(("hip_", "knee_")):
+            assert summary["max_reserve_Nm"][name] == 0.0, name
+            assert summary["frames_with_reserve"][name] == 0, name
+    # At the ankle the demand exceeds the model's capacities (up to 1.5x in plantar flexion, 2.9x in
+    # eversion): reserves there are expected, but only ever the torque beyond capacity, on the
+    # demand's side and never larger than the demand itself.
+    demand = identified.generalized_forces[:, 6:] - exact.passive_torques
+    assert max(summary["max_reserve_Nm"][n] for n in JOINT_NAMES if n.startswith("ankle_")) > 1.0
+    assert np.all(exact.reserves * demand >= 0.0)
+    assert np.all(np.abs(exact.reserves) <= np.abs(demand) + 1e-12)
+    # Pelvis residuals are the inverse-dynamics pelvis generalized forces, unchanged.
+    np.testing.assert_array_equal(exact.residuals, identified.generalized_forces[:, :6])
+    for i, name in enumerate(PELVIS_NAMES):
+        assert summary["max_abs_residual"][name] == np.abs(identified.generalized_forces[:, i]).max()
+    # ... and physically sized: the model carries 50.8 % of the body mass (Table 3, male: pelvis
+    # 14.2 + 2 x (thigh 12.3 + leg 4.8 + foot 1.2)), the force plates the whole body's weight, so
+    # over 1.5 s of walking (mean vertical acceleration ~ 0) the mean vertical pelvis force is
+    # minus the weight of the missing 49.2 % (trunk, arms, head): -350.3 N (measured -358.8 N).
+    missing_weight = (1.0 - 0.508) * subject.mass * 9.80665
+    assert np.mean(exact.residuals[:, 1]) == pytest.approx(-missing_weight, rel=0.05)
 
 
 def test_cli_so_from_opensim_id_result(tmp_path):
