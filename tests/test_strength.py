@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
+import re
 import warnings
 
 import numpy as np
@@ -36,15 +38,37 @@ def read_csv(path) -> tuple[list[str], list[dict[str, str]]]:
         return list(reader.fieldnames or []), list(reader)
 
 
-def test_documented_columns_are_in_the_docstring():
+def _documented_columns(doc: str) -> dict[str, tuple[str, ...]]:
+    """The columns the module docstring lists under each ``<file>.csv`` heading, in order: lines
+    indented by exactly four spaces; a line ending in ',' lists several names, any other line
+    starts with one name."""
+    out: dict[str, list[str]] = {}
+    current = None
+    for line in doc.splitlines():
+        heading = re.match(r"^``(\w+\.csv)``", line)
+        if heading:
+            current = out.setdefault(heading.group(1), [])
+        elif line.startswith("``"):
+            current = None
+        elif current is not None and re.match(r"^    \S", line):
+            body = line.strip()
+            current.extend([c.strip() for c in body.split(",") if c.strip()] if body.endswith(",") else [body.split()[0]])
+    return {name: tuple(columns) for name, columns in out.items()}
+
+
+def test_written_columns_are_the_documented_ones(subject, tmp_path):
+    """The header of each CSV written is the column list of the module docstring, name for name
+    and in order (a column added, renamed or moved without its documentation fails)."""
     import lbmsk.muscle.strength as module
 
-    for column in PEAK_COLUMNS + ISOMETRIC_COLUMNS + ISOKINETIC_COLUMNS:
-        assert column in module.__doc__
-    assert PEAK_COLUMNS == ("coordinate", "dof", "side", "direction", "direction_name", "tau0_Nm", "regression_Nm",
-                            "side_factor", "activity_factor", "temperature_factor", "provenance")
-    assert ISOMETRIC_COLUMNS == ("coordinate", "direction", "angle_rad", "angle_deg", "active_Nm", "passive_Nm", "total_Nm")
-    assert ISOKINETIC_COLUMNS == ("coordinate", "direction", "omega_rad_s", "torque_Nm")
+    documented = _documented_columns(module.__doc__)
+    assert set(documented) == {"peak_torques.csv", "isometric.csv", "isokinetic.csv"}
+    write_strength_report(subject, tmp_path, n_points=3)
+    for name, columns in documented.items():
+        written, _ = read_csv(tmp_path / name)
+        assert tuple(written) == columns, name
+    assert (PEAK_COLUMNS, ISOMETRIC_COLUMNS, ISOKINETIC_COLUMNS) == tuple(
+        documented[n] for n in ("peak_torques.csv", "isometric.csv", "isokinetic.csv"))
 
 
 def test_write_strength_report_writes_all_files(subject, tmp_path):
@@ -68,8 +92,14 @@ def test_write_strength_report_writes_all_files(subject, tmp_path):
         product = float(row["regression_Nm"]) * float(row["side_factor"]) * float(row["activity_factor"]) \
             * float(row["temperature_factor"])
         assert tau0 == pytest.approx(product if i == 0 else -product, rel=1e-9)
-        assert float(row["side_factor"]) == pytest.approx(1.045 if row["side"] == "l" else 0.955)
-        assert float(row["activity_factor"]) == pytest.approx(1.13)
+        # Eq. 6 factors from the paper's constants (paper §3.1 text after Eq. 6: mu = 0.09, "9% greater
+        # strength" of the dominant side; varsigma = 0.065 per weekly workout session; rho = 3 % per
+        # degC above 20 degC): left dominant (d = 1 left, 0 right, decision 9), w = 2, T = 32 degC.
+        d = 1.0 if row["side"] == "l" else 0.0
+        assert float(row["side_factor"]) == pytest.approx(1 - 0.09 / 2 + 0.09 * d, rel=1e-9)  # 1.045 / 0.955
+        assert float(row["activity_factor"]) == pytest.approx(1 + 0.065 * 2, rel=1e-9)  # 1.13
+        g = 10 + (20 / math.pi) * math.atan((32 - 30) * math.pi / 20)  # equations.md Eq. (6), verbatim form
+        assert float(row["temperature_factor"]) == pytest.approx(1 + 0.03 * g, rel=1e-9)  # 1.3596
         assert row["provenance"] == "paper"
         assert (row["side"], row["dof"]) == (BY_NAME[row["coordinate"]].side, BY_NAME[row["coordinate"]].dof)
     names = {(r["dof"], r["direction"]): r["direction_name"] for r in rows}
@@ -95,7 +125,13 @@ def test_write_strength_report_writes_all_files(subject, tmp_path):
     assert omega[0] == pytest.approx(-params.omega_max[0, j]) and omega[-1] == pytest.approx(params.omega_max[0, j])
     assert torque[-1] == pytest.approx(0.0, abs=1e-9)  # concentric at |ωmax|
     assert torque[12] == pytest.approx(params.tau0[0, j], rel=2e-4)  # ω = 0 at the optimum angle
-    assert torque[0] / torque[12] == pytest.approx(1.5, abs=0.1)  # eccentric, toward R
+    # eccentric at v = -|w_max| (Eq. 8, Gamma = 3, S = 2, R = 1.5, decision 8):
+    # ((1-R) + S R (Gamma+1)) / ((1-R) + S (Gamma+1)) with v/|w_max| = -1, i.e. 12.5 / 8.5
+    assert torque[0] / torque[12] == pytest.approx((-0.5 - 2 * 1.5 * 4) / (-0.5 - 2 * 4), rel=1e-9)
+    # KFE+ regression by hand, strength.csv row KFE,+: b1..b5 = -12.13, 37.84, -1.22, 90, 1.025;
+    # female (s = 0), 30 yr, 1.65 m, 62 kg
+    row = next(r for r in read_csv(out / "peak_torques.csv")[1] if r["coordinate"] == "knee_angle_r" and r["direction"] == "+")
+    assert float(row["regression_Nm"]) == pytest.approx(-12.13 - 1.22 * 30 + 90 * 1.65 + 1.025 * 62, rel=1e-9)
 
 
 def test_strength_curves_tables(subject):
