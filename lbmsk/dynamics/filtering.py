@@ -19,7 +19,6 @@ Conventions: time in s along axis 0, any number of channels along axis 1.
 from __future__ import annotations
 
 import numpy as np
-from scipy import interpolate, signal
 
 from lbmsk.errors import FilterError
 
@@ -47,6 +46,8 @@ def is_uniform(time: np.ndarray, tolerance: float = UNIFORM_STEP_TOLERANCE) -> b
 
 def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.ndarray:
     """Values at ``new_time`` by cubic interpolation (linear when there are fewer than 4 samples)."""
+    from scipy import interpolate  # here, not at module level: `import lbmsk` stays light
+
     values = np.asarray(values, dtype=float)
     if time.size < 4:
         return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
@@ -56,6 +57,8 @@ def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.n
 
 def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: int = 4) -> np.ndarray:
     """Zero-lag Butterworth low-pass along axis 0; ``cutoff_hz`` None or 0 returns a copy."""
+    from scipy import signal  # here, not at module level: `import lbmsk` stays light
+
     values = np.asarray(values, dtype=float)
     if not cutoff_hz:
         return values.copy()
@@ -97,6 +100,8 @@ def _curvature_preserving_pad(end: np.ndarray, pad: int, window: int) -> np.ndar
 
 def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(values, first derivative, second derivative) at the samples, from an interpolating spline."""
+    from scipy import interpolate
+
     time = np.asarray(time, dtype=float)
     values = np.asarray(values, dtype=float)
     degree = min(degree, time.size - 1)

@@ -28,8 +28,6 @@ import time
 import warnings
 
 import numpy as np
-import osqp
-import qpsolvers
 import scipy.sparse as sp
 
 from lbmsk.optimisation.exact import solve_exact
@@ -47,6 +45,8 @@ def _separable_start(problem: Problem) -> Solution:
 
 
 def solve_qp_batched(problem: Problem, **settings) -> Solution:
+    import osqp  # here, not at module level: `import lbmsk` stays light
+
     if problem.rate_limits is not None and problem.n_frames > 1:
         return _solve_rate_limited(problem, {**RATE_LIMITED_SETTINGS, **settings})
     options = {**DEFAULT_SETTINGS, **settings}
@@ -104,6 +104,8 @@ def _rate_limit_rows(limits: RateLimits, n: int, m: int, stride: int) -> tuple[s
 
 
 def _solve_rate_limited(problem: Problem, options: dict) -> Solution:
+    import qpsolvers  # loads Clarabel: only when rate limits are asked for
+
     start = time.perf_counter()
     n, m = problem.n_frames, problem.n_dofs
     c_floor = floored(problem.capacity)

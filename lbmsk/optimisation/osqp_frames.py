@@ -20,7 +20,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
 
 from lbmsk.optimisation.problem import Problem, Solution, SolverError, activations_from_torques, quiet_stdout
@@ -101,6 +100,8 @@ def solution_from_torques(problem: Problem, torques: np.ndarray, solver: str, st
 
 
 def solve_qp_frames(problem: Problem, **settings) -> Solution:
+    import osqp  # here, not at module level: `import lbmsk` stays light
+
     if problem.rate_limits is not None:
         raise SolverError("rate limits couple frames: use the qp-batched solver")
     options = {**DEFAULT_SETTINGS, **settings}
