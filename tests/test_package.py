@@ -8,6 +8,7 @@ import importlib.util
 import json
 import os
 import pkgutil
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -165,3 +166,29 @@ def test_api_names_do_not_shadow_submodules():
     for name in lbmsk.__all__:
         assert importlib.util.find_spec(f"lbmsk.{name}") is None or name.startswith("__"), name
         assert hasattr(lbmsk, name), name
+
+
+_CITATION = re.compile(r"\bdecisions?\s+(\d+(?:\s*(?:,|and|-)\s*\d+)*)", re.IGNORECASE)
+
+
+def _decisions_in_data_readme() -> dict[int, str]:
+    text = (REPO / "data" / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Binding decisions", 1)[1]
+    return {int(m.group(1)): m.group(2) for m in re.finditer(r"^(\d+)\. \*\*(.+?)\*\*", section, re.MULTILINE)}
+
+
+def test_every_cited_decision_is_in_data_readme():
+    """Each "decision N" cited in the package (code, packaged data, templates) is numbered in
+    data/README.md, so that the reference resolves inside the repository."""
+    decisions = _decisions_in_data_readme()
+    assert sorted(decisions) == list(range(1, len(decisions) + 1)) and len(decisions) >= 12
+    assert decisions[5] == "Inertia." and decisions[8] == "MTG signs."
+    files = [*PACKAGE_ROOT.rglob("*.py"), *(REPO / "data").glob("*.csv"), *(REPO / "urdf_templates").glob("*")]
+    cited: dict[int, list[str]] = {}
+    for path in files:
+        for match in _CITATION.finditer(path.read_text(encoding="utf-8")):
+            for number in re.findall(r"\d+", match.group(1)):
+                cited.setdefault(int(number), []).append(path.name)
+    assert cited, "no decision cited at all: the pattern is broken"
+    missing = {n: sorted(set(where)) for n, where in cited.items() if n not in decisions}
+    assert missing == {}
