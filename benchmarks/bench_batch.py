@@ -11,7 +11,7 @@ What is measured:
   5x that rate (1 kHz) and an ExternalLoads XML. The manifest has ``--trials`` rows (default 1,000)
   cycling over the subjects (half name a subject file, half give the fields as columns), so input
   files are shared and sit in the page cache: reading and parsing them is still done per trial.
-- For each worker count, a fresh output folder and :func:`lbmsk.batch.run.run_batch` with steps
+- For each worker count, a fresh output folder and :func:`lbmsk.batch.run_batch` with steps
   ``id,so`` (exact solver, Storage output): wall time of the whole call (worker start-up included)
   and the steady rate between the first and the last completed trial. Scaling efficiency =
   rate(N workers) / (N x rate(1 worker)).
@@ -49,7 +49,7 @@ import numpy as np
 
 from lbmsk import Subject, __version__
 from lbmsk.io.atomic import atomic_write_text
-from lbmsk.batch.run import read_manifest, run_batch
+from lbmsk.batch import read_manifest, run_batch
 from lbmsk.examples import (
     FORCE_XML,
     LOADS_XML,

@@ -136,3 +136,9 @@ class ExternalLoadsWarning(UserWarning):
 class PlausibilityWarning(UserWarning):
     """A value no human body produces (an angle far outside the range of motion, an excitation
     outside [0, 1]); the result is computed but should not be believed without a look."""
+
+
+class WorkerError(LbmskError, RuntimeError):
+    """Batch worker processes that die as soon as they start, so that the trials cannot run."""
+
+    exit_code = EXIT_PARTIAL_FAILURE

@@ -17,27 +17,21 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import lbmsk
 from lbmsk import Subject
-from lbmsk.batch.run import (
-    MARKER_NAME,
-    STAGING_NAME,
-    SUMMARY_COLUMNS,
-    WORKER_DIED,
-    ManifestError,
-    TrialTask,
-    marker_matches,
-    read_manifest,
-    read_marker,
-    run_batch,
-    run_trial,
-    trials_from_glob,
-)
+from lbmsk.batch import read_manifest, run_batch, trials_from_glob
+from lbmsk.batch.local import WORKER_DIED
+from lbmsk.batch.markers import MARKER_NAME, marker_matches, read_marker
+from lbmsk.batch.outputs import STAGING_NAME
+from lbmsk.batch.summary import SUMMARY_COLUMNS
+from lbmsk.batch.trial import TrialTask, run_trial
 from lbmsk.cli.main import main
-from lbmsk.errors import LbmskError
+from lbmsk.errors import LbmskError, ManifestError, OutputPathError
 from lbmsk.examples import write_squat_example
+from lbmsk.io.storage import read_storage
 
 SO_FILES = {"id.sto", "activations.sto", "mtg_torques.sto", "passive_torques.sto", "reserves.sto",
             "excitations.sto", "residuals.sto", "summary.json", MARKER_NAME}
@@ -152,8 +146,15 @@ def test_fifty_trials_three_broken(trial_set, reference, capsys, monkeypatch):
     for folder in _trial_dirs(out):
         assert {p.name for p in folder.iterdir()} == SO_FILES
         row = summary[folder.name]
-        assert int(row["frames"]) in (161, 201) and float(row["max_reserve_Nm"]) >= 0.0
-        assert float(row["max_pelvis_residual_N"]) >= 0 and row["error"] == ""
+        # The summary's numbers are the trial's own outputs, recomputed from its files.
+        forces = read_storage(folder / "id.sto")
+        pelvis = np.abs(forces.data[:, :6])
+        assert int(row["frames"]) == forces.time.size == (161 if int(folder.name[1:]) % 5 == 0 else 201)
+        assert float(row["max_pelvis_residual_N"]) == pytest.approx(pelvis[:, :3].max(), rel=1e-5)
+        assert float(row["max_pelvis_residual_Nm"]) == pytest.approx(pelvis[:, 3:].max(), rel=1e-5)
+        reserves = np.abs(read_storage(folder / "reserves.sto").data)
+        assert float(row["max_reserve_Nm"]) == pytest.approx(reserves.max(), rel=1e-5, abs=1e-9)
+        assert row["error"] == ""
     _assert_no_partial_files(out)
     assert "nan" in summary["t07"]["error"].lower() and "bad/squat.mot, line" in summary["t07"]["error"]
     assert summary["t23"]["error"] == "missing/squat.mot: file not found"
@@ -303,7 +304,12 @@ def test_in_process_run_resume_and_invalidation(trial_set, reference, tmp_path):
     _write_csv(small, rows)
     with open(out / "t02" / "reserves.sto", "a") as handle:  # t02's outputs are damaged
         handle.write("0\n")
-    (out / "t03" / MARKER_NAME).unlink()  # t03 never finished
+    (out / "t03" / MARKER_NAME).unlink()  # t03's folder is no longer recognisably lbmsk's: batch must not touch it
+    before = _files(out / "t03")
+    with pytest.raises(OutputPathError, match=r"t03: is a folder without lbmsk's completion marker"):
+        run_batch(read_manifest(small), out, steps=("id", "so"), workers=0, resume=True)
+    assert _files(out / "t03") == before
+    shutil.rmtree(out / "t03")  # t03 never finished
     second = run_batch(read_manifest(small), out, steps=("id", "so"), workers=0, resume=True)
     reused = {r.trial for r in second.results if r.reused}
     assert second.all_ok and reused == {"t00", "t04", "t05"}

@@ -1,4 +1,10 @@
-"""``lbmsk batch``: many trials in one command (see :mod:`lbmsk.batch.run`)."""
+"""``lbmsk batch``: many trials in one command (see :mod:`lbmsk.batch`).
+
+Earlier results in OUTDIR are replaced only with ``--resume`` (complete trials kept) or
+``--overwrite`` (every trial recomputed), and then only lbmsk's own files: a file or folder that
+lbmsk did not write, at a trial's path, at OUTDIR/summary.csv or OUTDIR/.staging, stops the batch
+before any work (exit 2), as does an output that is one of the inputs.
+"""
 
 from __future__ import annotations
 
@@ -10,20 +16,21 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-EXIT_INTERRUPTED = 130
+from lbmsk.cli._common import add_subject_arguments
+from lbmsk.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE, ArgumentError
+
 _MANIFEST_SUFFIXES = (".csv", ".toml")
 _SHOWN_FAILURES = 5
 
 
 def register(subparsers) -> None:
-    from lbmsk.cli.main import add_subject_arguments
-
     p = subparsers.add_parser(
         "batch", help="inverse dynamics (and static optimisation) of many trials: a manifest or a glob of motion files",
         description="Run every trial of MANIFEST (a CSV or TOML file, one row per trial) or of a glob of motion "
                     "files, in parallel, into OUTDIR/<trial>/, with OUTDIR/summary.csv listing each trial's status. "
                     "The options below fill what the manifest leaves empty. Exit code 0: every trial ran; 1: some "
-                    "failed (see the summary); 2: bad input; 130: interrupted (run again with --resume).")
+                    "failed (see the summary); 2: bad input (or OUTDIR holds files lbmsk did not write where it would write); "
+                    "130: interrupted (run again with --resume).")
     p.epilog = ("On a cluster: pip install 'lbmsk[cluster]' on every machine; 'dask scheduler --port 8786' on one, "
                 "'dask worker tcp://HOST:8786 --nworkers N --nthreads 1' on each compute machine, then "
                 "'lbmsk batch MANIFEST -o OUTDIR --scheduler tcp://HOST:8786'. The manifest's files and OUTDIR must be "
@@ -36,7 +43,11 @@ def register(subparsers) -> None:
     engine.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores; 0: in this process)")
     engine.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="run on a Dask distributed cluster (pip install 'lbmsk[cluster]'; shared file system)")
-    p.add_argument("--resume", action="store_true", help="skip trials whose outputs are complete and match the inputs")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="skip trials whose outputs are complete and match the inputs; recompute the others")
+    again.add_argument("--overwrite", action="store_true",
+                       help="recompute every trial, replacing earlier lbmsk results in OUTDIR (lbmsk's own files only)")
     p.add_argument("--solver", choices=["exact", "qp", "qp-batched"], default="exact", help="static optimisation solver (default exact)")
     p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
     p.add_argument("--loads-pattern", metavar="PATTERN", help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' (beside the motion)")
@@ -53,7 +64,7 @@ def register(subparsers) -> None:
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
     add_subject_arguments(p, required=False)
-    p.set_defaults(func=_cmd_batch)
+    p.set_defaults(func=run)
 
 
 def _defaults_from_args(args: argparse.Namespace) -> dict:
@@ -74,17 +85,17 @@ def _defaults_from_args(args: argparse.Namespace) -> dict:
 def _trials(args: argparse.Namespace):
     from glob import has_magic
 
-    from lbmsk.batch.run import read_manifest, trials_from_glob
-    from lbmsk.errors import LbmskError
+    from lbmsk.batch.manifest import read_manifest, trials_from_glob
 
     names = args.manifest
     defaults = _defaults_from_args(args)
     single = names[0] if len(names) == 1 else None
     if single is not None and not has_magic(single) and Path(single).suffix.lower() in _MANIFEST_SUFFIXES:
         if args.loads_pattern or args.grf_pattern:
-            raise LbmskError("--loads-pattern and --grf-pattern apply to a glob of motion files; a manifest names its loads")
-        return read_manifest(single, defaults)
-    return trials_from_glob(names, defaults, loads_pattern=args.loads_pattern, grf_pattern=args.grf_pattern)
+            raise ArgumentError("--loads-pattern", "--loads-pattern and --grf-pattern apply to a glob of motion files; "
+                                "a manifest names its loads")
+        return read_manifest(single, defaults), [("manifest", Path(single))]
+    return trials_from_glob(names, defaults, loads_pattern=args.loads_pattern, grf_pattern=args.grf_pattern), []
 
 
 class _Progress:
@@ -149,20 +160,20 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _cmd_batch(args: argparse.Namespace) -> int:
-    from lbmsk.batch.run import STEPS, BatchInterrupted, run_batch
-    from lbmsk.cli.main import EXIT_FAILURE, EXIT_OK
-    from lbmsk.errors import LbmskError
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.batch.run import BatchInterrupted, run_batch
+    from lbmsk.batch.trial import STEPS
 
     steps = tuple(step.strip().lower() for step in args.steps.split(",") if step.strip())
     if steps not in (("id",), ("id", "so")):
-        raise LbmskError(f"--steps must be 'id' or 'id,so' (steps: {', '.join(STEPS)}), got '{args.steps}'")
-    trials = _trials(args)
+        raise ArgumentError("--steps", f"must be 'id' or 'id,so' (steps: {', '.join(STEPS)}), got '{args.steps}'")
+    trials, inputs = _trials(args)
     progress = _Progress(sys.stderr) if sys.stderr.isatty() else None
     try:
         with _sigterm_as_interrupt():
             summary = run_batch(trials, args.output, steps=steps, solver=args.solver, fmt=args.format,
-                                workers=args.workers, resume=args.resume, scheduler=args.scheduler, progress=progress)
+                                workers=args.workers, resume=args.resume, overwrite=args.overwrite,
+                                scheduler=args.scheduler, progress=progress, inputs=inputs)
     except BatchInterrupted as exc:
         if progress is not None:
             progress.close()
@@ -178,6 +189,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         text += f" ({summary.n_reused} more were already complete)"
     text += f"; {summary.n_failed} failed; {summary.seconds:.1f} s, {rate:.2f} trials/s; summary in {summary.path}"
     print(text)
+    if summary.kept:
+        print(f"  note: replaced lbmsk's own files only; kept {len(summary.kept)} other file(s) in the trial folders, "
+              f"e.g. {summary.kept[0]}")
     for result in summary.failed[:_SHOWN_FAILURES]:
         print(f"lbmsk: error: trial {result.trial}: {result.error}", file=sys.stderr)
     if summary.n_failed > _SHOWN_FAILURES:
@@ -186,4 +200,4 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if warned:
         print(f"lbmsk: warning: {len(warned)} trial(s) gave warnings (column 'warnings' of {summary.path}), "
               f"e.g. {warned[0].trial}: {warned[0].warnings[0]}", file=sys.stderr)
-    return EXIT_FAILURE if summary.n_failed else EXIT_OK
+    return EXIT_PARTIAL_FAILURE if summary.n_failed else EXIT_OK

@@ -28,6 +28,8 @@ __all__ = [
     "ExternalForce",
     "default_grf_mapping",
     "external_forces_from_storage",
+    "external_loads_data_file",
+    "external_loads_from_files",
     "model_body",
     "parse_grf_map",
     "read_external_loads",
@@ -135,12 +137,9 @@ def read_external_loads(
         raise ExternalLoadsError(f"{xml_path}: no <ExternalForce> in <ExternalLoads>")
 
     if datafile is None:
-        text = _text(loads, "datafile")
-        if not text or text == "Unassigned":
+        data_path = _datafile(xml_path, loads)
+        if data_path is None:
             raise ExternalLoadsError(f"{xml_path}: no <datafile> (give the GRF data file explicitly)")
-        if os.sep == "/":
-            text = text.replace("\\", "/")  # files written on Windows
-        data_path = Path(text) if Path(text).is_absolute() else xml_path.parent / text
     else:
         data_path = Path(datafile)
 
@@ -172,6 +171,48 @@ def read_external_loads(
         return []
     storage = read_storage(data_path)
     return [_make_force(xml_path, f"ExternalForce '{name}'", storage, name, body, ids) for name, body, ids in specs]
+
+
+def _datafile(xml_path: Path, loads: ET.Element) -> Path | None:
+    """The ``<datafile>`` of an ``<ExternalLoads>`` element, relative to the XML's folder; None if unassigned."""
+    text = _text(loads, "datafile")
+    if not text or text == "Unassigned":
+        return None
+    if os.sep == "/":
+        text = text.replace("\\", "/")  # files written on Windows
+    return Path(text) if Path(text).is_absolute() else xml_path.parent / text
+
+
+def external_loads_data_file(xml_path: str | os.PathLike[str]) -> Path | None:
+    """The force data file an ExternalLoads XML names, resolved as :func:`read_external_loads`
+    resolves it; None when the XML cannot be read or names none (reading it then says why)."""
+    xml_path = Path(xml_path)
+    try:
+        root = ET.parse(xml_path).getroot()
+    except (OSError, ET.ParseError):
+        return None
+    loads = root if root.tag == "ExternalLoads" else root.find("ExternalLoads")
+    return None if loads is None else _datafile(xml_path, loads)
+
+
+def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: str | os.PathLike[str] | None = None,
+                              grf_map: str | None = None) -> list[ExternalForce] | None:
+    """The external loads of a trial, as ``lbmsk id`` and ``lbmsk batch`` choose them: an
+    ExternalLoads XML (``loads``, with the data file it names), or a force file (``grf``) applied
+    with ``grf_map`` (the ``--grf-map`` text, :func:`parse_grf_map`) or, without one, the mapping
+    :func:`default_grf_mapping` detects; None when neither file is given (no external loads).
+    Raises :class:`~lbmsk.errors.ExternalLoadsError` for both files, or a map without a force file."""
+    if loads is not None and grf is not None:
+        raise ExternalLoadsError(f"give an ExternalLoads XML ({loads}) or a force file ({grf}), not both")
+    if loads is not None:
+        return read_external_loads(loads)
+    if grf is not None:
+        storage = read_storage(grf)
+        mapping = parse_grf_map(grf_map) if grf_map else default_grf_mapping(storage)
+        return external_forces_from_storage(storage, mapping)
+    if grf_map:
+        raise ExternalLoadsError("a GRF map needs a force file to apply it to (--grf FILE)")
+    return None
 
 
 def _text(element: ET.Element, tag: str) -> str:

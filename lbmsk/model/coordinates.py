@@ -86,3 +86,28 @@ JOINT_NAMES: tuple[str, ...] = COORDINATE_NAMES[6:]  # the 14 actuated joint coo
 N_JOINT_COORDINATES = len(JOINT_NAMES)  # 14
 JOINT_SLICE = slice(6, N_COORDINATES)  # q[..., JOINT_SLICE] are the 14 joint coordinates
 BY_NAME: dict[str, Coordinate] = {c.name: c for c in COORDINATES}
+
+LOCK_ALIASES: dict[str, tuple[str, ...]] = {"pelvis": PELVIS_NAMES}  # names that stand for several coordinates
+
+
+def locked_coordinates(spec: "str | None", argument: str = "locked") -> list[str]:
+    """The coordinates a lock list names, in the given order without repeats: comma-separated
+    coordinate names (or a sequence of them), ``pelvis`` standing for its six coordinates (the
+    ``lbmsk simulate --lock`` syntax). Raises :class:`~lbmsk.errors.CoordinateMappingError` for an
+    unknown name, naming ``argument``."""
+    from lbmsk.errors import CoordinateMappingError
+
+    if not spec:
+        return []
+    items = spec.split(",") if isinstance(spec, str) else list(spec)
+    names: list[str] = []
+    for item in (str(part).strip() for part in items):
+        if not item:
+            continue
+        expanded = LOCK_ALIASES.get(item, (item,))
+        for name in expanded:
+            if name not in BY_NAME:
+                raise CoordinateMappingError(f"{argument}: unknown coordinate '{item}'")
+            if name not in names:
+                names.append(name)
+    return names

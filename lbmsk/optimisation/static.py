@@ -228,3 +228,23 @@ def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "n
         raise MotionFileError(storage.path, f"covers {storage.time[0]:g} to {storage.time[-1]:g} s, the motion "
                                             f"{time[0]:g} to {time[-1]:g} s (use --time-range)")
     return out
+
+
+def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
+                               time_range: tuple[float | None, float | None] | None = None,
+                               profile: str = "none") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(time in s, q, qd, generalized forces) for :func:`static_optimization` from a motion and a
+    stored inverse-dynamics result (``lbmsk so --torques``): q and qd from the motion filtered at
+    ``lowpass_hz`` (as inverse dynamics filters them), the window ``time_range`` taken after
+    filtering, and the torques (a path or a Storage) interpolated at the kept frames
+    (:func:`generalized_forces_from_storage`). ``motion``: a :class:`lbmsk.io.motion.Motion`."""
+    from lbmsk.dynamics.inverse import kinematics, window_mask
+    from lbmsk.io.storage import Storage, read_storage
+
+    q, qd, _ = kinematics(motion, lowpass_hz)
+    t = motion.time
+    if time_range:
+        keep = window_mask(t, tuple(time_range))
+        t, q, qd = t[keep], q[keep], qd[keep]
+    storage = torques if isinstance(torques, Storage) else read_storage(torques)
+    return t, q, qd, generalized_forces_from_storage(storage, t, profile=profile)

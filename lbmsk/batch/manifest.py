@@ -1,0 +1,394 @@
+"""Batch manifests: a CSV or TOML file (or a glob of motion files) turned into :class:`Trial` s.
+
+Manifest (CSV, ``;`` or tab also accepted; lines starting with ``#`` are comments), one row per
+trial, header names case-insensitive, empty cells meaning "not given":
+
+=======================  ================================================================
+``trial``                output folder name (default: the motion file's stem): letters,
+                         digits, ``.``, ``_``, ``-``
+``motion``               the motion file (required)
+``loads`` or ``grf``     an ExternalLoads XML, or a force file (``grf_map`` as ``--grf-map``)
+``subject``              a subject TOML file
+``sex`` ``age``          subject fields (override the file's); also ``dominant``,
+``height`` ``mass``      ``workouts`` (or ``workouts_per_week``), ``skin_temp`` (or
+                         ``skin_temperature``)
+``lowpass``              Hz (default 6; 0: off); ``filter_loads``: yes (default) or no
+``t0`` ``t1``            s, the time range kept
+``profile``              ``none`` (default) or ``opensim``, as ``lbmsk id --profile``
+``units`` ``missing``    ``deg``/``rad`` and ``error``/``zero``, as ``lbmsk id``
+``source_model``         the motion's OpenSim model (.osim), as ``--source-model``, or
+``source_hip_offset``    ``X Y Z`` in m (three numbers), as ``--source-hip-offset``
+=======================  ================================================================
+
+Relative paths resolve against the manifest's folder. A TOML manifest has the same keys in
+``[[trial]]`` tables (``subject`` may also be a table of fields) and an optional ``[defaults]``
+table applied to every trial. Command-line defaults fill only what the manifest leaves empty.
+Structural problems (unreadable manifest, unknown column, no motion, duplicate trial names) raise
+:class:`ManifestError` before anything runs; a bad value in one row makes that trial fail alone.
+A failed trial leaves ``OUTDIR/<trial>`` as it was (absent in a new OUTDIR).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import glob as _glob
+import math
+import os
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from lbmsk.errors import ManifestError
+
+SUMMARY_NAME = "summary.csv"  # OUTDIR/summary.csv: no trial may take its name
+_TRIAL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,199}$")
+_RESERVED_NAMES = {SUMMARY_NAME.lower()}
+_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model")
+_SUBJECT_KEYS = {"sex": "sex", "age": "age", "height": "height", "mass": "mass", "dominant": "dominant",
+                 "workouts": "workouts_per_week", "workouts_per_week": "workouts_per_week",
+                 "skin_temp": "skin_temperature", "skin_temperature": "skin_temperature"}
+_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset")
+MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS)
+_CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero")}
+_TRUE, _FALSE = ("yes", "true", "1", "y", "on"), ("no", "false", "0", "n", "off")
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One trial of a batch; paths absolute. ``where`` names its manifest row for messages;
+    ``error`` is set when the row itself is bad (the trial then fails without running)."""
+
+    name: str
+    motion: Path
+    base_dir: Path  # the manifest's folder: headers record input paths relative to it
+    where: str = ""
+    loads: Path | None = None
+    grf: Path | None = None
+    grf_map: str | None = None
+    subject_file: Path | None = None
+    subject_fields: tuple[tuple[str, Any], ...] = ()  # Subject field name -> value as given
+    subject_source: str = "command line"
+    lowpass: float = 6.0
+    time_range: tuple[float | None, float | None] | None = None
+    profile: str = "none"
+    units: str | None = None
+    missing: str = "error"
+    filter_loads: bool = True
+    source_model: Path | None = None
+    source_hip_offset: tuple[float, float, float] | None = None
+    error: str | None = None
+
+
+
+
+def _absolute(value: str | os.PathLike[str], base: Path) -> Path:
+    """``value`` against ``base``, normalised but not resolved (symlinked mounts keep their names)."""
+    return Path(os.path.normpath(os.path.join(base, os.path.expanduser(os.fspath(value)))))
+
+
+def _convert(key: str, value: Any, base: Path, where: str) -> Any:
+    """A manifest value as the Trial field wants it; ManifestError naming ``where`` on a bad value."""
+    if key in _PATH_KEYS:
+        if not isinstance(value, (str, os.PathLike)):
+            raise ManifestError(f"{where}: expected a file name, got {value!r}")
+        return _absolute(value, base)
+    if key in ("lowpass", "t0", "t1"):
+        if isinstance(value, bool):
+            raise ManifestError(f"{where}: expected a number, got {value!r}")
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ManifestError(f"{where}: expected a number, got {value!r}") from None
+        if not math.isfinite(number):
+            raise ManifestError(f"{where}: expected a finite number, got {value!r}")
+        if key == "lowpass" and number < 0:
+            raise ManifestError(f"{where}: the cutoff must be >= 0 Hz (0: off), got {value!r}")
+        return number
+    if key == "filter_loads":
+        if isinstance(value, bool):
+            return value
+        word = str(value).strip().lower()
+        if word in _TRUE or word in _FALSE:
+            return word in _TRUE
+        raise ManifestError(f"{where}: expected yes or no, got {value!r}")
+    if key in _CHOICES:
+        word = str(value).strip().lower()
+        if word not in _CHOICES[key]:
+            raise ManifestError(f"{where}: expected {' or '.join(_CHOICES[key])}, got {value!r}")
+        return word
+    if key == "grf_map":
+        return str(value).strip()
+    if key == "source_hip_offset":
+        parts = value.replace(",", " ").split() if isinstance(value, str) else value
+        try:
+            numbers = tuple(float(x) for x in parts)
+        except (TypeError, ValueError):
+            numbers = ()
+        if len(numbers) != 3 or not all(math.isfinite(x) for x in numbers):
+            raise ManifestError(f"{where}: expected three numbers X Y Z (m), got {value!r}")
+        return numbers
+    return value  # subject fields: Subject checks them (in the worker, with the subject file)
+
+
+def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tuple[Any, Path, str]],
+                base: Path, where: str, default_name: str | None = None) -> Trial:
+    """A Trial from the row's ``values`` (key -> (raw value, location for messages)); ``defaults``
+    (key -> (value, folder its paths are relative to, origin)) fill what the row leaves out. Bad
+    values give a Trial with ``error`` set; no motion or a bad name raise ManifestError."""
+    merged: dict[str, tuple[Any, Path, str, str]] = {  # key -> (value, folder, origin, location)
+        key: (value, folder, origin, f"{origin}, {key}") for key, (value, folder, origin) in defaults.items()}
+    for key, (value, location) in values.items():
+        merged[key] = (value, base, where, location)
+    if "motion" not in merged:
+        raise ManifestError(f"{where}: no motion file")
+    value, folder, _, location = merged["motion"]
+    if not isinstance(value, (str, os.PathLike)):
+        raise ManifestError(f"{location}: expected a file name, got {value!r}")
+    motion = _absolute(value, folder)
+    name = str(values["trial"][0]).strip() if "trial" in values else (default_name or motion.stem)
+    if not _TRIAL_NAME.match(name) or name.lower() in _RESERVED_NAMES:
+        location = values["trial"][1] if "trial" in values else f"{where} (named after its motion file)"
+        raise ManifestError(f"{location}: trial name '{name}' must be 1-200 letters, digits, '.', '_' or '-', "
+                            f"starting with a letter or digit (and not '{SUMMARY_NAME}')")
+    fields: dict[str, Any] = {"name": name, "motion": motion, "base_dir": base, "where": where}
+    subject_fields: dict[str, Any] = {}
+    subject_origins: list[str] = []
+    bounds: dict[str, float] = {}
+    errors: list[str] = []
+    for key, (value, folder, origin, location) in merged.items():
+        if key in ("trial", "motion"):
+            continue
+        try:
+            converted = _convert(key, value, folder, location)
+        except ManifestError as exc:
+            errors.append(str(exc))
+            continue
+        if key in _SUBJECT_KEYS:
+            subject_fields[_SUBJECT_KEYS[key]] = converted
+            subject_origins.append(origin)
+        elif key == "subject":
+            fields["subject_file"] = converted
+        elif key in ("t0", "t1"):
+            bounds[key] = converted
+        else:
+            fields[key] = converted
+    if bounds:
+        fields["time_range"] = (bounds.get("t0"), bounds.get("t1"))
+    if fields.get("loads") is not None and fields.get("grf") is not None:
+        errors.append(f"{where}: give loads (an ExternalLoads XML) or grf (a force file), not both")
+    if fields.get("grf_map") and fields.get("grf") is None:
+        if "grf_map" in values:
+            errors.append(f"{where}: grf_map needs a grf force file")
+        else:  # a default map applies to the trials that have force files
+            del fields["grf_map"]
+    if fields.get("source_model") is not None and fields.get("source_hip_offset") is not None:
+        errors.append(f"{where}: give source_model or source_hip_offset, not both")
+    fields["subject_fields"] = tuple(sorted(subject_fields.items()))
+    if subject_origins:  # name the row if any field is the row's, else where the defaults came from
+        fields["subject_source"] = where if where in subject_origins else subject_origins[0]
+    if "subject_file" not in fields and not subject_fields:
+        errors.append(f"{where}: no subject (give a 'subject' file or the sex, age, height and mass columns, "
+                      "or --subject FILE.toml / --sex --age --height --mass on the command line)")
+    if errors:
+        fields["error"] = errors[0]
+    return Trial(**fields)
+
+
+def _defaults(mapping: Mapping[str, Any] | None, base: Path, origin: str) -> dict[str, tuple[Any, Path, str]]:
+    out = {}
+    for key, value in (mapping or {}).items():
+        if value is None or (isinstance(value, str) and not value.strip()):
+            continue
+        name = key.strip().lower()
+        if name not in MANIFEST_KEYS or name == "trial":
+            raise ManifestError(f"{origin}: unknown key '{key}' (expected one of {', '.join(k for k in MANIFEST_KEYS if k != 'trial')})")
+        out[name] = (value, base, origin)
+    return out
+
+
+def check_names(trials: Sequence[Trial]) -> None:
+    seen: dict[str, Trial] = {}
+    for trial in trials:
+        key = trial.name.lower()  # case-insensitive file systems (macOS, Windows) would merge them
+        if key in seen:
+            raise ManifestError(f"{trial.where}: trial name '{trial.name}' is also the name of {seen[key].where} "
+                                "(give a unique 'trial' column)")
+        seen[key] = trial
+
+
+def read_manifest(path: str | os.PathLike[str], defaults: Mapping[str, Any] | None = None,
+                  defaults_base: str | os.PathLike[str] | None = None) -> list[Trial]:
+    """The trials of a CSV or TOML manifest (see the module doc). ``defaults``: manifest keys ->
+    values for what the manifest leaves empty (e.g. from the command line), their relative paths
+    against ``defaults_base`` (default: the current folder). Raises :class:`ManifestError`."""
+    path = Path(path)
+    base = Path(os.path.abspath(path)).parent
+    cli_defaults = _defaults(defaults, Path(os.path.abspath(defaults_base or os.curdir)), "command line")
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ManifestError(f"{path}: manifest not found") from None
+    except IsADirectoryError:
+        raise ManifestError(f"{path}: is a folder, not a manifest (quote a glob of motion files: 'DIR/*.mot')") from None
+    except OSError as exc:
+        raise ManifestError(f"{path}: cannot read manifest: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ManifestError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    if path.suffix.lower() == ".toml":
+        trials = _read_toml_manifest(path, text, base, cli_defaults)
+    else:
+        trials = _read_csv_manifest(path, text, base, cli_defaults)
+    if not trials:
+        raise ManifestError(f"{path}: no trials")
+    check_names(trials)
+    return trials
+
+
+def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Trial]:
+    numbered = [(number, line) for number, line in enumerate(text.splitlines(keepends=True), 1)
+                if line.strip() and not line.lstrip().startswith("#")]
+    if not numbered:
+        raise ManifestError(f"{path}: no header row")
+    header_line = numbered[0][1]
+    delimiter = "," if "," in header_line else ";" if ";" in header_line else "\t" if "\t" in header_line else ","
+    pulled: list[int] = []
+
+    def lines() -> Iterator[str]:
+        for number, line in numbered:
+            pulled.append(number)
+            yield line
+
+    reader = csv.reader(lines(), delimiter=delimiter)
+    try:
+        header = next(reader)
+    except csv.Error as exc:
+        raise ManifestError(f"{path}, line {pulled[-1]}: {exc}") from None
+    columns = [cell.strip().lower() for cell in header]
+    header_number = numbered[0][0]
+    if columns and columns[0] in ("time", "t"):
+        raise ManifestError(f"{path}: looks like a motion file, not a manifest (quote a glob of motion files, "
+                            f"e.g. 'DIR/*.csv', or list the trials in a manifest)")
+    for position, column in enumerate(columns):
+        if not column:
+            raise ManifestError(f"{path}, line {header_number}: empty column name in position {position + 1}")
+        if column not in MANIFEST_KEYS:
+            raise ManifestError(f"{path}, line {header_number}, column '{header[position].strip()}': unknown column "
+                                f"(expected {', '.join(MANIFEST_KEYS)})")
+        if columns.index(column) != position:
+            raise ManifestError(f"{path}, line {header_number}, column '{column}': duplicate column")
+    if "motion" not in columns and "motion" not in defaults:
+        raise ManifestError(f"{path}, line {header_number}: no 'motion' column")
+    trials = []
+    while True:
+        start = len(pulled)
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            raise ManifestError(f"{path}, line {pulled[-1]}: {exc}") from None
+        number = pulled[start] if start < len(pulled) else pulled[-1]
+        where = f"{path}, line {number}"
+        if len(row) > len(columns) and any(cell.strip() for cell in row[len(columns):]):
+            raise ManifestError(f"{where}: {len(row)} cells but {len(columns)} columns")
+        values = {column: (cell.strip(), f"{where}, column '{column}'")
+                  for column, cell in zip(columns, row) if cell.strip()}
+        if "motion" not in values and "motion" not in defaults:
+            raise ManifestError(f"{where}, column 'motion': empty (every trial needs a motion file)")
+        trials.append(_make_trial(values, defaults, base, where))
+    return trials
+
+
+def _read_toml_manifest(path: Path, text: str, base: Path, cli_defaults) -> list[Trial]:
+    from lbmsk.resources import tomllib
+
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ManifestError(f"{path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(document) - {"defaults", "trial"})
+    if unknown:
+        raise ManifestError(f"{path}: unknown table '{unknown[0]}' (expected [defaults] and [[trial]])")
+    table = document.get("defaults", {})
+    if not isinstance(table, Mapping):
+        raise ManifestError(f"{path}: 'defaults' must be a table")
+    file_defaults = _defaults(_flatten_subject(table, f"{path}, [defaults]"), base, f"{path}, [defaults]")
+    defaults = {**file_defaults, **cli_defaults}  # the command line overrides the file's defaults
+    rows = document.get("trial", [])
+    if not isinstance(rows, list) or not all(isinstance(row, Mapping) for row in rows):
+        raise ManifestError(f"{path}: 'trial' must be an array of tables ([[trial]])")
+    trials = []
+    for number, row in enumerate(rows, 1):
+        where = f"{path}, trial {number}"
+        values = {}
+        for key, value in _flatten_subject(row, where).items():
+            name = "trial" if key.strip().lower() == "name" else key.strip().lower()
+            if name not in MANIFEST_KEYS:
+                raise ManifestError(f"{where}, key '{key}': unknown key (expected {', '.join(MANIFEST_KEYS)})")
+            values[name] = (value, f"{where}, key '{key}'")
+        if "motion" not in values and "motion" not in defaults:
+            raise ManifestError(f"{where}: no 'motion' key (every trial needs a motion file)")
+        trials.append(_make_trial(values, defaults, base, where))
+    return trials
+
+
+def _flatten_subject(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``subject = {sex = ..., age = ...}`` -> the fields as keys; ``subject = "FILE"`` stays."""
+    out = dict(table)
+    subject = out.get("subject")
+    if isinstance(subject, Mapping):
+        del out["subject"]
+        for key, value in subject.items():
+            if key not in _SUBJECT_KEYS:
+                raise ManifestError(f"{where}, key 'subject.{key}': unknown subject field (expected {', '.join(_SUBJECT_KEYS)})")
+            out[key] = value
+    return out
+
+
+def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None = None, *,
+                     loads_pattern: str | None = None, grf_pattern: str | None = None) -> list[Trial]:
+    """One trial per motion file matching ``patterns`` (globs or file names, ``**`` recursive),
+    sorted; the subject and options come from ``defaults`` (manifest keys -> values, relative paths
+    against the current folder). ``loads_pattern`` / ``grf_pattern``: the loads file of each motion,
+    ``{stem}`` replaced by the motion file's stem, relative to the motion's folder (e.g.
+    ``'{stem}_loads.xml'``). Trials are named after the motion files' paths relative to the
+    folder they share (folders joined with ``_``)."""
+    files: list[Path] = []
+    for pattern in patterns:
+        matches = sorted(_glob.glob(os.path.expanduser(pattern), recursive=True)) if _glob.has_magic(pattern) else [pattern]
+        matches = [m for m in matches if not os.path.isdir(m)]
+        if not matches:
+            raise ManifestError(f"{pattern}: no motion files match")
+        files += [Path(os.path.abspath(m)) for m in matches]
+    files = list(dict.fromkeys(files))  # a file named by two patterns runs once
+    base = Path(os.path.commonpath([str(f.parent) for f in files]))
+    cli_defaults = _defaults(defaults, Path(os.path.abspath(os.curdir)), "command line")
+    trials = []
+    for motion in files:
+        relative = motion.relative_to(base)
+        name = "_".join((*relative.parent.parts, relative.stem))
+        values: dict[str, tuple[Any, str]] = {"motion": (str(motion), str(motion))}
+        for key, pattern in (("loads", loads_pattern), ("grf", grf_pattern)):
+            if pattern:
+                try:
+                    values[key] = (str(motion.parent / pattern.format(stem=motion.stem)), f"--{key}-pattern")
+                except (KeyError, IndexError, ValueError) as exc:
+                    raise ManifestError(f"--{key}-pattern '{pattern}': only {{stem}} can be replaced ({exc})") from None
+        trials.append(_make_trial(values, cli_defaults, motion.parent, str(motion), default_name=name))
+    trials = [dataclasses.replace(t, base_dir=base, where=str(t.motion.relative_to(base))) for t in trials]
+    check_names(trials)
+    return trials
+
+
+def input_files(trial: Trial) -> list[tuple[str, Path]]:
+    """(role, path) of the motion and loads (or force) file of a trial, in header order (as ``lbmsk id``)."""
+    inputs = [("motion", trial.motion)]
+    if trial.loads is not None:
+        inputs.append(("loads", trial.loads))
+    elif trial.grf is not None:
+        inputs.append(("grf", trial.grf))
+    return inputs

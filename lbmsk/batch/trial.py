@@ -1,0 +1,232 @@
+"""Running one trial of a batch: inverse dynamics (and static optimisation) of one manifest row,
+its outputs written into a staging folder and committed whole into ``OUTDIR/<trial>``.
+
+:func:`run_trial` is a plain top-level function that both engines (local processes, Dask) call; it
+never raises for a bad trial: the one-line message the single commands print is in the result.
+The pipeline is the one ``lbmsk id`` / ``lbmsk so`` run: the same library functions
+(:func:`lbmsk.io.motion.motion_from_storage`, :func:`lbmsk.io.external_loads.external_loads_from_files`,
+:func:`lbmsk.dynamics.inverse.inverse_dynamics`, :func:`lbmsk.optimisation.static.static_optimization`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import socket
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+from lbmsk.batch.manifest import Trial, input_files
+from lbmsk.batch.markers import MARKER_NAME, fingerprint, marker_document, marker_matches, relative, sha256
+from lbmsk.batch.outputs import commit, fsync_dir, new_stage
+from lbmsk.errors import LbmskError, ManifestError
+
+STEPS = ("id", "so")
+FORMATS = ("sto", "csv")
+SOLVERS = ("exact", "qp", "qp-batched")
+ID_STEM = "id"
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialTask:
+    """What a worker needs to run one trial (picklable)."""
+
+    trial: Trial
+    out_dir: str  # OUTDIR, absolute
+    steps: tuple[str, ...] = ("id",)
+    solver: str = "exact"
+    fmt: str = "sto"
+    resume: bool = False
+
+
+@dataclasses.dataclass
+class TrialResult:
+    """``status``: "ok", "failed" or "not_run" (interrupted before it ran). Residuals: max |.| of the
+    pelvis forces (N) and moments (N*m); ``max_reserve_Nm`` over all DoFs (the so step only)."""
+
+    trial: str
+    status: str
+    error: str = ""
+    frames: int | None = None
+    seconds: float | None = None
+    max_pelvis_residual_N: float | None = None
+    max_pelvis_residual_Nm: float | None = None
+    max_reserve_Nm: float | None = None
+    reused: bool = False  # complete from an earlier run (resume), not recomputed
+    warnings: tuple[str, ...] = ()
+    worker: str = ""  # host:pid that ran it
+    peak_rss_mb: float | None = None  # the worker's peak resident memory after the trial
+    cpu_seconds: float | None = None  # CPU time of the worker process for this trial
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+
+
+def error_message(exc: BaseException) -> str:
+    """The one-line message ``lbmsk`` prints for ``exc`` (after ``lbmsk: error:``)."""
+    if isinstance(exc, LbmskError):
+        message = str(exc)
+    elif isinstance(exc, FileNotFoundError):
+        message = f"{exc.filename}: file not found"
+    elif isinstance(exc, OSError):
+        message = f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}"
+    elif isinstance(exc, MemoryError):
+        message = "out of memory"
+    else:
+        message = f"internal error: {type(exc).__name__}: {exc}"
+    return " ".join(message.split())
+
+
+def shorten(message: str, base: Path) -> str:
+    """Paths in a message as the manifest names them (relative to its folder)."""
+    return message.replace(f"{base}{os.sep}", "")
+
+
+def failed(task: TrialTask, message: str) -> TrialResult:
+    return TrialResult(task.trial.name, "failed", message)
+
+
+def subject_of(trial: Trial):
+    """The trial's Subject: its subject file, the fields overriding the file's."""
+    from lbmsk.model.subject import Subject
+
+    fields = dict(trial.subject_fields)
+    if trial.subject_file is not None:
+        subject = Subject.from_toml(trial.subject_file)
+        if fields:
+            subject = Subject.from_mapping({**subject.to_dict(), **fields}, source=trial.subject_source)
+        return subject
+    return Subject.from_mapping(fields, source=trial.subject_source)
+
+
+def output_names(task: TrialTask) -> list[str]:
+    """The files the trial writes into its folder (besides the marker)."""
+    from lbmsk.optimisation.static import OUTPUT_STEMS
+
+    names = [f"{ID_STEM}.{task.fmt}"]
+    if "so" in task.steps:
+        names += [f"{stem}.{task.fmt}" for stem in OUTPUT_STEMS] + ["summary.json"]
+    return names
+
+
+def _peak_rss_mb() -> float | None:
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return None
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
+
+
+def run_trial(task: TrialTask) -> TrialResult:
+    """Run one trial (picklable, top-level: the function both the process pool and Dask call).
+    Never raises for a bad trial: the error's one-line message is in the result."""
+    trial = task.trial
+    start, cpu_start = time.perf_counter(), time.process_time()
+    caught: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if trial.error:
+                raise ManifestError(trial.error)
+            result = _run_trial(task)
+    except Exception as exc:  # noqa: BLE001 - a bad trial fails alone; KeyboardInterrupt, SystemExit propagate
+        result = TrialResult(trial.name, "failed", shorten(error_message(exc), trial.base_dir))
+    if not result.reused:
+        result.seconds = time.perf_counter() - start
+    messages = [" ".join(shorten(str(w.message), trial.base_dir).split()) for w in caught]
+    result.warnings = tuple(dict.fromkeys(messages))
+    result.worker = f"{socket.gethostname()}:{os.getpid()}"
+    result.peak_rss_mb = _peak_rss_mb()
+    result.cpu_seconds = time.process_time() - cpu_start
+    return result
+
+
+def _run_trial(task: TrialTask) -> TrialResult:
+    import numpy as np
+
+    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.model.multibody import build_model
+
+    trial = task.trial
+    out_dir = Path(task.out_dir)
+    final = out_dir / trial.name
+    subject = subject_of(trial)
+    expected = output_names(task)
+    fingerprinted = None
+    if task.resume:
+        try:  # an unreadable input: no match; the run below words the error
+            fingerprinted = fingerprint(task, subject)
+        except (LbmskError, OSError):
+            pass
+        marker = marker_matches(final, fingerprinted[0], expected) if fingerprinted else None
+        if marker is not None:
+            metrics = marker.get("metrics", {})
+            return TrialResult(trial.name, "ok", frames=metrics.get("frames"), seconds=0.0,
+                               max_pelvis_residual_N=metrics.get("max_pelvis_residual_N"),
+                               max_pelvis_residual_Nm=metrics.get("max_pelvis_residual_Nm"),
+                               max_reserve_Nm=metrics.get("max_reserve_Nm"), reused=True)
+
+    model = build_model(subject)
+    id_result = _inverse_dynamics(trial, model)
+    inputs = input_files(trial)
+    relative_inputs = {f"{role}_file": relative(path, trial.base_dir) for role, path in inputs}
+    residual = np.abs(id_result.pelvis_residuals)
+    metrics: dict[str, Any] = {"frames": int(id_result.time.size),
+                               "max_pelvis_residual_N": float(residual[:, :3].max(initial=0.0)),
+                               "max_pelvis_residual_Nm": float(residual[:, 3:].max(initial=0.0)),
+                               "max_reserve_Nm": None}
+    so_result = None
+    if "so" in task.steps:
+        from lbmsk.muscle.mtg import mtg_parameters
+        from lbmsk.optimisation.static import static_optimization
+
+        so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,
+                                        id_result.generalized_forces, solver=task.solver)
+        metrics["max_reserve_Nm"] = max(so_result.summary(include_timing=False)["max_reserve_Nm"].values(), default=0.0)
+
+    digest, document = fingerprinted or fingerprint(task, subject)
+    stage = new_stage(out_dir, trial.name)
+    try:
+        header = {**provenance_header(model, inputs, profile=trial.profile), **relative_inputs}
+        write_inverse_dynamics(id_result, stage / f"{ID_STEM}.{task.fmt}", header)
+        if so_result is not None:
+            from lbmsk.optimisation.static import write_static_optimization
+
+            so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"),
+                         **relative_inputs}
+            write_static_optimization(so_result, stage, task.fmt, so_header, include_timing=False)
+        marker = marker_document(trial.name, digest, document, {name: sha256(stage / name) for name in expected}, metrics)
+        atomic_write_text(stage / MARKER_NAME, json.dumps(marker, indent=2, sort_keys=True) + "\n")
+        fsync_dir(stage)
+        commit(stage, final)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    return TrialResult(trial.name, "ok", frames=metrics["frames"], max_pelvis_residual_N=metrics["max_pelvis_residual_N"],
+                       max_pelvis_residual_Nm=metrics["max_pelvis_residual_Nm"], max_reserve_Nm=metrics["max_reserve_Nm"])
+
+
+def _inverse_dynamics(trial: Trial, model):
+    """As ``lbmsk id`` runs it (the same library calls), without progress output."""
+    from lbmsk.dynamics.inverse import inverse_dynamics
+    from lbmsk.io.external_loads import external_loads_from_files
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import read_storage
+
+    in_degrees = None if trial.units is None else trial.units == "deg"
+    motion = motion_from_storage(read_storage(trial.motion), model, profile=trial.profile, missing=trial.missing,
+                                 in_degrees=in_degrees, source_hip_offset=trial.source_hip_offset,
+                                 source_model=trial.source_model)
+    loads = external_loads_from_files(trial.loads, trial.grf, trial.grf_map)
+    return inverse_dynamics(model, motion, loads, trial.lowpass, filter_loads=trial.filter_loads,
+                            time_range=trial.time_range)

@@ -1,0 +1,182 @@
+"""What the ``lbmsk`` commands share: the parser class, subject and motion arguments, reading the
+files they name through the library, progress lines, and the output checks every command runs
+before any work (no output is an input; no user's file is replaced)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+from lbmsk.conventions import DEFAULT_LOWPASS_HZ
+from lbmsk.errors import EXIT_BAD_INPUT, EXIT_OK, ArgumentError, SubjectError
+
+__all__ = ["EXIT_OK", "Parser", "add_motion_arguments", "add_subject_arguments", "check_outputs",
+           "check_output_suffix", "external_loads_from_args", "motion_inputs", "mtg_parameters_from_args",
+           "progress_printer", "read_motion_from_args", "subject_from_args", "subject_inputs"]
+
+Inputs = list[tuple[str, "str | os.PathLike[str] | None"]]
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit code 2, no usage dump
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+# -- subject ------------------------------------------------------------------------------------
+
+
+def add_subject_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    group = parser.add_argument_group("subject (a TOML file or the fields as flags)")
+    group.add_argument("--subject", metavar="FILE.toml", type=Path, help="subject file ([subject] table or top-level keys)")
+    group.add_argument("--sex", choices=["male", "female"], help="male or female")
+    group.add_argument("--age", type=float, metavar="YEARS", help="age in years (>= 18)")
+    group.add_argument("--height", type=float, metavar="M", help="height in m")
+    group.add_argument("--mass", type=float, metavar="KG", help="body mass in kg")
+    group.add_argument("--dominant", choices=["right", "left", "unknown"], help="dominant side (default unknown)")
+    group.add_argument("--workouts", type=float, metavar="N", help="workout sessions per week (default 0)")
+    group.add_argument("--skin-temp", type=float, metavar="DEGC", help="skin temperature in degC (default: no temperature factor)")
+    parser.set_defaults(_subject_required=required)
+
+
+def subject_from_args(args: argparse.Namespace):
+    """The Subject of --subject FILE and/or the field flags (flags override the file's fields)."""
+    from lbmsk.model.subject import Subject
+
+    flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
+             "dominant": args.dominant, "workouts_per_week": args.workouts, "skin_temperature": args.skin_temp}
+    given = {key: value for key, value in flags.items() if value is not None}
+    if args.subject is not None:
+        subject = Subject.from_toml(args.subject)
+        if given:
+            subject = Subject.from_mapping({**subject.to_dict(), **given}, source=str(args.subject))
+        return subject
+    if not given:
+        if args._subject_required:
+            raise SubjectError("no subject: give --subject FILE.toml or --sex, --age, --height and --mass")
+        return None
+    return Subject.from_mapping(given, source="command line")
+
+
+def subject_inputs(args: argparse.Namespace) -> Inputs:
+    return [("subject", args.subject)]
+
+
+def mtg_parameters_from_args(args: argparse.Namespace, subject):
+    """The subject's MTG parameters, with --mtg-params overrides when given."""
+    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+
+    return mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
+
+
+# -- motion and loads ---------------------------------------------------------------------------
+
+
+def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("motion", type=Path, metavar="MOTION", help="coordinates: OpenSim .mot/.sto or .csv")
+    loads = parser.add_mutually_exclusive_group()
+    loads.add_argument("--loads", type=Path, metavar="XML", help="OpenSim ExternalLoads file (with its force data file)")
+    loads.add_argument("--grf", type=Path, metavar="FILE", help="force file applied without XML (see --grf-map)")
+    parser.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes, ';'-separated "
+                        "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns)")
+    parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
+                        help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
+    parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
+    parser.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep (after filtering)")
+    parser.add_argument("--profile", choices=["none", "opensim"], default="none",
+                        help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis")
+    parser.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
+    parser.add_argument("--units", choices=["deg", "rad"], help="angle unit when the file does not say (overrides the header)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion (hip offset for pelvis re-referencing)")
+    source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
+
+
+def motion_inputs(args: argparse.Namespace) -> Inputs:
+    """Every file the motion arguments name (the loads XML with its data file)."""
+    from lbmsk.io.output_paths import loads_inputs
+
+    return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model)]
+
+
+def read_motion_from_args(args: argparse.Namespace, model):
+    """The motion named on the command line, mapped onto the model's coordinates."""
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import read_storage
+
+    in_degrees = None if args.units is None else args.units == "deg"
+    return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
+                               in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
+                               source_model=args.source_model)
+
+
+def external_loads_from_args(args: argparse.Namespace):
+    """The external forces of --loads / --grf (with --grf-map), as the library chooses them."""
+    from lbmsk.io.external_loads import external_loads_from_files
+
+    if args.grf_map and args.grf is None:
+        raise ArgumentError("--grf-map", "needs --grf FILE")
+    return external_loads_from_files(args.loads, args.grf, args.grf_map)
+
+
+def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:
+    """(role, path) of the motion and loads files, as the output headers record them."""
+    inputs = [("motion", args.motion)]
+    if args.loads is not None:
+        inputs.append(("loads", args.loads))
+    elif args.grf is not None:
+        inputs.append(("grf", args.grf))
+    return inputs
+
+
+def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
+    """Read the motion and loads named on the command line and run inverse dynamics; returns
+    (result, input files for the provenance header)."""
+    from lbmsk.dynamics.inverse import inverse_dynamics
+
+    motion = read_motion_from_args(args, model)
+    loads = external_loads_from_args(args)
+    time_range = tuple(args.time_range) if args.time_range else None
+    result = inverse_dynamics(model, motion, loads, args.lowpass, filter_loads=not args.no_filter_loads,
+                              time_range=time_range, progress=progress_printer("inverse dynamics"))
+    return result, loads_provenance(args)
+
+
+# -- outputs and progress -----------------------------------------------------------------------
+
+
+def check_output_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
+    if path.suffix.lower() not in suffixes:
+        raise ArgumentError("-o", f"{path}: output must end in {', '.join(suffixes)}")
+
+
+def check_outputs(outputs: Iterable[str | os.PathLike[str]], inputs: Inputs, *, replace_own_only: bool = True) -> None:
+    """Before any work: no output is an input, and (``replace_own_only``) an existing output file
+    is replaced only if lbmsk wrote it. Raises OutputPathError (exit 2)."""
+    from lbmsk.io.output_paths import check_outputs_not_inputs, check_replaceable
+
+    outputs = list(outputs)
+    check_outputs_not_inputs(outputs, inputs)
+    if replace_own_only:
+        check_replaceable(outputs)
+
+
+def directory_outputs(directory: Path, names: Sequence[str]) -> list[Path]:
+    return [directory / name for name in names]
+
+
+def progress_printer(label: str, unit: str = "frames", percent: bool = True) -> Callable[[int, int], None] | None:
+    """A progress callback printing to a terminal; None when stderr is not one (logs stay clean)."""
+    if not sys.stderr.isatty():
+        return None
+
+    def report(done: int, total: int) -> None:
+        end = "\n" if done >= total else ""
+        share = f"{100 * done // max(total, 1):3d} % " if percent else ""
+        print(f"\rlbmsk: {label} {share}({done}/{total} {unit})" if percent else f"\rlbmsk: {label} {done}/{total} {unit}",
+              end=end, file=sys.stderr, flush=True)
+
+    return report

@@ -1,0 +1,49 @@
+"""``lbmsk id``: inverse dynamics of a motion file (with ground reaction forces)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_motion_arguments,
+    add_subject_arguments,
+    check_output_suffix,
+    check_outputs,
+    motion_inputs,
+    run_inverse_dynamics_from_args,
+    subject_from_args,
+    subject_inputs,
+)
+
+OUTPUT_SUFFIXES = (".sto", ".mot", ".csv")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("id", help="inverse dynamics of a motion file (with ground reaction forces)")
+    add_motion_arguments(p)
+    add_subject_arguments(p)
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.sto",
+                   help=".sto/.mot (Storage v1) or .csv; an existing file is replaced only if lbmsk wrote it")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.model.multibody import build_model
+
+    check_output_suffix(args.output, OUTPUT_SUFFIXES)
+    check_outputs([args.output], [*motion_inputs(args), *subject_inputs(args)])
+    model = build_model(subject_from_args(args))
+    result, inputs = run_inverse_dynamics_from_args(args, model)
+    header = provenance_header(model, inputs, profile=args.profile)
+    write_inverse_dynamics(result, args.output, header)
+    residual = np.abs(result.pelvis_residuals)
+    print(f"wrote {args.output}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
+          f"max pelvis residual {residual[:, :3].max():.1f} N, {residual[:, 3:].max():.1f} N*m")
+    for note in result.notes:
+        print(f"  note: {note}")
+    return EXIT_OK

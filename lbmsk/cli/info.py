@@ -1,0 +1,21 @@
+"""``lbmsk info``: the subject's segments and coordinates (prints only)."""
+
+from __future__ import annotations
+
+import argparse
+
+from lbmsk.cli._common import EXIT_OK, add_subject_arguments, subject_from_args
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("info", help="print the subject's segments and coordinates")
+    add_subject_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.model.info import model_info_text
+    from lbmsk.model.multibody import build_model
+
+    print(model_info_text(build_model(subject_from_args(args))), end="")
+    return EXIT_OK

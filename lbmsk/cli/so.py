@@ -1,0 +1,100 @@
+"""``lbmsk so``: static optimisation: inverse dynamics (or stored torques), then MTG activations
+and excitations. The set of outputs is replaced whole (files lbmsk wrote only)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_motion_arguments,
+    add_subject_arguments,
+    check_outputs,
+    directory_outputs,
+    loads_provenance,
+    motion_inputs,
+    mtg_parameters_from_args,
+    read_motion_from_args,
+    run_inverse_dynamics_from_args,
+    subject_from_args,
+    subject_inputs,
+)
+from lbmsk.conventions import OUTPUT_FORMATS, SO_SOLVERS
+from lbmsk.errors import ArgumentError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("so", help="static optimisation: inverse dynamics, then MTG activations and excitations")
+    add_motion_arguments(p)
+    add_subject_arguments(p)
+    p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
+    p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="default exact (closed form)")
+    p.add_argument("--rate-limits", action="store_true", help="activation-rate limits from Eq. 9 between frames (qp-batched only)")
+    p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
+    p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")
+    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --rate-limits: cost of a reserve as large as the DoF's peak capacity, in fully active MTGs (default 1e3)")
+    p.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
+                   help="folder of the six tables and summary.json (earlier lbmsk outputs there are replaced)")
+    p.set_defaults(func=run)
+
+
+def output_files(out_dir: Path, fmt: str) -> list[Path]:
+    from lbmsk.optimisation.static import OUTPUT_STEMS
+
+    return directory_outputs(out_dir, [f"{stem}.{fmt}" for stem in OUTPUT_STEMS] + ["summary.json"])
+
+
+def _load_weights(path: Path | None):
+    if path is None:
+        return 1.0
+    from lbmsk.resources import read_toml_table
+
+    return read_toml_table(path, "weights file", "weights")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.model.multibody import build_model
+    from lbmsk.optimisation.static import inputs_from_stored_torques, static_optimization, write_static_optimization
+
+    if args.rate_limits and args.solver != "qp-batched":
+        raise ArgumentError("--rate-limits", "couples frames: use --solver qp-batched")
+    if args.cocontraction and args.solver == "exact":
+        raise ArgumentError("--cocontraction", "needs --solver qp or qp-batched")
+    if args.reserve_weight is not None and not args.rate_limits:
+        raise ArgumentError("--reserve-weight", "applies with --rate-limits only (otherwise reserves are the exact shortfall)")
+    if args.torques is not None and (args.loads is not None or args.grf is not None):
+        raise ArgumentError("--torques", "already holds the joint torques: drop --loads / --grf")
+    check_outputs(output_files(args.output, args.format),
+                  [*motion_inputs(args), *subject_inputs(args), ("torques", args.torques),
+                   ("mtg-params", args.mtg_params), ("weights", args.weights)])
+    subject = subject_from_args(args)
+    model = build_model(subject)
+    params = mtg_parameters_from_args(args, subject)
+    weights = _load_weights(args.weights)
+    start = time.perf_counter()
+    if args.torques is not None:
+        motion = read_motion_from_args(args, model)
+        t, q, qd, tau = inputs_from_stored_torques(motion, args.torques, args.lowpass, args.time_range, profile=args.profile)
+        inputs = [*loads_provenance(args), ("torques", args.torques)]
+    else:
+        id_result, inputs = run_inverse_dynamics_from_args(args, model)
+        t, q, qd, tau = id_result.time, id_result.q, id_result.qd, id_result.generalized_forces
+    id_seconds = time.perf_counter() - start
+    result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
+                                 rate_limits=args.rate_limits, reserve_weight=args.reserve_weight,
+                                 excitation_lowpass_hz=args.excitation_lowpass)
+    result.timing["inverse_dynamics_s"] = id_seconds
+    header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
+    paths = write_static_optimization(result, args.output, args.format, header)
+    summary = result.summary()
+    worst = max(summary["max_reserve_Nm"].items(), key=lambda item: item[1])
+    print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
+          f"max reserve {worst[1]:.2f} N*m ({worst[0]}); excitations outside [0, 1] in "
+          f"{summary['percent_frames_excitation_outside_0_1']['any']:.1f} % of frames")
+    return EXIT_OK

@@ -1,0 +1,37 @@
+"""``lbmsk strength``: peak torques and strength curves of the 28 MTGs (CSV and PNG)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_subject_arguments,
+    check_outputs,
+    directory_outputs,
+    mtg_parameters_from_args,
+    subject_from_args,
+    subject_inputs,
+)
+
+FILES = ("peak_torques.csv", "isometric.csv", "isokinetic.csv", "isometric.png", "isokinetic.png")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
+    add_subject_arguments(p)
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help=f"folder ({', '.join(FILES)} are replaced)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.muscle.strength import write_strength_report
+
+    check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)],
+                  replace_own_only=False)
+    subject = subject_from_args(args)
+    paths = write_strength_report(subject, args.output, params=mtg_parameters_from_args(args, subject))
+    print(f"wrote {len(paths)} files to {args.output}: {', '.join(p.name for p in paths)}")
+    return EXIT_OK

@@ -1,0 +1,27 @@
+"""``lbmsk urdf``: the subject's scaled skeleton as a URDF file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lbmsk.cli._common import EXIT_OK, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("urdf", help="write the subject's scaled skeleton as a URDF file")
+    add_subject_arguments(p)
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.urdf",
+                   help="an existing file is replaced only if lbmsk wrote it")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.model.multibody import build_model
+    from lbmsk.model.urdf import write_urdf
+
+    check_outputs([args.output], subject_inputs(args))
+    model = build_model(subject_from_args(args))
+    path = write_urdf(model, args.output)
+    print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
+    return EXIT_OK
