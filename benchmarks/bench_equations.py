@@ -39,7 +39,8 @@ from lbmsk import Subject
 from lbmsk._version import __version__
 from lbmsk.dynamics.export import C_BASENAME, CompiledEquations, export_equations, find_compiler
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import joint_torque, mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import joint_torque
 from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
 
 HARNESS = r"""#define _POSIX_C_SOURCE 199309L
@@ -196,7 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"{label:<20s} " + " ".join(f"{results[k]:{w}.3f}" for k, w in zip(keys, (10, 12, 11, 9, 8))))
     print(f"{'MTG torque (Eq. 12)':<20s} {'numpy':>10s} {results['casadi_mtg_per_call']:12.3f} {results['casadi_mtg_map']:11.3f} "
           f"{results['c_ctypes_mtg_per_call']:9.3f}")
-    print(f"  (numpy lbmsk.muscle.mtg.joint_torque: {results['mtg_joint_torque_numpy_per_call']:.3f} µs per call, "
+    print(f"  (numpy lbmsk.muscle.torques.joint_torque: {results['mtg_joint_torque_numpy_per_call']:.3f} µs per call, "
           f"{results['mtg_joint_torque_numpy_batched']:.3f} µs per frame batched)")
     print(f"  (C through ctypes without the input copies: M {results['c_ctypes_call_only_M']:.3f} µs per call)")
     print("max abs differences at one state: " + ", ".join(f"{k} {v:.1e}" for k, v in acc.items()))

@@ -1,8 +1,8 @@
 """Benchmark: all 28 MTG torques and capacities (plus τθ, τω, τp and the joint torques) for
-10,000 frames in one call of :func:`lbmsk.muscle.mtg.mtg_terms`.
+10,000 frames in one call of :func:`lbmsk.muscle.torques.mtg_terms`.
 
 Run as ``python benchmarks/bench_mtg.py [n_frames]``. Prints µs per frame (best of several
-repeats), with fresh output arrays and with preallocated :class:`lbmsk.muscle.mtg.MTGBuffers`, and, as a machine-speed baseline in the same run, the cost of one plain numpy
+repeats), with fresh output arrays and with preallocated :class:`lbmsk.muscle.torques.MTGBuffers`, and, as a machine-speed baseline in the same run, the cost of one plain numpy
 elementwise multiply over the (2, frames, 14) MTG array, so that the ratio is comparable across
 machines. Target: at most 2 µs per frame.
 """
@@ -22,7 +22,8 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 
 from lbmsk import Subject
-from lbmsk.muscle.mtg import MTGBuffers, capacities, mtg_parameters, mtg_terms
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import capacities, mtg_terms, MTGBuffers
 
 TARGET_US_PER_FRAME = 2.0
 

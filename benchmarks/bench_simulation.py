@@ -39,10 +39,13 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lbmsk import Subject
-from lbmsk.dynamics import forward as S
+from lbmsk.dynamics.forward import ForwardDynamics, simulate
+from lbmsk.dynamics.integrators import integrate_rk4, Integrator
+from lbmsk.dynamics.mtg_kernels import numba_available
+from lbmsk.errors import SimulationError
 from lbmsk._version import __version__
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
 
 
 def best(func, repeats: int) -> tuple[float, object]:
@@ -82,9 +85,9 @@ def main(argv=None) -> int:
 
     # Compile (or load from numba's cache) before timing; report the cost once.
     start = time.perf_counter()
-    S.ForwardDynamics(model, "excitation", (t, u), params)
-    if S.numba_available():
-        S.integrate_rk4(S.ForwardDynamics(model, "excitation", (t, u), params), 0.0, 0.01, np.zeros(68), dt)
+    ForwardDynamics(model, "excitation", (t, u), params)
+    if numba_available():
+        integrate_rk4(ForwardDynamics(model, "excitation", (t, u), params), 0.0, 0.01, np.zeros(68), dt)
     warmup = time.perf_counter() - start
 
     pm, pd = model.pin_model, model.pin_model.createData()
@@ -98,35 +101,35 @@ def main(argv=None) -> int:
     rows.append((f"baseline: bare pin.aba loop, {4 * n_steps} calls", wall, T / wall, 4 * n_steps, None))
     baseline = wall
 
-    reference = S.simulate(model, "excitation", (t, u), T, params=params,
-                           integrator=S.Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2))
+    reference = simulate(model, "excitation", (t, u), T, params=params,
+                           integrator=Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2))
 
     def error(result) -> float:
         step = max(1, int(round(1e-2 / (result.time[1] - result.time[0]))))
         q = result.q[::step]
         return float(np.abs(q - reference.q[: q.shape[0]]).max())
 
-    torque_system = S.ForwardDynamics(model, "torque", zero_tau)
+    torque_system = ForwardDynamics(model, "torque", zero_tau)
     x0 = torque_system.pack(zq, zq)
-    wall, _ = best(lambda: S.integrate_rk4(torque_system, 0.0, T, x0, dt), args.repeats)
+    wall, _ = best(lambda: integrate_rk4(torque_system, 0.0, T, x0, dt), args.repeats)
     rows.append(("ABA-only model (torque level, tau = 0), rk4 1 kHz, integration", wall, T / wall, 4 * n_steps, None))
     aba_only = wall
 
-    kernels = ["numba", "numpy"] if S.numba_available() else ["numpy"]
+    kernels = ["numba", "numpy"] if numba_available() else ["numpy"]
     rk4_wall = {}
     for kernel in kernels:
-        system = S.ForwardDynamics(model, "excitation", (t, u), params, kernel=kernel)
+        system = ForwardDynamics(model, "excitation", (t, u), params, kernel=kernel)
         xe = system.pack(zq, zq)
-        wall, _ = best(lambda system=system, xe=xe: S.integrate_rk4(system, 0.0, T, xe, dt), args.repeats)
+        wall, _ = best(lambda system=system, xe=xe: integrate_rk4(system, 0.0, T, xe, dt), args.repeats)
         rk4_wall[kernel] = wall
         rows.append((f"excitation, rk4 1 kHz, integration ({kernel} kernels)", wall, T / wall, 4 * n_steps, None))
-        wall, result = best(lambda kernel=kernel: S.simulate(model, "excitation", (t, u), T, params=params, kernel=kernel,
-                                               integrator=S.Integrator(method="rk4", dt=dt)), args.repeats)
+        wall, result = best(lambda kernel=kernel: simulate(model, "excitation", (t, u), T, params=params, kernel=kernel,
+                                               integrator=Integrator(method="rk4", dt=dt)), args.repeats)
         rows.append((f"excitation, rk4 1 kHz, whole simulate() ({kernel})", wall, T / wall, result.nfev, error(result)))
 
     for method, tol in (("RK45", (1e-6, 1e-8)), ("DOP853", (1e-6, 1e-8)), ("LSODA", (1e-6, 1e-8))):
-        integrator = S.Integrator(method=method, rtol=tol[0], atol=tol[1], output_dt=1e-3)
-        wall, result = best(lambda integrator=integrator: S.simulate(model, "excitation", (t, u), T, params=params,
+        integrator = Integrator(method=method, rtol=tol[0], atol=tol[1], output_dt=1e-3)
+        wall, result = best(lambda integrator=integrator: simulate(model, "excitation", (t, u), T, params=params,
                                                                             integrator=integrator),
                             max(1, args.repeats // 2))
         rows.append((f"excitation, solve_ivp {method} rtol {tol[0]:g} atol {tol[1]:g}, whole simulate()", wall, T / wall,
@@ -137,16 +140,16 @@ def main(argv=None) -> int:
     for level in (0.05, 0.2, 0.5, 1.0):
         const = np.full((2, 14), level)
         try:
-            r = S.simulate(model, "excitation", lambda tt, const=const: const, 0.3, params=params, a0=const,
-                           integrator=S.Integrator(method="rk4", dt=dt))
-            ref = S.simulate(model, "excitation", lambda tt, const=const: const, 0.3, params=params, a0=const,
-                             integrator=S.Integrator(method="LSODA", rtol=1e-9, atol=1e-10, output_dt=dt))
+            r = simulate(model, "excitation", lambda tt, const=const: const, 0.3, params=params, a0=const,
+                           integrator=Integrator(method="rk4", dt=dt))
+            ref = simulate(model, "excitation", lambda tt, const=const: const, 0.3, params=params, a0=const,
+                             integrator=Integrator(method="LSODA", rtol=1e-9, atol=1e-10, output_dt=dt))
             stability.append((level, "finite", float(np.abs(r.q - ref.q).max())))
-        except S.SimulationError as exc:
+        except SimulationError as exc:
             stability.append((level, f"diverged ({str(exc)[:60]}...)", None))
 
     print(f"lbmsk {__version__}, Python {platform.python_version()}, Pinocchio {pin.__version__}, NumPy {np.__version__}, "
-          f"numba {'yes' if S.numba_available() else 'no'}; {platform.machine()}; {T:g} s simulated, best of {args.repeats}")
+          f"numba {'yes' if numba_available() else 'no'}; {platform.machine()}; {T:g} s simulated, best of {args.repeats}")
     print(f"numba compile / cache load before timing: {warmup:.2f} s")
     print()
     print(f"| {'case':<78} | {'wall [ms]':>9} | {'real-time x':>11} | {'evals':>6} | {'µs/eval':>7} | {'max |q - ref|':>13} |")

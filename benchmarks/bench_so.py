@@ -6,7 +6,7 @@ Two sets of frames, each a :class:`lbmsk.optimisation.Problem` of ``--frames`` f
 (28 MTGs):
 
 - ``synthetic``: random joint angles within the range of motion (``params.theta_min`` ..
-  ``theta_max``), velocities uniform in +-3 rad/s, capacities from :func:`lbmsk.muscle.mtg.capacities`,
+  ``theta_max``), velocities uniform in +-3 rad/s, capacities from :func:`lbmsk.muscle.torques.capacities`,
   and target torques on a random side of every DoF: 90 % at 0-100 % of that side's capacity, 10 %
   at 100-150 % (beyond capacity: a reserve). Frames have no time order.
 - ``gait``: the real walking trial of ``/work/shared/data/opensim_gait2392_so`` (Gait2392
@@ -73,7 +73,8 @@ from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import MTGParameters, capacities, mtg_parameters, passive_torque
+from lbmsk.muscle.parameters import mtg_parameters, MTGParameters
+from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, Solution, solve
 from lbmsk.optimisation.static import static_optimization
 

@@ -40,7 +40,7 @@ import numpy as np
 from lbmsk import Subject
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
 
 # Joint -> swing amplitude A (rad) of the reference; the other joints track 0.

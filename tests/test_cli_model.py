@@ -98,7 +98,7 @@ def test_top_level_library_api(tmp_path):
     model = lbmsk.build_model(lbmsk.Subject.from_toml(example / "subject.toml"))
     result = lbmsk.inverse_dynamics(model, example / "squat.mot", example / "squat_loads.xml", lowpass=6.0)
     assert result.generalized_forces.shape == (201, 20) and result.names[9] == "knee_angle_r"
-    from lbmsk.muscle.mtg import mtg_parameters
+    from lbmsk.muscle.parameters import mtg_parameters
 
     so = lbmsk.static_optimization(mtg_parameters(model.subject), result.time, result.q, result.qd, result.generalized_forces)
     assert so.activations.shape == (2, 201, 14) and np.all(so.activations <= 1)

@@ -24,7 +24,8 @@ from lbmsk.dynamics.derivatives import (
     torque_velocity_derivative,
 )
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import capacities, joint_torque, mtg_parameters, passive_torque, torque_angle, torque_velocity
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import capacities, joint_torque, passive_torque, torque_angle, torque_velocity
 
 H = 1e-5  # second-order stencil (MTG)
 H4 = 1e-3  # fourth-order stencil (rigid-body dynamics)

@@ -13,7 +13,8 @@ from lbmsk.cli.main import main
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import LbmskError
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import capacities, mtg_parameters, optimum_angle, passive_torque
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 
 
 @pytest.fixture(scope="module")

@@ -27,7 +27,8 @@ from lbmsk.dynamics.export import (
     load_functions,
 )
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import joint_torque, mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import joint_torque
 from lbmsk.dynamics.symbolic import FUNCTION_SPECS, symbolic_model
 
 SUBJECT_FLAGS = ["--sex", "female", "--age", "30", "--height", "1.68", "--mass", "62"]

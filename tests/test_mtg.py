@@ -13,21 +13,16 @@ import pytest
 from lbmsk import Subject
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import DataFileError, LbmskError, SubjectRangeWarning
-from lbmsk.muscle.mtg import (
-    DIRECTIONS,
-    DOF_CODES,
-    MTGBuffers,
-    MTGModel,
-    activation_rate,
+from lbmsk.muscle.activation import activation_rate, excitation_from_activation
+from lbmsk.muscle.overrides import load_overrides
+from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, peak_torque_regression
+from lbmsk.muscle.torques import (
     capacities,
-    excitation_from_activation,
     joint_torque,
-    load_overrides,
-    mtg_parameters,
     mtg_terms,
+    MTGBuffers,
     optimum_angle,
     passive_torque,
-    peak_torque_regression,
     torque_angle,
     torque_velocity,
 )
@@ -450,16 +445,6 @@ def test_shapes_broadcast_over_frames(params):
                                capacities(params, np.zeros((5, 14)), np.zeros((5, 14)))[:, 2])
     with pytest.raises(ValueError):
         torque_angle(params, np.zeros((3, 13)))
-
-
-def test_model_wrapper(params):
-    model = MTGModel(params)
-    theta = np.zeros((7, 14))
-    a = np.full((2, 7, 14), 0.5)
-    first = model.terms(theta, theta, a, reuse=True)
-    np.testing.assert_allclose(first.joint_torque, joint_torque(params, a[0], a[1], theta, theta))
-    np.testing.assert_allclose(model.capacities(theta, theta), capacities(params, theta, theta))
-    assert model.activation_rate(1.0, 0.0) == pytest.approx(1 / (params.t_act * 0.5))
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,7 +8,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lbmsk.dynamics import forward as S
+from lbmsk.dynamics.energy import energy
+from lbmsk.dynamics.forward import simulate
+from lbmsk.dynamics.integrators import Integrator
+from lbmsk.dynamics.mtg_kernels import MTGEvaluator, numba_available
+from lbmsk.dynamics.prescribed_loads import PrescribedLoads
+from lbmsk.dynamics.simulation_io import (
+    activation_columns,
+    initial_state_from_storage,
+    input_columns,
+    inputs_from_storage,
+    simulation_columns,
+    write_simulation,
+)
 from lbmsk.cli.main import main
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
 from lbmsk.errors import LbmskError, SimulationError
@@ -16,10 +28,12 @@ from lbmsk.dynamics.inverse import ExternalWrench, inverse_dynamics, rnea_frames
 from lbmsk.model.multibody import build_model
 from lbmsk.io.motion import motion_from_storage
 from lbmsk.io.storage import read_storage, write_storage
-from lbmsk.muscle.mtg import activation_rate, joint_torque, mtg_parameters, passive_torque
+from lbmsk.muscle.activation import activation_rate
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import joint_torque, passive_torque
 
 G = 9.80665
-TIGHT = S.Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)
+TIGHT = Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)
 
 
 @pytest.fixture(scope="module")
@@ -44,10 +58,10 @@ def _moving_state(seed=0):
 # -- kernels ----------------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not S.numba_available(), reason="numba not installed")
+@pytest.mark.skipif(not numba_available(), reason="numba not installed")
 def test_compiled_kernels_match_the_mtg_module(params):
-    compiled = S._MTGEvaluator(params, "numba")
-    reference = S._MTGEvaluator(params, "numpy")
+    compiled = MTGEvaluator(params, "numba")
+    reference = MTGEvaluator(params, "numpy")
     rng = np.random.default_rng(1)
     for _ in range(50):
         theta = rng.uniform(params.theta_min - 0.3, params.theta_max + 0.3)
@@ -73,16 +87,16 @@ def test_compiled_kernels_match_the_mtg_module(params):
 
 def test_energy_helpers_match_their_definitions(model):
     q, qd = _moving_state(3)
-    e = S.energy(model, q[None], qd[None])
+    e = energy(model, q[None], qd[None])
     assert e["kinetic"][0] == pytest.approx(0.5 * qd @ model.mass_matrix(q) @ qd, rel=1e-12)
     assert e["potential"][0] == pytest.approx(model.total_mass * G * model.com_position(q)[1], rel=1e-12)
 
 
-@pytest.mark.parametrize("integrator", [TIGHT, S.Integrator(method="rk4", dt=1e-3, output_dt=1e-2)], ids=["DOP853", "rk4"])
+@pytest.mark.parametrize("integrator", [TIGHT, Integrator(method="rk4", dt=1e-3, output_dt=1e-2)], ids=["DOP853", "rk4"])
 def test_energy_is_conserved_without_damping_and_actuation(model, integrator):
     q0, qd0 = _moving_state()
-    result = S.simulate(model, "torque", _zeros, 1.0, q0=q0, qd0=qd0, integrator=integrator)
-    e = S.energy(model, result.q, result.qd)
+    result = simulate(model, "torque", _zeros, 1.0, q0=q0, qd0=qd0, integrator=integrator)
+    e = energy(model, result.q, result.qd)
     drift = np.abs(e["total"] - e["total"][0]).max() / e["kinetic"].max()
     assert result.time[-1] == pytest.approx(1.0)
     assert np.ptp(result.q[:, 6:], axis=0).max() > 0.5  # the body really moves
@@ -92,17 +106,17 @@ def test_energy_is_conserved_without_damping_and_actuation(model, integrator):
 def test_energy_is_conserved_with_elastic_passive_elements(model, male):
     undamped = mtg_parameters(male, {"damping": 0.0})
     q0, qd0 = _moving_state()
-    result = S.simulate(model, "active", _zeros, 1.0, params=undamped, q0=q0, qd0=qd0, integrator=TIGHT, kernel="numpy")
-    e = S.energy(model, result.q, result.qd, undamped)
+    result = simulate(model, "active", _zeros, 1.0, params=undamped, q0=q0, qd0=qd0, integrator=TIGHT, kernel="numpy")
+    e = energy(model, result.q, result.qd, undamped)
     assert np.ptp(e["elastic"]) > 0.3  # J: the passive elements store and return energy
     assert np.abs(e["total"] - e["total"][0]).max() / e["kinetic"].max() < 1e-6
 
 
 def test_damping_dissipates(model, params):
     q0, qd0 = _moving_state()
-    result = S.simulate(model, "active", _zeros, 0.5, params=params, q0=q0, qd0=qd0,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=1e-2))
-    total = S.energy(model, result.q, result.qd, params)["total"]
+    result = simulate(model, "active", _zeros, 0.5, params=params, q0=q0, qd0=qd0,
+                        integrator=Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=1e-2))
+    total = energy(model, result.q, result.qd, params)["total"]
     assert np.all(np.diff(total) < 1e-9)
 
 
@@ -118,8 +132,8 @@ def test_round_trip_through_inverse_dynamics(model, tmp_path):
     def torques(t):
         return amplitude * np.sin(2.0 * np.pi * 2.0 * t + phase)
 
-    result = S.simulate(model, "torque", torques, 0.5,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-3))
+    result = simulate(model, "torque", torques, 0.5,
+                        integrator=Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-3))
     given = np.array([torques(t) for t in result.time])
     np.testing.assert_array_equal(result.generalized_forces, given)
     assert np.ptp(result.q[:, 6:], axis=0).min() > 0.1
@@ -127,7 +141,7 @@ def test_round_trip_through_inverse_dynamics(model, tmp_path):
     exact = rnea_frames(model, result.q, result.qd, result.qdd)
     assert np.abs(exact - given).max() / np.abs(given).max() < 1e-9
     # Through the file and lbmsk's inverse dynamics (spline derivatives, no filter).
-    path = S.write_simulation(result, tmp_path / "sim.sto")
+    path = write_simulation(result, tmp_path / "sim.sto")
     recovered = inverse_dynamics(model, path, lowpass=0).generalized_forces
     error = np.abs(recovered - given).max() / np.abs(given).max()
     assert error < 1e-4, error
@@ -140,12 +154,12 @@ def test_prescribed_loads_enter_as_in_inverse_dynamics(model):
     point = np.array([0.15, -0.85, 0.1])
     moment = np.cross(point, force) + np.array([0.0, 2.0, 0.0])
     wrench = ExternalWrench("foot_r", force, moment)
-    loads = S.PrescribedLoads(time, [wrench])
-    result = S.simulate(model, "torque", _zeros, 0.2, loads=loads,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.02))
+    loads = PrescribedLoads(time, [wrench])
+    result = simulate(model, "torque", _zeros, 0.2, loads=loads,
+                        integrator=Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.02))
     back = rnea_frames(model, result.q, result.qd, result.qdd, [ExternalWrench("foot_r", force, moment)])
     assert np.abs(back).max() < 1e-7 * np.abs(force).max()
-    free = S.simulate(model, "torque", _zeros, 0.2, integrator=S.Integrator(method="DOP853", output_dt=0.02))
+    free = simulate(model, "torque", _zeros, 0.2, integrator=Integrator(method="DOP853", output_dt=0.02))
     assert result.qdd[0, 1] > free.qdd[0, 1] + 1.0  # the upward force slows the fall
 
 
@@ -160,8 +174,8 @@ def test_free_fall_accelerates_at_g_and_keeps_the_posture(model, params, level):
     q0[BY_NAME["knee_angle_r"].index] = -0.9
     q0[BY_NAME["ankle_angle_l"].index] = 0.2
     inputs = _zeros if level == "torque" else (lambda t: np.zeros((2, 14)))
-    result = S.simulate(model, level, inputs, 0.5, params=params, q0=q0, passive=False,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-11, atol=1e-12, output_dt=0.05))
+    result = simulate(model, level, inputs, 0.5, params=params, q0=q0, passive=False,
+                        integrator=Integrator(method="DOP853", rtol=1e-11, atol=1e-12, output_dt=0.05))
     np.testing.assert_allclose(result.q[:, 3:], np.broadcast_to(q0[3:], result.q[:, 3:].shape), atol=1e-9)
     com = np.array([model.com_position(q) for q in result.q])
     t = result.time - result.time[0]
@@ -184,8 +198,8 @@ def test_excitation_step_raises_and_lowers_activations_as_eq9(model, params):
     u = np.stack([u_step, np.zeros(14)])  # "+" MTGs step up from 0, "-" MTGs relax from a0
     a0 = np.stack([np.zeros(14), np.linspace(1.0, 0.2, 14)])
     locked = [name for name in COORDINATE_NAMES if name != "knee_angle_r"]  # the mechanics do not matter here
-    result = S.simulate(model, "excitation", lambda t: u, 0.4, params=params, a0=a0, locked=locked,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-11, atol=1e-12, output_dt=0.01))
+    result = simulate(model, "excitation", lambda t: u, 0.4, params=params, a0=a0, locked=locked,
+                        integrator=Integrator(method="DOP853", rtol=1e-11, atol=1e-12, output_dt=0.01))
     a = result.a
     assert np.all(np.diff(a[0], axis=0) >= -1e-12) and np.all(np.diff(a[1], axis=0) <= 1e-12)
     # Rise: the analytic time to reach each simulated activation equals the simulated time.
@@ -201,8 +215,8 @@ def test_excitation_step_raises_and_lowers_activations_as_eq9(model, params):
 @pytest.mark.parametrize("level", ["activation", "excitation"])
 def test_zero_activation_leaves_passive_torques_only(model, params, level):
     q0, qd0 = _moving_state(5)
-    result = S.simulate(model, level, lambda t: np.zeros((2, 14)), 0.2, params=params, q0=q0, qd0=qd0,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-9, atol=1e-9, output_dt=0.02))
+    result = simulate(model, level, lambda t: np.zeros((2, 14)), 0.2, params=params, q0=q0, qd0=qd0,
+                        integrator=Integrator(method="DOP853", rtol=1e-9, atol=1e-9, output_dt=0.02))
     assert np.all(result.a == 0.0)
     expected = passive_torque(params, result.q[:, 6:], result.qd[:, 6:])
     np.testing.assert_allclose(result.generalized_forces[:, 6:], expected, rtol=1e-12, atol=1e-12)
@@ -218,8 +232,8 @@ def test_activation_level_applies_eq12(model, params):
     rng = np.random.default_rng(7)
     time = np.linspace(0.0, 0.1, 6)
     a = rng.uniform(0.0, 0.3, size=(2, time.size, 14))
-    result = S.simulate(model, "activation", (time, a), 0.1, params=params, locked=PELVIS_NAMES,
-                        integrator=S.Integrator(method="rk4", dt=2e-4, output_dt=0.02))
+    result = simulate(model, "activation", (time, a), 0.1, params=params, locked=PELVIS_NAMES,
+                        integrator=Integrator(method="rk4", dt=2e-4, output_dt=0.02))
     np.testing.assert_allclose(result.a, a, atol=1e-12)  # the samples are on the output grid
     expected = joint_torque(params, a[0], a[1], result.q[:, 6:], result.qd[:, 6:])
     np.testing.assert_allclose(result.generalized_forces[:, 6:], expected, rtol=1e-12, atol=1e-10)
@@ -228,9 +242,9 @@ def test_activation_level_applies_eq12(model, params):
 
 def test_rk4_and_solve_ivp_agree(model, params):
     u = np.full((2, 14), 0.05)
-    runs = [S.simulate(model, "excitation", lambda t: u, 0.3, params=params, locked=PELVIS_NAMES, integrator=i)
-            for i in (S.Integrator(method="rk4", dt=2.5e-4, output_dt=0.01),
-                      S.Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.01))]
+    runs = [simulate(model, "excitation", lambda t: u, 0.3, params=params, locked=PELVIS_NAMES, integrator=i)
+            for i in (Integrator(method="rk4", dt=2.5e-4, output_dt=0.01),
+                      Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.01))]
     np.testing.assert_allclose(runs[0].q, runs[1].q, atol=1e-6)
     np.testing.assert_allclose(runs[0].a, runs[1].a, atol=1e-9)
 
@@ -239,8 +253,8 @@ def test_locked_coordinates_are_held_and_the_rest_follows_the_constrained_dynami
     q0 = np.zeros(20)
     q0[BY_NAME["knee_angle_r"].index] = -0.5
     locked = [name for name in COORDINATE_NAMES if name != "knee_angle_r"]
-    result = S.simulate(model, "torque", _zeros, 0.3, q0=q0, locked=locked,
-                        integrator=S.Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.03))
+    result = simulate(model, "torque", _zeros, 0.3, q0=q0, locked=locked,
+                        integrator=Integrator(method="DOP853", rtol=1e-10, atol=1e-10, output_dt=0.03))
     j = BY_NAME["knee_angle_r"].index
     others = [i for i in range(20) if i != j]
     np.testing.assert_array_equal(result.q[:, others], np.broadcast_to(q0[others], (result.n_frames, 19)))
@@ -261,22 +275,22 @@ def test_non_finite_state_stops_with_a_clear_error(model, method):
         return np.full(20, np.nan) if t > 0.05 else np.zeros(20)
 
     with pytest.raises(SimulationError, match=r"non-finite .*at t = 0\.\d+ s"):
-        S.simulate(model, "torque", torques, 0.2, integrator=S.Integrator(method=method))
+        simulate(model, "torque", torques, 0.2, integrator=Integrator(method=method))
 
 
 def test_bad_arguments_are_one_line_errors(model, params):
     with pytest.raises(LbmskError, match="unknown model level"):
-        S.simulate(model, "muscle", _zeros, 1.0)
+        simulate(model, "muscle", _zeros, 1.0)
     with pytest.raises(LbmskError, match="cover 0 to 0.5 s"):
-        S.simulate(model, "torque", (np.linspace(0, 0.5, 6), np.zeros((6, 14))), 1.0)
+        simulate(model, "torque", (np.linspace(0, 0.5, 6), np.zeros((6, 14))), 1.0)
     with pytest.raises(LbmskError, match="outside"):
-        S.simulate(model, "excitation", (np.array([0.0, 1.0]), np.full((2, 2, 14), 1.5)), 1.0, params=params)
+        simulate(model, "excitation", (np.array([0.0, 1.0]), np.full((2, 2, 14), 1.5)), 1.0, params=params)
     with pytest.raises(LbmskError, match="start at rest"):
-        S.simulate(model, "torque", _zeros, 0.1, qd0=np.ones(20), locked=["knee_angle_r"])
+        simulate(model, "torque", _zeros, 0.1, qd0=np.ones(20), locked=["knee_angle_r"])
     with pytest.raises(LbmskError, match="expected 20"):
-        S.simulate(model, "torque", lambda t: np.zeros(3), 0.1)
+        simulate(model, "torque", lambda t: np.zeros(3), 0.1)
     with pytest.raises(LbmskError, match="unknown integration method"):
-        S.Integrator(method="euler")
+        Integrator(method="euler")
 
 
 # -- files ------------------------------------------------------------------------------------
@@ -285,24 +299,24 @@ def test_bad_arguments_are_one_line_errors(model, params):
 def test_written_motion_reads_back(model, params, tmp_path):
     q0, qd0 = _moving_state(2)
     u = np.full((2, 14), 0.1)
-    result = S.simulate(model, "excitation", lambda t: u, 0.05, params=params, q0=q0, qd0=qd0 * 0.1,
-                        integrator=S.Integrator(method="rk4", dt=1e-3, output_dt=1e-2))
-    path = S.write_simulation(result, tmp_path / "sim.sto")
+    result = simulate(model, "excitation", lambda t: u, 0.05, params=params, q0=q0, qd0=qd0 * 0.1,
+                        integrator=Integrator(method="rk4", dt=1e-3, output_dt=1e-2))
+    path = write_simulation(result, tmp_path / "sim.sto")
     storage = read_storage(path)
     assert storage.in_degrees is False
-    assert list(storage.column_names) == S.simulation_columns(True)
+    assert list(storage.column_names) == simulation_columns(True)
     np.testing.assert_array_equal(storage.data[:, :20], result.q)
     np.testing.assert_array_equal(storage.data[:, 20:40], result.qd)
     np.testing.assert_array_equal(storage.column("knee_angle_r_neg"), result.a[1, :, JOINT_NAMES.index("knee_angle_r")])
-    q, qd, a = S.initial_state_from_storage(storage, model, time=float(result.time[3]))
+    q, qd, a = initial_state_from_storage(storage, model, time=float(result.time[3]))
     np.testing.assert_array_equal(q, result.q[3])
     np.testing.assert_array_equal(qd, result.qd[3])
     np.testing.assert_array_equal(a, result.a[:, 3])
     # In degrees: lbmsk's motion reader gives back the same radians.
-    degrees = read_storage(S.write_simulation(result, tmp_path / "sim_deg.mot", in_degrees=True))
+    degrees = read_storage(write_simulation(result, tmp_path / "sim_deg.mot", in_degrees=True))
     assert degrees.in_degrees is True
     np.testing.assert_allclose(motion_from_storage(degrees, model).q, result.q, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(S.initial_state_from_storage(degrees, model)[1], result.qd[0], rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(initial_state_from_storage(degrees, model)[1], result.qd[0], rtol=1e-14, atol=1e-15)
 
 
 def test_inputs_from_storage(tmp_path):
@@ -310,19 +324,19 @@ def test_inputs_from_storage(tmp_path):
     table = np.zeros((3, 28))
     table[:, 1] = [0.0, 0.5, 1.0]  # hip_flexion_r_neg
     path = tmp_path / "u.sto"
-    write_storage(path, time, S.activation_columns() + ["extra"], np.hstack([table, np.ones((3, 1))]))
-    signal, notes = S.inputs_from_storage(read_storage(path), "excitation")
+    write_storage(path, time, activation_columns() + ["extra"], np.hstack([table, np.ones((3, 1))]))
+    signal, notes = inputs_from_storage(read_storage(path), "excitation")
     assert notes == ["ignored input columns: extra"]
     value = signal(0.25)
     assert value[14] == pytest.approx(0.25) and np.count_nonzero(value) == 1  # (2, 14) raveled: row 1 = "-"
     table[2, 5] = 1.2
-    write_storage(path, time, S.activation_columns(), table)
+    write_storage(path, time, activation_columns(), table)
     with pytest.raises(LbmskError, match=r"column 'hip_rotation_r_neg'.*1\.2 at t = 1 s is outside \[0, 1\]"):
-        S.inputs_from_storage(read_storage(path), "excitation")
-    signal, notes = S.inputs_from_storage(read_storage(path), "excitation", clip=True)
+        inputs_from_storage(read_storage(path), "excitation")
+    signal, notes = inputs_from_storage(read_storage(path), "excitation", clip=True)
     assert "clipped" in notes[0] and signal(1.0).max() == 1.0
     with pytest.raises(LbmskError, match="missing torque input column"):
-        S.inputs_from_storage(read_storage(path), "torque")
+        inputs_from_storage(read_storage(path), "torque")
 
 
 # -- CLI --------------------------------------------------------------------------------------
@@ -334,7 +348,7 @@ SUBJECT = ["--sex", "male", "--age", "30", "--height", "1.75", "--mass", "75"]
 def test_cli_simulate_then_inverse_dynamics(tmp_path, capsys):
     n = 51
     time = np.linspace(0.0, 0.5, n)
-    labels, _ = S.input_columns("torque")
+    labels, _ = input_columns("torque")
     torques = np.zeros((n, 14))
     torques[:, [3, 10]] = 2.0 * np.sin(2 * np.pi * time)[:, None]  # N*m on both knees; the rest dangles
     inputs = tmp_path / "tau.sto"
@@ -359,14 +373,14 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys):
     table = np.full((2, 28), 0.2)
     table[1, 0] = 1.5
     bad = tmp_path / "bad.csv"
-    write_storage(bad, time, S.activation_columns(), table)
+    write_storage(bad, time, activation_columns(), table)
     out = tmp_path / "sim.sto"
     assert main(["simulate", "--level", "excitation", "--inputs", str(bad), *SUBJECT, "--t-end", "1", "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "hip_flexion_r_pos" in err
     assert not out.exists() and list(tmp_path.iterdir()) == [bad]
     inputs = tmp_path / "u.csv"
-    write_storage(inputs, time, S.activation_columns(), np.clip(table, 0.0, 1.0))
+    write_storage(inputs, time, activation_columns(), np.clip(table, 0.0, 1.0))
     assert main(["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--t-end", "1", "--lock", "knee",
                  "-o", str(out)]) == 2
     assert "unknown coordinate 'knee'" in capsys.readouterr().err
@@ -380,7 +394,7 @@ def test_cli_excitation_with_clip_and_initial_state(tmp_path, capsys):
     table = np.full((2, 28), 0.05)
     table[1, 0] = 1.5
     inputs = tmp_path / "u.sto"
-    write_storage(inputs, time, S.activation_columns(), table)
+    write_storage(inputs, time, activation_columns(), table)
     first = tmp_path / "a.sto"
     args = ["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--lock", "pelvis", "--clip"]
     assert main([*args, "--t-end", "0.05", "-o", str(first)]) == 0
@@ -393,11 +407,11 @@ def test_cli_excitation_with_clip_and_initial_state(tmp_path, capsys):
 
 
 def test_numpy_and_compiled_paths_give_the_same_motion(model, params):
-    if not S.numba_available():
+    if not numba_available():
         pytest.skip("numba not installed")
     u = np.full((2, 14), 0.1)
-    runs = [S.simulate(model, "excitation", lambda t: u, 0.1, params=params, kernel=k,
-                       integrator=S.Integrator(method="rk4", dt=1e-3)) for k in ("numba", "numpy")]
+    runs = [simulate(model, "excitation", lambda t: u, 0.1, params=params, kernel=k,
+                       integrator=Integrator(method="rk4", dt=1e-3)) for k in ("numba", "numpy")]
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(runs[0].a, runs[1].a, rtol=1e-10, atol=1e-12)
     assert math.isfinite(runs[0].real_time_factor)

@@ -14,7 +14,9 @@ from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.model.multibody import build_model
 from lbmsk.io.storage import read_storage
-from lbmsk.muscle.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters
+from lbmsk.muscle.activation import activation_rate, excitation_from_activation
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import capacities
 from lbmsk.optimisation import Problem, RateLimits, solve
 from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
 

@@ -12,7 +12,8 @@ import pytest
 from lbmsk import Subject
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.errors import SubjectRangeWarning
-from lbmsk.muscle.mtg import mtg_parameters, optimum_angle
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import optimum_angle
 from lbmsk.muscle.strength import (
     FILES,
     ISOKINETIC_COLUMNS,

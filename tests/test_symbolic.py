@@ -15,7 +15,8 @@ cs = pytest.importorskip("casadi")
 from lbmsk.dynamics.derivatives import mtg_torque_derivatives, rnea_derivatives
 from lbmsk.errors import LbmskError
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.mtg import joint_torque, mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import joint_torque
 from lbmsk.dynamics.symbolic import (
     SymbolicModel,
     bias_force_expr,

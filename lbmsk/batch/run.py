@@ -757,7 +757,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                "max_reserve_Nm": None}
     so_result = None
     if "so" in task.steps:
-        from lbmsk.muscle.mtg import mtg_parameters
+        from lbmsk.muscle.parameters import mtg_parameters
         from lbmsk.optimisation.static import static_optimization
 
         so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,
@@ -1037,7 +1037,7 @@ def _stop(executor, terminate: bool) -> None:
 # Workers still import the caller's __main__ (as with spawn), so a script calling run_batch needs
 # the usual ``if __name__ == "__main__":`` guard.
 _PRELOAD = ("lbmsk.batch.run", "lbmsk.dynamics.inverse", "lbmsk.optimisation.static",
-            "lbmsk.io.external_loads", "lbmsk.io.motion", "lbmsk.muscle.mtg")
+            "lbmsk.io.external_loads", "lbmsk.io.motion", "lbmsk.muscle.parameters")
 
 
 def _mp_context():

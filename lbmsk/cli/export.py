@@ -10,7 +10,8 @@ from lbmsk.cli.main import EXIT_OK, add_subject_arguments, subject_from_args
 
 def _cmd_export_equations(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.export import export_equations
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
 
     require_casadi()  # the one-line "install lbmsk[symbolic]" error before any other work
@@ -29,7 +30,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("export-equations",
                               help="write the subject's M(q), F(q, qd), inverse dynamics and MTG torque as CasADi functions and C code")
     add_subject_arguments(p)
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("--no-c", action="store_true", help="serialised CasADi functions and the manifest only (no C code)")
     p.add_argument("--compile", action="store_true", help="also build liblbmsk_equations.so with the system C compiler")
     p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")

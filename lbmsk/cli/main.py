@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
     add_subject_arguments(p)
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=_cmd_strength)
 
@@ -236,7 +236,8 @@ def _cmd_so(args: argparse.Namespace) -> int:
 
     from lbmsk.dynamics.inverse import kinematics, provenance_header, window_mask
     from lbmsk.model.multibody import build_model
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.optimisation.static import generalized_forces_from_storage, static_optimization, write_static_optimization
 
     subject = subject_from_args(args)
@@ -282,7 +283,8 @@ def _cmd_so(args: argparse.Namespace) -> int:
 
 
 def _cmd_strength(args: argparse.Namespace) -> int:
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.muscle.strength import write_strength_report
 
     subject = subject_from_args(args)

@@ -3,7 +3,7 @@
 ``lbmsk simulate --level LEVEL --inputs FILE SUBJECT --t-end T -o OUT.sto``
 
 The inputs file is a Storage (``.sto``/``.mot``) or CSV table of time (s) plus the level's columns
-(:func:`lbmsk.dynamics.forward.input_columns`), linearly interpolated between rows:
+(:func:`lbmsk.dynamics.simulation_io.input_columns`), linearly interpolated between rows:
 
 =============  ==========================================================================
 level          columns
@@ -61,7 +61,7 @@ def register(subparsers) -> None:
     p.add_argument("--output-dt", type=float, metavar="S", help="s, output sample interval (default --dt)")
     p.add_argument("--no-passive", action="store_true", help="leave out the passive joint torques (Eq. 5)")
     p.add_argument("--clip", action="store_true", help="clip activations/excitations outside [0, 1] instead of stopping")
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("--degrees", action="store_true", help="write rotations in degrees (inDegrees=yes) instead of radians")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.sto", help=".sto/.mot (Storage v1) or .csv")
     p.set_defaults(func=_cmd_simulate)
@@ -117,15 +117,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.inverse import provenance_header
     from lbmsk.model.multibody import build_model
     from lbmsk.io.storage import read_storage
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
-    from lbmsk.dynamics.forward import (
-        Integrator,
-        PrescribedLoads,
-        initial_state_from_storage,
-        inputs_from_storage,
-        simulate,
-        write_simulation,
-    )
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
+    from lbmsk.dynamics.forward import simulate
+    from lbmsk.dynamics.integrators import Integrator
+    from lbmsk.dynamics.prescribed_loads import PrescribedLoads
+    from lbmsk.dynamics.simulation_io import initial_state_from_storage, inputs_from_storage, write_simulation
 
     if args.output.suffix.lower() not in (".sto", ".mot", ".csv"):
         raise LbmskError(f"{args.output}: output must end in .sto, .mot or .csv")
@@ -185,7 +182,8 @@ def _cmd_dynamometer(args: argparse.Namespace) -> int:
     )
     from lbmsk.errors import LbmskError
     from lbmsk.model.multibody import build_model
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
 
     if args.angles < 1 or args.velocities < 1:
         raise LbmskError("--angles and --velocities must be >= 1")

@@ -14,7 +14,7 @@ q is the ordinary partial derivative. Units: N or N·m per m, rad, m/s, rad/s, .
 coordinates; q̈ in m/s² or rad/s². The arrays returned are fresh copies (Pinocchio's own live in
 its Data and are overwritten by the next call).
 
-The MTG torque of Eq. 12 (:func:`lbmsk.muscle.mtg.joint_torque`), τ = a+ C+ + a- C- + τp with
+The MTG torque of Eq. 12 (:func:`lbmsk.muscle.torques.joint_torque`), τ = a+ C+ + a- C- + τp with
 C± = τω±(ω) τθ±(θ) τ0±, couples no joints: each of the 14 joint torques depends only on its own
 θ, ω and a±, so its Jacobians are diagonal and :func:`mtg_torque_derivatives` returns their
 diagonals, shape (..., 14), in closed form::
@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
-from lbmsk.muscle.mtg import N_JOINTS, MTGParameters
+from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
 
 _SIGN = np.array([1.0, -1.0])
 
@@ -259,7 +259,7 @@ def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> 
 
 
 def mtg_torque_derivatives(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> MTGDerivatives:
-    """Eq. 12 joint torque (as :func:`lbmsk.muscle.mtg.joint_torque`) and its closed-form derivatives with
+    """Eq. 12 joint torque (as :func:`lbmsk.muscle.torques.joint_torque`) and its closed-form derivatives with
     respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad), ω (rad/s) are (..., 14)."""
     theta = _joint(theta, "theta")
     omega = _joint(omega, "omega")

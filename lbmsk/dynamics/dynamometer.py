@@ -14,7 +14,7 @@ The measured strength is the servo's reaction torque corrected for the limb's we
 (as a dynamometer's gravity correction does): T = h(q, qd) - τs, h = RNEA(q, qd, 0) of the tested
 coordinate. It is what the joint produces, a·C(θ, ω) + τp(θ, ω) (N·m, signed as the coordinate),
 up to the limb's inertia times the arm's residual acceleration -- and it is compared with that
-direct MTG evaluation (:func:`lbmsk.muscle.mtg.capacities` + :func:`lbmsk.muscle.mtg.passive_torque`, the
+direct MTG evaluation (:func:`lbmsk.muscle.torques.capacities` + :func:`lbmsk.muscle.torques.passive_torque`, the
 curves of ``lbmsk strength``) at the measured angle and velocity.
 
 Protocols (:class:`Protocol`):
@@ -49,16 +49,10 @@ from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
 from lbmsk.errors import LbmskError
 from lbmsk.model.multibody import Model
-from lbmsk.muscle.mtg import (
-    DIRECTIONS,
-    DOF_CODES,
-    MTGParameters,
-    capacities,
-    mtg_parameters,
-    optimum_angle,
-    passive_torque,
-)
-from lbmsk.dynamics.forward import Integrator, simulate
+from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, MTGParameters
+from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
+from lbmsk.dynamics.forward import simulate
+from lbmsk.dynamics.integrators import Integrator
 
 TESTS = ("isometric", "isokinetic")
 COLUMNS = ("coordinate", "dof", "side", "direction", "angle_ref_rad", "angle_rad", "angle_deg", "velocity_ref_rad_s",

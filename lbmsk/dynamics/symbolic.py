@@ -13,7 +13,7 @@ Equations (n = 20 coordinates in :data:`lbmsk.model.coordinates.COORDINATE_NAMES
              centrifugal and gravity forces moved to the right-hand side)
              ID(θ, ω, dω/dt) = M dω/dt - F = RNEA(θ, ω, dω/dt) = Q
     Eq. 12   Q_joints = a+ ∘ τω+(ω) ∘ τθ+(θ) ∘ τ0+ + a- ∘ τω-(ω) ∘ τθ-(θ) ∘ τ0- + τp(θ, ω)
-             (exactly :func:`lbmsk.muscle.mtg.joint_torque`, with the intended Eq. 8 and the ramp of Eq. 7)
+             (exactly :func:`lbmsk.muscle.torques.joint_torque`, with the intended Eq. 8 and the ramp of Eq. 7)
 
 Here θ is the whole q (m for pelvis_t*, rad otherwise) and ω = q̇. Units: M in kg, kg·m, kg·m²;
 F, Q, ID in N (pelvis_t*) and N·m; MTG torques in N·m.
@@ -485,7 +485,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
 
     ``source`` is a :class:`lbmsk.Subject`, an :class:`lbmsk.model.multibody.Model` or a
     :class:`lbmsk.model.skeleton.Skeleton` (then ``params`` is required); ``params`` are the
-    :class:`lbmsk.muscle.mtg.MTGParameters` (default: :func:`lbmsk.muscle.mtg.mtg_parameters` of the subject)."""
+    :class:`lbmsk.muscle.parameters.MTGParameters` (default: :func:`lbmsk.muscle.parameters.mtg_parameters` of the subject)."""
     cs = require_casadi()
     from lbmsk.model.subject import Subject
 
@@ -503,7 +503,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     if params is None:
         if subject is None:
             raise ValueError("MTG parameters are needed with a bare Skeleton")
-        from lbmsk.muscle.mtg import mtg_parameters
+        from lbmsk.muscle.parameters import mtg_parameters
 
         params = mtg_parameters(subject)
     q, qd, qdd = (cs.SX.sym(s, _N) for s in ("q", "qd", "qdd"))

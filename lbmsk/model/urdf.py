@@ -45,7 +45,7 @@ def joint_efforts(model: Model) -> dict[str, float]:
     """URDF effort limits (N*m): the larger peak isometric MTG torque |tau0| of each joint
     coordinate; 0 for the unactuated pelvis."""
     from lbmsk.model.coordinates import JOINT_NAMES
-    from lbmsk.muscle.mtg import mtg_parameters
+    from lbmsk.muscle.parameters import mtg_parameters
 
     peak = np.max(np.abs(np.asarray(mtg_parameters(model.subject).tau0)), axis=0)
     return dict(zip(JOINT_NAMES, (float(x) for x in peak)))

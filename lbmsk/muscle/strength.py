@@ -1,5 +1,5 @@
 """Strength report of one subject: peak torques, isometric and isokinetic curves (the paper's
-Figs. 8-11), from the MTG parameters of :mod:`lbmsk.muscle.mtg`.
+Figs. 8-11), from the MTG parameters of :mod:`lbmsk.muscle.parameters`.
 
 Files written by :func:`write_strength_report` (plain CSV, one header line, SI units, angles in rad
 unless the column says deg; every file is written atomically):
@@ -50,15 +50,8 @@ import numpy as np
 
 from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
-from lbmsk.muscle.mtg import (
-    DIRECTIONS,
-    DOF_CODES,
-    MTGParameters,
-    capacities,
-    mtg_parameters,
-    optimum_angle,
-    passive_torque,
-)
+from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, MTGParameters
+from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 from lbmsk.resources import read_table
 from lbmsk.model.subject import Subject
 

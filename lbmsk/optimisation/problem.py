@@ -5,7 +5,7 @@ in [0, 1] (the activations of the DoF's two MTGs) and a reserve torque r (N*m) w
 
     a+ C+ + a- C- + r = tau          (tau = tau_ID - tau_passive, N*m)
 
-C+ >= 0 and C- <= 0 are the MTG capacities at full activation (N*m, :func:`lbmsk.muscle.mtg.capacities`).
+C+ >= 0 and C- <= 0 are the MTG capacities at full activation (N*m, :func:`lbmsk.muscle.torques.capacities`).
 
 Reserves come first: the reserve weight is infinite (lexicographic). A reserve of any size costs
 more than all activations together, so r is exactly the torque beyond capacity,

@@ -28,7 +28,9 @@ from lbmsk._version import __version__
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
 from lbmsk.errors import LbmskError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
-from lbmsk.muscle.mtg import MTGParameters, capacities, excitation_from_activation, passive_torque
+from lbmsk.muscle.activation import excitation_from_activation
+from lbmsk.muscle.parameters import MTGParameters
+from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, Solution, solve
 
 RESERVE_REPORT_THRESHOLD_NM = 1e-3  # reserves above this count as "non-zero" in the report
@@ -114,8 +116,8 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
-    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.mtg.per_mtg_array`)."""
-    from lbmsk.muscle.mtg import per_mtg_array
+    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.overrides.per_mtg_array`)."""
+    from lbmsk.muscle.overrides import per_mtg_array
 
     timing: dict[str, float] = {}
     start = _time.perf_counter()

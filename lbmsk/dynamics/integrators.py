@@ -1,0 +1,146 @@
+"""Time integration of a :class:`lbmsk.dynamics.forward.ForwardDynamics` system: the classic
+fixed-step RK4 and scipy's ``solve_ivp`` (methods :data:`lbmsk.conventions.INTEGRATION_METHODS`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lbmsk.conventions import INTEGRATION_METHODS
+from lbmsk.dynamics.mtg_kernels import numba_available, simulation_kernels
+from lbmsk.errors import LbmskError, SimulationError
+from lbmsk.model.coordinates import N_COORDINATES
+
+if TYPE_CHECKING:
+    from lbmsk.dynamics.forward import ForwardDynamics
+
+_NQ = N_COORDINATES  # 20
+
+
+@dataclasses.dataclass(frozen=True)
+class Integrator:
+    """How to integrate: ``method`` "rk4" (fixed step ``dt``, s) or a scipy ``solve_ivp`` method
+    with ``rtol``, ``atol`` and ``max_step`` (s). ``output_dt`` (s) is the sample interval of the
+    result; default ``dt`` (with rk4 it is rounded to a whole number of steps)."""
+
+    method: str = "RK45"
+    rtol: float = 1e-6
+    atol: float = 1e-8
+    dt: float = 1e-3
+    max_step: float = math.inf
+    output_dt: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.method not in INTEGRATION_METHODS:
+            raise LbmskError(f"unknown integration method '{self.method}' (expected one of {', '.join(INTEGRATION_METHODS)})")
+        for name in ("rtol", "atol", "dt", "max_step"):
+            value = getattr(self, name)
+            if not (value > 0.0):
+                raise LbmskError(f"integrator {name} must be > 0, got {value}")
+        if self.output_dt is not None and not (self.output_dt > 0.0 and math.isfinite(self.output_dt)):
+            raise LbmskError(f"integrator output_dt must be > 0, got {self.output_dt}")
+
+    @property
+    def sample_dt(self) -> float:
+        return self.dt if self.output_dt is None else self.output_dt
+
+    def describe(self) -> str:
+        if self.method == "rk4":
+            return f"rk4 dt={self.dt:g} s"
+        return f"solve_ivp {self.method} rtol={self.rtol:g} atol={self.atol:g}"
+
+
+
+def output_times(t0: float, t_end: float, dt: float) -> np.ndarray:
+    n = int(math.floor((t_end - t0) / dt + 1e-9))
+    times = t0 + dt * np.arange(n + 1)
+    if t_end - times[-1] > 1e-9 * max(1.0, abs(t_end)):
+        times = np.append(times, t_end)
+    times[-1] = min(times[-1], t_end)
+    return times
+
+
+def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarray, dt: float,
+                  every: int = 1, record: bool = False):
+    """Classic fixed-step RK4 from t0 to t_end (a shorter last step lands on t_end); returns the
+    sample times and states (every ``every``-th step, the first and the last always) and, with
+    ``record``, also x' and the generalized forces at each sample (the first stage of the next step
+    is that evaluation, so recording costs one extra evaluation in all)."""
+    n_steps = max(1, int(math.ceil((t_end - t0) / dt - 1e-9)))
+    n_out = -(-n_steps // every) + 1
+    times = np.empty(n_out)
+    states = np.empty((n_out, x0.size))
+    derivs = np.empty((n_out, x0.size)) if record else None
+    forces = np.empty((n_out, _NQ)) if record else None
+    x = np.array(x0, dtype=float)
+    k1, k2, k3, k4, xs = (np.empty_like(x) for _ in range(5))
+    f = system.rhs_unchecked  # the state is checked once per step instead
+    if numba_available() and system.kernel != "numpy":
+        kernels = simulation_kernels()
+        axpy, update = kernels.axpy, kernels.rk4_update
+    else:
+        axpy = update = None
+    tau = system._tau
+    j = 0
+    for i in range(n_steps):
+        t = t0 + i * dt
+        h = dt if i < n_steps - 1 else t_end - t
+        f(t, x, k1)
+        if i % every == 0:
+            times[j], states[j] = t, x
+            if record:
+                derivs[j], forces[j] = k1, tau
+            j += 1
+        if axpy is not None:  # fused stage sums: each numpy op costs about as much as the arithmetic
+            axpy(x, k1, 0.5 * h, xs)
+            f(t + 0.5 * h, xs, k2)
+            axpy(x, k2, 0.5 * h, xs)
+            f(t + 0.5 * h, xs, k3)
+            axpy(x, k3, h, xs)
+            f(t + h, xs, k4)
+            update(x, k1, k2, k3, k4, h)
+        else:
+            np.multiply(k1, 0.5 * h, out=xs)
+            xs += x
+            f(t + 0.5 * h, xs, k2)
+            np.multiply(k2, 0.5 * h, out=xs)
+            xs += x
+            f(t + 0.5 * h, xs, k3)
+            np.multiply(k3, h, out=xs)
+            xs += x
+            f(t + h, xs, k4)
+            k2 += k3
+            k2 *= 2.0
+            k1 += k2
+            k1 += k4
+            k1 *= h / 6.0
+            x += k1
+        if not math.isfinite(float(x.sum())):
+            system._non_finite(t + h, x, k1)
+    times[j], states[j] = t_end, x
+    if record:
+        derivs[j] = system.rhs_into(t_end, x, k1)
+        forces[j] = tau
+        return times, states, derivs, forces
+    return times, states
+
+
+def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarray,
+                        integrator: Integrator) -> tuple[np.ndarray, np.ndarray, Any]:
+    """scipy solve_ivp with the integrator's method and tolerances, sampled every sample_dt."""
+    from scipy.integrate import solve_ivp
+
+    t_eval = output_times(t0, t_end, integrator.sample_dt)
+    solution = solve_ivp(system.rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
+                         rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+    if not solution.success:
+        reached = solution.t[-1] if solution.t.size else t0
+        raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {reached:.6g} s: {solution.message}")
+    states = solution.y.T
+    if not np.isfinite(states).all():
+        system._non_finite(float(solution.t[np.argmin(np.isfinite(states).all(axis=1))]), states[-1], states[-1])
+    return solution.t, states, solution
+

@@ -1,0 +1,67 @@
+"""Prescribed external loads for forward simulation (there is no contact model: ground reaction
+forces enter only as loads given over time, as in inverse dynamics)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lbmsk.dynamics.signals import Signal
+from lbmsk.errors import LbmskError
+
+
+class PrescribedLoads:
+    """External wrenches given over time: per body, force (N) and moment about the ground origin
+    (N·m), both in ground, ``(n, 3)`` on ``time`` (s, (n,)); linearly interpolated, held outside.
+
+    Build from :class:`lbmsk.dynamics.inverse.ExternalWrench` lists (their own time base) with
+    ``PrescribedLoads(time, wrenches)``, or from ExternalLoads data with :meth:`from_external_forces`."""
+
+    def __init__(self, time: np.ndarray, wrenches: Sequence[Any]):
+        self.time = np.asarray(time, dtype=float)
+        per_body: dict[str, np.ndarray] = {}
+        for w in wrenches:
+            data = np.hstack([np.asarray(w.force, float), np.asarray(w.moment, float)])
+            if data.shape != (self.time.size, 6):
+                raise LbmskError(f"external wrench on {w.body}: force and moment must be ({self.time.size}, 3) each")
+            per_body[w.body] = per_body.get(w.body, 0.0) + data
+        self.bodies = tuple(per_body)
+        # One Signal of 6 values per body: the wrench about the ground origin (f, n0).
+        self.signals = {body: Signal(self.time, values) for body, values in per_body.items()}
+
+    @classmethod
+    def from_external_forces(cls, forces: Sequence[Any], time: np.ndarray | None = None,
+                             lowpass_hz: float | None = None) -> PrescribedLoads:
+        """From :class:`lbmsk.io.external_loads.ExternalForce` objects (an ExternalLoads file's),
+        resampled onto ``time`` (default: the first force's own times); ``lowpass_hz`` as in ID."""
+        from lbmsk.dynamics.inverse import wrenches_from_external_forces
+
+        forces = list(forces)
+        if not forces:
+            raise LbmskError("no external forces given")
+        base = np.asarray(forces[0].time if time is None else time, dtype=float)
+        return cls(base, wrenches_from_external_forces(forces, base, lowpass_hz))
+
+    @classmethod
+    def from_file(cls, path: str | Path, lowpass_hz: float | None = None) -> PrescribedLoads:
+        """From an OpenSim ExternalLoads XML file (and the data file it names)."""
+        from lbmsk.io.external_loads import read_external_loads
+
+        return cls.from_external_forces(read_external_loads(path), lowpass_hz=lowpass_hz)
+
+    @property
+    def span(self) -> tuple[float, float]:
+        return float(self.time[0]), float(self.time[-1])
+
+
+def as_loads(loads: Any) -> PrescribedLoads | None:
+    """``loads`` as PrescribedLoads: None, PrescribedLoads, an ExternalLoads XML path or ExternalForce list."""
+    if loads is None or isinstance(loads, PrescribedLoads):
+        return loads
+    if isinstance(loads, (str, Path)):
+        return PrescribedLoads.from_file(loads)
+    return PrescribedLoads.from_external_forces(loads)
+

@@ -1,0 +1,138 @@
+"""The numba backend of :mod:`lbmsk.muscle.equations`: the same equations compiled, and the loops
+over joints (one frame) and frames that call them.
+
+numba is optional (``pip install 'lbmsk[fast]'``); nothing here imports it until a kernel is
+asked for. :func:`equations` binds the equations to scalar primitives (a NaN passes through
+``maximum`` as through ``np.maximum``) and compiles each rebound function with numba;
+:func:`kernels` compiles the loops below, which call the compiled equations through this
+module's globals (``_eq_*``, rebound before compiling). Calls through module globals keep the
+kernels cacheable on disk (a kernel calling another through a closure variable is recompiled in
+every process).
+
+The packed constants (:attr:`lbmsk.muscle.parameters.MTGParameters.coefficients`): ``cm``
+(8, 2, m) per MTG -- τ0, p1, p2, p3, x_scale, Γ, z_scale, R -- and ``cj`` (5, m) per joint --
+low_gain, low_offset, high_gain, high_offset, c. Activations ``act`` (2 m,) = a.reshape(2 m).
+
+numba's on-disk cache is keyed on each kernel's own source file: after editing equations.py
+during development, delete the ``*.nbi``/``*.nbc`` files under lbmsk/ (an installed release is
+unaffected: its files all change together).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import types
+
+
+@functools.cache
+def numba_available() -> bool:
+    """True when numba can be imported (the compiled kernels are then used by default)."""
+    try:
+        import numba  # noqa: F401  (importing, not finding: a numba built for another NumPy fails here)
+    except ImportError:
+        return False
+    return True
+
+
+# -- scalar primitives ------------------------------------------------------------------------
+
+
+def _maximum(x, y):  # pragma: no cover - compiled
+    return y if x < y else x  # as np.maximum(x, 0.0) for a NaN x: the NaN passes through
+
+
+def _where(condition, x, y):  # pragma: no cover - compiled
+    return x if condition else y
+
+
+# The compiled equations, set by kernels() before the loops are compiled.
+_eq_capacity = _eq_mtg_torque = _eq_passive_torque = _eq_joint_torque = _eq_activation_rate = None
+_eq_torque_angle = _eq_torque_velocity = None
+
+
+# -- loops ------------------------------------------------------------------------------------
+
+
+def _k_capacity(th, om, cm, d, j):  # pragma: no cover - compiled
+    # C of MTG (d, j) at θ, ω: Eqs. 7, 8 and their product.
+    return _eq_capacity(_eq_torque_angle(th, cm[1, d, j], cm[2, d, j], cm[3, d, j]),
+                        _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j]), cm[0, d, j])
+
+
+def _k_mtg_torque(theta, omega, act, cm, cj, passive, out):  # pragma: no cover - compiled
+    # Eq. 12 joint torques of one frame (θ, ω (m,)) into out (m,); τp (Eq. 5) when ``passive``.
+    m = theta.size
+    for j in range(m):
+        th = theta[j]
+        om = omega[j]
+        m_pos = _eq_mtg_torque(act[j], _k_capacity(th, om, cm, 0, j))
+        m_neg = _eq_mtg_torque(act[m + j], _k_capacity(th, om, cm, 1, j))
+        tau_p = _eq_passive_torque(th, om, cj[0, j], cj[1, j], cj[2, j], cj[3, j], cj[4, j]) if passive else 0.0
+        out[j] = _eq_joint_torque(m_pos, m_neg, tau_p)
+
+
+def _k_activation_rate(u, a, t_act, t_deact, out):  # pragma: no cover - compiled
+    for i in range(a.size):  # Eq. 9
+        out[i] = _eq_activation_rate(u[i], a[i], t_act, t_deact)
+
+
+def _k_excitation_terms(theta, omega, a, u, cm, cj, t_act, t_deact, passive, tau, rate):  # pragma: no cover
+    # One call per evaluation of the excitation level: joint torques and Eq. 9 rates.
+    _k_mtg_torque(theta, omega, a, cm, cj, passive, tau)
+    _k_activation_rate(u, a, t_act, t_deact, rate)
+
+
+def _k_terms_frames(theta, omega, act, cm, cj, tau_theta, tau_omega, cap, mtg, passive, joint):  # pragma: no cover
+    # mtg_terms over frames: θ, ω (n, m); act (2, n, m) or (0, 0, 0) for none; per-MTG outputs
+    # (2, n, m), joint outputs (n, m). The same equations as _k_mtg_torque, all terms kept.
+    n, m = theta.shape
+    with_act = act.shape[0] == 2
+    for k in range(n):
+        for j in range(m):
+            th = theta[k, j]
+            om = omega[k, j]
+            for d in range(2):
+                tt = _eq_torque_angle(th, cm[1, d, j], cm[2, d, j], cm[3, d, j])
+                to = _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j])
+                c = _eq_capacity(tt, to, cm[0, d, j])
+                tau_theta[d, k, j] = tt
+                tau_omega[d, k, j] = to
+                cap[d, k, j] = c
+                if with_act:
+                    mtg[d, k, j] = _eq_mtg_torque(act[d, k, j], c)
+            p = _eq_passive_torque(th, om, cj[0, j], cj[1, j], cj[2, j], cj[3, j], cj[4, j])
+            passive[k, j] = p
+            if with_act:
+                joint[k, j] = _eq_joint_torque(mtg[0, k, j], mtg[1, k, j], p)
+
+
+_KERNEL_NAMES = ("_k_capacity", "_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "_k_terms_frames")
+
+
+@functools.cache
+def equations() -> types.SimpleNamespace:
+    """:mod:`lbmsk.muscle.equations` compiled with numba (scalar arguments)."""
+    import numba
+
+    from lbmsk.muscle import equations as E
+
+    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    return E.bind({"maximum": jit(_maximum), "exp": math.exp, "where": jit(_where)}, wrap=jit)
+
+
+@functools.cache
+def kernels() -> types.SimpleNamespace:
+    """The loops of this module, compiled (or loaded from numba's on-disk cache)."""
+    import numba
+
+    eq = equations()
+    module = globals()
+    for name in ("capacity", "mtg_torque", "passive_torque", "joint_torque", "activation_rate", "torque_angle",
+                 "torque_velocity"):
+        module[f"_eq_{name}"] = getattr(eq, name)
+    # Callees first, so that each caller finds the compiled version under its global name.
+    for name in _KERNEL_NAMES:
+        if not isinstance(module[name], numba.core.registry.CPUDispatcher):
+            module[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(module[name])
+    return types.SimpleNamespace(**{name.removeprefix("_k_"): module[name] for name in _KERNEL_NAMES})
