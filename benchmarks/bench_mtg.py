@@ -2,9 +2,11 @@
 10,000 frames in one call of :func:`lbmsk.muscle.torques.mtg_terms`.
 
 Run as ``python benchmarks/bench_mtg.py [n_frames]``. Prints µs per frame (best of several
-repeats), with fresh output arrays and with preallocated :class:`lbmsk.muscle.torques.MTGBuffers`, and, as a machine-speed baseline in the same run, the cost of one plain numpy
-elementwise multiply over the (2, frames, 14) MTG array, so that the ratio is comparable across
-machines. Target: at most 2 µs per frame.
+repeats), with fresh output arrays and with preallocated :class:`lbmsk.muscle.torques.MTGBuffers`,
+for the default kernel (the equations compiled by numba when it is installed) and for the numpy
+array expressions (``kernel="numpy"``, the figure without numba), and, as a machine-speed baseline
+in the same run, the cost of one plain numpy elementwise multiply over the (2, frames, 14) MTG
+array, so that the ratio is comparable across machines. Target: at most 2 µs per frame.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 
 from lbmsk import Subject
+from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, mtg_terms, MTGBuffers
 
@@ -40,12 +43,16 @@ def main(n_frames: int = 10_000, repeat: int = 15, number: int = 5) -> float:
     theta = params.theta_min + (params.theta_max - params.theta_min) * rng.random((n_frames, 14))
     omega = rng.uniform(-12.0, 12.0, (n_frames, 14))
     activations = rng.random((2, n_frames, 14))
-    mtg_terms(params, theta, omega, activations)  # warm the cached coefficients
+    mtg_terms(params, theta, omega, activations)  # warm the cached coefficients (and compile, with numba)
+    print(f"kernel: {'numba' if numba_available() else 'numpy (numba not installed)'}")
 
     t_terms = best_seconds(lambda: mtg_terms(params, theta, omega, activations), repeat, number)
     buffers = MTGBuffers((n_frames,))
     t_buffered = best_seconds(lambda: mtg_terms(params, theta, omega, activations, out=buffers), repeat, number)
     t_caps = best_seconds(lambda: capacities(params, theta, omega), repeat, number)
+    t_numpy = best_seconds(lambda: mtg_terms(params, theta, omega, activations, kernel="numpy"), repeat, number)
+    t_numpy_buffered = best_seconds(lambda: mtg_terms(params, theta, omega, activations, out=buffers, kernel="numpy"),
+                                    repeat, number)
     x, y = rng.random((2, n_frames, 14)), rng.random((2, n_frames, 14))
     out = np.empty_like(x)
     t_base = best_seconds(lambda: np.multiply(x, y, out=out), repeat, number * 4)
@@ -56,6 +63,7 @@ def main(n_frames: int = 10_000, repeat: int = 15, number: int = 5) -> float:
     print(f"  fresh output arrays:        {t_terms * us:7.3f} µs/frame ({t_terms * 1e3:6.2f} ms per call)")
     print(f"  preallocated MTGBuffers:    {t_buffered * us:7.3f} µs/frame ({t_buffered * 1e3:6.2f} ms per call)")
     print(f"capacities only (28 C±, fresh): {t_caps * us:7.3f} µs/frame")
+    print(f"kernel='numpy' (no numba): fresh {t_numpy * us:7.3f} µs/frame, preallocated {t_numpy_buffered * us:7.3f} µs/frame")
     print(f"baseline: one numpy multiply into a preallocated (2, {n_frames}, 14) array: {t_base * us:7.4f} µs/frame")
     print(f"ratio to the baseline op: fresh {t_terms / t_base:.0f}x, preallocated {t_buffered / t_base:.0f}x")
     verdict = "OK" if t_terms * us <= TARGET_US_PER_FRAME else "ABOVE TARGET"

@@ -260,15 +260,19 @@ def params():
     return mtg_parameters(subject("male", 25, 1.8, 80, dominant="right"))
 
 
-@pytest.mark.parametrize("j, direction, peak_deg", [(KFE_R, 0, -71.1), (KFE_R, 1, -63.0), (ADPF_R, 0, -12.8),
-                                                     (ADPF_R, 1, -9.3)])
-def test_tau_theta_peaks(params, j, direction, peak_deg):
-    grid = np.radians(np.arange(-180.0, 60.0, 0.01))
+# The vertex -p2 / (2 p3) of Eq. 7's parabola, by hand from data/joints.csv (columns p2, p3; each
+# inside the male ROM theta_max_M_rad): Knee KFE "+" 1.066 / (2 x -0.4294) = -1.241267 rad,
+# KFE "-" 0.8421 / (2 x -0.3828) = -1.099922 rad, Ankle ADPF "+" 0.535 / (2 x -1.1989) = -0.223121 rad,
+# ADPF "-" 0.5544 / (2 x -1.7042) = -0.162657 rad.
+@pytest.mark.parametrize("j, direction, peak_rad", [(KFE_R, 0, -1.241267), (KFE_R, 1, -1.099922), (ADPF_R, 0, -0.223121),
+                                                     (ADPF_R, 1, -0.162657)])
+def test_tau_theta_peaks(params, j, direction, peak_rad):
+    grid = np.arange(-3.2, 1.0, 1e-4)
     theta = np.zeros((grid.size, 14))
     theta[:, j] = grid
     curve = torque_angle(params, theta)[direction, :, j]
-    assert math.degrees(grid[np.argmax(curve)]) == pytest.approx(peak_deg, abs=0.2)
-    assert math.degrees(optimum_angle(params)[direction, j]) == pytest.approx(peak_deg, abs=0.2)
+    assert grid[np.argmax(curve)] == pytest.approx(peak_rad, abs=1e-4)
+    assert optimum_angle(params)[direction, j] == pytest.approx(peak_rad, abs=1e-6)
 
 
 # Rows whose vertex lies inside the ROM and that Table 4 normalises to 1 (RECONSTRUCTION.md §3).

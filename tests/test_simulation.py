@@ -85,11 +85,45 @@ def test_compiled_kernels_match_the_mtg_module(params):
 # -- energy -----------------------------------------------------------------------------------
 
 
-def test_energy_helpers_match_their_definitions(model):
-    q, qd = _moving_state(3)
+def test_energy_closed_forms(model, male):
+    """Independent references: the skeleton's segment masses, and motions whose energy is known in
+    closed form (Pinocchio computes the energies)."""
+    mass = sum(link.mass for link in model.skeleton.links)  # kg, the segments of the anthropometry
+    q, _ = _moving_state(3)
+    # Pure translation of the pelvis (the first three joints, along ground X, Y, Z): every segment
+    # moves at v, so T = m |v|² / 2 whatever the posture.
+    qd = np.zeros(20)
+    qd[:3] = (0.7, -1.3, 0.4)
     e = energy(model, q[None], qd[None])
-    assert e["kinetic"][0] == pytest.approx(0.5 * qd @ model.mass_matrix(q) @ qd, rel=1e-12)
-    assert e["potential"][0] == pytest.approx(model.total_mass * G * model.com_position(q)[1], rel=1e-12)
+    assert e["kinetic"][0] == pytest.approx(0.5 * mass * (0.7**2 + 1.3**2 + 0.4**2), rel=1e-12)
+    # Raising the pelvis by h raises every segment by h: V(q + h e_ty) - V(q) = m g h.
+    raised = q.copy()
+    raised[1] += 0.25
+    e2 = energy(model, np.stack([q, raised]), np.zeros((2, 20)))
+    assert e2["potential"][1] - e2["potential"][0] == pytest.approx(mass * G * 0.25, rel=1e-12)
+    assert np.all(e2["kinetic"] == 0.0) and np.all(e2["elastic"] == 0.0)
+
+
+def test_elastic_energy_is_the_potential_of_the_passive_torque(model, params):
+    """-dV/dθ = τp + c ω (central differences), and V by hand for one joint from data/passive.csv."""
+    rng = np.random.default_rng(4)
+    theta = rng.uniform(params.theta_min, params.theta_max, size=(20, 14))
+    h = 1e-6
+    for j in (0, 3, 9):
+        step = np.zeros(14)
+        step[j] = h
+        from lbmsk.dynamics.energy import passive_potential_energy
+        slope = (passive_potential_energy(params, theta + step) - passive_potential_energy(params, theta - step)) / (2 * h)
+        np.testing.assert_allclose(-slope, passive_torque(params, theta, np.zeros((20, 14)))[:, j], rtol=1e-6, atol=1e-8)
+    # knee_angle_r at θ = -0.5 rad: data/passive.csv KFE k1 = k3 = 2 N·m, k2 = k4 = 5 /rad; data/joints.csv
+    # theta_max_M Knee "+" 0.035 rad, "-" -2.567 rad: V = (2/5) e^(-5 (-0.5 + 2.567)) + (2/5) e^(5 (-0.5 - 0.035)).
+    q = np.zeros(20)
+    q[BY_NAME["knee_angle_r"].index] = -0.5
+    e = energy(model, q[None], np.zeros((1, 20)), params)
+    others = energy(model, np.zeros((1, 20)), np.zeros((1, 20)), params)["elastic"][0]  # the other joints, at 0
+    knee_at_zero = 0.4 * math.exp(-5 * 2.567) + 0.4 * math.exp(-5 * 0.035)
+    hand = 0.4 * math.exp(-5 * (-0.5 + 2.567)) + 0.4 * math.exp(5 * (-0.5 - 0.035))
+    assert e["elastic"][0] - (others - knee_at_zero) == pytest.approx(hand, rel=1e-12)
 
 
 @pytest.mark.parametrize("integrator", [TIGHT, Integrator(method="rk4", dt=1e-3, output_dt=1e-2)], ids=["DOP853", "rk4"])
@@ -212,13 +246,42 @@ def test_excitation_step_raises_and_lowers_activations_as_eq9(model, params):
     assert a[0, -1, -1] == pytest.approx(1.0, abs=0.01)  # after ~9 t_act of u = 1
 
 
+def _passive_by_hand(sex: str, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Eq. 5 straight from data/passive.csv and data/joints.csv (theta_max_<sex>_rad), written here
+    without lbmsk's equations: k1 exp(-k2 (θ - θmax-)) - k3 exp(k4 (θ - θmax+)) - c ω."""
+    import csv
+
+    from lbmsk.model.coordinates import JOINT_DOFS
+    from lbmsk.resources import data_dir
+
+    passive = {r["dof"]: r for r in csv.DictReader(open(data_dir() / "passive.csv", encoding="utf-8"))}
+    rom = {(r["dof"], r["direction_sign"]): float(r[f"theta_max_{sex}_rad"])
+           for r in csv.DictReader(open(data_dir() / "joints.csv", encoding="utf-8")) if r[f"theta_max_{sex}_rad"]}
+    out = np.empty(np.broadcast_shapes(theta.shape, omega.shape))
+    for j in range(14):
+        dof = JOINT_DOFS[j % 7][0]
+        k1, k2, k3, k4, c = (float(passive[dof][k]) for k in ("k1_Nm", "k2_per_rad", "k3_Nm", "k4_per_rad", "c_Nms_per_rad"))
+        out[..., j] = (k1 * np.exp(-k2 * (theta[..., j] - rom[(dof, "-")])) - k3 * np.exp(k4 * (theta[..., j] - rom[(dof, "+")]))
+                       - c * omega[..., j])
+    return out
+
+
 @pytest.mark.parametrize("level", ["activation", "excitation"])
 def test_zero_activation_leaves_passive_torques_only(model, params, level):
     q0, qd0 = _moving_state(5)
+    knee = BY_NAME["knee_angle_r"].index
+    q0[knee], qd0[knee] = -0.5, 1.0
     result = simulate(model, level, lambda t: np.zeros((2, 14)), 0.2, params=params, q0=q0, qd0=qd0,
-                        integrator=Integrator(method="DOP853", rtol=1e-9, atol=1e-9, output_dt=0.02))
+                      integrator=Integrator(method="DOP853", rtol=1e-9, atol=1e-9, output_dt=0.02))
     assert np.all(result.a == 0.0)
-    expected = passive_torque(params, result.q[:, 6:], result.qd[:, 6:])
+    # One frame by hand: knee_angle_r at θ = -0.5 rad, ω = 1 rad/s, data/passive.csv KFE (k1 = k3 = 2 N·m,
+    # k2 = k4 = 5 /rad, c = 0.1 N·m·s/rad), data/joints.csv theta_max_M Knee "-" -2.567, "+" 0.035 rad:
+    # 2 e^(-5 (2.067)) - 2 e^(5 (-0.535)) - 0.1 = 6.4953e-5 - 0.137814 - 0.1 = -0.237749 N·m.
+    hand = 2 * math.exp(-5 * 2.067) - 2 * math.exp(-5 * 0.535) - 0.1
+    assert hand == pytest.approx(-0.237749, abs=1e-6)
+    assert result.generalized_forces[0, knee] == pytest.approx(hand, rel=1e-12)
+    # Every frame, against Eq. 5 written independently from the data files.
+    expected = _passive_by_hand("M", result.q[:, 6:], result.qd[:, 6:])
     np.testing.assert_allclose(result.generalized_forces[:, 6:], expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(result.generalized_forces[:, :6], 0.0)
     assert np.abs(expected).max() > 1.0

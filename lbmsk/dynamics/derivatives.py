@@ -17,19 +17,11 @@ its Data and are overwritten by the next call).
 The MTG torque of Eq. 12 (:func:`lbmsk.muscle.torques.joint_torque`), τ = a+ C+ + a- C- + τp with
 C± = τω±(ω) τθ±(θ) τ0±, couples no joints: each of the 14 joint torques depends only on its own
 θ, ω and a±, so its Jacobians are diagonal and :func:`mtg_torque_derivatives` returns their
-diagonals, shape (..., 14), in closed form::
+diagonals, shape (..., 14), in closed form: the derivative of each equation is written once,
+next to it, in :mod:`lbmsk.muscle.equations` (one-sided at the kinks, as documented there), and
+Eq. 12, linear in a± and in each factor of C±, combines them::
 
-    ∂τθ/∂θ  = (p2 + 2 p3 θ)                    where p1 + p2 θ + p3 θ² > 0, else 0 (the ramp)
-    τω      = g_c(x) g_e(z),   x = max(v/|ωmax|, 0),   z = max(S (Γ+1) v / ((1-R) |ωmax|), 0),  v = ±ω
-    g_c     = max(0, (1 - x)/(1 + Γ x)),         ∂g_c/∂x = -(1+Γ)/(1+Γx)²  for 0 < x < 1, else 0
-    g_e     = (1 + R z)/(1 + z),                 ∂g_e/∂z = (R-1)/(1+z)²    (z > 0 only when eccentric)
-    ∂τp/∂θ  = -k1 k2 exp(-k2 (θ - θmax-)) - k3 k4 exp(k4 (θ - θmax+)),   ∂τp/∂ω = -c
-    ∂τ/∂θ   = Σ± a± τ0± τω± ∂τθ±/∂θ + ∂τp/∂θ,  ∂τ/∂ω = Σ± a± τ0± τθ± ∂τω±/∂ω + ∂τp/∂ω,  ∂τ/∂a± = C±
-
-The derivative is one-sided at the kinks (τθ's ramp where the polynomial crosses 0; ω = 0 between
-the concentric and eccentric branches, where the slope jumps by the factor S; v = |ωmax|): there it
-returns the value of the branch selected by the same tests as :mod:`lbmsk.muscle.mtg` (x = 0 and z = 0
-count as "not on the branch", the ramp's 0 as "off"), which is one of the one-sided derivatives.
+    ∂τ/∂θ = Σ± a± τ0± τω± ∂τθ±/∂θ + ∂τp/∂θ,   ∂τ/∂ω = Σ± a± τ0± τθ± ∂τω±/∂ω - c,   ∂τ/∂a± = C±
 """
 
 from __future__ import annotations
@@ -41,10 +33,8 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
+from lbmsk.muscle import equations as E
 from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
-
-_SIGN = np.array([1.0, -1.0])
-
 
 class RNEADerivatives(NamedTuple):
     """Partial derivatives of inverse dynamics τ(q, q̇, q̈), each (20, 20), lbmsk coordinate order."""
@@ -213,65 +203,53 @@ def _joint(x: Any, name: str) -> np.ndarray:
     return array
 
 
+def _per_mtg(p: np.ndarray, ndim: int) -> np.ndarray:
+    return p.reshape((2,) + (1,) * (ndim - 1) + (N_JOINTS,))
+
+
 def torque_angle_derivative(params: MTGParameters, theta: Any) -> tuple[np.ndarray, np.ndarray]:
     """(τθ±, ∂τθ±/∂θ) of Eq. 7, each (2, ..., 14)."""
     theta = _joint(theta, "theta")
-    p = params.poly
-    shape = (2,) + (1,) * (theta.ndim - 1) + (N_JOINTS,)
-    p1, p2, p3 = (p[..., k].reshape(shape) for k in range(3))
-    poly = (p3 * theta + p2) * theta + p1  # Horner, as lbmsk.muscle.mtg
-    on = poly > 0.0
-    return np.where(on, poly, 0.0), np.where(on, p2 + 2.0 * p3 * theta, 0.0)
+    p = [_per_mtg(c, theta.ndim) for c in params.coefficients.angle]
+    return E.torque_angle(theta, *p), E.torque_angle_derivative(theta, *p)
 
 
 def torque_velocity_derivative(params: MTGParameters, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(τω±, ∂τω±/∂ω) of Eq. 8 (intended form, lbmsk.muscle.mtg's branch-free evaluation), each (2, ..., 14)."""
+    """(τω±, ∂τω±/∂ω) of Eq. 8 (intended form, branch-free evaluation), each (2, ..., 14)."""
     omega = _joint(omega, "omega")
-    shape = (2,) + (1,) * (omega.ndim - 1) + (N_JOINTS,)
-    sign = _SIGN.reshape((2,) + (1,) * omega.ndim)
-    gamma = params.gamma.reshape(shape)
-    r = params.asymptote_r.reshape(shape)
-    x_scale = sign / params.omega_max.reshape(shape)
-    z_scale = sign * params.slope_s.reshape(shape) * (gamma + 1.0) / ((1.0 - r) * params.omega_max.reshape(shape))
-    x_raw = x_scale * omega
-    x = np.maximum(x_raw, 0.0)
-    den_c = 1.0 + gamma * x
-    g_c_raw = (1.0 - x) / den_c
-    g_c = np.maximum(g_c_raw, 0.0)
-    dg_c = np.where((x_raw > 0.0) & (g_c_raw > 0.0), -(1.0 + gamma) / den_c**2 * x_scale, 0.0)
-    z_raw = z_scale * omega
-    z = np.maximum(z_raw, 0.0)
-    g_e = (1.0 + r * z) / (1.0 + z)
-    dg_e = np.where(z_raw > 0.0, (r - 1.0) / (1.0 + z) ** 2 * z_scale, 0.0)
-    return g_c * g_e, dg_c * g_e + g_c * dg_e
+    c = [_per_mtg(v, omega.ndim) for v in params.coefficients.velocity]
+    return E.torque_velocity(omega, *c), E.torque_velocity_derivative(omega, *c)
 
 
 def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(τp, ∂τp/∂θ, ∂τp/∂ω) of Eq. 5, each (..., 14)."""
     theta = _joint(theta, "theta")
     omega = _joint(omega, "omega")
-    low = params.k1 * np.exp(-params.k2 * (theta - params.theta_min))
-    high = params.k3 * np.exp(params.k4 * (theta - params.theta_max))
-    tau = low - high - params.damping * omega
-    dtheta = -params.k2 * low - params.k4 * high
-    domega = np.broadcast_to(-params.damping, tau.shape).copy()
+    low_gain, low_offset, high_gain, high_offset, damping = params.coefficients.passive
+    tau = E.passive_torque(theta, omega, low_gain, low_offset, high_gain, high_offset, damping)
+    dtheta = np.broadcast_to(E.passive_torque_dtheta(theta, low_gain, low_offset, high_gain, high_offset), tau.shape)
+    domega = np.broadcast_to(-damping, tau.shape).copy()
     return tau, dtheta, domega
 
 
 def mtg_torque_derivatives(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> MTGDerivatives:
-    """Eq. 12 joint torque (as :func:`lbmsk.muscle.torques.joint_torque`) and its closed-form derivatives with
+    """Eq. 12 joint torque (as :func:`lbmsk.muscle.torques.joint_torque`) and its derivatives with
     respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad), ω (rad/s) are (..., 14)."""
     theta = _joint(theta, "theta")
     omega = _joint(omega, "omega")
     shape = np.broadcast_shapes(theta.shape, omega.shape, np.shape(a_pos), np.shape(a_neg))
     theta, omega = np.broadcast_to(theta, shape), np.broadcast_to(omega, shape)
-    act = np.stack([np.broadcast_to(np.asarray(a_pos, float), shape), np.broadcast_to(np.asarray(a_neg, float), shape)])
-    tau0 = params.tau0.reshape((2,) + (1,) * (len(shape) - 1) + (N_JOINTS,))
+    a_pos, a_neg = np.broadcast_to(np.asarray(a_pos, float), shape), np.broadcast_to(np.asarray(a_neg, float), shape)
+    tau0 = _per_mtg(params.coefficients.per_mtg[0], len(shape))
     t_th, dt_th = torque_angle_derivative(params, theta)
     t_om, dt_om = torque_velocity_derivative(params, omega)
     passive, dp_dth, dp_dom = passive_torque_derivative(params, theta, omega)
-    capacity = tau0 * t_th * t_om
-    torque = (act * capacity).sum(axis=0) + passive
-    dtau_dtheta = (act * tau0 * t_om * dt_th).sum(axis=0) + dp_dth
-    dtau_domega = (act * tau0 * t_th * dt_om).sum(axis=0) + dp_dom
+    capacity = E.capacity(t_th, t_om, tau0)
+    # Eq. 12 is linear in a± and in C±, so each derivative is Eq. 12 of the factor's derivative:
+    # ∂τ/∂θ = Σ± a± (τω± ∂τθ±/∂θ τ0±) + ∂τp/∂θ, and likewise for ω.
+    dcap_dtheta = E.capacity(dt_th, t_om, tau0)
+    dcap_domega = E.capacity(t_th, dt_om, tau0)
+    torque = E.joint_torque(E.mtg_torque(a_pos, capacity[0]), E.mtg_torque(a_neg, capacity[1]), passive)
+    dtau_dtheta = E.joint_torque(E.mtg_torque(a_pos, dcap_dtheta[0]), E.mtg_torque(a_neg, dcap_dtheta[1]), dp_dth)
+    dtau_domega = E.joint_torque(E.mtg_torque(a_pos, dcap_domega[0]), E.mtg_torque(a_neg, dcap_domega[1]), dp_dom)
     return MTGDerivatives(torque, dtau_dtheta, dtau_domega, capacity, t_th, dt_th, t_om, dt_om, passive, dp_dth, dp_dom)

@@ -41,22 +41,18 @@ Runge-Kutta at step ``dt``. Results are sampled every ``output_dt`` (default: ``
 derivative that becomes non-finite stops the run with a :class:`~lbmsk.errors.SimulationError`
 naming the time and coordinate.
 
-Files
------
-:func:`write_simulation` writes a motion as Storage v1 (``.sto``/``.mot``) or CSV: time, then the
-20 coordinates (named as the model's, so ``lbmsk id`` reads the file as a motion), the 20
-``<coordinate>_speed`` columns and, at the activation and excitation levels, the 28 activations
-``<coordinate>_pos`` / ``<coordinate>_neg``. Angles are written in **radians** with
-``inDegrees=no`` by default (lossless: floats are written in shortest round-trip form);
-``in_degrees=True`` writes rotational coordinates in degrees and their speeds in deg/s with
-``inDegrees=yes``, as OpenSim motions usually are. Translations stay in m and m/s, activations in
-0-1.
+Modules
+-------
+Inputs over time: :mod:`lbmsk.dynamics.signals`; prescribed loads: :mod:`lbmsk.dynamics.prescribed_loads`;
+integrators (:class:`~lbmsk.dynamics.integrators.Integrator`): :mod:`lbmsk.dynamics.integrators`;
+results and files (:func:`~lbmsk.dynamics.simulation_io.write_simulation`, inputs and initial states
+from Storage files): :mod:`lbmsk.dynamics.simulation_io`; energies: :mod:`lbmsk.dynamics.energy`.
 
 Speed
 -----
-The MTG torques and activation rates are evaluated by small compiled kernels (numba) when numba is
-installed (``kernel="auto"``); otherwise by :mod:`lbmsk.muscle.mtg`'s vectorised numpy functions, which
-are the reference (the kernels are tested against them). See ``benchmarks/bench_simulation.py``.
+The MTG torques and activation rates are evaluated by the equations of :mod:`lbmsk.muscle.equations`
+compiled by numba when numba is installed (``kernel="auto"``), otherwise by the same equations on
+numpy arrays (:mod:`lbmsk.dynamics.mtg_kernels`). See ``benchmarks/bench_simulation.py``.
 """
 
 from __future__ import annotations

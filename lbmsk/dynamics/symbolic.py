@@ -13,7 +13,7 @@ Equations (n = 20 coordinates in :data:`lbmsk.model.coordinates.COORDINATE_NAMES
              centrifugal and gravity forces moved to the right-hand side)
              ID(θ, ω, dω/dt) = M dω/dt - F = RNEA(θ, ω, dω/dt) = Q
     Eq. 12   Q_joints = a+ ∘ τω+(ω) ∘ τθ+(θ) ∘ τ0+ + a- ∘ τω-(ω) ∘ τθ-(θ) ∘ τ0- + τp(θ, ω)
-             (exactly :func:`lbmsk.muscle.torques.joint_torque`, with the intended Eq. 8 and the ramp of Eq. 7)
+             (:mod:`lbmsk.muscle.equations` bound to CasADi: the same source as the numpy and numba paths)
 
 Here θ is the whole q (m for pelvis_t*, rad otherwise) and ω = q̇. Units: M in kg, kg·m, kg·m²;
 F, Q, ID in N (pelvis_t*) and N·m; MTG torques in N·m.
@@ -370,40 +370,26 @@ def bias_force_expr(skeleton: Skeleton, q: Any, qd: Any):
 
 
 def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any):
-    """Eq. 12 joint torques (N·m), a (14, 1) SX: the same branch-free form of Eqs. 5, 7, 8 as
-    :mod:`lbmsk.muscle.mtg` (``fmax`` for the ramp and the concentric/eccentric switch)."""
+    """Eq. 12 joint torques (N·m), a (14, 1) SX: :mod:`lbmsk.muscle.equations` bound to CasADi
+    (``fmax`` for the ramp and the concentric/eccentric switch), one scalar expression per joint
+    with the parameter set's constants as numbers."""
     cs = require_casadi()
+    from lbmsk.muscle.equations import bind, casadi_primitives
+
+    eq = bind(casadi_primitives())
     m = N_JOINT_COORDINATES
     th, om = _elements(theta, m, "theta"), _elements(omega, m, "omega")
-    ap, an = _elements(a_pos, m, "a_pos"), _elements(a_neg, m, "a_neg")
-    sign = (1.0, -1.0)
+    act = (_elements(a_pos, m, "a_pos"), _elements(a_neg, m, "a_neg"))
+    cm, cj = (np.asarray(c, dtype=float) for c in params.coefficients)
     out = []
     for j in range(m):
-        torque: Any = 0.0
-        for d, act in ((0, ap[j]), (1, an[j])):
-            p1, p2, p3 = (float(v) for v in params.poly[d, j])
-            gamma, r = float(params.gamma[d, j]), float(params.asymptote_r[d, j])
-            w_max = float(params.omega_max[d, j])
-            x_scale = sign[d] / w_max
-            z_scale = sign[d] * float(params.slope_s[d, j]) * (gamma + 1.0) / ((1.0 - r) * w_max)
-            tau_theta = cs.fmax((p3 * th[j] + p2) * th[j] + p1, 0.0)
-            x = cs.fmax(x_scale * om[j], 0.0)
-            concentric = cs.fmax((1.0 - x) / (1.0 + gamma * x), 0.0)
-            z = cs.fmax(z_scale * om[j], 0.0)
-            tau_omega = concentric * ((1.0 + r * z) / (1.0 + z))
-            capacity = tau_omega * tau_theta * float(params.tau0[d, j])
-            torque = _add(torque, act * capacity)
-        k1, k2, k3, k4 = (float(getattr(params, k)[j]) for k in ("k1", "k2", "k3", "k4"))
-        passive: Any = 0.0
-        if k1 > 0.0:  # k1 exp(-k2 (θ - θmax-)) as exp(-k2 θ + k2 θmax- + ln k1), as lbmsk.muscle.mtg
-            passive = cs.exp(-k2 * th[j] + (k2 * float(params.theta_min[j]) + np.log(k1)))
-        if k3 > 0.0:
-            passive = _sub(passive, cs.exp(k4 * th[j] + (-k4 * float(params.theta_max[j]) + np.log(k3))))
-        c = float(params.damping[j])
-        if c != 0.0:
-            passive = _sub(passive, c * om[j])
-        out.append(_add(torque, passive))
-    return _column(out)
+        mtg = [eq.mtg_torque(act[d][j], eq.capacity(eq.torque_angle(th[j], *(float(v) for v in cm[1:4, d, j])),
+                                                   eq.torque_velocity(om[j], *(float(v) for v in cm[4:8, d, j])),
+                                                   float(cm[0, d, j])))
+               for d in range(2)]
+        passive = eq.passive_torque(th[j], om[j], *(float(v) for v in cj[:, j]))
+        out.append(eq.joint_torque(mtg[0], mtg[1], passive))
+    return cs.vertcat(*out)
 
 
 # --------------------------------------------------------------------------------------------

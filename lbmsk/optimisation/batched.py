@@ -95,8 +95,8 @@ def _rate_limit_rows(limits: RateLimits, n: int, m: int, stride: int) -> tuple[s
     rows = k.size
     r = np.arange(rows)
     now, following = stride * k + i, stride * (k + 1) + i
-    rise_rate = dt[k] / (2.0 * limits.t_act)  # a_{k+1} - (1 - rise_rate) a_k <= rise_rate
-    fall_keep = 1.0 - 0.5 * dt[k] / limits.t_deact  # -a_{k+1} + fall_keep a_k <= 0
+    rise_rate = limits.rise_tangent(dt[k])  # a_{k+1} - (1 - rise_rate) a_k <= rise_rate
+    fall_keep = limits.fall_tangent(dt[k])  # -a_{k+1} + fall_keep a_k <= 0
     data = np.concatenate([np.ones(rows), -(1.0 - rise_rate), -np.ones(rows), fall_keep])
     G = sp.csr_matrix((data, (np.concatenate([r, r, rows + r, rows + r]), np.concatenate([following, now, following, now]))),
                       shape=(2 * rows, stride * n))

@@ -36,6 +36,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from lbmsk.errors import LbmskError, SimulationError, SolverError  # noqa: F401  (SolverError re-exported)
+from lbmsk.muscle import equations as E
 
 DEFAULT_RESERVE_WEIGHT = 1e3  # relative to the DoF's peak capacity, with rate limits only
 
@@ -53,12 +54,22 @@ class RateLimits:
     t_deact: float  # s
 
     def rise_bound(self, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
-        """Largest a_{k+1} reachable from a_k = a (u = 1)."""
-        return a + dt * (1.0 - a) / (self.t_act * (0.5 + 1.5 * a))
+        """Largest a_{k+1} reachable from a_k = a (u = 1): a + dt ȧ(u = 1, a) of Eq. 9."""
+        return a + E.activation_rise(dt * (1.0 - a), E.activation_factor(a), self.t_act)
 
     def fall_bound(self, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
-        """Smallest a_{k+1} reachable from a_k = a (u = 0)."""
-        return a - dt * a * (0.5 + 1.5 * a) / self.t_deact
+        """Smallest a_{k+1} reachable from a_k = a (u = 0): a + dt ȧ(u = 0, a) of Eq. 9."""
+        return a + E.activation_fall(-(dt * a), E.activation_factor(a), self.t_deact)
+
+    def rise_tangent(self, dt: np.ndarray) -> np.ndarray:
+        """r in the tangent of :meth:`rise_bound` at a = 1, a_{k+1} <= a_k + r (1 - a_k): Eq. 9's
+        rising branch with its activation factor frozen at a = 1, r = dt / (t_act f(1)) = dt / (2 t_act)."""
+        return E.activation_rise(dt, E.activation_factor(1.0), self.t_act)
+
+    def fall_tangent(self, dt: np.ndarray) -> np.ndarray:
+        """s in the tangent of :meth:`fall_bound` at a = 0, a_{k+1} >= s a_k: Eq. 9's falling branch
+        with its activation factor frozen at a = 0, s = 1 - dt f(0) / t_deact = 1 - 0.5 dt / t_deact."""
+        return 1.0 + E.activation_fall(-dt, E.activation_factor(0.0), self.t_deact)
 
 
 @dataclasses.dataclass(frozen=True)
