@@ -54,10 +54,10 @@ _eq_torque_angle = _eq_torque_velocity = None
 # -- loops ------------------------------------------------------------------------------------
 
 
-def _k_capacity(th, om, cm, d, j):  # pragma: no cover - compiled
-    # C of MTG (d, j) at θ, ω: Eqs. 7, 8 and their product.
+def _k_mtg_torque_one(th, om, a, cm, d, j):  # pragma: no cover - compiled
+    # a C of MTG (d, j) at θ, ω: Eqs. 7, 8 and Eq. 12's product, as (a τω) τθ τ0 (0.1's rounding).
     return _eq_capacity(_eq_torque_angle(th, cm[1, d, j], cm[2, d, j], cm[3, d, j]),
-                        _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j]), cm[0, d, j])
+                        _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j], a), cm[0, d, j])
 
 
 def _k_mtg_torque(theta, omega, act, cm, cj, passive, out):  # pragma: no cover - compiled
@@ -66,8 +66,8 @@ def _k_mtg_torque(theta, omega, act, cm, cj, passive, out):  # pragma: no cover 
     for j in range(m):
         th = theta[j]
         om = omega[j]
-        m_pos = _eq_mtg_torque(act[j], _k_capacity(th, om, cm, 0, j))
-        m_neg = _eq_mtg_torque(act[m + j], _k_capacity(th, om, cm, 1, j))
+        m_pos = _k_mtg_torque_one(th, om, act[j], cm, 0, j)
+        m_neg = _k_mtg_torque_one(th, om, act[m + j], cm, 1, j)
         tau_p = _eq_passive_torque(th, om, cj[0, j], cj[1, j], cj[2, j], cj[3, j], cj[4, j]) if passive else 0.0
         out[j] = _eq_joint_torque(m_pos, m_neg, tau_p)
 
@@ -107,7 +107,7 @@ def _k_terms_frames(theta, omega, act, cm, cj, tau_theta, tau_omega, cap, mtg, p
                 joint[k, j] = _eq_joint_torque(mtg[0, k, j], mtg[1, k, j], p)
 
 
-_KERNEL_NAMES = ("_k_capacity", "_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "_k_terms_frames")
+_KERNEL_NAMES = ("_k_mtg_torque_one", "_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "_k_terms_frames")
 
 
 @functools.cache

@@ -101,12 +101,16 @@ def torque_angle_derivative(theta, p1, p2, p3):
 # --------------------------------------------------------------------------------------------
 
 
-def torque_velocity(omega, x_scale, gamma, z_scale, r):
-    """τω of Eq. 8 at ω (rad/s); dimensionless: 1 at ω = 0, 0 for v >= |ωmax|, -> R eccentric."""
+def torque_velocity(omega, x_scale, gamma, z_scale, r, scale=1.0):
+    """τω of Eq. 8 at ω (rad/s); dimensionless: 1 at ω = 0, 0 for v >= |ωmax|, -> R eccentric.
+
+    ``scale`` multiplies first (scale g_c g_e, left to right): the compiled per-frame kernel passes
+    the activation there, so that a C = (a τω) τθ τ0 rounds as lbmsk 0.1's kernel did; 1.0 changes
+    no bit."""
     x = maximum(x_scale * omega, 0.0)
     concentric = maximum((1.0 - x) / (1.0 + gamma * x), 0.0)  # v >= |ωmax|: 1 - x <= 0 over a positive denominator
     z = maximum(z_scale * omega, 0.0)
-    return concentric * ((1.0 + r * z) / (1.0 + z))
+    return scale * concentric * ((1.0 + r * z) / (1.0 + z))
 
 
 def torque_velocity_derivative(omega, x_scale, gamma, z_scale, r):
