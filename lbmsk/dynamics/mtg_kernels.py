@@ -2,8 +2,8 @@
 
 :class:`MTGEvaluator` evaluates Eq. 12 (with Eqs. 5, 7, 8) and Eq. 9 for the 14 joints of one
 state, by the numba kernels of :mod:`lbmsk.muscle.compiled` (``kernel="numba"``, the default
-``"auto"`` when numba is installed) or by :func:`lbmsk.muscle.torques.mtg_terms` on numpy
-arrays (``"numpy"``). Both run the same equations (:mod:`lbmsk.muscle.equations`).
+``"auto"`` when numba is installed) or on numpy arrays (``"numpy"``, as
+:func:`lbmsk.muscle.torques.mtg_terms` does). Both run the same equations (:mod:`lbmsk.muscle.equations`).
 
 The compiled kernels of the simulation loop proper are here too: linear interpolation of sampled
 inputs (:func:`_k_lerp`), everything of x' = f(t, x) but the accelerations in one call
@@ -24,7 +24,6 @@ from lbmsk.muscle.compiled import kernels as mtg_kernels
 from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
 from lbmsk.muscle.activation import activation_rate
-from lbmsk.muscle.torques import MTGBuffers, mtg_terms
 
 N_MTG = 2 * N_JOINTS  # 28
 
@@ -132,8 +131,9 @@ class MTGEvaluator:
         if self.kernel == "numba":
             k = simulation_kernels()
             self._mtg, self._rate, self._fused = k.mtg_torque, k.activation_rate, k.excitation_terms
-        else:
-            self._buffers = MTGBuffers(())
+        else:  # the constants as the equations take them, for one frame of (14,) joints
+            c = params.coefficients
+            self._angle, self._velocity, self._tau0, self._passive = c.angle, c.velocity, c.per_mtg[0], c.passive
 
     def torque(self, theta: np.ndarray, omega: np.ndarray, act: np.ndarray | None, passive: bool, out: np.ndarray) -> None:
         """Writes the 14 joint torques (N·m) into ``out``; ``act`` (28,) or None for passive only."""
@@ -141,8 +141,10 @@ class MTGEvaluator:
         if self.kernel == "numba":
             self._mtg(theta, omega, act, self._cm, self._cj, passive, out)
             return
-        terms = mtg_terms(self.params, theta, omega, act.reshape(2, N_JOINTS), out=self._buffers, kernel="numpy")
-        out[:] = terms.joint_torque if passive else E.joint_torque(terms.mtg_torque[0], terms.mtg_torque[1], 0.0)
+        # As lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
+        cap = E.capacity(E.torque_angle(theta, *self._angle), E.torque_velocity(omega, *self._velocity), self._tau0)
+        mtg = E.mtg_torque(act.reshape(2, N_JOINTS), cap)
+        out[:] = E.joint_torque(mtg[0], mtg[1], E.passive_torque(theta, omega, *self._passive) if passive else 0.0)
 
     def torque_and_rate(self, theta: np.ndarray, omega: np.ndarray, a: np.ndarray, u: np.ndarray, passive: bool,
                         tau: np.ndarray, rate: np.ndarray) -> None:
