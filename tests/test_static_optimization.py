@@ -16,7 +16,9 @@ from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.model.multibody import build_model
 from lbmsk.io.storage import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
-from lbmsk.muscle.mtg import activation_rate, capacities, excitation_from_activation, mtg_parameters, passive_torque
+from lbmsk.muscle.activation import activation_rate, excitation_from_activation
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, solve
 from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
 

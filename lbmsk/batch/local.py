@@ -94,7 +94,7 @@ def _stop(executor, terminate: bool) -> None:
 # Workers still import the caller's __main__ (as with spawn), so a script calling run_batch needs
 # the usual ``if __name__ == "__main__":`` guard.
 _PRELOAD = ("lbmsk.batch._parent_death", "lbmsk.batch.trial", "lbmsk.dynamics.inverse", "lbmsk.optimisation.static",
-            "lbmsk.io.external_loads", "lbmsk.io.motion", "lbmsk.muscle.mtg")
+            "lbmsk.io.external_loads", "lbmsk.io.motion", "lbmsk.muscle.parameters", "lbmsk.muscle.torques")
 
 
 def _mp_context():

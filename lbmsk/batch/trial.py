@@ -187,7 +187,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                "max_reserve_Nm": None}
     so_result = None
     if "so" in task.steps:
-        from lbmsk.muscle.mtg import mtg_parameters
+        from lbmsk.muscle.parameters import mtg_parameters
         from lbmsk.optimisation.static import static_optimization
 
         so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,

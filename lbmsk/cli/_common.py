@@ -66,7 +66,8 @@ def subject_inputs(args: argparse.Namespace) -> Inputs:
 
 def mtg_parameters_from_args(args: argparse.Namespace, subject):
     """The subject's MTG parameters, with --mtg-params overrides when given."""
-    from lbmsk.muscle.mtg import load_overrides, mtg_parameters
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
 
     return mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
 

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("export-equations",
                               help="write the subject's M(q), F(q, qd), inverse dynamics and MTG torque as CasADi functions and C code")
     add_subject_arguments(p)
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("--no-c", action="store_true", help="serialised CasADi functions and the manifest only (no C code)")
     p.add_argument("--compile", action="store_true", help="also build liblbmsk_equations.so with the system C compiler")
     p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")

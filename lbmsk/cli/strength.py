@@ -21,7 +21,7 @@ FILES = ("peak_torques.csv", "isometric.csv", "isokinetic.csv", "isometric.png",
 def register(subparsers) -> None:
     p = subparsers.add_parser("strength", help="peak torques and strength curves of the 28 MTGs (CSV and PNG)")
     add_subject_arguments(p)
-    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.mtg.load_overrides)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help=f"folder ({', '.join(FILES)} are replaced)")
     p.set_defaults(func=run)
 
