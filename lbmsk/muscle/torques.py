@@ -12,6 +12,8 @@ otherwise (``kernel="numpy"``, also the reference in the tests). See benchmarks/
 
 from __future__ import annotations
 
+import sys
+
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -40,7 +42,9 @@ def _compiled(kernel: str) -> bool:
         raise LbmskError(f"unknown kernel '{kernel}' (expected one of {', '.join(KERNELS)})")
     if kernel == "numba" and not numba_available():
         raise LbmskError("kernel 'numba' asked for but numba is not installed (pip install numba)")
-    return kernel == "numba" or (kernel == "auto" and numba_available())
+    # "auto" compiles only where numba is loaded already (forward simulation): importing it costs
+    # about 1 s, more than the numpy path needs for a million frames of static optimisation.
+    return kernel == "numba" or (kernel == "auto" and "numba" in sys.modules and numba_available())
 
 
 def torque_angle(params: MTGParameters, theta: Any) -> np.ndarray:
