@@ -128,9 +128,12 @@ def test_units_from_free_text_and_override(tmp_path: Path) -> None:
     radians = V1.replace("inDegrees=yes\n", "").replace("Angles are in degrees.", "Angles are in radians.")
     path = _write(tmp_path / "rad.sto", radians)
     assert read_storage(path).in_degrees is False
-    assert read_storage(path, in_degrees=True).in_degrees is True
+    assert read_storage(path, in_degrees=False).in_degrees is False  # agrees with the text
+    with pytest.raises(MotionFileError, match=r"rad.sto.*in_degrees=True contradicts.*radians"):
+        read_storage(path, in_degrees=True)  # an override that contradicts the file is an error, not a 57x torque
     no_units = V1.replace("inDegrees=yes\n", "").replace("Angles are in degrees.\n", "")
     assert read_storage(_write(tmp_path / "none.sto", no_units)).in_degrees is None
+    assert read_storage(_write(tmp_path / "none.sto", no_units), in_degrees=True).in_degrees is True
     # The override also lets a file with an unknown unit through.
     bad_unit = _write(tmp_path / "bad.sto", V1.replace("inDegrees=yes", "inDegrees=maybe"))
     assert read_storage(bad_unit, in_degrees=False).in_degrees is False

@@ -256,8 +256,8 @@ def _cmd_so(args: argparse.Namespace) -> int:
         if args.loads is not None or args.grf is not None:
             raise LbmskError("--torques already holds the joint torques: drop --loads / --grf")
         motion = read_motion_from_args(args, model)
-        q, qd, _ = kinematics(motion, args.lowpass)
-        t = motion.time
+        kin = kinematics(motion, args.lowpass)
+        t, q, qd = kin.time, kin.q, kin.qd
         if args.time_range:
             keep = window_mask(t, tuple(args.time_range))
             t, q, qd = t[keep], q[keep], qd[keep]

@@ -18,8 +18,9 @@ Conventions: time in s along axis 0, any number of channels along axis 1.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
-from scipy import interpolate, signal
 
 from lbmsk.errors import FilterError
 
@@ -45,9 +46,70 @@ def is_uniform(time: np.ndarray, tolerance: float = UNIFORM_STEP_TOLERANCE) -> b
     return bool(np.all(np.abs(steps - mean) <= tolerance * mean))
 
 
+@dataclasses.dataclass(frozen=True)
+class TimeBase:
+    """What :func:`uniform_time_base` made of a time column: ``time`` (s, (n,)), uniform unless
+    ``kind`` is "irregular"; ``kind`` one of "exact" (used as read), "rounded" (a uniform grid
+    printed to ``decimals`` decimals, replaced by the exact grid), "irregular" (steps that vary beyond
+    the printing: the data must be resampled onto ``time``, the uniform grid with the same first and
+    last time and number of samples); ``note`` says so for output headers (None for "exact")."""
+
+    time: np.ndarray
+    kind: str
+    decimals: int | None = None
+    largest_deviation_s: float = 0.0
+    note: str | None = None
+
+
+# Deviations from the uniform grid below this fraction of a step are floating-point noise: the
+# time column is used exactly as read (so exact-time files give bit-identical results).
+EXACT_GRID_FRACTION = 1e-9
+_MAX_DECIMALS = 12
+
+
+def printed_decimals(time: np.ndarray) -> int | None:
+    """The fewest decimals d (0-12) such that every time is a multiple of 10^-d, or None."""
+    for d in range(_MAX_DECIMALS + 1):
+        scaled = time * 10.0**d
+        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-6):
+            return d
+    return None
+
+
+def uniform_time_base(time: np.ndarray) -> TimeBase:
+    """Recognise a time column that is a uniform grid rounded to its printed precision.
+
+    OpenSim writes times to a few decimals (its GRF files to 4: 600 Hz becomes steps of 0.0017 and
+    0.0016 s); differentiating such a column as written gives accelerations off by orders of
+    magnitude. A column whose largest distance from the uniform grid t0 + k (t_end - t0)/(n - 1) is
+    within half a unit of its last printed decimal is that grid ("rounded"); a larger distance is
+    real jitter ("irregular"); a distance below 1e-9 of a step is used as read ("exact")."""
+    time = np.asarray(time, dtype=float)
+    n = time.size
+    if n < 3:
+        return TimeBase(time, "exact")
+    dt = (time[-1] - time[0]) / (n - 1)
+    grid = time[0] + dt * np.arange(n)
+    grid[-1] = time[-1]
+    deviation = float(np.abs(time - grid).max())
+    if deviation <= EXACT_GRID_FRACTION * dt:
+        return TimeBase(time, "exact", largest_deviation_s=deviation)
+    decimals = printed_decimals(time)
+    rate = 1.0 / dt
+    if decimals is not None and deviation <= 0.5 * 10.0**-decimals * (1.0 + 1e-6):
+        return TimeBase(grid, "rounded", decimals, deviation,
+                        f"time column read as a uniform {rate:.6g} Hz grid printed to {decimals} decimals "
+                        f"(largest rounding {deviation:.3g} s): differentiated on the exact grid")
+    return TimeBase(grid, "irregular", decimals, deviation,
+                    f"time steps vary by up to {deviation / dt:.1%} of the mean step beyond the file's printed "
+                    f"precision: resampled onto a uniform {rate:.6g} Hz grid (cubic spline) before filtering")
+
+
 def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.ndarray:
     """Values at ``new_time`` by cubic interpolation (linear when there are fewer than 4 samples)."""
     values = np.asarray(values, dtype=float)
+    from scipy import interpolate  # 0.5 s to import: only when needed
+
     if time.size < 4:
         return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
             (new_time.size,) + values.shape[1:])
@@ -66,6 +128,8 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     if values.shape[0] < MIN_FILTER_SAMPLES:
         raise FilterError(f"{values.shape[0]} samples are too few to low-pass filter (at least {MIN_FILTER_SAMPLES}; "
                           "or turn the filter off with 0)")
+    from scipy import signal  # 0.9 s to import: only when needed
+
     sos = signal.butter(order, cutoff_hz / nyquist, btype="low", output="sos")
     n = values.shape[0]
     # Six cutoff periods of padding let the filter's transient die out before the record starts;
@@ -102,5 +166,7 @@ def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) ->
     degree = min(degree, time.size - 1)
     if degree < 2:
         raise FilterError("at least three frames are needed for accelerations")
+    from scipy import interpolate
+
     spline = interpolate.make_interp_spline(time, values, k=degree, axis=0)
     return values.copy(), spline.derivative(1)(time), spline.derivative(2)(time)

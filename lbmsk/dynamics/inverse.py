@@ -20,13 +20,11 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
-from lbmsk.errors import ExternalLoadsError, FilterError, LbmskError
-from lbmsk.dynamics.filtering import is_uniform, lowpass, resample, sample_rate, spline_derivatives
-from lbmsk.model.multibody import Model
+from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
+from lbmsk.dynamics.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
+from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError
 from lbmsk.io.motion import Motion
-
-DEFAULT_LOWPASS_HZ = 6.0
-DEFAULT_FILTER_ORDER = 4
+from lbmsk.model.multibody import Model
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
 
 
@@ -39,6 +37,34 @@ class ExternalWrench:
     force: np.ndarray
     moment: np.ndarray
     name: str = ""
+
+    def __post_init__(self) -> None:
+        label = f"external wrench '{self.name or self.body}'"
+        if not isinstance(self.body, str):
+            raise ArgumentError(f"{label}: body", f"must be a body name (str), got {type(self.body).__name__}")
+        for field in ("force", "moment"):
+            value = _float_array(getattr(self, field), f"{label}: {field}")
+            if value.ndim != 2 or value.shape[1] != 3:
+                raise ArgumentError(f"{label}: {field}", f"must have shape (n, 3) (N or N*m in ground), got {value.shape}")
+            _require_finite(value, f"{label}: {field}", "frame")
+            setattr(self, field, value)
+        if self.force.shape != self.moment.shape:
+            raise ArgumentError(label, f"force {self.force.shape} and moment {self.moment.shape} differ in shape")
+
+
+def _float_array(value, argument: str) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError(argument, f"must be an array of numbers, got {type(value).__name__}") from None
+
+
+def _require_finite(values: np.ndarray, argument: str, axis_name: str = "frame") -> None:
+    """ArgumentError naming the first non-finite entry (its frame and column)."""
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        where = ", ".join(f"{axis_name if i == 0 else 'column'} {k}" for i, k in enumerate(bad[0]))
+        raise ArgumentError(argument, f"{values[tuple(bad[0])]} at {where} (values must be finite)")
 
 
 @dataclasses.dataclass
@@ -88,14 +114,16 @@ def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | 
         if ext.torque is not None:
             moment = moment + np.asarray(ext.torque, dtype=float)
         ft, data = np.asarray(ext.time, dtype=float), np.hstack([force, moment])
+        base = uniform_time_base(ft)
+        if base.kind == "rounded":  # e.g. OpenSim's GRF files: 600 Hz printed to 4 decimals
+            ft = base.time
         half_step = 0.5 * (ft[-1] - ft[0]) / max(ft.size - 1, 1)
         if time[0] < ft[0] - half_step or time[-1] > ft[-1] + half_step:
             raise ExternalLoadsError(
                 f"external force '{ext.name}' covers {ft[0]:g} to {ft[-1]:g} s, the motion {time[0]:g} to {time[-1]:g} s")
         if lowpass_hz:
-            if not is_uniform(ft):
-                uniform = np.linspace(ft[0], ft[-1], ft.size)
-                data, ft = resample(ft, data, uniform), uniform
+            if base.kind == "irregular":
+                data, ft = resample(ft, data, base.time), base.time
             try:
                 data = lowpass(data, sample_rate(ft), lowpass_hz, order)
             except FilterError as exc:
@@ -229,7 +257,7 @@ def rnea_frames(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     if method == "fext":
         return _rnea_fext(model, q, qd, qdd, wrenches, progress)
     if method != "parallel":
-        raise LbmskError(f"unknown RNEA method '{method}' (expected 'parallel' or 'fext')")
+        raise ArgumentError("method", f"unknown RNEA method '{method}' (expected 'parallel' or 'fext')")
     n = q.shape[0]
     tau = np.empty((n, model.nq))
     threads, pool = model.model_pool()
@@ -287,24 +315,61 @@ def window_mask(time: np.ndarray, time_range: tuple[float | None, float | None])
     hi = np.inf if hi is None else hi
     keep = (time >= lo - 1e-9) & (time <= hi + 1e-9)
     if not keep.any():
-        raise LbmskError(f"time range {lo:g} to {hi:g} s is outside the motion ({time[0]:g} to {time[-1]:g} s)")
+        raise InputError(f"time range {lo:g} to {hi:g} s is outside the motion ({time[0]:g} to {time[-1]:g} s)")
     return keep
 
 
-def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FILTER_ORDER) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Filtered q and its spline derivatives (n, 20) each."""
+@dataclasses.dataclass(frozen=True)
+class Kinematics:
+    """Filtered coordinates and their spline derivatives on a uniform time base: ``time`` (s, (n,)),
+    ``q`` (m, rad), ``qd`` (m/s, rad/s), ``qdd`` (m/s^2, rad/s^2), each (n, 20) in model order;
+    ``notes`` say how the time column was read (see :func:`uniform_motion`)."""
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    notes: tuple[str, ...] = ()
+
+
+def uniform_motion(motion: Motion) -> Motion:
+    """The motion on a uniform time base (:func:`lbmsk.dynamics.filtering.uniform_time_base`): a time
+    column rounded to its printed precision becomes its exact grid; real jitter is resampled onto the
+    uniform grid (cubic spline); exact times are kept as they are. A note says what was done."""
+    base = uniform_time_base(motion.time)
+    if base.kind == "exact":
+        return motion
+    q = motion.q if base.kind == "rounded" else resample(motion.time, motion.q, base.time)
+    return Motion(base.time, q, source=motion.source, notes=[*motion.notes, base.note],
+                  coordinate_names=motion.coordinate_names)
+
+
+def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FILTER_ORDER) -> Kinematics:
+    """The motion on a uniform time base (:func:`uniform_motion`), low-passed at ``lowpass_hz``
+    (None or 0: not filtered), and its velocities and accelerations from quintic splines."""
+    motion = uniform_motion(motion)
     q = motion.q
     if lowpass_hz:
-        if not is_uniform(motion.time):
-            raise LbmskError(f"{motion.source or 'motion'}: time steps are not uniform, cannot low-pass filter (use --lowpass 0)")
         try:
             q = lowpass(q, sample_rate(motion.time), lowpass_hz, order)
         except FilterError as exc:
             raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
     try:
-        return spline_derivatives(motion.time, q)
+        q, qd, qdd = spline_derivatives(motion.time, q)
     except FilterError as exc:
         raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
+    return Kinematics(motion.time, q, qd, qdd, tuple(motion.notes))
+
+
+def _lowpass_argument(lowpass_hz, argument: str = "lowpass") -> float | None:
+    if lowpass_hz is None:
+        return None
+    if isinstance(lowpass_hz, bool) or not isinstance(lowpass_hz, (int, float, np.integer, np.floating)):
+        raise ArgumentError(argument, f"must be a cutoff in Hz (a number) or None, got {lowpass_hz!r}")
+    value = float(lowpass_hz)
+    if not (value >= 0.0 and np.isfinite(value)):
+        raise ArgumentError(argument, f"must be >= 0 Hz (0 or None: no filter), got {value:g}")
+    return value
 
 
 def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float | None = DEFAULT_LOWPASS_HZ, *,
@@ -323,21 +388,25 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
     from lbmsk.io.motion import motion_from_storage
     from lbmsk.io.storage import Storage, read_storage
 
+    if not isinstance(model, Model):
+        raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
+    lowpass = _lowpass_argument(lowpass)
     if isinstance(motion, (str, Path)):
         motion = read_storage(motion)
     if isinstance(motion, Storage):
         motion = motion_from_storage(motion, model, **mapping_options)
+    elif not isinstance(motion, Motion):
+        raise ArgumentError("motion", f"must be a Motion, a Storage or a path, got {type(motion).__name__}")
     elif mapping_options:
-        raise LbmskError(f"mapping options {sorted(mapping_options)} apply to motion files, not to a Motion")
-    q, qd, qdd = kinematics(motion, lowpass, filter_order)
-    time = motion.time
+        raise ArgumentError("mapping options", f"{sorted(mapping_options)} apply to motion files, not to a Motion")
+    kin = kinematics(motion, lowpass, filter_order)
+    time, q, qd, qdd = kin.time, kin.q, kin.qd, kin.qdd
     if time_range is not None:
         keep = window_mask(time, time_range)
         time, q, qd, qdd = time[keep], q[keep], qd[keep], qdd[keep]
     wrenches = _wrenches(external_loads, time, lowpass if filter_loads else None, filter_order)
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)
-    notes = list(motion.notes)
-    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, notes)
+    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, list(kin.notes))
 
 
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:
@@ -347,7 +416,19 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
         from lbmsk.io.external_loads import read_external_loads
 
         external_loads = read_external_loads(external_loads)
-    loads = list(external_loads)
+    from lbmsk.io.external_loads import ExternalForce
+
+    try:
+        loads = list(external_loads)
+    except TypeError:
+        raise ArgumentError("external_loads", "must be None, an ExternalLoads XML path or a list of ExternalForce / "
+                            f"ExternalWrench, got {type(external_loads).__name__}") from None
+    for i, load in enumerate(loads):
+        if not isinstance(load, (ExternalWrench, ExternalForce)):
+            raise ArgumentError(f"external_loads[{i}]", f"must be an ExternalForce or ExternalWrench, got {type(load).__name__}")
+        if isinstance(load, ExternalWrench) and load.force.shape[0] != time.size:
+            raise ArgumentError(f"external_loads[{i}]", f"wrench on {load.body} has {load.force.shape[0]} frames, "
+                                f"the motion {time.size} (an ExternalWrench is on the motion's time base)")
     ready = [w for w in loads if isinstance(w, ExternalWrench)]
     raw = [f for f in loads if not isinstance(f, ExternalWrench)]
     return ready + wrenches_from_external_forces(raw, time, lowpass_hz, order)

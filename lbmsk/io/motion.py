@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
-from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
+from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
 from lbmsk.model.multibody import Model
 
 PROFILES = ("none", "opensim")
@@ -35,6 +36,13 @@ _OPENSIM_IGNORED = re.compile(
     r"^(mtp_angle_[rl]|subtalar_angle_[rl]_.*|lumbar_.*|.*_beta(_[rl])?|arm_(flex|add|rot)_[rl]|elbow_flex_[rl]|"
     r"pro_sup_[rl]|wrist_(flex|dev)_[rl]|knee_angle_[rl]_beta)$"
 )
+
+
+def _numbers(value, argument: str) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError(argument, f"must be an array of numbers, got {type(value).__name__}") from None
 
 
 @dataclasses.dataclass
@@ -48,10 +56,25 @@ class Motion:
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
 
     def __post_init__(self) -> None:
-        self.time = np.asarray(self.time, dtype=float)
-        self.q = np.asarray(self.q, dtype=float)
+        self.time = _numbers(self.time, "motion time")
+        self.q = _numbers(self.q, "motion q")
+        if self.time.ndim != 1 or self.time.size < 1:
+            raise ArgumentError("motion time", f"must be a non-empty 1-D array (s), got shape {self.time.shape}")
         if self.q.shape != (self.time.size, N_COORDINATES):
-            raise LbmskError(f"motion q has shape {self.q.shape}, expected ({self.time.size}, {N_COORDINATES})")
+            raise ArgumentError("motion q", f"has shape {self.q.shape}, expected ({self.time.size}, {N_COORDINATES})")
+        bad = np.flatnonzero(~np.isfinite(self.time))
+        if bad.size:
+            raise ArgumentError("motion time", f"{self.time[bad[0]]} at frame {bad[0]} (times must be finite)")
+        back = np.flatnonzero(np.diff(self.time) <= 0.0)
+        if back.size:
+            k = int(back[0]) + 1
+            raise ArgumentError("motion time", f"{self.time[k]!r} s at frame {k} is not after {self.time[k - 1]!r} s "
+                                "(time must increase strictly)")
+        bad_q = np.argwhere(~np.isfinite(self.q))
+        if bad_q.size:
+            frame, column = (int(i) for i in bad_q[0])
+            raise ArgumentError("motion q", f"{self.q[frame, column]} for {self.coordinate_names[column]} at frame {frame} "
+                                f"(t = {self.time[frame]:g} s): values must be finite")
 
     @property
     def n_frames(self) -> int:
@@ -66,9 +89,9 @@ def hip_offset_from_osim(path: str | Path) -> np.ndarray:
     try:
         root = ET.parse(path).getroot()
     except FileNotFoundError:
-        raise LbmskError(f"{path}: source model not found") from None
+        raise MotionFileError(path, f"source model not found") from None
     except ET.ParseError as exc:
-        raise LbmskError(f"{path}: not a readable OpenSim model ({exc})") from None
+        raise MotionFileError(path, f"not a readable OpenSim model ({exc})") from None
     for joint in root.iter():
         if joint.get("name") != "hip_r":
             continue
@@ -79,7 +102,7 @@ def hip_offset_from_osim(path: str | Path) -> np.ndarray:
         location = joint.findtext("location_in_parent")
         if location is not None:
             return _vector(location, path, "hip_r location_in_parent")
-    raise LbmskError(f"{path}: no hip_r joint with a pelvis offset found")
+    raise MotionFileError(path, f"no hip_r joint with a pelvis offset found")
 
 
 def _vector(text: str | None, path: Path, what: str) -> np.ndarray:
@@ -88,7 +111,7 @@ def _vector(text: str | None, path: Path, what: str) -> np.ndarray:
     except ValueError:
         values = np.array([])
     if values.shape != (3,) or not np.all(np.isfinite(values)):
-        raise LbmskError(f"{path}: {what} is not three finite numbers ({text!r})")
+        raise MotionFileError(path, f"{what} is not three finite numbers ({text!r})")
     return values
 
 
@@ -117,10 +140,15 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     the file's header; a file that states no unit and no override is an error.
     """
     if profile not in PROFILES:
-        raise LbmskError(f"unknown profile '{profile}' (expected one of {', '.join(PROFILES)})")
+        raise ArgumentError("profile", f"unknown profile '{profile}' (expected one of {', '.join(PROFILES)})")
     if missing not in ("error", "zero"):
-        raise LbmskError(f"--missing must be 'error' or 'zero', got '{missing}'")
+        raise ArgumentError("missing", f"must be 'error' or 'zero', got '{missing}'")
     path = storage.path
+    stated = storage.units_stated
+    if in_degrees is not None and stated is not None and bool(in_degrees) != stated:
+        given, says = ("deg", "no") if in_degrees else ("rad", "yes")
+        raise MotionFileError(path, f"angle unit {given} was given, but the file's header says inDegrees={says}: "
+                              "drop --units (it is for files that do not state their unit)")
     degrees = storage.in_degrees if in_degrees is None else in_degrees
     if degrees is None:
         raise MotionFileError(path, "the file does not say whether angles are in degrees or radians: pass --units deg or --units rad")
@@ -162,7 +190,7 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         if source_hip_offset is not None:
             hip_source = np.asarray(source_hip_offset, dtype=float)
             if hip_source.shape != (3,) or not np.all(np.isfinite(hip_source)):
-                raise LbmskError(f"source hip offset must be three finite numbers (m), got {source_hip_offset!r}")
+                raise ArgumentError("source_hip_offset", f"must be three finite numbers (m), got {source_hip_offset!r}")
             origin = "given offset"
         elif source_model is not None:
             hip_source, origin = hip_offset_from_osim(source_model), str(source_model)
@@ -171,7 +199,43 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         q[:, :3] = rereference_pelvis(q, hip_source, model.anthropometry.hip_joint_centre("r"))
         notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
                      f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
+    check_plausible_angles(q, storage.time, model, path)
     return Motion(storage.time.copy(), q, source=path, notes=notes)
+
+
+# An angle beyond any joint's reach: the data are in degrees labelled radians, or corrupt.
+IMPOSSIBLE_ANGLE_RAD = 2.0 * math.pi
+# How far beyond Table 4's range of motion an angle may go before it is reported (measurement
+# error and soft-tissue artefact put real data a little outside the population ROM).
+ROM_MARGIN_RAD = math.radians(30.0)
+
+
+def check_plausible_angles(q: np.ndarray, time: np.ndarray, model: Model, source: object = None) -> None:
+    """MotionFileError for a rotational coordinate beyond +-2 pi rad (naming coordinate, frame and
+    value); a :class:`PlausibilityWarning` for one beyond Table 4's range of motion by more than
+    ``ROM_MARGIN_RAD`` (30 deg). Pelvis rotations have no range of motion and are checked only for 2 pi."""
+    where = source or "motion"
+    lower, upper = model.pin_model.lowerPositionLimit, model.pin_model.upperPositionLimit
+    for coord in BY_NAME.values():
+        if coord.translational:
+            continue
+        values = q[:, coord.index]
+        wild = np.flatnonzero(np.abs(values) > IMPOSSIBLE_ANGLE_RAD)
+        if wild.size:
+            k = int(wild[0])
+            raise MotionFileError(where, f"{coord.name} = {math.degrees(values[k]):.4g} deg at frame {k} "
+                                  f"(t = {time[k]:g} s) is beyond any joint's reach (|angle| > 360 deg): "
+                                  "are degrees labelled as radians, or is the frame corrupt?", column=coord.name)
+        if coord.joint == "pelvis":
+            continue
+        lo, hi = lower[coord.index] - ROM_MARGIN_RAD, upper[coord.index] + ROM_MARGIN_RAD
+        outside = np.flatnonzero((values < lo) | (values > hi))
+        if outside.size:
+            k = int(outside[0])
+            warnings.warn(f"{where}: {coord.name} = {math.degrees(values[k]):.1f} deg at frame {k} (t = {time[k]:g} s) "
+                          f"is more than 30 deg outside the range of motion [{math.degrees(lower[coord.index]):.0f}, "
+                          f"{math.degrees(upper[coord.index]):.0f}] deg ({outside.size} frames in all)",
+                          PlausibilityWarning, stacklevel=3)
 
 
 def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_right: np.ndarray) -> np.ndarray:

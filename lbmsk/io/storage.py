@@ -86,6 +86,7 @@ class Storage:
     header: dict[str, str] = dataclasses.field(default_factory=dict)
     source_labels: tuple[str, ...] = ()
     comments: tuple[str, ...] = ()
+    units_stated: bool | None = None  # what the file itself says of angles (True: degrees), None: nothing
 
     def __post_init__(self) -> None:
         self.column_names = tuple(self.column_names)
@@ -188,9 +189,18 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
     if data_type is not None and data_type[0].strip().lower() != "double":
         raise MotionFileError(path, f"unsupported DataType={data_type[0]} (only double)", line=data_type[1])
 
-    units = in_degrees if in_degrees is None else bool(in_degrees)
-    if units is None:
-        units = _header_units(path, item("indegrees"), head.comments)
+    try:
+        stated_units = _header_units(path, item("indegrees"), head.comments)
+    except MotionFileError:
+        if in_degrees is None:
+            raise
+        stated_units = None  # an unknown unit word: the override decides
+    units = stated_units if in_degrees is None else bool(in_degrees)
+    if in_degrees is not None and stated_units is not None and bool(in_degrees) != stated_units:
+        line = item("indegrees")[1] if item("indegrees") is not None else None
+        raise MotionFileError(path, f"in_degrees={bool(in_degrees)} contradicts the file's own statement that angles "
+                              f"are in {'degrees' if stated_units else 'radians'} (an override is for files that "
+                              "do not state their unit)", line=line)
 
     label_line = head.label_index + 1
     labels = _split_labels(lines[head.label_index], head.delimiter)
@@ -243,6 +253,7 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         time=time,
         data=np.ascontiguousarray(values[:, 1:]),
         in_degrees=units,
+        units_stated=stated_units,
         header=dict(head.items),
         source_labels=source,
         comments=tuple(head.comments),
