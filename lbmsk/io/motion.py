@@ -68,7 +68,7 @@ class Motion:
         back = np.flatnonzero(np.diff(self.time) <= 0.0)
         if back.size:
             k = int(back[0]) + 1
-            raise ArgumentError("motion time", f"{self.time[k]!r} s at frame {k} is not after {self.time[k - 1]!r} s "
+            raise ArgumentError("motion time", f"{float(self.time[k])!r} s at frame {k} is not after {float(self.time[k - 1])!r} s "
                                 "(time must increase strictly)")
         bad_q = np.argwhere(~np.isfinite(self.q))
         if bad_q.size:

@@ -151,6 +151,10 @@ class Model:
 
 def build_model(subject: Subject) -> Model:
     """The scaled Pinocchio model of a subject, built in memory (no file on disk)."""
+    if not isinstance(subject, Subject):
+        from lbmsk.errors import ArgumentError
+
+        raise ArgumentError("subject", f"must be an lbmsk Subject (lbmsk.Subject(sex, age, height, mass)), got {type(subject).__name__}")
     anthro = anthropometry(subject)
     skeleton = build_skeleton(anthro)
     pin_model = pinocchio_model_from_skeleton(skeleton)

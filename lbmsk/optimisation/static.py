@@ -26,7 +26,7 @@ import numpy as np
 
 from lbmsk._version import __version__
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
-from lbmsk.errors import LbmskError
+from lbmsk.errors import ArgumentError, InputError, LbmskError, OutputPathError, ResourceLimitError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
 from lbmsk.muscle.mtg import MTGParameters, capacities, excitation_from_activation, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, Solution, solve
@@ -119,7 +119,7 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
 
     timing: dict[str, float] = {}
     start = _time.perf_counter()
-    time = np.asarray(time, dtype=float)
+    time, q, qd, generalized_forces = _checked_inputs(params, time, q, qd, generalized_forces)
     theta, omega = q[:, JOINT_SLICE], qd[:, JOINT_SLICE]
     joint_torques = generalized_forces[:, JOINT_SLICE]
     capacity = capacities(params, theta, omega)
@@ -128,10 +128,12 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
         weight_array = np.broadcast_to(weights, (2, len(JOINT_NAMES)))
     else:
         weight_array = per_mtg_array(weights, 1.0, "weights")
+    _check_weights(weight_array)
     limits = None
     if rate_limits:
         if time.size < 2:
-            raise LbmskError("rate limits need at least two frames")
+            raise ArgumentError("time", "rate limits need at least two frames")
+        _check_rate_limited_memory(time.size)
         limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
     options = {} if reserve_weight is None else {"reserve_weight": reserve_weight}
     problem = Problem(capacity, joint_torques - passive, weight_array, cocontraction, limits, **options)
@@ -144,6 +146,76 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     timing["excitations_s"] = _time.perf_counter() - start
     return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
                                     excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
+
+
+def _checked_inputs(params, time, q, qd, generalized_forces):
+    """The arrays as float64, or an ArgumentError naming the argument, coordinate and frame."""
+    from lbmsk.model.coordinates import COORDINATE_NAMES
+
+    if not isinstance(params, MTGParameters):
+        raise ArgumentError("params", f"must be MTGParameters (lbmsk.muscle.mtg.mtg_parameters(subject)), got {type(params).__name__}")
+    arrays = []
+    for name, value in (("time", time), ("q", q), ("qd", qd), ("generalized_forces", generalized_forces)):
+        try:
+            arrays.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ArgumentError(name, f"must be an array of numbers, got {type(value).__name__}") from None
+    time = arrays[0]
+    if time.ndim != 1 or time.size < 1:
+        raise ArgumentError("time", f"must be a non-empty 1-D array (s), got shape {time.shape}")
+    n = time.size
+    for name, array in zip(("q", "qd", "generalized_forces"), arrays[1:]):
+        if array.shape != (n, len(COORDINATE_NAMES)):
+            raise ArgumentError(name, f"must have shape ({n}, {len(COORDINATE_NAMES)}) (frames x model coordinates), got {array.shape}")
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            frame, column = (int(i) for i in bad[0])
+            raise ArgumentError(name, f"{array[frame, column]} for {COORDINATE_NAMES[column]} at frame {frame}: values must be finite")
+    bad = np.flatnonzero(~np.isfinite(time))
+    if bad.size:
+        raise ArgumentError("time", f"{time[bad[0]]} at frame {bad[0]}: times must be finite")
+    back = np.flatnonzero(np.diff(time) <= 0.0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise ArgumentError("time", f"{float(time[k])!r} s at frame {k} is not after {float(time[k - 1])!r} s (time must increase strictly)")
+    return tuple(arrays)
+
+
+# Weights outside this range make the QP's Hessian so ill-conditioned that the solvers report nonsense.
+MAX_WEIGHT = 1e6
+
+
+def _check_weights(weights: np.ndarray) -> None:
+    bad = np.argwhere(~(np.isfinite(weights) & (weights > 0.0) & (weights <= MAX_WEIGHT)))
+    if bad.size:
+        direction, joint = (int(i) for i in bad[0])
+        raise ArgumentError("weights", f"{weights[direction, joint]:g} for {JOINT_NAMES[joint]}:{'+-'[direction]} "
+                            f"(activation weights must be > 0 and at most {MAX_WEIGHT:g})")
+
+
+# The rate-limited batched QP (Clarabel's KKT factorisation) was measured at about 120 kB per frame.
+RATE_LIMITED_BYTES_PER_FRAME = 120_000
+
+
+def _available_memory_bytes() -> float:
+    import resource
+
+    limits = [float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))]
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        limits.append(float(soft))
+    return min(limits)
+
+
+def _check_rate_limited_memory(n_frames: int) -> None:
+    """Refuse up front a rate-limited problem that would not fit in half the available memory
+    (it would abort the process instead of raising)."""
+    need = RATE_LIMITED_BYTES_PER_FRAME * n_frames
+    available = _available_memory_bytes()
+    if need > 0.5 * available:
+        raise ResourceLimitError(f"rate-limited static optimisation of {n_frames} frames needs about {need / 1e9:.1f} GB, "
+                                 f"more than half the {available / 1e9:.1f} GB available: split the trial "
+                                 "(--time-range) or drop --rate-limits")
 
 
 OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals")
