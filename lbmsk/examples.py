@@ -1,11 +1,17 @@
 """The bundled example trial (``data/examples/``), made by lbmsk itself: a two-legged squat.
 
-The feet stay flat and fixed on the floor (y = 0) while the pelvis sinks 0.25 m and tilts forward;
-hips, knees and ankles follow from planar two-link inverse kinematics. The ground reaction forces
-are the ones that balance the model's whole-body dynamics exactly (Pinocchio's centroidal momentum
-rate), split equally between the feet, with the centre of pressure placed so that the sagittal
-moment balances too. Inverse dynamics on these files therefore leaves pelvis residuals close to
-zero: the example doubles as a consistency check of the whole pipeline.
+The example subject carries the upper body (``upper_body = true`` in its subject file), so the model
+weighs the whole body and the ground reactions carry it. The feet stay flat and fixed on the floor
+(y = 0) while the pelvis sinks 0.15 m, moves 0.20 m back and tilts 0.75 rad forward with the trunk
+(a hip-dominant squat: Table 4 allows the male ankle only 0.389 rad of dorsiflexion, which limits
+how far the knees can travel forward); hips, knees and ankles follow from planar two-link inverse
+kinematics. The ground reactions are the ones that balance the model's whole-body dynamics exactly
+(Pinocchio's centroidal momentum rate), split equally between the feet, with the centre of pressure
+placed so that the sagittal moment balances too. With these constants the centre of pressure stays
+between the heel (CAL) and the metatarsal heads at every frame, every angle stays inside Table 4's
+range of motion and static optimisation needs no reserve (tests/test_upper_body.py checks all
+three). Inverse dynamics on these files leaves pelvis residuals close to zero: the example doubles
+as a consistency check of the whole pipeline.
 """
 
 from __future__ import annotations
@@ -20,11 +26,12 @@ from lbmsk.dynamics.filtering import spline_derivatives
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.model.subject import Subject
 
-EXAMPLE_SUBJECT = Subject("male", 24.0, 1.80, 78.0, dominant="right")
+EXAMPLE_SUBJECT = Subject("male", 24.0, 1.80, 78.0, dominant="right", upper_body=True)
 SQUAT_DURATION_S = 2.0
-SQUAT_DEPTH_M = 0.25
-SQUAT_HIP_BACK_M = 0.12
-SQUAT_TILT_RAD = -0.25  # pelvis_tilt at the bottom (forward lean)
+SQUAT_DEPTH_M = 0.15  # the hips sink this far at the bottom
+SQUAT_STANDING_HIP_X_M = 0.04  # hip joint centres in front of the ankles when standing (m)
+SQUAT_HIP_BACK_M = 0.20  # and this far further back at the bottom
+SQUAT_TILT_RAD = -0.75  # pelvis_tilt (= trunk lean: the upper body is fixed to the pelvis) at the bottom
 MOTION_RATE_HZ = 100.0
 FORCE_RATE_HZ = 500.0
 STANDING_KNEE_FLEXION_RAD = 0.15
@@ -42,7 +49,10 @@ def squat_coordinates(model: Model, time: np.ndarray) -> np.ndarray:
     standing = math.sqrt(l_thigh**2 + l_leg**2 + 2 * l_thigh * l_leg * math.cos(STANDING_KNEE_FLEXION_RAD))
     # 0 -> 1 -> 0, starting and ending at rest with zero acceleration (standing still).
     s = (0.5 * (1.0 - np.cos(2.0 * math.pi * time / SQUAT_DURATION_S))) ** 2
-    hip = np.stack([ankle[0] - 0.04 - SQUAT_HIP_BACK_M * s, ankle[1] + standing - SQUAT_DEPTH_M * s], axis=1)
+    # standing: the hips at the standing knee flexion's distance from the ankles, SQUAT_STANDING_HIP_X_M in front
+    standing_y = math.sqrt(standing**2 - SQUAT_STANDING_HIP_X_M**2)
+    hip = np.stack([ankle[0] + SQUAT_STANDING_HIP_X_M - SQUAT_HIP_BACK_M * s, ankle[1] + standing_y - SQUAT_DEPTH_M * s],
+                   axis=1)
     tilt = SQUAT_TILT_RAD * s
     to_ankle = ankle - hip
     d = np.linalg.norm(to_ankle, axis=1)

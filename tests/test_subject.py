@@ -80,3 +80,25 @@ def test_toml_round_trip(tmp_path, male):
     path = tmp_path / "s.toml"
     path.write_text(male.to_toml())
     assert Subject.from_toml(path) == male
+
+
+def test_upper_body_flag_from_toml_and_round_trip(tmp_path):
+    path = tmp_path / "hat.toml"
+    path.write_text('[subject]\nsex = "female"\nage = 22\nheight = 1.65\nmass = 60\nupper_body = true\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        subject = Subject.from_toml(path)
+    assert subject.upper_body is True and "upper body" in subject.describe()
+    assert "upper_body = true" in subject.to_toml()
+    again = tmp_path / "again.toml"
+    again.write_text(subject.to_toml())
+    assert Subject.from_toml(again) == subject
+    plain = Subject("female", 22, 1.65, 60)
+    assert plain.upper_body is False and "upper_body" not in plain.to_toml() and "upper body" not in plain.describe()
+    assert Subject("female", 22, 1.65, 60, upper_body="yes").upper_body is True  # text sources (CSV manifests)
+
+
+@pytest.mark.parametrize("value", ["maybe", 1, 2.0, None])
+def test_upper_body_flag_must_be_a_boolean(value):
+    with pytest.raises(SubjectError, match="'upper_body'"):
+        Subject("female", 22, 1.65, 60, upper_body=value)

@@ -4,6 +4,7 @@ Every position is in metres in the frame of the segment it belongs to (ISB axes:
 Y superior, Z right; origins: pelvis at LJC, thigh at HJC, leg at KJC, foot at AJC). Inertia
 tensors are in kg*m^2 about the segment COM, in the segment axes (Dumas' convention, decision 5).
 The left limb is the mirror of the right one: p_L = R_R2L p_R, I_L = R_R2L I_R R_R2L (Eqs. 1, 3).
+With ``subject.upper_body`` the lumped head, arms and trunk (:mod:`lbmsk.model.upper_body`) come too.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from lbmsk.model.coordinates import R_R2L, SIDES
 from lbmsk.errors import DataFileError
 from lbmsk.resources import parse_float, read_table
 from lbmsk.model.subject import Subject
+from lbmsk.model.upper_body import UpperBody, upper_body
 
 SEGMENTS = ("pelvis", "thigh", "leg", "foot")
 LIMB_SEGMENTS = ("thigh", "leg", "foot")
@@ -43,15 +45,24 @@ class Segment:
 
 @dataclasses.dataclass(frozen=True)
 class Anthropometry:
-    """All segments of a subject, right and mirrored left limb."""
+    """All segments of a subject, right and mirrored left limb; the upper body when the subject asks for it."""
 
     subject: Subject
     segments: dict[str, Segment]
+    upper_body: UpperBody | None = None  # lumped head, arms and trunk, fixed to the pelvis
+
+    @property
+    def segments_mass(self) -> float:
+        """kg, the 7 segments: 50.8 % (male) or 54.8 % (female) of body mass."""
+        return float(sum(s.mass for s in self.segments.values()))
 
     @property
     def total_mass(self) -> float:
-        """kg: 50.8 % (male) or 54.8 % (female) of body mass: the model has no trunk, arms or head."""
-        return float(sum(s.mass for s in self.segments.values()))
+        """kg: the 7 segments (the paper's model has no trunk, arms or head), plus the upper body if any
+        (then the subject's mass)."""
+        if self.upper_body is None:
+            return self.segments_mass
+        return self.segments_mass + self.upper_body.mass
 
     def hip_joint_centre(self, side: str) -> np.ndarray:
         """m, in the pelvis frame."""
@@ -151,4 +162,8 @@ def anthropometry(subject: Subject) -> Anthropometry:
         for kind in LIMB_SEGMENTS:
             segment = _sided(_right_segment(kind, subject), side)
             segments[segment.name] = segment
-    return Anthropometry(subject, segments)
+    anthro = Anthropometry(subject, segments)
+    if not subject.upper_body:
+        return anthro
+    hat = upper_body(_sex_key(subject), subject.height, subject.mass, anthro.segments_mass)
+    return dataclasses.replace(anthro, upper_body=hat)

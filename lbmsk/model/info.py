@@ -8,14 +8,20 @@ from lbmsk.model.multibody import Model
 
 
 def model_info_text(model: Model) -> str:
+    hat = model.anthropometry.upper_body
+    content = "no trunk, arms or head" if hat is None else "with the upper body fixed to the pelvis"
     lines = [f"lbmsk model: {model.subject.describe()}",
              f"segments: {len(model.anthropometry.segments)}, total {model.total_mass:.3f} kg "
-             f"({100 * model.total_mass / model.subject.mass:.1f} % of body mass; no trunk, arms or head)", "",
+             f"({100 * model.total_mass / model.subject.mass:.1f} % of body mass; {content})", "",
              f"{'segment':<10}{'mass kg':>10}{'length m':>10}{'COM x m':>10}{'COM y m':>10}{'COM z m':>10}"]
     for seg in model.anthropometry.segments.values():
         x, y, z = seg.com
         lines.append(f"{seg.name:<10}{seg.mass:>10.3f}{seg.length:>10.4f}{x:>10.4f}{y:>10.4f}{z:>10.4f}")
-    lines += ["", "COM in the segment frame (origin LJC / HJC / KJC / AJC; X anterior, Y superior, Z right)", "",
+    if hat is not None:
+        x, y, z = hat.com
+        lines.append(f"{'HAT':<10}{hat.mass:>10.3f}{'':>10}{x:>10.4f}{y:>10.4f}{z:>10.4f}")
+    lines += ["", "COM in the segment frame (origin LJC / HJC / KJC / AJC; X anterior, Y superior, Z right)"
+              + ("; HAT: head, arms and trunk, in the pelvis frame" if hat is not None else ""), "",
               f"{'#':>2} {'coordinate':<18}{'DoF':<6}{'axis':<16}{'unit':<6}{'range of motion':>24}"]
     for joint in model.skeleton.joints:
         c = joint.coordinate

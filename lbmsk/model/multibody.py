@@ -59,6 +59,12 @@ def pinocchio_model_from_skeleton(skeleton: Skeleton) -> pin.Model:
         model.appendBodyToJoint(jid, pin.Inertia(link.mass, link.com, link.inertia), pin.SE3.Identity())
         joint_of_link[link.name] = jid
         frame_of_link[link.name] = model.addBodyFrame(link.name, jid, pin.SE3.Identity(), frame_of_link[joint.parent])
+    for body in skeleton.fixed_bodies:
+        # inertia already merged into the parent link: only the frame (as Pinocchio's URDF parser makes it)
+        jid = joint_of_link[body.parent]
+        frame_of_link[body.link.name] = model.addBodyFrame(body.link.name, jid, pin.SE3(np.eye(3), body.origin),
+                                                           frame_of_link[body.parent])
+        joint_of_link[body.link.name] = jid
     for landmark in skeleton.landmarks:
         jid = joint_of_link[landmark.parent]
         model.addFrame(pin.Frame(landmark.name, jid, frame_of_link[landmark.parent],
@@ -102,7 +108,7 @@ class Model:
 
     @property
     def total_mass(self) -> float:
-        """kg, the sum of the 7 segments (50.8 % / 54.8 % of body mass)."""
+        """kg, the sum of the 7 segments (50.8 % / 54.8 % of body mass), or the subject's mass with the upper body."""
         return float(sum(inertia.mass for inertia in self.pin_model.inertias))
 
     def model_pool(self) -> tuple[int, pin.ModelPool]:

@@ -3,6 +3,10 @@
 One description feeds both the direct Pinocchio builder (:mod:`lbmsk.model.multibody`) and the URDF emitter
 (:mod:`lbmsk.model.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
 massless links (translations X, Y, Z, then rotations Z, X, Y); hips Z-X-Y, knees Z, ankles Z-X-Y.
+With the upper body (``Subject.upper_body``) the lumped head, arms and trunk are a fixed body on the
+pelvis: its inertia is merged into the pelvis link (parallel-axis theorem), so every consumer of
+``Skeleton.links`` (Pinocchio builder, symbolic model) carries it; ``Skeleton.fixed_bodies`` keeps it
+apart for the URDF, which shows it as a fixed child link.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import numpy as np
 
 from lbmsk.model.anthropometry import Anthropometry
 from lbmsk.model.coordinates import COORDINATES, SIDES, Coordinate
+from lbmsk.model.upper_body import COM_LANDMARK, UPPER_BODY_LINK, UpperBody, combine
 from lbmsk.resources import constants, parse_float, read_table
 
 GROUND = "ground"
@@ -49,11 +54,22 @@ class LandmarkFrame:
 
 
 @dataclasses.dataclass(frozen=True)
+class FixedBody:
+    """A rigid body welded to a link. Its inertia is already merged into ``links``' entry for the parent."""
+
+    link: Link  # its own inertial, COM in its own frame
+    parent: str  # the link it is fixed to
+    origin: np.ndarray  # m, its frame origin in the parent frame (axes aligned)
+    parent_own: Link  # the parent link's inertial before merging (what the URDF writes for the parent)
+
+
+@dataclasses.dataclass(frozen=True)
 class Skeleton:
     links: tuple[Link, ...]
     joints: tuple[Joint, ...]  # in coordinate order (q/v order)
     landmarks: tuple[LandmarkFrame, ...]
     gravity: np.ndarray  # m/s^2 in ground
+    fixed_bodies: tuple[FixedBody, ...] = ()
 
 
 def _ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
@@ -116,5 +132,20 @@ def build_skeleton(anthro: Anthropometry) -> Skeleton:
         for name, position in seg.landmarks.items():
             label = name if seg.side is None else f"{seg.side}_{name}"
             landmarks.append(LandmarkFrame(label, seg.name, position))
+    fixed: list[FixedBody] = []
+    if anthro.upper_body is not None:
+        links, body = _weld_upper_body(links, anthro.upper_body)
+        fixed.append(body)
+        landmarks.append(LandmarkFrame(COM_LANDMARK, "pelvis", anthro.upper_body.com))
     gravity = np.array([0.0, -constants()["gravity"], 0.0])
-    return Skeleton(tuple(links), tuple(joints), tuple(landmarks), gravity)
+    return Skeleton(tuple(links), tuple(joints), tuple(landmarks), gravity, tuple(fixed))
+
+
+def _weld_upper_body(links: list[Link], hat: UpperBody) -> tuple[list[Link], FixedBody]:
+    """The links with the upper body merged into the pelvis, and the upper body as a fixed body
+    (its frame at the LJC = the pelvis origin, so its COM is the same vector in both frames)."""
+    own = next(link for link in links if link.name == "pelvis")
+    mass, com, inertia = combine([own.mass, hat.mass], [own.com, hat.com], [own.inertia, hat.inertia])
+    merged = [Link("pelvis", mass, com, inertia) if link.name == "pelvis" else link for link in links]
+    body = FixedBody(Link(UPPER_BODY_LINK, hat.mass, hat.com, hat.inertia), "pelvis", np.zeros(3), own)
+    return merged, body

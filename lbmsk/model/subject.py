@@ -1,4 +1,5 @@
-"""The subject whose body the model is scaled to: sex, age, height, mass, side, activity, skin temperature.
+"""The subject whose body the model is scaled to: sex, age, height, mass, side, activity, skin temperature,
+and whether the model carries the upper body.
 
 Units: age in years, height in m, mass in kg, skin temperature in degC, workouts in sessions per week.
 """
@@ -28,7 +29,8 @@ SKIN_TEMP_BOUNDS_C = (0.0, 50.0)
 SKIN_TEMP_VALID_C = (20.0, 40.0)
 
 _ALIASES = {"m": "male", "f": "female", "r": "right", "l": "left", "": "unknown", "none": "unknown"}
-FIELDS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature")
+FIELDS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body")
+_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 _FIELD_ALIASES = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "dominant_side": "dominant"}
 
 
@@ -61,10 +63,26 @@ def _check_bounds(field: str, value: float, bounds: tuple[float, float], unit: s
         raise SubjectError(f"subject field '{field}' = {value:g} {unit} is outside the possible range [{low:g}, {high:g}] {unit}")
 
 
+def _flag(field: str, value: Any) -> bool:
+    """A boolean field: a bool, or the words true/false, yes/no, on/off, 1/0 (for text sources)."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in _TRUE + _FALSE:
+        return value.strip().lower() in _TRUE
+    raise SubjectError(f"subject field '{field}' must be true or false, got {value!r}")
+
+
 @dataclasses.dataclass(frozen=True)
 class Subject:
     """A subject. Impossible values raise :class:`SubjectError` naming the field; values outside
-    the paper's reference subjects warn with :class:`SubjectRangeWarning`."""
+    the paper's reference subjects warn with :class:`SubjectRangeWarning`.
+
+    ``upper_body``: False (default) gives the paper's model, 7 segments weighing 50.8 % (male) /
+    54.8 % (female) of ``mass``; True adds the head, arms and trunk as one rigid body fixed to the
+    pelvis (:mod:`lbmsk.model.upper_body`), so that the model weighs ``mass`` and measured ground
+    reactions balance it. Subject file key: ``upper_body = true``. It changes the dynamics only, not
+    the MTG strengths (Eq. 6 uses sex, age, height, mass, activity and temperature).
+    """
 
     sex: str
     age: float  # years
@@ -73,6 +91,7 @@ class Subject:
     dominant: str = "unknown"  # "right", "left" or "unknown"
     workouts_per_week: float = 0.0  # sessions per week
     skin_temperature: float | None = None  # degC; None: no temperature factor (decision 9)
+    upper_body: bool = False  # add the lumped head, arms and trunk to the pelvis
 
     def __post_init__(self) -> None:
         sex = _ALIASES.get(str(self.sex).strip().lower(), str(self.sex).strip().lower())
@@ -96,8 +115,10 @@ class Subject:
         if self.skin_temperature is not None:
             skin = _number("skin_temperature", self.skin_temperature)
             _check_bounds("skin_temperature", skin, SKIN_TEMP_BOUNDS_C, "degC")
+        upper = _flag("upper_body", self.upper_body)
         for name, value in (("sex", sex), ("dominant", dominant), ("age", age), ("height", height),
-                            ("mass", mass), ("workouts_per_week", workouts), ("skin_temperature", skin)):
+                            ("mass", mass), ("workouts_per_week", workouts), ("skin_temperature", skin),
+                            ("upper_body", upper)):
             object.__setattr__(self, name, value)
         self._warn_outside_reference()
 
@@ -154,12 +175,20 @@ class Subject:
         text = f"{self.sex}, {self.age:g} yr, {self.height:g} m, {self.mass:g} kg, dominant {self.dominant}, {self.workouts_per_week:g} workouts/week"
         if self.skin_temperature is not None:
             text += f", skin {self.skin_temperature:g} degC"
+        if self.upper_body:
+            text += ", with upper body"
         return text
 
     def to_toml(self) -> str:
         lines = ["[subject]"]
         for key, value in self.to_dict().items():
-            if value is None:
+            # upper_body = false is the default: omitted, so files of the paper's model stay as they were
+            if value is None or (key == "upper_body" and not value):
                 continue
-            lines.append(f"{key} = {value!r}" if not isinstance(value, str) else f'{key} = "{value}"')
+            if isinstance(value, bool):
+                lines.append(f"{key} = {'true' if value else 'false'}")
+            elif isinstance(value, str):
+                lines.append(f'{key} = "{value}"')
+            else:
+                lines.append(f"{key} = {value!r}")
         return "\n".join(lines) + "\n"

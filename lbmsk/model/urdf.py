@@ -52,15 +52,21 @@ def joint_efforts(model: Model) -> dict[str, float]:
 
 
 def urdf_string(model: Model) -> str:
-    """The URDF text of a model."""
+    """The URDF text of a model. A fixed body (the upper body) is a link on a fixed joint, and its
+    parent link carries only its own inertial: URDF readers merge the two back (Pinocchio does)."""
     skeleton = model.skeleton
+    own = {body.parent: body.parent_own for body in skeleton.fixed_bodies}
+    title = "lbmsk scaled lower-body skeleton: 7 segments, 20 DoF"
+    if skeleton.fixed_bodies:
+        title += ", upper body (head, arms, trunk) fixed to the pelvis"
     return _environment().get_template(TEMPLATE).render(
-        title="lbmsk scaled lower-body skeleton: 7 segments, 20 DoF",
+        title=title,
         version=__version__,
         subject=model.subject.describe(),
         robot_name="lbmsk_lower_body",
         gravity_y=_num(skeleton.gravity[1]),
-        links=skeleton.links,
+        links=[own.get(link.name, link) for link in skeleton.links],
+        fixed_bodies=skeleton.fixed_bodies,
         joints=skeleton.joints,
         efforts=joint_efforts(model),
         landmarks=skeleton.landmarks,

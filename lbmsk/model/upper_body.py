@@ -1,0 +1,132 @@
+"""The optional upper body: head, arms and trunk (HAT) lumped into one rigid body fixed to the pelvis.
+
+The model of the paper has no trunk, arms or head (50.8 % / 54.8 % of body mass). With
+``Subject(upper_body=True)`` the rest of the body is added as one rigid body fixed to the pelvis at the
+lumbar joint centre (LJC, the pelvis origin), built from Dumas, Chèze & Verriest 2007's torso,
+head-neck, arm, forearm and hand (``data/upper_body.csv``, provenance L): each segment is scaled with
+Eqs. 1-3 (mass % of body mass, length = the mean subject's length x height / mean stature, COM and
+radii of gyration in % of the length, signed r^2), placed in neutral standing (arms hanging at the
+sides, every segment frame aligned with the pelvis frame, left limb mirrored), and the eleven are
+combined with the parallel-axis theorem. The lumped mass is body mass minus the 7 segments of the
+model, so the model's total is the subject's mass exactly; the Dumas masses sum to 49.4 % (male) /
+45.1 % (female) of body mass instead of 49.2 % / 45.2 %, so every part's mass (and inertia) is scaled
+by the same factor, which leaves the COM unchanged.
+
+Positions in m in the pelvis frame (ISB: X anterior, Y superior, Z right); inertia in kg*m^2 about
+the HAT COM, pelvis axes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from lbmsk.errors import DataFileError
+from lbmsk.model.coordinates import R_R2L
+from lbmsk.resources import parse_float, read_table
+
+TABLE = "upper_body.csv"
+# Torso and head-neck once; arm, forearm and hand per side, each chained to its parent.
+PARTS = ("torso", "head_neck", "arm", "forearm", "hand")
+LIMB_PARTS = ("arm", "forearm", "hand")
+UPPER_BODY_LINK = "upper_body"  # fixed child link of the pelvis (URDF), its frame at the LJC
+COM_LANDMARK = "HAT_COM"  # landmark frame on the pelvis at the lumped COM
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One Dumas 2007 segment of the upper body, placed in neutral standing."""
+
+    name: str  # "torso", "head_neck", "arm_r", "hand_l", ...
+    mass: float  # kg, after the common scaling to the remaining body mass
+    length: float  # m
+    origin: np.ndarray  # m, the segment's origin (CJC, SJC, EJC, WJC) in the pelvis frame
+    com: np.ndarray  # m, in the pelvis frame
+    inertia: np.ndarray  # kg*m^2 about the part's COM, pelvis axes
+
+
+@dataclasses.dataclass(frozen=True)
+class UpperBody:
+    """The lumped head, arms and trunk."""
+
+    mass: float  # kg: body mass minus the model's 7 segments
+    com: np.ndarray  # m, in the pelvis frame (origin LJC)
+    inertia: np.ndarray  # kg*m^2 about ``com``, pelvis axes
+    parts: tuple[Part, ...]
+    mass_scale: float  # remaining mass / sum of the Dumas 2007 masses of the parts
+
+
+def _row(kind: str, sex: str) -> dict[str, str]:
+    for row in read_table(TABLE):
+        if row["segment"] == kind and row["sex"] == sex:
+            return row
+    raise DataFileError(f"data/{TABLE}: no row for segment '{kind}', sex '{sex}'")
+
+
+def _vector(row: dict[str, str], columns: tuple[str, ...]) -> np.ndarray:
+    return np.array([parse_float(row, c, TABLE) for c in columns])
+
+
+def _factor_matrix(row: dict[str, str]) -> np.ndarray:
+    """The signed r^2 matrix of Eq. 2 (an imaginary factor 'ki' is stored as -(k/100)^2)."""
+    xx, yy, zz, xy, xz, yz = _vector(row, tuple(f"r2_{k}" for k in ("xx", "yy", "zz", "xy", "xz", "yz")))
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _dumas_part(kind: str, sex: str, height: float, body_mass: float):
+    """(mass kg, length m, origin in parent frame m, COM in own frame m, inertia about COM) of a right-side part."""
+    row = _row(kind, sex)
+    length = parse_float(row, "length_mm", TABLE) / parse_float(row, "stature_mm", TABLE) * height
+    mass = parse_float(row, "mass_pct_body_mass", TABLE) / 100.0 * body_mass
+    origin = _vector(row, ("origin_X_mm", "origin_Y_mm", "origin_Z_mm")) / parse_float(row, "origin_stature_mm", TABLE) * height
+    com = _vector(row, ("com_X_pct", "com_Y_pct", "com_Z_pct")) / 100.0 * length
+    inertia = mass * length**2 * _factor_matrix(row)
+    if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
+        raise DataFileError(f"data/{TABLE}: {kind} ({sex}) inertia is not positive definite")
+    return mass, length, origin, com, inertia
+
+
+def point_mass_inertia(mass: float, offset: np.ndarray) -> np.ndarray:
+    """kg*m^2: the parallel-axis term m (|d|^2 E - d d^T) of a mass at ``offset`` (m) from the reference point."""
+    d = np.asarray(offset, dtype=float)
+    return mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
+
+
+def combine(masses, coms, inertias) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, COM, inertia about the COM) of rigid bodies given by mass (kg), COM (m) and inertia about
+    their own COM (kg*m^2), all in one frame (parallel-axis theorem)."""
+    total = float(sum(masses))
+    com = sum(m * np.asarray(c, dtype=float) for m, c in zip(masses, coms)) / total
+    inertia = sum(np.asarray(i, dtype=float) + point_mass_inertia(m, np.asarray(c) - com)
+                  for m, c, i in zip(masses, coms, inertias))
+    return total, com, inertia
+
+
+def upper_body(sex: str, height: float, body_mass: float, lower_body_mass: float) -> UpperBody:
+    """The lumped HAT of a subject (sex 'male'/'female', height m, body mass kg) whose model segments
+    weigh ``lower_body_mass`` kg."""
+    remaining = body_mass - lower_body_mass
+    if remaining <= 0.0:
+        raise DataFileError(f"data/{TABLE}: the model's segments already weigh {lower_body_mass:g} kg of {body_mass:g} kg")
+    raw = {kind: _dumas_part(kind, sex, height, body_mass) for kind in PARTS}
+    placed: list[tuple[str, float, float, np.ndarray, np.ndarray, np.ndarray]] = []
+    torso_mass, torso_length, torso_origin, torso_com, torso_inertia = raw["torso"]
+    placed.append(("torso", torso_mass, torso_length, torso_origin, torso_origin + torso_com, torso_inertia))
+    m, length, origin, com, inertia = raw["head_neck"]
+    head_origin = torso_origin + origin
+    placed.append(("head_neck", m, length, head_origin, head_origin + com, inertia))
+    for side in ("r", "l"):
+        mirror = R_R2L if side == "l" else np.eye(3)
+        parent_origin = torso_origin
+        for kind in LIMB_PARTS:
+            m, length, origin, com, inertia = raw[kind]
+            own_origin = parent_origin + mirror @ origin
+            placed.append((f"{kind}_{side}", m, length, own_origin, own_origin + mirror @ com, mirror @ inertia @ mirror))
+            parent_origin = own_origin
+    dumas_mass = sum(p[1] for p in placed)
+    scale = remaining / dumas_mass
+    parts = tuple(Part(name, scale * m, length, origin, com, scale * inertia)
+                  for name, m, length, origin, com, inertia in placed)
+    _, com, inertia = combine([p.mass for p in parts], [p.com for p in parts], [p.inertia for p in parts])
+    return UpperBody(remaining, com, inertia, parts, scale)
