@@ -120,6 +120,20 @@ def test_urdf_round_trip_with_the_upper_body(tmp_path, pair):
         np.testing.assert_allclose(data.oMf[fid].translation, model.frame_position("upper_body", q), atol=1e-12)
 
 
+def test_symbolic_model_carries_the_upper_body(pair):
+    pytest.importorskip("casadi")
+    from lbmsk.dynamics.symbolic import symbolic_model
+
+    without, model = pair
+    sym = symbolic_model(model)
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        q, v, a = rng.uniform(-1, 1, (3, 20))
+        tau = sym.inverse_dynamics(q, v, a).full().ravel()
+        np.testing.assert_allclose(tau, model.rnea(q, v, a), rtol=1e-9, atol=1e-9)
+        assert np.abs(tau - without.rnea(q, v, a)).max() > 10.0  # the HAT matters
+
+
 def test_without_the_flag_nothing_of_the_upper_body(pair, male):
     without, _ = pair
     assert without.anthropometry.upper_body is None and not without.skeleton.fixed_bodies
