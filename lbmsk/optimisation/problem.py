@@ -114,7 +114,8 @@ class Problem:
 
 @dataclasses.dataclass
 class Solution:
-    """``activations`` (2, n, m) in [0, 1]; ``reserves`` (n, m) N*m; ``mtg_torques`` = a C (2, n, m)."""
+    """``activations`` (2, n, m) in [0, 1]; ``reserves`` (n, m) N*m; ``mtg_torques`` = a C (2, n, m);
+    ``excitations`` (2, n, m) from solvers that determine them (``dynamic``), else None."""
 
     problem: Problem
     activations: np.ndarray
@@ -123,6 +124,7 @@ class Solution:
     solve_seconds: float
     settings: dict = dataclasses.field(default_factory=dict)
     status: str = "solved"
+    excitations: np.ndarray | None = None
 
     @property
     def mtg_torques(self) -> np.ndarray:
