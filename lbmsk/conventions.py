@@ -36,7 +36,7 @@ DEFAULT_FILTER_ORDER = 4  # overall order of the zero-lag (forward-backward) fil
 
 # -- names --------------------------------------------------------------------------------------
 
-SO_SOLVERS = ("exact", "qp", "qp-batched")  # static optimisation (lbmsk.optimisation)
+SO_SOLVERS = ("exact", "qp", "qp-batched", "dynamic")  # static optimisation (lbmsk.optimisation)
 MODEL_LEVELS = ("torque", "active", "activation", "excitation")  # forward dynamics (Eqs. 10-14)
 SOLVE_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 INTEGRATION_METHODS = ("rk4",) + SOLVE_IVP_METHODS

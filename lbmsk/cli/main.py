@@ -196,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_motion_arguments(p)
     add_subject_arguments(p)
     p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
-    p.add_argument("--solver", choices=["exact", "qp", "qp-batched"], default="exact", help="default exact (closed form)")
+    p.add_argument("--solver", choices=importlib.import_module("lbmsk.conventions").SO_SOLVERS, default="exact", help="default exact (closed form)")
     p.add_argument("--rate-limits", action="store_true", help="activation-rate limits from Eq. 9 between frames (qp-batched only)")
     p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
     p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")

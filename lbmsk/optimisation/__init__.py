@@ -7,6 +7,8 @@ a :class:`Solution`; one module per solver, as in qpsolvers:
 - ``qp`` (:mod:`.osqp_frames`): one OSQP problem per frame, set up once and updated (warm start).
 - ``qp-batched`` (:mod:`.batched`): all frames in one block-diagonal sparse QP (OSQP); the only
   one that takes the time-coupled activation-rate limits (then solved by Clarabel through qpsolvers).
+- ``dynamic`` (:mod:`.dynamic`): all frames coupled by Eq. 9's exact rate bounds, so that the
+  excitations are in [0, 1]; reserves only where the MTGs cannot follow.
 """
 
 from lbmsk.optimisation.problem import Problem, RateLimits, Solution, SolverError

@@ -75,20 +75,18 @@ def _rate_bounds(a, t_act: float, t_deact: float, where=np.where):
 
 def rate_function(t_act: float, t_deact: float):
     """a -> (F0, F1, F0', F1', F0'', F1'') of :func:`_rate_bounds` (derivatives None unless asked):
-    first derivatives by complex step (exact to rounding), second by central differences of them."""
-    def slopes(a):
-        fall, rise = _rate_bounds(a + 1j * _COMPLEX_STEP, t_act, t_deact)
-        return fall, rise
-
+    first derivatives by complex step (exact to rounding), second by a one-sided difference of them
+    (only the Newton matrix uses it)."""
     def evaluate(a, derivatives=False):
         if not derivatives:
             return _rate_bounds(a, t_act, t_deact) + (None,) * 4
-        fall, rise = slopes(a)
-        lo, hi = np.clip(a - _CURVATURE_STEP, 0.0, 1.0), np.clip(a + _CURVATURE_STEP, 0.0, 1.0)
-        (fall_lo, rise_lo), (fall_hi, rise_hi) = slopes(lo), slopes(hi)
-        width = (hi - lo) * _COMPLEX_STEP
+        fall, rise = _rate_bounds(a + 1j * _COMPLEX_STEP, t_act, t_deact)
+        # one-sided inwards, so that the branch of Eq. 9 stays the same
+        shifted = np.where(a < 0.5, a + _CURVATURE_STEP, a - _CURVATURE_STEP)
+        fall_s, rise_s = _rate_bounds(shifted + 1j * _COMPLEX_STEP, t_act, t_deact)
+        width = (shifted - a) * _COMPLEX_STEP
         return (fall.real, rise.real, fall.imag / _COMPLEX_STEP, rise.imag / _COMPLEX_STEP,
-                (fall_hi.imag - fall_lo.imag) / width, (rise_hi.imag - rise_lo.imag) / width)
+                (fall_s.imag - fall.imag) / width, (rise_s.imag - rise.imag) / width)
 
     return evaluate
 
@@ -99,8 +97,7 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     """Solve ``problem`` (capacities (2, n, m) N*m, targets (n, m) N*m) with Eq. 9 between frames
     ``dt`` (s, (n - 1,)) for activation and deactivation time constants ``t_act``, ``t_deact`` (s).
     The solution carries ``excitations`` (2, n, m) from Eq. 9's exact inverse."""
-    from lbmsk.optimisation.dynamic_ipm import _Data, interior_start, solve_ipm
-    from lbmsk.optimisation.exact import solve_exact
+    from lbmsk.optimisation.dynamic_ipm import _Data, solve_ipm
 
     start = time.perf_counter()
     n, m = problem.n_frames, problem.n_dofs
@@ -120,19 +117,13 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     peak = np.maximum(np.abs(cap).max(axis=(0, 1)), 1.0)  # R per DoF, N*m (>= 1 for DoFs without strength)
     data = _Data(cap[0].T / peak[:, None], cap[1].T / peak[:, None], problem.target.T / peak[:, None], dt, w,
                  problem.cocontraction, reserve_penalty, RESERVE_QUADRATIC, THETA, rate_function(t_act, t_deact))
-    closed = solve_exact(Problem(cap, problem.target, w))
-    import os
-    if os.environ.get('COLD'):
-        x0 = interior_start(data, 0 * closed.activations[0].T + float(os.environ['COLD']), 0 * closed.activations[1].T + float(os.environ['COLD']))
-    else:
-        x0 = interior_start(data, closed.activations[0].T, closed.activations[1].T)
     setup = time.perf_counter() - start
     if method == "ipm":
-        p, q, _, iterations, converged = solve_ipm(data, x0, tol=tolerance, max_iter=max_iter)
+        p, q, _, iterations, converged = solve_ipm(data, tol=tolerance, max_iter=max_iter)
     else:
         from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
 
-        p, q, iterations, converged = solve_ipopt(data, x0, t_act, t_deact, tol=tolerance, max_iter=max_iter)
+        p, q, iterations, converged = solve_ipopt(data, t_act, t_deact, tol=tolerance, max_iter=max_iter)
     if not converged.all():
         from lbmsk.model.coordinates import JOINT_NAMES
 

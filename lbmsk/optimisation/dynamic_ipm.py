@@ -44,18 +44,23 @@ FRACTION_TO_BOUNDARY = 0.99
 ARMIJO = 1e-4
 KAPPA_EPSILON = 10.0  # solve each barrier problem to KAPPA_EPSILON * mu
 KAPPA_SIGMA = 1e10  # dual safeguard: lambda within [mu / (K sigma), K mu / sigma]
-MU_INIT = float(__import__('os').environ.get('MU0', '1e-2'))
-import os
-_DEBUG = int(os.environ['IPMDEBUG']) if 'IPMDEBUG' in os.environ else None
+MU_INIT = 100.0  # measured: 1e-2 to 1 from the closed form stalls (steps ~1e-3); 10-100 from a = 0.3 converges in 30-60
+
+
+START_ACTIVATION = 0.3  # the interior start: every activation 0.3 (see MU_INIT)
 
 
 class _Data:
-    """Scaled data of all DoFs: (m, n) arrays cp = C+/R >= 0, cn = C-/R <= 0, tau = tau/R; h (n-1,) s."""
+    """Scaled data of the DoFs: (m, n) arrays cp = C+/R >= 0, cn = C-/R <= 0, tau = tau/R; h (n-1,) s."""
 
     def __init__(self, cp, cn, tau, h, weights, cocontraction, penalty, quadratic, theta, rates: RateFunction):
         self.cp, self.cn, self.tau, self.h = cp, cn, tau, np.asarray(h, dtype=float)[None, :]
-        self.wp, self.wn = weights[0][:, None], weights[1][:, None]
+        self.wp, self.wn = np.asarray(weights[0], dtype=float)[:, None], np.asarray(weights[1], dtype=float)[:, None]
         self.cc, self.W, self.eps, self.theta, self.rates = cocontraction, penalty, quadratic, theta, rates
+
+    def subset(self, rows: np.ndarray) -> "_Data":
+        return _Data(self.cp[rows], self.cn[rows], self.tau[rows], self.h[0], (self.wp[rows, 0], self.wn[rows, 0]),
+                     self.cc, self.W, self.eps, self.theta, self.rates)
 
     def reserve(self, p, q):
         return self.tau - self.cp * p - self.cn * q
@@ -73,17 +78,19 @@ class _Data:
         """The ten constraint values (list of (m, n) or (m, n - 1) arrays) and, with ``derivatives``,
         per rate constraint (d sigma / d a_k, d sigma / d a_{k-1}, d2 sigma / d abar2 >= 0)."""
         s = self.reserve(p, q)
-        values = [p, 1.0 - p, q, 1.0 - q, t - s, t + s]
-        parts = []
         th, h = self.theta, self.h
-        for a in (p, q):
-            delta = a[:, 1:] - a[:, :-1]
-            f0, f1, d0, d1, c0, c1 = self.rates(th * a[:, 1:] + (1.0 - th) * a[:, :-1], derivatives)
-            values += [delta - h * f0, h * f1 - delta]
-            if derivatives:
-                parts += [(1.0 - th * h * d0, -1.0 - (1.0 - th) * h * d0, -h * c0),
-                          (th * h * d1 - 1.0, (1.0 - th) * h * d1 + 1.0, h * c1)]
-        return (values, parts) if derivatives else values
+        a = np.stack([p, q])
+        delta = a[:, :, 1:] - a[:, :, :-1]
+        f0, f1, d0, d1, c0, c1 = self.rates(th * a[:, :, 1:] + (1.0 - th) * a[:, :, :-1], derivatives)
+        fall, rise = delta - h * f0, h * f1 - delta
+        values = [p, 1.0 - p, q, 1.0 - q, t - s, t + s, fall[0], rise[0], fall[1], rise[1]]
+        if not derivatives:
+            return values
+        fall_k, fall_km, fall_c = 1.0 - th * h * d0, -1.0 - (1.0 - th) * h * d0, -h * c0
+        rise_k, rise_km, rise_c = th * h * d1 - 1.0, (1.0 - th) * h * d1 + 1.0, h * c1
+        parts = [(fall_k[i], fall_km[i], fall_c[i]) if j == 0 else (rise_k[i], rise_km[i], rise_c[i])
+                 for i in (0, 1) for j in (0, 1)]
+        return values, parts
 
 
 def _weighted_gradient(data: _Data, weights, parts):
@@ -99,22 +106,21 @@ def _weighted_gradient(data: _Data, weights, parts):
     return gp, gq, gt
 
 
-def _newton_matrix(data: _Data, lam, ratio, parts, curvature: bool) -> np.ndarray:
-    """Upper band (4, m * n * 3) of H_L + sum (lambda / sigma) grad sigma grad sigma^T, variables
-    ordered (p_k, q_k, t_k) frame after frame and DoF after DoF; H_L's negative curvature from the
-    rate constraints only with ``curvature``."""
+def _reduced_matrix(data: _Data, lam, ratio, parts, curvature: bool) -> np.ndarray:
+    """Upper band (3, m * n * 2) of the Newton matrix H_L + sum (lambda / sigma) grad sigma grad sigma^T
+    with t eliminated (its block is diagonal: t_k couples with p_k, q_k only), variables ordered
+    (p_k, q_k) frame after frame and DoF after DoF; H_L's negative curvature from the rate
+    constraints only with ``curvature``. The reserve bounds enter as 4 r4 r5 / (r4 + r5), the
+    Schur complement written without its cancellation."""
     m, n = data.tau.shape
     th = data.theta
-    r45 = ratio[4] + ratio[5]
-    ab = np.zeros((4, m, n, 3))
-    ab[3, :, :, 0] = 2 * data.wp + 2 * data.eps * data.cp ** 2 + ratio[0] + ratio[1] + r45 * data.cp ** 2
-    ab[3, :, :, 1] = 2 * data.wn + 2 * data.eps * data.cn ** 2 + ratio[2] + ratio[3] + r45 * data.cn ** 2
-    ab[3, :, :, 2] = r45
-    ab[2, :, :, 1] = data.cc + 2 * data.eps * data.cp * data.cn + r45 * data.cp * data.cn  # (p_k, q_k)
-    ab[2, :, :, 2] = data.cn * (ratio[4] - ratio[5])  # (q_k, t_k)
-    ab[1, :, :, 2] = data.cp * (ratio[4] - ratio[5])  # (p_k, t_k)
+    h45 = 4.0 * ratio[4] * ratio[5] / (ratio[4] + ratio[5])
+    ab = np.zeros((3, m, n, 2))
+    ab[2, :, :, 0] = 2 * data.wp + 2 * data.eps * data.cp ** 2 + ratio[0] + ratio[1] + h45 * data.cp ** 2
+    ab[2, :, :, 1] = 2 * data.wn + 2 * data.eps * data.cn ** 2 + ratio[2] + ratio[3] + h45 * data.cn ** 2
+    ab[1, :, :, 1] = data.cc + (2 * data.eps + h45) * data.cp * data.cn  # (p_k, q_k)
     for var, first in ((0, 6), (1, 8)):
-        diag, upper = ab[3, :, :, var], ab[0, :, 1:, var]  # upper: (a_{k-1}, a_k)
+        diag, upper = ab[2, :, :, var], ab[0, :, 1:, var]  # upper: (a_{k-1}, a_k)
         for i in (first, first + 1):
             dk, dkm, c2 = parts[i - 6]
             diag[:, 1:] += ratio[i] * dk * dk
@@ -127,6 +133,30 @@ def _newton_matrix(data: _Data, lam, ratio, parts, curvature: bool) -> np.ndarra
     return ab
 
 
+def _newton_step(data: _Data, lam, values, parts, rhs):
+    """(dp, dq, dt) from the Newton system (banded Cholesky), with H_L's curvature when the matrix
+    stays positive definite with it."""
+    from scipy.linalg.lapack import dpbtrf, dpbtrs
+
+    m, n = data.tau.shape
+    ratio = [l / v for l, v in zip(lam, values)]
+    r_sum = ratio[4] + ratio[5]
+    share = (ratio[4] - ratio[5]) / r_sum
+    rp, rq, rt = rhs
+    reduced = np.stack([rp - data.cp * share * rt, rq - data.cn * share * rt], axis=2).reshape(-1)
+    for curvature in (True, False):
+        factor, info = dpbtrf(_reduced_matrix(data, lam, ratio, parts, curvature).reshape(3, -1), lower=0)
+        if info == 0:
+            break
+    else:
+        raise FloatingPointError("the convexified Newton matrix is not positive definite")
+    solution, info = dpbtrs(factor, reduced, lower=0)
+    step = solution.reshape(m, n, 2)
+    dp, dq = step[..., 0], step[..., 1]
+    dt = rt / r_sum - share * (data.cp * dp + data.cn * dq)
+    return dp, dq, dt, ratio
+
+
 def _sigma_directions(data: _Data, dp, dq, dt, parts):
     """The linearised change of every sigma along (dp, dq, dt)."""
     torque = data.cp * dp + data.cn * dq  # = -ds
@@ -137,148 +167,107 @@ def _sigma_directions(data: _Data, dp, dq, dt, parts):
     return out
 
 
-def _barrier(data: _Data, x, mu):
-    """The barrier function per DoF, +inf where a constraint is not strictly satisfied."""
-    total = data.cost(*x)
-    for v in data.sigmas(*x):
+def _barrier(cost, values, mu):
+    """The barrier function per DoF from the cost and constraint values, +inf where a constraint
+    is not strictly satisfied."""
+    total = cost.copy()
+    for v in values:
         positive = v > 0.0
-        logs = np.log(np.where(positive, v, 1.0)).sum(axis=1)
-        total = np.where(positive.all(axis=1), total - mu * logs, np.inf)
+        total = np.where(positive.all(axis=1), total - mu * np.log(np.where(positive, v, 1.0)).sum(axis=1), np.inf)
     return total
-
-
-def _centred_bound(data: _Data, p, q, mu: float):
-    """t = |s| + d with mu / d + mu / (d + 2 |s|) = W: the reserve bounds' multipliers then sum to
-    the penalty W, as they must at a solution (the start has no dual infeasibility in t)."""
-    s = np.abs(data.reserve(p, q))
-    b = 2 * data.W * s - 2 * mu
-    d = (-b + np.sqrt(b * b + 8 * data.W * mu * s)) / (2 * data.W)
-    d = np.where(s > 0, d, 2 * mu / data.W)
-    return s + np.maximum(d, 1e-300)
-
-
-def _reserve_multipliers(data: _Data, x):
-    """(W + nu) / 2, (W - nu) / 2 with nu the torque balance's multiplier estimated by least squares
-    from the cost gradient (|nu| <= 0.9 W)."""
-    gp, gq, _ = data.cost_gradient(*x)
-    nu = (gp * data.cp + gq * data.cn) / np.maximum(data.cp ** 2 + data.cn ** 2, 1e-300)
-    nu = np.clip(nu, -0.9 * data.W, 0.9 * data.W)
-    return 0.5 * (data.W + nu), 0.5 * (data.W - nu)
 
 
 def _max_abs(arrays):
     return np.max([np.abs(a).max(axis=1) for a in arrays], axis=0)
 
 
-def solve_ipm(data: _Data, x, *, tol: float, max_iter: int):
-    """Solve from the strictly feasible x = (p, q, t) ((m, n) each); returns (p, q, t, iterations
-    per DoF, converged per DoF)."""
-    from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+def _centred_bound(data: _Data, p, q, mu):
+    """t = |s| + d with mu / d + mu / (d + 2 |s|) = W: the reserve bounds' multipliers mu / sigma
+    then sum to the penalty W, as they must at a solution."""
+    s = np.abs(data.reserve(p, q))
+    b = 2 * data.W * s - 2 * mu
+    d = (-b + np.sqrt(b * b + 8 * data.W * mu * s)) / (2 * data.W)
+    return s + np.where(s > 0, np.maximum(d, 1e-300), 2 * mu / data.W)
 
-    x = [np.array(v, dtype=float) for v in x]
+
+def solve_ipm(data: _Data, *, tol: float, max_iter: int):
+    """Solve every DoF; returns (p, q, t) ((m, n) each), iterations and convergence per DoF.
+    Converged DoFs leave the iteration (the arrays shrink to the others)."""
     m, n = data.tau.shape
-    mu = np.full(m, MU_INIT)
-    x[2] = _centred_bound(data, x[0], x[1], MU_INIT)
-    lam = [mu[:, None] / v for v in data.sigmas(*x)]
+    out = [np.empty((m, n)) for _ in range(3)]
     iterations = np.zeros(m, dtype=int)
-    done = np.zeros(m, dtype=bool)
+    converged = np.zeros(m, dtype=bool)
+    rows = np.arange(m)
+    x = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION), None]
+    mu = np.full(m, MU_INIT)
+    x[2] = _centred_bound(data, x[0], x[1], mu[:, None])
+    lam = [mu[:, None] / v for v in data.sigmas(*x)]
     n_constraints = sum(l.shape[1] for l in lam)
+    values, parts = data.sigmas(*x, derivatives=True)
     for _ in range(max_iter):
-        values, parts = data.sigmas(*x, derivatives=True)
         grad = data.cost_gradient(*x)
         dual = _max_abs([g - l for g, l in zip(grad, _weighted_gradient(data, lam, parts))])
         sd = np.maximum(100.0, sum(l.sum(axis=1) for l in lam) / n_constraints) / 100.0  # IPOPT's s_d
         products = [l * v for l, v in zip(lam, values)]
-        done |= np.maximum(dual, _max_abs(products)) / sd <= tol
-        if done.all():
-            break
+        done = np.maximum(dual, _max_abs(products)) / sd <= tol
+        if done.any():
+            for target, v in zip(out, x):
+                target[rows[done]] = v[done]
+            converged[rows[done]] = True
+            keep = ~done
+            if not keep.any():
+                break
+            rows, mu, sd, dual = rows[keep], mu[keep], sd[keep], dual[keep]
+            data = data.subset(keep)
+            x, lam, values, grad, products = ([v[keep] for v in group] for group in (x, lam, values, grad, products))
+            parts = [tuple(v[keep] for v in part) for part in parts]
         # decrease mu where its barrier problem is solved (several times in a row if need be)
         for _ in range(5):
             error = np.maximum(dual, _max_abs([pr - mu[:, None] for pr in products])) / sd
-            ready = ~done & (error <= KAPPA_EPSILON * mu) & (mu > tol / 10)
+            ready = (error <= KAPPA_EPSILON * mu) & (mu > tol / 10)
             if not ready.any():
                 break
             mu = np.where(ready, np.maximum(tol / 10, np.minimum(0.2 * mu, mu ** 1.5)), mu)
-        barrier_grad = [g - b for g, b in zip(grad, _weighted_gradient(data, [mu[:, None] / v for v in values], parts))]
-        rhs = -np.stack(barrier_grad, axis=2)
-        rhs[done] = 0.0
-        ratio = [l / v for l, v in zip(lam, values)]
-        step = None
-        for curvature in (True, False):
-            ab = _newton_matrix(data, lam, ratio, parts, curvature)
-            ab[3, done], ab[:3, done] = 1.0, 0.0  # converged DoFs: identity, zero step
-            try:
-                factor = cholesky_banded(ab.reshape(4, -1), lower=False, check_finite=False)
-            except LinAlgError:
-                continue
-            step = cho_solve_banded((factor, False), rhs.reshape(-1), check_finite=False).reshape(m, n, 3)
-            break
-        if step is None:
-            raise FloatingPointError("the convexified Newton matrix is not positive definite")
-        dx = [step[..., 0], step[..., 1], step[..., 2]]
+        mus = [mu[:, None] / v for v in values]
+        rhs = [b - g for g, b in zip(grad, _weighted_gradient(data, mus, parts))]  # -grad phi
+        dp, dq, dt, ratio = _newton_step(data, lam, values, parts, rhs)
+        dx = (dp, dq, dt)
         ds = _sigma_directions(data, *dx, parts)
-        slope = (rhs * step).sum(axis=(1, 2))  # -grad phi . dx >= 0
+        slope = sum((r * d).sum(axis=1) for r, d in zip(rhs, dx))  # -grad phi . dx >= 0
         tau = np.maximum(FRACTION_TO_BOUNDARY, 1.0 - mu)[:, None]
-        alpha = np.ones(m)
+        alpha = np.ones(rows.size)
         with np.errstate(divide="ignore", invalid="ignore"):
             for v, d in zip(values, ds):
                 alpha = np.minimum(alpha, np.where(d < 0.0, -tau * v / d, np.inf).min(axis=1))
-        phi0 = _barrier(data, x, mu)
-        alpha_max = alpha.copy()
-        if _DEBUG is not None:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lims = [np.where(d < 0.0, -tau * v / d, np.inf).min(axis=1)[_DEBUG] for v, d in zip(values, ds)]
-            print("limits", np.round(np.log10(lims), 1))
-        accepted = done.copy()
+        phi0 = _barrier(data.cost(*x), values, mu)
+        accepted = np.zeros(rows.size, dtype=bool)
+        new_values = values
         for _ in range(40):  # backtracking, per DoF
             trial = [v + alpha[:, None] * d for v, d in zip(x, dx)]
-            ok = np.ones(m, dtype=bool)
-            for v_new, v in zip(data.sigmas(*trial), values):
+            trial_values = data.sigmas(*trial)
+            ok = ~accepted
+            for v_new, v in zip(trial_values, values):
                 ok &= (v_new >= (1.0 - tau) * v).all(axis=1)
-            phi = _barrier(data, trial, mu)
-            ok &= phi <= phi0 - ARMIJO * alpha * slope + 1e-14 * np.abs(phi0)
+            ok &= _barrier(data.cost(*trial), trial_values, mu) <= phi0 - ARMIJO * alpha * slope + 1e-14 * np.abs(phi0)
+            if ok.any():
+                x = [np.where(ok[:, None], t_, v) for t_, v in zip(trial, x)]
+                new_values = [np.where(ok[:, None], t_, v) for t_, v in zip(trial_values, new_values)]
             accepted |= ok
             if accepted.all():
                 break
             alpha = np.where(accepted, alpha, 0.5 * alpha)
-        alpha = np.where(accepted & ~done, alpha, 0.0)
-        x = [v + alpha[:, None] * d for v, d in zip(x, dx)]
+        alpha = np.where(accepted, alpha, 0.0)
         # dual step: dlambda = mu / sigma - lambda - (lambda / sigma) dsigma, fraction to boundary
-        values_new = data.sigmas(*x)
-        dls = [mu[:, None] / v - l - r * d for l, v, r, d in zip(lam, values, ratio, ds)]
-        alpha_d = np.ones(m)
+        dls = [m_ - l - r * d for l, m_, r, d in zip(lam, mus, ratio, ds)]
+        alpha_d = np.ones(rows.size)
         with np.errstate(divide="ignore", invalid="ignore"):
             for l, dl in zip(lam, dls):
                 alpha_d = np.minimum(alpha_d, np.where(dl < 0.0, -tau * l / dl, np.inf).min(axis=1))
-        alpha_d = np.where(done, 0.0, alpha_d)[:, None]
-        lam = [np.clip(l + alpha_d * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
-               for l, dl, v in zip(lam, dls, values_new)]
-        iterations += ~done
-        if _DEBUG is not None:
-            j = _DEBUG
-            print(iterations[j], f"amax {alpha_max[j]:.2e} mu {mu[j]:.2e} dual {dual[j]/sd[j]:.2e} comp {_max_abs(products)[j]/sd[j]:.2e} a {alpha[j]:.2e} ad {alpha_d[j,0]:.2e} curv {curvature}")
-    return x[0], x[1], x[2], iterations, done
-
-
-def interior_start(data: _Data, a_plus: np.ndarray, a_minus: np.ndarray, shrink: float = 0.5):
-    """A strictly feasible point near (a_plus, a_minus) ((m, n) each). Frame by frame each activation
-    is clipped into linear inner bounds of Eq. 9's range from the previous one -- the tangents of
-    the rate bounds where they are tightest (the rise at a = 1, the fall at a = 0), whose rates
-    are multiplied by ``shrink`` < 1 to stay strictly inside -- and t = |s| + 0.01."""
-    m, n = a_plus.shape
-    th = data.theta
-    ends = np.array([0.0, 1.0])
-    _, _, d0, d1, _, _ = data.rates(ends, True)
-    g0, g1 = shrink * abs(d0[0]), shrink * abs(d1[1])  # |F0(a)| >= |F0'(0)| a, F1(a) >= |F1'(1)| (1 - a)
-    h = data.h[0]
-    fall = (1.0 - h * g0 * (1.0 - th)) / (1.0 + h * g0 * th)  # a_k >= fall * a_{k-1}
-    rise_a, rise_b = (1.0 - h * g1 * (1.0 - th)) / (1.0 + h * g1 * th), h * g1 / (1.0 + h * g1 * th)
-    a = np.concatenate([a_plus, a_minus]).astype(float)
-    a[:, 0] = np.clip(a[:, 0], 0.02, 0.98)
-    columns = [a[:, k] for k in range(n)]
-    for k in range(1, n):
-        prev = columns[k - 1]
-        columns[k] = np.minimum(np.maximum(columns[k], fall[k - 1] * prev), rise_a[k - 1] * prev + rise_b[k - 1])
-    a = np.stack(columns, axis=1)
-    p, q = a[:m], a[m:]
-    return p, q, np.abs(data.reserve(p, q)) + 1e-2
+        values, parts = data.sigmas(*x, derivatives=True)
+        lam = [np.clip(l + alpha_d[:, None] * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
+               for l, dl, v in zip(lam, dls, values)]
+        iterations[rows] += 1
+    else:
+        for target, v in zip(out, x):
+            target[rows] = v
+    return out[0], out[1], out[2], iterations, converged

@@ -6,15 +6,18 @@ from collections.abc import Callable
 
 from lbmsk.errors import LbmskError
 from lbmsk.optimisation.batched import solve_qp_batched
+from lbmsk.optimisation.dynamic import solve_dynamic
 from lbmsk.optimisation.exact import solve_exact
 from lbmsk.optimisation.osqp_frames import solve_qp_frames
 from lbmsk.optimisation.problem import Problem, Solution
 
-SOLVERS: dict[str, Callable[..., Solution]] = {"exact": solve_exact, "qp": solve_qp_frames, "qp-batched": solve_qp_batched}
+SOLVERS: dict[str, Callable[..., Solution]] = {"exact": solve_exact, "qp": solve_qp_frames, "qp-batched": solve_qp_batched,
+                                               "dynamic": solve_dynamic}
 
 
 def solve(problem: Problem, solver: str = "exact", **settings) -> Solution:
-    """Solve with the named solver ("exact", "qp" or "qp-batched"); settings go to OSQP."""
+    """Solve with the named solver ("exact", "qp", "qp-batched" or "dynamic"); settings go to OSQP
+    (qp solvers) or :func:`lbmsk.optimisation.dynamic.solve_dynamic` (dt, t_act, t_deact, ...)."""
     try:
         function = SOLVERS[solver]
     except KeyError:

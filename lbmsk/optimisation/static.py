@@ -5,7 +5,9 @@ between the 28 MTGs (Eq. 12) by :mod:`lbmsk.optimisation`; the 6 pelvis generali
 MTG and are reported as residuals. Excitations come from inverting Eq. 9 (decision 11) with da/dt
 from second-order central differences of the activations (optionally low-passed first; a spline
 would ring where an MTG switches on or off); an excitation outside [0, 1] means the activation
-history is faster than Eq. 9 allows, and is reported, not clipped.
+history is faster than Eq. 9 allows, and is reported, not clipped. ``solver="dynamic"``
+(:mod:`lbmsk.optimisation.dynamic`) instead couples the frames through Eq. 9 and returns
+excitations in [0, 1] from its own backward differences (its Solution's ``excitations``).
 
 Arrays: per-MTG (2, n, 14) with index 0 the "+" MTG (positive torque) and 1 the "-" MTG; joint
 arrays (n, 14) in :data:`lbmsk.model.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
@@ -114,7 +116,9 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
-    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.mtg.per_mtg_array`)."""
+    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.mtg.per_mtg_array`).
+    ``solver="dynamic"`` takes Eq. 9's time constants from ``params`` and the steps from ``time``;
+    ``reserve_weight`` is then its reserve penalty W."""
     from lbmsk.muscle.mtg import per_mtg_array
 
     timing: dict[str, float] = {}
@@ -130,19 +134,33 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
         weight_array = per_mtg_array(weights, 1.0, "weights")
     _check_weights(weight_array)
     limits = None
+    dynamic = solver == "dynamic"
+    if dynamic:
+        if rate_limits:
+            raise ArgumentError("rate_limits", "solver 'dynamic' imposes Eq. 9 between frames itself: leave rate_limits off")
+        if excitation_lowpass_hz:
+            raise ArgumentError("excitation_lowpass_hz", "solver 'dynamic' determines the excitations itself (nothing to low-pass)")
+        if time.size < 2:
+            raise ArgumentError("time", "solver 'dynamic' needs at least two frames")
+        solver_settings = {"dt": np.diff(time), "t_act": params.t_act, "t_deact": params.t_deact, **solver_settings}
+        if reserve_weight is not None:
+            solver_settings["reserve_penalty"] = reserve_weight
     if rate_limits:
         if time.size < 2:
             raise ArgumentError("time", "rate limits need at least two frames")
         _check_rate_limited_memory(time.size)
         limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
-    options = {} if reserve_weight is None else {"reserve_weight": reserve_weight}
+    options = {} if reserve_weight is None or dynamic else {"reserve_weight": reserve_weight}
     problem = Problem(capacity, joint_torques - passive, weight_array, cocontraction, limits, **options)
     timing["mtg_s"] = _time.perf_counter() - start
     solution = solve(problem, solver, **solver_settings)
     timing["solve_s"] = solution.solve_seconds
     start = _time.perf_counter()
-    smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
-    excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
+    if solution.excitations is not None:  # the dynamic solver's, from its own backward differences
+        excitations = solution.excitations
+    else:
+        smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
+        excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
     timing["excitations_s"] = _time.perf_counter() - start
     return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
                                     excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
