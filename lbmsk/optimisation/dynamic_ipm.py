@@ -190,7 +190,7 @@ def _centred_bound(data: _Data, p, q, mu):
     return s + np.where(s > 0, np.maximum(d, 1e-300), 2 * mu / data.W)
 
 
-def solve_ipm(data: _Data, *, tol: float, max_iter: int):
+def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: float = MU_INIT):
     """Solve every DoF; returns (p, q, t) ((m, n) each), iterations and convergence per DoF.
     Converged DoFs leave the iteration (the arrays shrink to the others)."""
     m, n = data.tau.shape
@@ -198,8 +198,8 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int):
     iterations = np.zeros(m, dtype=int)
     converged = np.zeros(m, dtype=bool)
     rows = np.arange(m)
-    x = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION), None]
-    mu = np.full(m, MU_INIT)
+    x = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION), None] if start is None else list(start) + [None]
+    mu = np.full(m, mu_init)
     x[2] = _centred_bound(data, x[0], x[1], mu[:, None])
     lam = [mu[:, None] / v for v in data.sigmas(*x)]
     n_constraints = sum(l.shape[1] for l in lam)
