@@ -19,28 +19,34 @@ in [0, 1] by construction (to the solver's tolerance). u_k is the excitation hel
 (t_{k-1}, t_k]; the first frame takes the second's.
 
 Transcription: the implicit midpoint rule is second order for an excitation held over each step,
-so integrating Eq. 9 from these excitations reproduces the activations: measured on the real
-trial (1 kHz) to about 1e-4, where implicit Euler (ā_k = a_k, first order) is off by up to ~1e-2
-wherever a rate bound binds (h / t_act ~ 0.02-0.04 per step on a fastest rise).
+so integrating Eq. 9 from these excitations reproduces the activations -- measured on the real
+trial (1 kHz, LSODA): 4e-5, where implicit Euler (ā_k = a_k, first order) is off by 7.6e-3
+wherever a rate bound binds (h / (0.5 t_act) ~ 0.04 per step on a fastest rise from 0).
 
 Cost: a² (not u²), so that where no rate binds the solution is the frame-by-frame one (the
 ``exact`` solver's); u² would trade activation for smoother excitation everywhere. The reserve
 cost is an exact (L1) penalty: with W = 1000 per peak capacity R of the DoF a reserve costs more
 than the activations could, so it appears only where the MTGs cannot follow -- beyond capacity,
-or a torque that changes faster than Eq. 9 lets the activation follow even when the MTGs start
-early (co-contracting before a step is cheaper than a reserve, so the solution does that).
-Note that Eq. 9 never lets an activation reach 0 again (the fall is exponential, time constant
-2 t_deact at a = 0), so after a torque reversal the unloaded MTG decays and the other one carries
-its remainder: the rate bounds bind at every sign change of a DoF's torque.
+or a torque that changes faster than Eq. 9 lets the activation follow. A reserve of either sign
+costs the same, so at a torque step the fastest rise is centred on the step (a negative reserve
+just before it, a positive one after), and no reserve is needed at all where starting early
+suffices. Eq. 9 never lets an activation reach 0 again (the fall is exponential, time constant
+2 t_deact at a = 0), so after a torque reversal the unloaded MTG decays and the other carries its
+remainder: the rate bounds bind at every sign change of a DoF's torque, hence the co-contraction.
+No solution can have less reserve than the torque beyond capacity (|a C| <= |C|).
 
-Solver (measured on the 1500-frame trial, 2 shared cores; numbers in the tests' notes):
+The problem is not convex (the rate bounds are convex functions >= 0) and can have local minima;
+the solvers below, from their different starts, agree on the real trial to 1e-7.
+
+Solvers (measured on the 1500-frame trial on the shared 2-core machine):
 
 * ``method="ipm"`` (default), :mod:`.dynamic_ipm`: a primal-dual interior-point method written for
-  this structure -- all 14 DoFs at once, one banded Cholesky per iteration. About 0.3 s for the trial.
-* ``method="ipopt"``, :mod:`.dynamic_ipopt`: the same NLP through CasADi + IPOPT, kept as the
-  independent reference (tests compare the two on short windows). Built once per number of
-  frames with the data as parameters and reused for every DoF; still 1-3 s per DoF (IPOPT needs
-  25-300 iterations of 40-70 ms on this problem) plus 1.5 s of set-up, far from the 2 s target.
+  this structure -- all 14 DoFs at once, one banded Cholesky per iteration; no set-up. About
+  1.6 s for the trial (27-64 iterations per DoF).
+* ``method="ipopt"``, :mod:`.dynamic_ipopt`: the same NLP in another formulation through CasADi +
+  IPOPT, the independent reference (the tests compare the two). Built once per number of frames
+  with the data as parameters and reused for every DoF: 2.3 s of set-up, then 1.4-10 s per DoF
+  (53-323 iterations), about 60 s for the trial.
 """
 
 from __future__ import annotations
@@ -56,10 +62,10 @@ RESERVE_PENALTY = 1e3  # W: cost of a reserve of the DoF's peak capacity, in ful
 RESERVE_QUADRATIC = 1e-3  # eps: keeps the reserve unique where the L1 penalty is flat
 THETA = 0.5  # ā_k = THETA a_k + (1 - THETA) a_{k-1}: the implicit midpoint rule
 DEFAULT_TOLERANCE = 1e-9
-DEFAULT_MAX_ITER = 300
+DEFAULT_MAX_ITER = {"ipm": 300, "ipopt": 3000}
 METHODS = ("ipm", "ipopt")
 _COMPLEX_STEP = 1e-30
-_CURVATURE_STEP = 1e-6
+_CURVATURE_STEP = 1e-4
 
 
 def _rate_bounds(a, t_act: float, t_deact: float, where=np.where):
@@ -75,28 +81,28 @@ def _rate_bounds(a, t_act: float, t_deact: float, where=np.where):
 
 def rate_function(t_act: float, t_deact: float):
     """a -> (F0, F1, F0', F1', F0'', F1'') of :func:`_rate_bounds` (derivatives None unless asked):
-    first derivatives by complex step (exact to rounding), second by a one-sided difference of them
-    (only the Newton matrix uses it)."""
+    first derivatives by complex step (exact to rounding), second by a one-sided second difference
+    (error ~1e-4 relative; only the Newton matrix uses it)."""
     def evaluate(a, derivatives=False):
         if not derivatives:
             return _rate_bounds(a, t_act, t_deact) + (None,) * 4
         fall, rise = _rate_bounds(a + 1j * _COMPLEX_STEP, t_act, t_deact)
-        # one-sided inwards, so that the branch of Eq. 9 stays the same
-        shifted = np.where(a < 0.5, a + _CURVATURE_STEP, a - _CURVATURE_STEP)
-        fall_s, rise_s = _rate_bounds(shifted + 1j * _COMPLEX_STEP, t_act, t_deact)
-        width = (shifted - a) * _COMPLEX_STEP
+        # second differences inwards (three points on one side), so that Eq. 9's branch stays the same
+        step = np.where(a < 0.5, _CURVATURE_STEP, -_CURVATURE_STEP)
+        (fall_1, rise_1), (fall_2, rise_2) = (_rate_bounds(a + k * step, t_act, t_deact) for k in (1.0, 2.0))
         return (fall.real, rise.real, fall.imag / _COMPLEX_STEP, rise.imag / _COMPLEX_STEP,
-                (fall_s.imag - fall.imag) / width, (rise_s.imag - rise.imag) / width)
+                (fall_2 - 2 * fall_1 + fall.real) / step ** 2, (rise_2 - 2 * rise_1 + rise.real) / step ** 2)
 
     return evaluate
 
 
 def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float, *, method: str = "ipm",
-                  tolerance: float = DEFAULT_TOLERANCE, max_iter: int = DEFAULT_MAX_ITER,
+                  tolerance: float = DEFAULT_TOLERANCE, max_iter: int | None = None,
                   reserve_penalty: float = RESERVE_PENALTY) -> Solution:
     """Solve ``problem`` (capacities (2, n, m) N*m, targets (n, m) N*m) with Eq. 9 between frames
     ``dt`` (s, (n - 1,)) for activation and deactivation time constants ``t_act``, ``t_deact`` (s).
-    The solution carries ``excitations`` (2, n, m) from Eq. 9's exact inverse."""
+    The solution carries ``excitations`` (2, n, m) from Eq. 9's exact inverse. ``max_iter``: per
+    DoF, default 300 (ipm) or 3000 (ipopt); ``reserve_penalty``: W."""
     from lbmsk.optimisation.dynamic_ipm import _Data, solve_ipm
 
     start = time.perf_counter()
@@ -111,6 +117,7 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
             raise ArgumentError(name, f"must be > 0, got {value!r}")
     if method not in METHODS:
         raise ArgumentError("method", f"'{method}' is not one of {', '.join(METHODS)}")
+    max_iter = DEFAULT_MAX_ITER[method] if max_iter is None else int(max_iter)
     if problem.rate_limits is not None:
         raise ArgumentError("rate_limits", "the dynamic solver imposes Eq. 9 itself: leave the tangent-line rate limits off")
     cap, w = problem.capacity, problem.weights

@@ -14,21 +14,34 @@ subject to (every constraint written sigma(x) >= 0)
 with Δ_k = a_k - a_{k-1}, ā_k = θ a_k + (1 - θ) a_{k-1} and F0 = f(0, ·) <= 0, F1 = f(1, ·) >= 0
 the fastest fall and rise (:func:`.dynamic._rate_bounds`).
 
-Why a method of its own: the Newton matrix of this problem is banded (variables ordered
-(p_k, q_k, t_k) frame after frame: bandwidth 3), so a step costs one banded Cholesky (LAPACK pbtrf)
-of all 14 DoFs at once, O(n) -- about a millisecond for 1500 frames -- where IPOPT through CasADi
-spent 40-70 ms per iteration plus 1.5 s of symbolic set-up per DoF.
+Why a method of its own: the Newton matrix is banded. With t_k eliminated (it couples with p_k,
+q_k only) and (p_k, q_k) ordered frame after frame, DoF after DoF, it has bandwidth 2, so a step
+of all 14 DoFs costs one banded Cholesky (LAPACK pbtrf/pbtrs) of 2 x 14 x n unknowns, O(n): about
+4 ms for 1500 frames. IPOPT through CasADi (:mod:`.dynamic_ipopt`, the reference) spends 10-70 ms
+per iteration, 50-320 iterations per DoF and 2.3 s of symbolic set-up on the same trial.
 
-The method: a feasible primal-dual barrier method (iterates stay strictly inside every constraint,
-from a start built frame by frame inside the rate bounds), Newton steps on the barrier problem
-with the primal-dual Hessian H_L + sum (lambda / sigma) grad sigma grad sigma^T, Armijo
-backtracking on the barrier function with a fraction-to-boundary rule on every sigma, and the
-barrier parameter mu decreased per DoF (Fiacco-McCormick, as IPOPT's monotone mode) when the
-barrier problem is solved to 10 mu. The rate constraints are convex functions >= 0 (a non-convex
-set); their curvature enters H_L with a negative sign. It is kept (quadratic convergence) unless
-the matrix is then not positive definite; then it is dropped for that step, which still gives a
-descent direction of the barrier function. Stops when the scaled KKT error (IPOPT's definition:
-dual residual and complementarity, primal feasibility holding by construction) is below ``tol``.
+The method: a feasible primal-dual barrier method. Iterates stay strictly inside every constraint;
+the start is every activation at 0.3 (strictly inside the rate bounds: Δ = 0) with t centred so
+that the reserve bounds' multipliers sum to W. Newton steps on the barrier problem use the
+primal-dual Hessian H_L + sum (lambda / sigma) grad sigma grad sigma^T; Armijo backtracking on the
+barrier function with a fraction-to-boundary rule on every sigma (primal and dual steps apart);
+mu decreased per DoF as IPOPT's monotone mode (when the barrier problem is solved to 10 mu:
+mu <- min(0.2 mu, mu^1.5)) from mu = 100. Converged DoFs leave the iteration. The rate
+constraints are convex functions >= 0 (a non-convex set); their curvature enters H_L with a
+negative sign. It is kept unless the matrix is then not positive definite; then that step drops
+it, which still gives a descent direction of the barrier function. Stops when the scaled KKT error
+(IPOPT's: dual residual and complementarity over s_d; primal feasibility holds by construction)
+is below ``tol``.
+
+Measured on the real 1500-frame trial: 27-64 iterations per DoF (the ankle DoFs the most), about
+1.6 s for all 14 DoFs, activations within 1e-7 of IPOPT's. Choices measured and left: a start at
+the closed form (clipped into the rate bounds) with mu = 1e-2 to 1 stalls with steps of ~1e-3 for
+hundreds of iterations (its multipliers are far from dual feasible); mu schedules 0.05-0.2 and
+exponents 1.5-1.8 change nothing (61-67 iterations); Mehrotra's predictor-corrector needs 45 but
+on ankle_eversion_l ends in another local minimum (cost 1e-5 higher, activations 1e-2 apart) --
+the problem is not convex and has them; the monotone path and IPOPT from the closed form agree.
+Two threads or two processes over the DoFs did not pay on the shared 2-core machine (2.8-2.9 s
+against 2.6-2.7 s serial at load 4).
 """
 
 from __future__ import annotations
@@ -44,10 +57,9 @@ FRACTION_TO_BOUNDARY = 0.99
 ARMIJO = 1e-4
 KAPPA_EPSILON = 10.0  # solve each barrier problem to KAPPA_EPSILON * mu
 KAPPA_SIGMA = 1e10  # dual safeguard: lambda within [mu / (K sigma), K mu / sigma]
-MU_INIT = 100.0  # measured: 1e-2 to 1 from the closed form stalls (steps ~1e-3); 10-100 from a = 0.3 converges in 30-60
-
-
-START_ACTIVATION = 0.3  # the interior start: every activation 0.3 (see MU_INIT)
+MU_FACTOR, MU_POWER = 0.2, 1.5  # IPOPT monotone: mu <- max(tol / 10, min(0.2 mu, mu^1.5))
+MU_INIT = 100.0  # with START_ACTIVATION: 30-64 iterations on the trial (10 to 1000: the same +-10 %)
+START_ACTIVATION = 0.3  # the interior start, every activation (0.1-0.5: the same +-10 %)
 
 
 class _Data:
@@ -133,28 +145,53 @@ def _reduced_matrix(data: _Data, lam, ratio, parts, curvature: bool) -> np.ndarr
     return ab
 
 
-def _newton_step(data: _Data, lam, values, parts, rhs):
-    """(dp, dq, dt) from the Newton system (banded Cholesky), with H_L's curvature when the matrix
-    stays positive definite with it."""
-    from scipy.linalg.lapack import dpbtrf, dpbtrs
+class _Newton:
+    """The factorised Newton matrix (banded Cholesky), with H_L's curvature when the matrix stays
+    positive definite with it; solves for (dp, dq, dt) from right-hand sides (-grad phi)."""
 
-    m, n = data.tau.shape
-    ratio = [l / v for l, v in zip(lam, values)]
-    r_sum = ratio[4] + ratio[5]
-    share = (ratio[4] - ratio[5]) / r_sum
-    rp, rq, rt = rhs
-    reduced = np.stack([rp - data.cp * share * rt, rq - data.cn * share * rt], axis=2).reshape(-1)
-    for curvature in (True, False):
-        factor, info = dpbtrf(_reduced_matrix(data, lam, ratio, parts, curvature).reshape(3, -1), lower=0)
-        if info == 0:
-            break
-    else:
-        raise FloatingPointError("the convexified Newton matrix is not positive definite")
-    solution, info = dpbtrs(factor, reduced, lower=0)
-    step = solution.reshape(m, n, 2)
-    dp, dq = step[..., 0], step[..., 1]
-    dt = rt / r_sum - share * (data.cp * dp + data.cn * dq)
-    return dp, dq, dt, ratio
+    def __init__(self, data: _Data, lam, values, parts):
+        from scipy.linalg.lapack import dpbtrf
+
+        self.data, self.parts = data, parts
+        self.ratio = [l / v for l, v in zip(lam, values)]
+        r_sum = self.ratio[4] + self.ratio[5]
+        self.r_sum, self.share = r_sum, (self.ratio[4] - self.ratio[5]) / r_sum
+        for curvature in (True, False):
+            self.factor, info = dpbtrf(_reduced_matrix(data, lam, self.ratio, parts, curvature).reshape(3, -1), lower=0)
+            if info == 0:
+                break
+        else:
+            raise FloatingPointError("the convexified Newton matrix is not positive definite")
+
+    def solve(self, rhs):
+        from scipy.linalg.lapack import dpbtrs
+
+        data = self.data
+        m, n = data.tau.shape
+        rp, rq, rt = rhs
+        reduced = np.stack([rp - data.cp * self.share * rt, rq - data.cn * self.share * rt], axis=2).reshape(-1)
+        solution, _ = dpbtrs(self.factor, reduced, lower=0)
+        step = solution.reshape(m, n, 2)
+        dp, dq = step[..., 0], step[..., 1]
+        return dp, dq, rt / self.r_sum - self.share * (data.cp * dp + data.cn * dq)
+
+    def direction(self, grad, lam, values, targets):
+        """(-grad phi, dx, dsigma, dlambda) of the step towards lambda sigma = targets (list like values)."""
+        weights = [c / v for c, v in zip(targets, values)]
+        rhs = [b - g for g, b in zip(grad, _weighted_gradient(self.data, weights, self.parts))]
+        dx = self.solve(rhs)
+        ds = _sigma_directions(self.data, *dx, self.parts)
+        dl = [w - l - r * d for w, l, r, d in zip(weights, lam, self.ratio, ds)]
+        return rhs, dx, ds, dl
+
+
+def _max_step(values, directions, tau):
+    """Largest alpha <= 1 with values + alpha directions >= (1 - tau) values, per DoF."""
+    alpha = np.ones(values[0].shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for v, d in zip(values, directions):
+            alpha = np.minimum(alpha, np.where(d < 0.0, -tau * v / d, np.inf).min(axis=1))
+    return alpha
 
 
 def _sigma_directions(data: _Data, dp, dq, dt, parts):
@@ -168,13 +205,8 @@ def _sigma_directions(data: _Data, dp, dq, dt, parts):
 
 
 def _barrier(cost, values, mu):
-    """The barrier function per DoF from the cost and constraint values, +inf where a constraint
-    is not strictly satisfied."""
-    total = cost.copy()
-    for v in values:
-        positive = v > 0.0
-        total = np.where(positive.all(axis=1), total - mu * np.log(np.where(positive, v, 1.0)).sum(axis=1), np.inf)
-    return total
+    """The barrier function per DoF from the cost and (strictly positive) constraint values."""
+    return cost - mu * sum(np.log(v).sum(axis=1) for v in values)
 
 
 def _max_abs(arrays):
@@ -227,42 +259,32 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
             ready = (error <= KAPPA_EPSILON * mu) & (mu > tol / 10)
             if not ready.any():
                 break
-            mu = np.where(ready, np.maximum(tol / 10, np.minimum(0.2 * mu, mu ** 1.5)), mu)
-        mus = [mu[:, None] / v for v in values]
-        rhs = [b - g for g, b in zip(grad, _weighted_gradient(data, mus, parts))]  # -grad phi
-        dp, dq, dt, ratio = _newton_step(data, lam, values, parts, rhs)
-        dx = (dp, dq, dt)
-        ds = _sigma_directions(data, *dx, parts)
+            mu = np.where(ready, np.maximum(tol / 10, np.minimum(MU_FACTOR * mu, mu ** MU_POWER)), mu)
+        newton = _Newton(data, lam, values, parts)
+        targets = [np.broadcast_to(mu[:, None], v.shape) for v in values]
+        rhs, dx, ds, dls = newton.direction(grad, lam, values, targets)
         slope = sum((r * d).sum(axis=1) for r, d in zip(rhs, dx))  # -grad phi . dx >= 0
         tau = np.maximum(FRACTION_TO_BOUNDARY, 1.0 - mu)[:, None]
-        alpha = np.ones(rows.size)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for v, d in zip(values, ds):
-                alpha = np.minimum(alpha, np.where(d < 0.0, -tau * v / d, np.inf).min(axis=1))
+        alpha = _max_step(values, ds, tau)
         phi0 = _barrier(data.cost(*x), values, mu)
         accepted = np.zeros(rows.size, dtype=bool)
-        new_values = values
         for _ in range(40):  # backtracking, per DoF
             trial = [v + alpha[:, None] * d for v, d in zip(x, dx)]
             trial_values = data.sigmas(*trial)
             ok = ~accepted
             for v_new, v in zip(trial_values, values):
                 ok &= (v_new >= (1.0 - tau) * v).all(axis=1)
-            ok &= _barrier(data.cost(*trial), trial_values, mu) <= phi0 - ARMIJO * alpha * slope + 1e-14 * np.abs(phi0)
+            safe = [np.where(ok[:, None], v_new, 1.0) for v_new in trial_values]  # log only where positive
+            ok &= _barrier(data.cost(*trial), safe, mu) <= phi0 - ARMIJO * alpha * slope + 1e-14 * np.abs(phi0)
             if ok.any():
                 x = [np.where(ok[:, None], t_, v) for t_, v in zip(trial, x)]
-                new_values = [np.where(ok[:, None], t_, v) for t_, v in zip(trial_values, new_values)]
             accepted |= ok
             if accepted.all():
                 break
             alpha = np.where(accepted, alpha, 0.5 * alpha)
         alpha = np.where(accepted, alpha, 0.0)
-        # dual step: dlambda = mu / sigma - lambda - (lambda / sigma) dsigma, fraction to boundary
-        dls = [m_ - l - r * d for l, m_, r, d in zip(lam, mus, ratio, ds)]
-        alpha_d = np.ones(rows.size)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for l, dl in zip(lam, dls):
-                alpha_d = np.minimum(alpha_d, np.where(dl < 0.0, -tau * l / dl, np.inf).min(axis=1))
+        # dual step, fraction to boundary
+        alpha_d = _max_step(lam, dls, tau)
         values, parts = data.sigmas(*x, derivatives=True)
         lam = [np.clip(l + alpha_d[:, None] * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
                for l, dl, v in zip(lam, dls, values)]
