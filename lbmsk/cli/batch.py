@@ -16,6 +16,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from lbmsk.conventions import SO_SOLVERS
 from lbmsk.cli._common import add_subject_arguments
 from lbmsk.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE, ArgumentError
 
@@ -48,7 +49,7 @@ def register(subparsers) -> None:
                        help="skip trials whose outputs are complete and match the inputs; recompute the others")
     again.add_argument("--overwrite", action="store_true",
                        help="recompute every trial, replacing earlier lbmsk results in OUTDIR (lbmsk's own files only)")
-    p.add_argument("--solver", choices=["exact", "qp", "qp-batched"], default="exact", help="static optimisation solver (default exact)")
+    p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="static optimisation solver (default exact)")
     p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
     p.add_argument("--loads-pattern", metavar="PATTERN", help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' (beside the motion)")
     p.add_argument("--grf-pattern", metavar="PATTERN", help="with a glob: each motion's force file, e.g. '{stem}_grf.mot'")

@@ -5,7 +5,9 @@ between the 28 MTGs (Eq. 12) by :mod:`lbmsk.optimisation`; the 6 pelvis generali
 MTG and are reported as residuals. Excitations come from inverting Eq. 9 (decision 11) with da/dt
 from second-order central differences of the activations (optionally low-passed first; a spline
 would ring where an MTG switches on or off); an excitation outside [0, 1] means the activation
-history is faster than Eq. 9 allows, and is reported, not clipped.
+history is faster than Eq. 9 allows, and is reported, not clipped. ``solver="dynamic"``
+(:mod:`lbmsk.optimisation.dynamic`) instead couples the frames through Eq. 9 and returns
+excitations in [0, 1] from its own backward differences (its Solution's ``excitations``).
 
 Arrays: per-MTG (2, n, 14) with index 0 the "+" MTG (positive torque) and 1 the "-" MTG; joint
 arrays (n, 14) in :data:`lbmsk.model.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
@@ -26,7 +28,7 @@ import numpy as np
 
 from lbmsk._version import __version__
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
-from lbmsk.errors import LbmskError
+from lbmsk.errors import ArgumentError, InputError, LbmskError, OutputPathError, ResourceLimitError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
@@ -116,12 +118,14 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
-    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.overrides.per_mtg_array`)."""
+    weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.overrides.per_mtg_array`).
+    ``solver="dynamic"`` takes Eq. 9's time constants from ``params`` and the steps from ``time``;
+    ``reserve_weight`` is then its reserve penalty W."""
     from lbmsk.muscle.overrides import per_mtg_array
 
     timing: dict[str, float] = {}
     start = _time.perf_counter()
-    time = np.asarray(time, dtype=float)
+    time, q, qd, generalized_forces = _checked_inputs(params, time, q, qd, generalized_forces)
     theta, omega = q[:, JOINT_SLICE], qd[:, JOINT_SLICE]
     joint_torques = generalized_forces[:, JOINT_SLICE]
     capacity = capacities(params, theta, omega)
@@ -130,22 +134,108 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
         weight_array = np.broadcast_to(weights, (2, len(JOINT_NAMES)))
     else:
         weight_array = per_mtg_array(weights, 1.0, "weights")
+    _check_weights(weight_array)
     limits = None
+    dynamic = solver == "dynamic"
+    if dynamic:
+        if rate_limits:
+            raise ArgumentError("rate_limits", "solver 'dynamic' imposes Eq. 9 between frames itself: leave rate_limits off")
+        if excitation_lowpass_hz:
+            raise ArgumentError("excitation_lowpass_hz", "solver 'dynamic' determines the excitations itself (nothing to low-pass)")
+        if time.size < 2:
+            raise ArgumentError("time", "solver 'dynamic' needs at least two frames")
+        solver_settings = {"dt": np.diff(time), "t_act": params.t_act, "t_deact": params.t_deact, **solver_settings}
+        if reserve_weight is not None:
+            solver_settings["reserve_penalty"] = reserve_weight
     if rate_limits:
         if time.size < 2:
-            raise LbmskError("rate limits need at least two frames")
+            raise ArgumentError("time", "rate limits need at least two frames")
+        _check_rate_limited_memory(time.size)
         limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
-    options = {} if reserve_weight is None else {"reserve_weight": reserve_weight}
+    options = {} if reserve_weight is None or dynamic else {"reserve_weight": reserve_weight}
     problem = Problem(capacity, joint_torques - passive, weight_array, cocontraction, limits, **options)
     timing["mtg_s"] = _time.perf_counter() - start
     solution = solve(problem, solver, **solver_settings)
     timing["solve_s"] = solution.solve_seconds
     start = _time.perf_counter()
-    smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
-    excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
+    if solution.excitations is not None:  # the dynamic solver's, from its own backward differences
+        excitations = solution.excitations
+    else:
+        smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
+        excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
     timing["excitations_s"] = _time.perf_counter() - start
     return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
                                     excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
+
+
+def _checked_inputs(params, time, q, qd, generalized_forces):
+    """The arrays as float64, or an ArgumentError naming the argument, coordinate and frame."""
+    from lbmsk.model.coordinates import COORDINATE_NAMES
+
+    if not isinstance(params, MTGParameters):
+        raise ArgumentError("params", f"must be MTGParameters (lbmsk.muscle.parameters.mtg_parameters(subject)), got {type(params).__name__}")
+    arrays = []
+    for name, value in (("time", time), ("q", q), ("qd", qd), ("generalized_forces", generalized_forces)):
+        try:
+            arrays.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ArgumentError(name, f"must be an array of numbers, got {type(value).__name__}") from None
+    time = arrays[0]
+    if time.ndim != 1 or time.size < 1:
+        raise ArgumentError("time", f"must be a non-empty 1-D array (s), got shape {time.shape}")
+    n = time.size
+    for name, array in zip(("q", "qd", "generalized_forces"), arrays[1:]):
+        if array.shape != (n, len(COORDINATE_NAMES)):
+            raise ArgumentError(name, f"must have shape ({n}, {len(COORDINATE_NAMES)}) (frames x model coordinates), got {array.shape}")
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            frame, column = (int(i) for i in bad[0])
+            raise ArgumentError(name, f"{array[frame, column]} for {COORDINATE_NAMES[column]} at frame {frame}: values must be finite")
+    bad = np.flatnonzero(~np.isfinite(time))
+    if bad.size:
+        raise ArgumentError("time", f"{time[bad[0]]} at frame {bad[0]}: times must be finite")
+    back = np.flatnonzero(np.diff(time) <= 0.0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise ArgumentError("time", f"{float(time[k])!r} s at frame {k} is not after {float(time[k - 1])!r} s (time must increase strictly)")
+    return tuple(arrays)
+
+
+# Weights outside this range make the QP's Hessian so ill-conditioned that the solvers report nonsense.
+MAX_WEIGHT = 1e6
+
+
+def _check_weights(weights: np.ndarray) -> None:
+    bad = np.argwhere(~(np.isfinite(weights) & (weights > 0.0) & (weights <= MAX_WEIGHT)))
+    if bad.size:
+        direction, joint = (int(i) for i in bad[0])
+        raise ArgumentError("weights", f"{weights[direction, joint]:g} for {JOINT_NAMES[joint]}:{'+-'[direction]} "
+                            f"(activation weights must be > 0 and at most {MAX_WEIGHT:g})")
+
+
+# The rate-limited batched QP (Clarabel's KKT factorisation) was measured at about 120 kB per frame.
+RATE_LIMITED_BYTES_PER_FRAME = 120_000
+
+
+def _available_memory_bytes() -> float:
+    import resource
+
+    limits = [float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))]
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        limits.append(float(soft))
+    return min(limits)
+
+
+def _check_rate_limited_memory(n_frames: int) -> None:
+    """Refuse up front a rate-limited problem that would not fit in half the available memory
+    (it would abort the process instead of raising)."""
+    need = RATE_LIMITED_BYTES_PER_FRAME * n_frames
+    available = _available_memory_bytes()
+    if need > 0.5 * available:
+        raise ResourceLimitError(f"rate-limited static optimisation of {n_frames} frames needs about {need / 1e9:.1f} GB, "
+                                 f"more than half the {available / 1e9:.1f} GB available: split the trial "
+                                 "(--time-range) or drop --rate-limits")
 
 
 OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals")
@@ -243,8 +333,8 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     from lbmsk.dynamics.inverse import kinematics, window_mask
     from lbmsk.io.storage import Storage, read_storage
 
-    q, qd, _ = kinematics(motion, lowpass_hz)
-    t = motion.time
+    kin = kinematics(motion, lowpass_hz)
+    t, q, qd = kin.time, kin.q, kin.qd
     if time_range:
         keep = window_mask(t, tuple(time_range))
         t, q, qd = t[keep], q[keep], qd[keep]
