@@ -23,7 +23,7 @@ Baselines, in the same run so that the ratios do not depend on the machine:
   external forces costs (target <= 1.5x). ``pin.rneaInParallel`` (ModelPool, 1 and 2 threads, no
   external forces) is shown for information.
 - with ``--opensim``: OpenSim 4.6's InverseDynamicsTool on a trial of the same length for the
-  Gait2354 model in ``/work/shared/data/opensim_gait2354_walk1`` (23 DoF, with torso; lbmsk's
+  Gait2354 model in ``../shared/data/opensim_gait2354_walk1`` (23 DoF, with torso; lbmsk's
   model has 20 DoF and no torso, so the two do not compute the same thing; the comparison is of
   pipeline cost per trial). OpenSim runs in a subprocess under ``--opensim-python`` (default: this
   interpreter if it can import opensim), so lbmsk's environment does not need it. Model loading
@@ -78,7 +78,7 @@ LOWPASS_HZ = 6.0
 GRAVITY = 9.80665
 TARGET_RNEA_OVER_BARE = 1.5
 TARGET_SPEEDUP_OVER_OPENSIM = 50.0
-GAIT2354_DIR = Path("/work/shared/data/opensim_gait2354_walk1")
+GAIT2354_DIR = Path(os.environ.get("LBMSK_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "opensim_gait2354_walk1"
 GAIT2354_MODEL = GAIT2354_DIR / "subject01_simbody.osim"
 GAIT2354_IK = GAIT2354_DIR / "subject01_walk1_ik.mot"
 GAIT2354_MASS_KG = 72.6

@@ -20,7 +20,7 @@ Timed (best of ``--repeats``, time.perf_counter, one process, on one core):
 
 The real-time factor is simulated time / wall time. Nothing is asserted about timings.
 
-    /work/venv/bin/python benchmarks/bench_simulation.py [--seconds 1] [--repeats 5] [--json out.json]
+    python benchmarks/bench_simulation.py [--seconds 1] [--repeats 5] [--json out.json]
 """
 
 from __future__ import annotations

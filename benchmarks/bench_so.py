@@ -9,7 +9,7 @@ Two sets of frames, each a :class:`lbmsk.optimisation.Problem` of ``--frames`` f
   ``theta_max``), velocities uniform in +-3 rad/s, capacities from :func:`lbmsk.muscle.torques.capacities`,
   and target torques on a random side of every DoF: 90 % at 0-100 % of that side's capacity, 10 %
   at 100-150 % (beyond capacity: a reserve). Frames have no time order.
-- ``gait``: the real walking trial of ``/work/shared/data/opensim_gait2392_so`` (Gait2392
+- ``gait``: the real walking trial of ``../shared/data/opensim_gait2392_so`` (Gait2392
   tutorial, 1500 frames at 1 kHz) through :func:`lbmsk.dynamics.inverse.inverse_dynamics`
   (``profile="opensim"``, 6 Hz), its 1500 frames tiled up to ``--frames`` (there are seams where
   a copy starts again). Skipped with a message when that folder is absent; the data are read in
@@ -85,7 +85,7 @@ SCALING_FRAMES = (1000, 2500, 5000)  # qp-batched on the first frames only, for 
 LOWPASS_HZ = 6.0
 SYNTHETIC_OMEGA_MAX = 3.0  # rad/s, "moderate" joint velocities
 SYNTHETIC_BEYOND_SHARE = 0.1  # share of (frame, DoF) targets beyond capacity
-GAIT_DIR = Path("/work/shared/data/opensim_gait2392_so")
+GAIT_DIR = Path(os.environ.get("LBMSK_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "opensim_gait2392_so"
 GAIT_KINEMATICS = "subject01_walk1_Kinematics.sto"
 GAIT_LOADS = "foot_floor_loads.xml"
 GAIT_GRF = "subject01_walk1_grf.mot"
