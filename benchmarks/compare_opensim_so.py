@@ -127,7 +127,7 @@ def print_residual_table(title: str, columns: dict[str, dict], correlations: dic
             s = stats.get(comp)
             row += " | " + (f"RMS {s['rms']:7.1f} max {s['max']:7.1f}" if s else f"{'-':>22s}")
         if correlations:
-            row += "".join(f" | {c.get(comp, math.nan):+.2f}" for c in correlations.values())
+            row += "".join(f" | {c[comp]:+.2f}" if comp in c else " | -" for c in correlations.values())
         print(row)
 
 
