@@ -193,5 +193,5 @@ def test_mtg_component_derivatives_values(male):
     np.testing.assert_allclose(slope_neg[0], params.slope_s[0] * conc, rtol=1e-6)
     _, _, dp_dw = passive_torque_derivative(params, theta, np.zeros((1, 14)))
     np.testing.assert_array_equal(dp_dw[0], -params.damping)
-    with pytest.raises(ValueError, match="theta must have shape"):
+    with pytest.raises(ValueError, match="theta: must have shape"):
         torque_angle_derivative(params, np.zeros(3))

@@ -34,7 +34,8 @@ import pinocchio as pin
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
 from lbmsk.muscle import equations as E
-from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
+from lbmsk.muscle.parameters import MTGParameters
+from lbmsk.muscle.torques import joint_array, per_mtg
 
 class RNEADerivatives(NamedTuple):
     """Partial derivatives of inverse dynamics τ(q, q̇, q̈), each (20, 20), lbmsk coordinate order."""
@@ -196,35 +197,24 @@ class MTGDerivatives(NamedTuple):
     dpassive_domega: np.ndarray  # N·m·s/rad (= -c)
 
 
-def _joint(x: Any, name: str) -> np.ndarray:
-    array = np.asarray(x, dtype=float)
-    if array.ndim == 0 or array.shape[-1] != N_JOINTS:
-        raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {array.shape}")
-    return array
-
-
-def _per_mtg(p: np.ndarray, ndim: int) -> np.ndarray:
-    return p.reshape((2,) + (1,) * (ndim - 1) + (N_JOINTS,))
-
-
 def torque_angle_derivative(params: MTGParameters, theta: Any) -> tuple[np.ndarray, np.ndarray]:
     """(τθ±, ∂τθ±/∂θ) of Eq. 7, each (2, ..., 14)."""
-    theta = _joint(theta, "theta")
-    p = [_per_mtg(c, theta.ndim) for c in params.coefficients.angle]
+    theta = joint_array(theta, "theta")
+    p = [per_mtg(c, theta.ndim) for c in params.coefficients.angle]
     return E.torque_angle(theta, *p), E.torque_angle_derivative(theta, *p)
 
 
 def torque_velocity_derivative(params: MTGParameters, omega: Any) -> tuple[np.ndarray, np.ndarray]:
     """(τω±, ∂τω±/∂ω) of Eq. 8 (intended form, branch-free evaluation), each (2, ..., 14)."""
-    omega = _joint(omega, "omega")
-    c = [_per_mtg(v, omega.ndim) for v in params.coefficients.velocity]
+    omega = joint_array(omega, "omega")
+    c = [per_mtg(v, omega.ndim) for v in params.coefficients.velocity]
     return E.torque_velocity(omega, *c), E.torque_velocity_derivative(omega, *c)
 
 
 def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(τp, ∂τp/∂θ, ∂τp/∂ω) of Eq. 5, each (..., 14)."""
-    theta = _joint(theta, "theta")
-    omega = _joint(omega, "omega")
+    theta = joint_array(theta, "theta")
+    omega = joint_array(omega, "omega")
     low_gain, low_offset, high_gain, high_offset, damping = params.coefficients.passive
     tau = E.passive_torque(theta, omega, low_gain, low_offset, high_gain, high_offset, damping)
     dtheta = np.broadcast_to(E.passive_torque_dtheta(theta, low_gain, low_offset, high_gain, high_offset), tau.shape)
@@ -235,12 +225,12 @@ def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> 
 def mtg_torque_derivatives(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> MTGDerivatives:
     """Eq. 12 joint torque (as :func:`lbmsk.muscle.torques.joint_torque`) and its derivatives with
     respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad), ω (rad/s) are (..., 14)."""
-    theta = _joint(theta, "theta")
-    omega = _joint(omega, "omega")
+    theta = joint_array(theta, "theta")
+    omega = joint_array(omega, "omega")
     shape = np.broadcast_shapes(theta.shape, omega.shape, np.shape(a_pos), np.shape(a_neg))
     theta, omega = np.broadcast_to(theta, shape), np.broadcast_to(omega, shape)
     a_pos, a_neg = np.broadcast_to(np.asarray(a_pos, float), shape), np.broadcast_to(np.asarray(a_neg, float), shape)
-    tau0 = _per_mtg(params.coefficients.per_mtg[0], len(shape))
+    tau0 = per_mtg(params.coefficients.per_mtg[0], len(shape))
     t_th, dt_th = torque_angle_derivative(params, theta)
     t_om, dt_om = torque_velocity_derivative(params, omega)
     passive, dp_dth, dp_dom = passive_torque_derivative(params, theta, omega)

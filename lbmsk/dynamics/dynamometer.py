@@ -47,7 +47,7 @@ import pinocchio as pin
 
 from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.model.multibody import Model
 from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, MTGParameters
 from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
@@ -164,9 +164,9 @@ class _Measurement:
 
 def _mtg_index(coordinate: str, direction: str) -> tuple[int, int, int]:
     if coordinate not in JOINT_NAMES:
-        raise LbmskError(f"'{coordinate}' is not a joint coordinate (expected one of {', '.join(JOINT_NAMES)})")
+        raise InputError(f"'{coordinate}' is not a joint coordinate (expected one of {', '.join(JOINT_NAMES)})")
     if direction not in DIRECTIONS:
-        raise LbmskError(f"direction must be '+' or '-', got '{direction}'")
+        raise InputError(f"direction must be '+' or '-', got '{direction}'")
     return BY_NAME[coordinate].index, JOINT_NAMES.index(coordinate), DIRECTIONS.index(direction)
 
 
@@ -177,12 +177,12 @@ def _hold(hold: np.ndarray | Mapping[str, float] | None) -> np.ndarray:
     if isinstance(hold, Mapping):
         for name, value in hold.items():
             if name not in BY_NAME:
-                raise LbmskError(f"hold posture: unknown coordinate '{name}'")
+                raise InputError(f"hold posture: unknown coordinate '{name}'")
             q[BY_NAME[name].index] = float(value)
         return q
     q = np.asarray(hold, dtype=float)
     if q.shape != (len(COORDINATE_NAMES),):
-        raise LbmskError(f"hold posture must have shape ({len(COORDINATE_NAMES)},), got {q.shape}")
+        raise InputError(f"hold posture must have shape ({len(COORDINATE_NAMES)},), got {q.shape}")
     return q.copy()
 
 
@@ -325,7 +325,7 @@ def resolve_coordinates(dofs: Sequence[str] | None, sides: Sequence[str] = ("r",
         elif item.upper() in DOF_CODES:
             wanted.update(name for name in JOINT_NAMES if BY_NAME[name].dof == item.upper() and BY_NAME[name].side in sides)
         else:
-            raise LbmskError(f"unknown DoF '{item}' (expected a DoF code {', '.join(DOF_CODES)} or a joint coordinate)")
+            raise InputError(f"unknown DoF '{item}' (expected a DoF code {', '.join(DOF_CODES)} or a joint coordinate)")
     return [name for name in JOINT_NAMES if name in wanted]
 
 
@@ -339,9 +339,9 @@ def run_dynamometer(model: Model, params: MTGParameters | None = None, coordinat
     coordinates = list(coordinates) if coordinates else resolve_coordinates(None)
     for test in tests:
         if test not in TESTS:
-            raise LbmskError(f"unknown dynamometer test '{test}' (expected isometric or isokinetic)")
+            raise InputError(f"unknown dynamometer test '{test}' (expected isometric or isokinetic)")
     if n_angles < 1 or n_velocities < 1:
-        raise LbmskError("a sweep needs at least one angle and one velocity")
+        raise InputError("a sweep needs at least one angle and one velocity")
     hold_q = _hold(hold)
     jobs = [(test, c, d) for test in tests for c in coordinates for d in directions]
     for _, c, d in jobs:

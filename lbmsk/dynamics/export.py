@@ -40,7 +40,7 @@ import numpy as np
 from lbmsk._version import __version__
 from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.dynamics.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
 
 C_BASENAME = "lbmsk_equations"
@@ -63,7 +63,7 @@ def find_compiler(compiler: str | None = None) -> list[str]:
         if command and shutil.which(command[0]):
             return command
     wanted = compiler or os.environ.get("CC") or "cc, gcc or clang"
-    raise LbmskError(f"no C compiler found ({wanted} not on PATH): install one (e.g. apt-get install gcc) or pass --cc")
+    raise InputError(f"no C compiler found ({wanted} not on PATH): install one (e.g. apt-get install gcc) or pass --cc")
 
 
 def compile_shared_library(sources: Sequence[str | os.PathLike[str]], output: str | os.PathLike[str], *,
@@ -80,11 +80,11 @@ def compile_shared_library(sources: Sequence[str | os.PathLike[str]], output: st
         try:
             done = subprocess.run(argv, capture_output=True, text=True, check=False)
         except OSError as exc:
-            raise LbmskError(f"cannot run the C compiler {command[0]}: {exc.strerror or exc}") from None
+            raise InputError(f"cannot run the C compiler {command[0]}: {exc.strerror or exc}") from None
         if done.returncode != 0:
             lines = [line for line in (done.stderr or done.stdout).splitlines() if line.strip()]
             first = next((line for line in lines if "error" in line), lines[0] if lines else f"exit code {done.returncode}")
-            raise LbmskError(f"{command[0]} failed to compile {', '.join(Path(s).name for s in sources)}: {first.strip()}")
+            raise InputError(f"{command[0]} failed to compile {', '.join(Path(s).name for s in sources)}: {first.strip()}")
         os.replace(target, output)
     return output
 
@@ -205,9 +205,9 @@ def export_equations(source: Any, directory: str | os.PathLike[str], *, params: 
     require_casadi()
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
-        raise LbmskError(f"{directory}: exists and is not a folder")
+        raise InputError(f"{directory}: exists and is not a folder")
     if compile and not c_code:
-        raise LbmskError("compiling needs the C code (c_code=True)")
+        raise InputError("compiling needs the C code (c_code=True)")
     model = source if isinstance(source, SymbolicModel) else symbolic_model(source, params)
     subject = getattr(model.params, "subject", None)
     with tempfile.TemporaryDirectory(prefix="lbmsk-export-") as tmp_name:
@@ -248,7 +248,7 @@ def load_functions(directory: str | os.PathLike[str]) -> dict[str, Any]:
     for spec in FUNCTION_SPECS:
         path = Path(directory) / f"{spec.name}.casadi"
         if not path.is_file():
-            raise LbmskError(f"{path}: exported function not found")
+            raise InputError(f"{path}: exported function not found")
         out[spec.name] = cs.Function.load(str(path))
     return out
 
@@ -272,7 +272,7 @@ class CompiledFunction:
         try:
             self._eval = getattr(library, name)
         except AttributeError:
-            raise LbmskError(f"the library has no function '{name}'") from None
+            raise InputError(f"the library has no function '{name}'") from None
         for suffix, restype, argtypes in (("_n_in", _CASADI_INT, []), ("_n_out", _CASADI_INT, []),
                                           ("_sparsity_in", ctypes.POINTER(_CASADI_INT), [_CASADI_INT]),
                                           ("_sparsity_out", ctypes.POINTER(_CASADI_INT), [_CASADI_INT]),
@@ -297,7 +297,7 @@ class CompiledFunction:
         # CasADi's compact sparsity: (rows, cols, 1) when dense, else (rows, cols, colind[0] = 0, ...)
         rows, cols = sp[0], sp[1]
         if sp[2] != 1 and sp[2 + cols] != rows * cols:
-            raise LbmskError(f"{self.name}: {kind} {i} is sparse; only dense inputs and outputs are supported")
+            raise InputError(f"{self.name}: {kind} {i} is sparse; only dense inputs and outputs are supported")
         return rows, cols
 
     def bind(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]) -> None:
@@ -305,10 +305,10 @@ class CompiledFunction:
         M is symmetric) for :meth:`evaluate`; keep the arrays alive and do not reallocate them."""
         for arrays, shapes, kind in ((inputs, self.input_shapes, "input"), (outputs, self.output_shapes, "output")):
             if len(arrays) != len(shapes):
-                raise ValueError(f"{self.name} has {len(shapes)} {kind}s, got {len(arrays)}")
+                raise InputError(f"{self.name} has {len(shapes)} {kind}s, got {len(arrays)}")
             for k, (x, (rows, cols)) in enumerate(zip(arrays, shapes)):
                 if x.dtype != np.float64 or not x.flags.c_contiguous or x.size != rows * cols:
-                    raise ValueError(f"{self.name}: {kind} {k} must be a contiguous float64 array of {rows * cols} entries")
+                    raise InputError(f"{self.name}: {kind} {k} must be a contiguous float64 array of {rows * cols} entries")
         self._bound = (list(inputs), list(outputs))  # keeps them alive
         for k, x in enumerate(inputs):
             self._arg[k] = x.ctypes.data_as(_REAL_P)
@@ -318,7 +318,7 @@ class CompiledFunction:
     def evaluate(self) -> None:
         """Evaluate on the arrays of the last :meth:`bind` (no allocation, no conversion)."""
         if self._eval(self._arg, self._res, self._iw, self._w_p, 0) != 0:
-            raise LbmskError(f"{self.name}: evaluation failed")
+            raise InputError(f"{self.name}: evaluation failed")
 
     def call_into(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]) -> None:
         """:meth:`bind` then :meth:`evaluate`."""
@@ -327,12 +327,12 @@ class CompiledFunction:
 
     def __call__(self, *inputs: Any) -> Any:
         if len(inputs) != len(self.input_shapes):
-            raise ValueError(f"{self.name} takes {len(self.input_shapes)} inputs, got {len(inputs)}")
+            raise InputError(f"{self.name} takes {len(self.input_shapes)} inputs, got {len(inputs)}")
         xs = []
         for k, (x, (rows, cols)) in enumerate(zip(inputs, self.input_shapes)):
             array = np.asarray(x, dtype=float)
             if array.size != rows * cols:
-                raise ValueError(f"{self.name}: input {k} must have {rows * cols} entries, got shape {array.shape}")
+                raise InputError(f"{self.name}: input {k} must have {rows * cols} entries, got shape {array.shape}")
             xs.append(np.ascontiguousarray(array.reshape((rows, cols), order="F").ravel(order="F")))
         ys = [np.empty(rows * cols) for rows, cols in self.output_shapes]
         self.call_into(xs, ys)
@@ -354,7 +354,7 @@ class CompiledEquations:
         try:
             self.library = ctypes.CDLL(str(path.resolve()))
         except OSError as exc:
-            raise LbmskError(f"{path}: cannot load the library ({exc})") from None
+            raise InputError(f"{path}: cannot load the library ({exc})") from None
         self.path = path
         self.functions = {spec.name: CompiledFunction(self.library, spec.name) for spec in FUNCTION_SPECS}
         for name, function in self.functions.items():

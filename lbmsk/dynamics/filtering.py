@@ -110,8 +110,6 @@ def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.n
     from scipy import interpolate  # here, not at module level: `import lbmsk` stays light
 
     values = np.asarray(values, dtype=float)
-    from scipy import interpolate  # 0.5 s to import: only when needed
-
     if time.size < 4:
         return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
             (new_time.size,) + values.shape[1:])
@@ -132,8 +130,6 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     if values.shape[0] < MIN_FILTER_SAMPLES:
         raise FilterError(f"{values.shape[0]} samples are too few to low-pass filter (at least {MIN_FILTER_SAMPLES}; "
                           "or turn the filter off with 0)")
-    from scipy import signal  # 0.9 s to import: only when needed
-
     sos = signal.butter(order, cutoff_hz / nyquist, btype="low", output="sos")
     n = values.shape[0]
     # Six cutoff periods of padding let the filter's transient die out before the record starts;
@@ -172,7 +168,5 @@ def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) ->
     degree = min(degree, time.size - 1)
     if degree < 2:
         raise FilterError("at least three frames are needed for accelerations")
-    from scipy import interpolate
-
     spline = interpolate.make_interp_spline(time, values, k=degree, axis=0)
     return values.copy(), spline.derivative(1)(time), spline.derivative(2)(time)

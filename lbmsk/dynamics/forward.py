@@ -70,7 +70,7 @@ from lbmsk.dynamics.mtg_kernels import MTGEvaluator, numba_available, simulation
 from lbmsk.dynamics.prescribed_loads import as_loads
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, as_signal, check_level, input_width
 from lbmsk.dynamics.simulation_io import SimulationResult, activation_columns
-from lbmsk.errors import LbmskError, SimulationError
+from lbmsk.errors import InputError, SimulationError
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES, PELVIS_NAMES
 from lbmsk.model.multibody import Model
 from lbmsk.muscle.parameters import MTGParameters, mtg_parameters
@@ -105,12 +105,12 @@ class ForwardDynamics:
         self.extra_torque = extra_torque
         unknown = [name for name in locked if name not in BY_NAME]
         if unknown:
-            raise LbmskError(f"cannot lock unknown coordinate(s) {', '.join(unknown)}")
+            raise InputError(f"cannot lock unknown coordinate(s) {', '.join(unknown)}")
         lock = {BY_NAME[name].index for name in locked}
         self.free = np.array([i for i in range(_NQ) if i not in lock], dtype=int)
         self.locked = tuple(COORDINATE_NAMES[i] for i in sorted(lock))
         if self.free.size == 0:
-            raise LbmskError("every coordinate is locked: nothing to simulate")
+            raise InputError("every coordinate is locked: nothing to simulate")
         self.n_free = int(self.free.size)
         self.has_activation_state = self.level == "excitation"
         self.n_states = 2 * self.n_free + (N_MTG if self.has_activation_state else 0)
@@ -135,7 +135,7 @@ class ForwardDynamics:
             body_joint = model.body_joint
             unknown = [b for b in self.loads.bodies if b not in body_joint]
             if unknown:
-                raise LbmskError(f"external loads on unknown bodies: {', '.join(unknown)} (model bodies: {', '.join(body_joint)})")
+                raise InputError(f"external loads on unknown bodies: {', '.join(unknown)} (model bodies: {', '.join(body_joint)})")
             self._fext = pin.StdVec_Force()
             for _ in range(pm.njoints):
                 self._fext.append(pin.Force.Zero())
@@ -368,28 +368,28 @@ def simulate(model: Model, level: str, inputs: Any, t_end: float, *, params: MTG
     t0 = float(span[0] if (t0 is None and span is not None) else (0.0 if t0 is None else t0))
     t_end = float(t_end)
     if not (math.isfinite(t_end) and t_end > t0):
-        raise LbmskError(f"t_end ({t_end:g} s) must be after the start time ({t0:g} s)")
+        raise InputError(f"t_end ({t_end:g} s) must be after the start time ({t0:g} s)")
     tol = 1e-9 * max(1.0, abs(t_end))
     for what, cover in (("inputs", span), ("external loads", system.loads.span if system.loads else None)):
         if cover is not None and (t0 < cover[0] - tol or t_end > cover[1] + tol):
-            raise LbmskError(f"the {what} cover {cover[0]:g} to {cover[1]:g} s, the simulation {t0:g} to {t_end:g} s")
+            raise InputError(f"the {what} cover {cover[0]:g} to {cover[1]:g} s, the simulation {t0:g} to {t_end:g} s")
     q0 = np.zeros(_NQ) if q0 is None else np.asarray(q0, dtype=float)
     qd0 = np.zeros(_NQ) if qd0 is None else np.asarray(qd0, dtype=float)
     if q0.shape != (_NQ,) or qd0.shape != (_NQ,):
-        raise LbmskError(f"q0 and qd0 must have shape ({_NQ},), got {q0.shape} and {qd0.shape}")
+        raise InputError(f"q0 and qd0 must have shape ({_NQ},), got {q0.shape} and {qd0.shape}")
     if not (np.isfinite(q0).all() and np.isfinite(qd0).all()):
-        raise LbmskError("the initial state must be finite")
+        raise InputError("the initial state must be finite")
     moving = [name for name in system.locked if qd0[BY_NAME[name].index] != 0.0]
     if moving:
-        raise LbmskError(f"locked coordinate(s) {', '.join(moving)} must start at rest (qd0 = 0)")
+        raise InputError(f"locked coordinate(s) {', '.join(moving)} must start at rest (qd0 = 0)")
     if a0 is not None:
         a0 = np.asarray(a0, dtype=float).reshape(2, N_JOINTS)
         if not np.isfinite(a0).all():
-            raise LbmskError("the initial activations must be finite")
+            raise InputError("the initial activations must be finite")
     _check_unit_interval(system)
     probe = system.signal(t0, q0, qd0)
     if probe.size != input_width(system.level) or not np.isfinite(probe).all():
-        raise LbmskError(f"{system.level} inputs at t = {t0:g} s: expected {input_width(system.level)} finite values, got {probe.size}"
+        raise InputError(f"{system.level} inputs at t = {t0:g} s: expected {input_width(system.level)} finite values, got {probe.size}"
                          + ("" if probe.size != input_width(system.level) else " with non-finite entries"))
     system.hold(q0)
     x0 = system.pack(q0, qd0, a0)
@@ -411,7 +411,7 @@ def _check_unit_interval(system: ForwardDynamics) -> None:
         values = system.signal.values
         if values.min() < 0.0 or values.max() > 1.0:
             row, col = np.unravel_index(np.argmax(np.maximum(values - 1.0, -values)), values.shape)
-            raise LbmskError(f"{system.level} {activation_columns()[_file_index(col)]} = {values[row, col]:g} at "
+            raise InputError(f"{system.level} {activation_columns()[_file_index(col)]} = {values[row, col]:g} at "
                              f"t = {system.signal.time[row]:g} s is outside [0, 1]")
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from lbmsk.conventions import INTEGRATION_METHODS
 from lbmsk.dynamics.mtg_kernels import numba_available, simulation_kernels
-from lbmsk.errors import LbmskError, SimulationError
+from lbmsk.errors import InputError, SimulationError
 from lbmsk.model.coordinates import N_COORDINATES
 
 if TYPE_CHECKING:
@@ -35,13 +35,13 @@ class Integrator:
 
     def __post_init__(self) -> None:
         if self.method not in INTEGRATION_METHODS:
-            raise LbmskError(f"unknown integration method '{self.method}' (expected one of {', '.join(INTEGRATION_METHODS)})")
+            raise InputError(f"unknown integration method '{self.method}' (expected one of {', '.join(INTEGRATION_METHODS)})")
         for name in ("rtol", "atol", "dt", "max_step"):
             value = getattr(self, name)
             if not (value > 0.0):
-                raise LbmskError(f"integrator {name} must be > 0, got {value}")
+                raise InputError(f"integrator {name} must be > 0, got {value}")
         if self.output_dt is not None and not (self.output_dt > 0.0 and math.isfinite(self.output_dt)):
-            raise LbmskError(f"integrator output_dt must be > 0, got {self.output_dt}")
+            raise InputError(f"integrator output_dt must be > 0, got {self.output_dt}")
 
     @property
     def sample_dt(self) -> float:

@@ -361,6 +361,24 @@ def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FI
     return Kinematics(motion.time, q, qd, qdd, tuple(motion.notes))
 
 
+# Beyond these no lab records a body: pelvis translations (m) and rotations (rad).
+MAX_TRANSLATION_M = 1e3
+MAX_ROTATION_RAD = 2.0 * np.pi
+
+
+def _check_physical_range(motion: Motion) -> None:
+    """ArgumentError naming coordinate and frame for a value no body reaches (the arithmetic of
+    inverse dynamics would overflow to NaN on it)."""
+    for i, name in enumerate(motion.coordinate_names):
+        limit = MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
+        beyond = np.flatnonzero(np.abs(motion.q[:, i]) > limit)
+        if beyond.size:
+            k = int(beyond[0])
+            unit = "m" if limit == MAX_TRANSLATION_M else "rad"
+            raise ArgumentError("motion q", f"{name} = {motion.q[k, i]:.6g} {unit} at frame {k} (t = {motion.time[k]:g} s) "
+                                f"is beyond any body's range (|value| > {limit:g} {unit})")
+
+
 def _lowpass_argument(lowpass_hz, argument: str = "lowpass") -> float | None:
     if lowpass_hz is None:
         return None
@@ -399,6 +417,7 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
         raise ArgumentError("motion", f"must be a Motion, a Storage or a path, got {type(motion).__name__}")
     elif mapping_options:
         raise ArgumentError("mapping options", f"{sorted(mapping_options)} apply to motion files, not to a Motion")
+    _check_physical_range(motion)
     kin = kinematics(motion, lowpass, filter_order)
     time, q, qd, qdd = kin.time, kin.q, kin.qd, kin.qdd
     if time_range is not None:

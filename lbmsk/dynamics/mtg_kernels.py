@@ -18,7 +18,7 @@ import types
 import numpy as np
 
 from lbmsk.conventions import KERNELS
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.muscle import equations as E
 from lbmsk.muscle.compiled import kernels as mtg_kernels
 from lbmsk.muscle.compiled import numba_available
@@ -120,9 +120,9 @@ class MTGEvaluator:
 
     def __init__(self, params: MTGParameters, kernel: str):
         if kernel not in KERNELS:
-            raise LbmskError(f"unknown kernel '{kernel}' (expected one of {', '.join(KERNELS)})")
+            raise InputError(f"unknown kernel '{kernel}' (expected one of {', '.join(KERNELS)})")
         if kernel == "numba" and not numba_available():
-            raise LbmskError("kernel 'numba' asked for but numba is not installed (pip install numba)")
+            raise InputError("kernel 'numba' asked for but numba is not installed (pip install numba)")
         self.params = params
         self.kernel = "numba" if kernel == "numba" or (kernel == "auto" and numba_available()) else "numpy"
         self.t_act, self.t_deact = float(params.t_act), float(params.t_deact)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from lbmsk.dynamics.signals import Signal
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 
 
 class PrescribedLoads:
@@ -26,7 +26,7 @@ class PrescribedLoads:
         for w in wrenches:
             data = np.hstack([np.asarray(w.force, float), np.asarray(w.moment, float)])
             if data.shape != (self.time.size, 6):
-                raise LbmskError(f"external wrench on {w.body}: force and moment must be ({self.time.size}, 3) each")
+                raise InputError(f"external wrench on {w.body}: force and moment must be ({self.time.size}, 3) each")
             per_body[w.body] = per_body.get(w.body, 0.0) + data
         self.bodies = tuple(per_body)
         # One Signal of 6 values per body: the wrench about the ground origin (f, n0).
@@ -41,7 +41,7 @@ class PrescribedLoads:
 
         forces = list(forces)
         if not forces:
-            raise LbmskError("no external forces given")
+            raise InputError("no external forces given")
         base = np.asarray(forces[0].time if time is None else time, dtype=float)
         return cls(base, wrenches_from_external_forces(forces, base, lowpass_hz))
 

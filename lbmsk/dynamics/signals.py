@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from lbmsk.conventions import MODEL_LEVELS
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.model.coordinates import JOINT_NAMES, N_COORDINATES
 
 N_JOINTS = len(JOINT_NAMES)  # 14
@@ -31,7 +31,7 @@ _JOINTS = slice(6, _NQ)
 def check_level(level: str) -> str:
     """``level`` if it is one of :data:`lbmsk.conventions.MODEL_LEVELS`, else an LbmskError."""
     if level not in MODEL_LEVELS:
-        raise LbmskError(f"unknown model level '{level}' (expected one of {', '.join(MODEL_LEVELS)})")
+        raise InputError(f"unknown model level '{level}' (expected one of {', '.join(MODEL_LEVELS)})")
     return level
 
 
@@ -63,13 +63,13 @@ class Signal:
         t = np.asarray(time, dtype=float)
         v = np.asarray(values, dtype=float)
         if t.ndim != 1 or t.size < 1:
-            raise LbmskError(f"input time must be a non-empty 1-D array, got shape {t.shape}")
+            raise InputError(f"input time must be a non-empty 1-D array, got shape {t.shape}")
         if v.ndim != 2 or v.shape[0] != t.size:
-            raise LbmskError(f"input values must have shape ({t.size}, k), got {v.shape}")
+            raise InputError(f"input values must have shape ({t.size}, k), got {v.shape}")
         if not (np.isfinite(t).all() and np.isfinite(v).all()):
-            raise LbmskError("input samples must be finite")
+            raise InputError("input samples must be finite")
         if t.size > 1 and np.any(np.diff(t) <= 0.0):
-            raise LbmskError("input time must increase strictly")
+            raise InputError("input time must increase strictly")
         self.func = None
         self.time = t
         self.values = np.ascontiguousarray(v)
@@ -149,21 +149,21 @@ def as_signal(level: str, inputs: Any) -> Signal:
         try:
             time, values = inputs
         except (TypeError, ValueError):
-            raise LbmskError("inputs must be (time, values), a Signal or a callable") from None
+            raise InputError("inputs must be (time, values), a Signal or a callable") from None
         time = np.asarray(time, dtype=float)
         values = np.asarray(values, dtype=float)
         if level in ("activation", "excitation"):
             if values.shape != (2, time.size, N_JOINTS):
-                raise LbmskError(f"{level} inputs must have shape (2, {time.size}, {N_JOINTS}) (the MTG layout), got {values.shape}")
+                raise InputError(f"{level} inputs must have shape (2, {time.size}, {N_JOINTS}) (the MTG layout), got {values.shape}")
             values = values.transpose(1, 0, 2).reshape(time.size, N_MTG)
         elif values.shape == (time.size, N_JOINTS):
             values = np.hstack([np.zeros((time.size, 6)), values])
         elif values.shape != (time.size, _NQ):
-            raise LbmskError(f"{level} inputs must have shape ({time.size}, {_NQ}) or ({time.size}, {N_JOINTS}), got {values.shape}")
+            raise InputError(f"{level} inputs must have shape ({time.size}, {_NQ}) or ({time.size}, {N_JOINTS}), got {values.shape}")
         signal = Signal(time, values)
     if signal.func is None:
         if signal.width != width:
-            raise LbmskError(f"{level} inputs have {signal.width} columns, expected {width}")
+            raise InputError(f"{level} inputs have {signal.width} columns, expected {width}")
         return signal
     if level in ("torque", "active"):
         inner = signal

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.model.skeleton import GROUND, Skeleton
 
 INSTALL_HINT = "CasADi is not installed: install lbmsk[symbolic] (pip install 'lbmsk[symbolic]', which brings PyPI casadi)"
@@ -53,7 +53,7 @@ def require_casadi():
     try:
         import casadi
     except ImportError:
-        raise LbmskError(INSTALL_HINT) from None
+        raise InputError(INSTALL_HINT) from None
     return casadi
 
 
@@ -234,16 +234,16 @@ def _tree(skeleton: Skeleton) -> list[int]:
     parents = []
     names = tuple(j.coordinate.name for j in skeleton.joints)
     if names != COORDINATE_NAMES:
-        raise ValueError("the skeleton's joints must be the lbmsk coordinates in coordinate order")
+        raise InputError("the skeleton's joints must be the lbmsk coordinates in coordinate order")
     for i, joint in enumerate(skeleton.joints):
         if joint.parent == GROUND:
             parents.append(-1)
         elif joint.parent in joint_of_link:
             parents.append(joint_of_link[joint.parent])
         else:
-            raise ValueError(f"joint {joint.coordinate.name}: parent link '{joint.parent}' is not moved by an earlier joint")
+            raise InputError(f"joint {joint.coordinate.name}: parent link '{joint.parent}' is not moved by an earlier joint")
         if joint.child in joint_of_link:
-            raise ValueError(f"link '{joint.child}' is the child of two joints")
+            raise InputError(f"link '{joint.child}' is the child of two joints")
         joint_of_link[joint.child] = i
     return parents
 
@@ -291,11 +291,11 @@ def _elements(x: Any, n: int, name: str) -> list[Any]:
     cs = require_casadi()
     if isinstance(x, (cs.SX, cs.MX, cs.DM)):
         if x.numel() != n:
-            raise ValueError(f"{name} must have {n} entries, got shape {x.shape}")
+            raise InputError(f"{name} must have {n} entries, got shape {x.shape}")
         return [x[k] for k in range(n)]
     items = list(x)
     if len(items) != n:
-        raise ValueError(f"{name} must have {n} entries, got {len(items)}")
+        raise InputError(f"{name} must have {n} entries, got {len(items)}")
     return [float(v) if isinstance(v, (int, float, np.floating, np.integer)) else v for v in items]
 
 
@@ -488,7 +488,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
         raise TypeError(f"expected a Subject, Model or Skeleton, got {type(source).__name__}")
     if params is None:
         if subject is None:
-            raise ValueError("MTG parameters are needed with a bare Skeleton")
+            raise InputError("MTG parameters are needed with a bare Skeleton")
         from lbmsk.muscle.parameters import mtg_parameters
 
         params = mtg_parameters(subject)

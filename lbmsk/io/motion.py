@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
-from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
+from lbmsk.errors import ArgumentError, CoordinateMappingError, MotionFileError, PlausibilityWarning
 from lbmsk.model.multibody import Model
 
 PROFILES = ("none", "opensim")
@@ -89,7 +89,7 @@ def hip_offset_from_osim(path: str | Path) -> np.ndarray:
     try:
         root = ET.parse(path).getroot()
     except FileNotFoundError:
-        raise MotionFileError(path, f"source model not found") from None
+        raise MotionFileError(path, "source model not found") from None
     except ET.ParseError as exc:
         raise MotionFileError(path, f"not a readable OpenSim model ({exc})") from None
     for joint in root.iter():
@@ -102,7 +102,7 @@ def hip_offset_from_osim(path: str | Path) -> np.ndarray:
         location = joint.findtext("location_in_parent")
         if location is not None:
             return _vector(location, path, "hip_r location_in_parent")
-    raise MotionFileError(path, f"no hip_r joint with a pelvis offset found")
+    raise MotionFileError(path, "no hip_r joint with a pelvis offset found")
 
 
 def _vector(text: str | None, path: Path, what: str) -> np.ndarray:

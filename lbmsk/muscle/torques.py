@@ -19,29 +19,33 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from lbmsk.conventions import KERNELS
-from lbmsk.errors import LbmskError
+from lbmsk.errors import ArgumentError
 from lbmsk.muscle import equations as E
 from lbmsk.muscle.compiled import kernels, numba_available
 from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
 
 
-def _joint_array(x: Any, name: str) -> np.ndarray:
-    array = np.asarray(x, dtype=float)
+def joint_array(x: Any, name: str) -> np.ndarray:
+    """``x`` as a float array of joint quantities (..., 14), or an ArgumentError naming ``name``."""
+    try:
+        array = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError(name, f"must be an array of numbers, got {type(x).__name__}") from None
     if array.ndim == 0 or array.shape[-1] != N_JOINTS:
-        raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {array.shape}")
+        raise ArgumentError(name, f"must have shape (..., {N_JOINTS}), got {array.shape}")
     return array
 
 
-def _per_mtg(p: np.ndarray, ndim: int) -> np.ndarray:
+def per_mtg(p: np.ndarray, ndim: int) -> np.ndarray:
     """A (2, 14) constant reshaped to (2, 1, ..., 1, 14) to broadcast against (..., 14) frames."""
     return p.reshape((2,) + (1,) * (ndim - 1) + (N_JOINTS,))
 
 
 def _compiled(kernel: str) -> bool:
     if kernel not in KERNELS:
-        raise LbmskError(f"unknown kernel '{kernel}' (expected one of {', '.join(KERNELS)})")
+        raise ArgumentError("kernel", f"unknown kernel '{kernel}' (expected one of {', '.join(KERNELS)})")
     if kernel == "numba" and not numba_available():
-        raise LbmskError("kernel 'numba' asked for but numba is not installed (pip install numba)")
+        raise ArgumentError("kernel", "'numba' asked for but numba is not installed (pip install numba)")
     # "auto" compiles only where numba is loaded already (forward simulation): importing it costs
     # about 1 s, more than the numpy path needs for a million frames of static optimisation.
     return kernel == "numba" or (kernel == "auto" and "numba" in sys.modules and numba_available())
@@ -49,29 +53,29 @@ def _compiled(kernel: str) -> bool:
 
 def torque_angle(params: MTGParameters, theta: Any) -> np.ndarray:
     """τθ± of Eq. 7, max(0, p1 + p2 θ + p3 θ²), dimensionless; θ (..., 14) rad -> (2, ..., 14)."""
-    theta = _joint_array(theta, "theta")
-    return E.torque_angle(theta, *(_per_mtg(p, theta.ndim) for p in params.coefficients.angle))
+    theta = joint_array(theta, "theta")
+    return E.torque_angle(theta, *(per_mtg(p, theta.ndim) for p in params.coefficients.angle))
 
 
 def torque_velocity(params: MTGParameters, omega: Any) -> np.ndarray:
     """τω± of Eq. 8 (intended form) in each MTG's shortening velocity v = ±ω, dimensionless;
     ω (..., 14) rad/s -> (2, ..., 14). 1 at ω = 0, 0 for v >= |ωmax|, -> R for fast eccentric v."""
-    omega = _joint_array(omega, "omega")
-    return E.torque_velocity(omega, *(_per_mtg(p, omega.ndim) for p in params.coefficients.velocity))
+    omega = joint_array(omega, "omega")
+    return E.torque_velocity(omega, *(per_mtg(p, omega.ndim) for p in params.coefficients.velocity))
 
 
 def passive_torque(params: MTGParameters, theta: Any, omega: Any) -> np.ndarray:
     """τp of Eq. 5 in N·m: k1 exp(-k2 (θ - θmax-)) - k3 exp(k4 (θ - θmax+)) - c ω; (..., 14) -> (..., 14)."""
-    theta = _joint_array(theta, "theta")
-    omega = _joint_array(omega, "omega")
+    theta = joint_array(theta, "theta")
+    omega = joint_array(omega, "omega")
     return E.passive_torque(theta, omega, *params.coefficients.passive)
 
 
 def capacities(params: MTGParameters, theta: Any, omega: Any, kernel: str = "auto") -> np.ndarray:
     """C± = τω±(ω) τθ±(θ) τ0± in N·m at full activation, (2, ..., 14): C+ >= 0, C- <= 0.
     The joint torque for activations a± in [0, 1] is a+ C+ + a- C- + τp (static optimisation)."""
-    theta = _joint_array(theta, "theta")
-    omega = _joint_array(omega, "omega")
+    theta = joint_array(theta, "theta")
+    omega = joint_array(omega, "omega")
     shape = np.broadcast_shapes(theta.shape, omega.shape)
     theta, omega = np.broadcast_to(theta, shape), np.broadcast_to(omega, shape)
     return mtg_terms(params, theta, omega, kernel=kernel).capacity
@@ -116,8 +120,8 @@ def mtg_terms(params: MTGParameters, theta: Any, omega: Any, activations: Any = 
     torques a± C± and the joint torques, in one pass. θ (rad) and ω (rad/s) have the same shape
     (..., 14). With ``out`` (an :class:`MTGBuffers` of that frame shape) nothing is allocated and
     the results are views of the buffers. ``kernel`` as :data:`lbmsk.conventions.KERNELS`."""
-    theta = _joint_array(theta, "theta")
-    omega = _joint_array(omega, "omega")
+    theta = joint_array(theta, "theta")
+    omega = joint_array(omega, "omega")
     if theta.shape != omega.shape:
         raise ValueError(f"theta and omega must have the same shape, got {theta.shape} and {omega.shape}")
     frames = theta.shape[:-1]
@@ -132,16 +136,16 @@ def mtg_terms(params: MTGParameters, theta: Any, omega: Any, activations: Any = 
     if _compiled(kernel):
         n = int(np.prod(frames, dtype=int))
         flat = (lambda x: np.ascontiguousarray(x).reshape(n, N_JOINTS))
-        per_mtg = (lambda x: x.reshape(2, n, N_JOINTS))
+        frames_by_mtg = (lambda x: x.reshape(2, n, N_JOINTS))
         kernels().terms_frames(flat(theta), flat(omega),
                                _NO_ACTIVATIONS if act is None else np.ascontiguousarray(act).reshape(2, n, N_JOINTS),
-                               c.per_mtg, c.per_joint, per_mtg(out.tau_theta), per_mtg(out.tau_omega),
-                               per_mtg(out.capacity), per_mtg(out.mtg_torque), flat(out.passive), flat(out.joint_torque))
+                               c.per_mtg, c.per_joint, frames_by_mtg(out.tau_theta), frames_by_mtg(out.tau_omega),
+                               frames_by_mtg(out.capacity), frames_by_mtg(out.mtg_torque), flat(out.passive), flat(out.joint_torque))
     else:
         ndim = theta.ndim
-        out.tau_theta[...] = E.torque_angle(theta, *(_per_mtg(p, ndim) for p in c.angle))
-        out.tau_omega[...] = E.torque_velocity(omega, *(_per_mtg(p, ndim) for p in c.velocity))
-        out.capacity[...] = E.capacity(out.tau_theta, out.tau_omega, _per_mtg(c.per_mtg[0], ndim))
+        out.tau_theta[...] = E.torque_angle(theta, *(per_mtg(p, ndim) for p in c.angle))
+        out.tau_omega[...] = E.torque_velocity(omega, *(per_mtg(p, ndim) for p in c.velocity))
+        out.capacity[...] = E.capacity(out.tau_theta, out.tau_omega, per_mtg(c.per_mtg[0], ndim))
         out.passive[...] = E.passive_torque(theta, omega, *c.passive)
         if act is not None:
             out.mtg_torque[...] = E.mtg_torque(act, out.capacity)

@@ -35,7 +35,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from lbmsk.errors import LbmskError, SimulationError, SolverError  # noqa: F401  (SolverError re-exported)
+from lbmsk.errors import InputError, SolverError  # noqa: F401  (SolverError re-exported)
 from lbmsk.muscle import equations as E
 
 DEFAULT_RESERVE_WEIGHT = 1e3  # relative to the DoF's peak capacity, with rate limits only
@@ -88,19 +88,19 @@ class Problem:
         capacity = np.asarray(self.capacity, dtype=float)
         target = np.asarray(self.target, dtype=float)
         if target.ndim != 2 or capacity.shape != (2,) + target.shape:
-            raise LbmskError(f"capacity {capacity.shape} and target {target.shape} must be (2, n, m) and (n, m)")
+            raise InputError(f"capacity {capacity.shape} and target {target.shape} must be (2, n, m) and (n, m)")
         weights = np.broadcast_to(np.asarray(self.weights, dtype=float), (2, target.shape[1])).copy()
         if not (np.all(np.isfinite(capacity)) and np.all(np.isfinite(target))):
-            raise LbmskError("static optimisation inputs contain NaN or inf")
+            raise InputError("static optimisation inputs contain NaN or inf")
         if np.any(capacity[0] < 0) or np.any(capacity[1] > 0):
-            raise LbmskError("capacities must be >= 0 for the + MTGs and <= 0 for the - MTGs")
+            raise InputError("capacities must be >= 0 for the + MTGs and <= 0 for the - MTGs")
         if not np.all(np.isfinite(weights)) or np.any(weights <= 0) or not (np.isfinite(self.reserve_weight) and self.reserve_weight > 0):
-            raise LbmskError("activation and reserve weights must be positive")
+            raise InputError("activation and reserve weights must be positive")
         if not np.isfinite(self.cocontraction) or np.any(np.abs(self.cocontraction) >= 2.0 * np.sqrt(weights[0] * weights[1])):
-            raise LbmskError(f"cocontraction weight {self.cocontraction:g} makes the problem non-convex "
+            raise InputError(f"cocontraction weight {self.cocontraction:g} makes the problem non-convex "
                              "(need |c| < 2 sqrt(w+ w-))")
         if self.rate_limits is not None and np.asarray(self.rate_limits.dt).shape != (max(target.shape[0] - 1, 0),):
-            raise LbmskError("rate limits need one time step per pair of consecutive frames")
+            raise InputError("rate limits need one time step per pair of consecutive frames")
         object.__setattr__(self, "capacity", capacity)
         object.__setattr__(self, "target", target)
         object.__setattr__(self, "weights", weights)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from lbmsk.errors import LbmskError
+from lbmsk.errors import InputError
 from lbmsk.optimisation.batched import solve_qp_batched
 from lbmsk.optimisation.dynamic import solve_dynamic
 from lbmsk.optimisation.exact import solve_exact
@@ -21,9 +21,9 @@ def solve(problem: Problem, solver: str = "exact", **settings) -> Solution:
     try:
         function = SOLVERS[solver]
     except KeyError:
-        raise LbmskError(f"unknown solver '{solver}' (expected one of {', '.join(SOLVERS)})") from None
+        raise InputError(f"unknown solver '{solver}' (expected one of {', '.join(SOLVERS)})") from None
     if solver == "exact":
         if settings:
-            raise LbmskError("the exact solver takes no settings")
+            raise InputError("the exact solver takes no settings")
         return function(problem)
     return function(problem, **settings)

@@ -28,7 +28,7 @@ import numpy as np
 
 from lbmsk._version import __version__
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
-from lbmsk.errors import ArgumentError, InputError, LbmskError, OutputPathError, ResourceLimitError
+from lbmsk.errors import ArgumentError, InputError, ResourceLimitError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
@@ -250,7 +250,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
     from lbmsk.io.storage import write_storage
 
     if fmt not in ("sto", "csv"):
-        raise LbmskError(f"output format must be 'sto' or 'csv', got '{fmt}'")
+        raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)
     items = dict(header or {})
     tables = {
@@ -280,7 +280,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         out.mkdir(parents=True, exist_ok=True)
         blocked = [str(out / path.name) for path in staged if (out / path.name).is_dir()]
         if blocked:  # checked before moving anything, so that the set is replaced whole or not at all
-            raise LbmskError(f"{blocked[0]}: is a folder, cannot write an output file there")
+            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
         for path in staged:
             os.replace(path, out / path.name)
     finally:
