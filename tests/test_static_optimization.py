@@ -283,7 +283,7 @@ def test_cli_so_writes_all_outputs(tmp_path, capsys):
     np.testing.assert_allclose(read_storage(out2 / "activations.csv").data, activations.data, atol=1e-9)
 
 
-@pytest.mark.parametrize("flags, needle", [(["--rate-limits"], "qp-batched"), (["--cocontraction", "-1"], "--solver qp")])
+@pytest.mark.parametrize("flags, needle", [(["--cocontraction", "-1"], "--solver qp")])
 def test_cli_so_bad_option_combinations(tmp_path, capsys, flags, needle):
     out = tmp_path / "so"
     code = main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
@@ -372,7 +372,7 @@ def test_cli_so_failure_leaves_no_partial_outputs(tmp_path, capsys):
     assert not list(tmp_path.glob(".so.*"))  # the staging folder is gone
 
 
-@pytest.mark.parametrize("flags, needle", [(["--reserve-weight", "10"], "--rate-limits"),
+@pytest.mark.parametrize("flags, needle", [(["--reserve-weight", "10"], "--solver dynamic"),
                                           (["--torques", "x.sto"], "--torques")])
 def test_cli_so_rejects_ignored_options(tmp_path, capsys, flags, needle):
     code = main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),

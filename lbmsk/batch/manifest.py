@@ -11,7 +11,7 @@ trial, header names case-insensitive, empty cells meaning "not given":
 ``subject``              a subject TOML file
 ``sex`` ``age``          subject fields (override the file's); also ``dominant``,
 ``height`` ``mass``      ``workouts`` (or ``workouts_per_week``), ``skin_temp`` (or
-                         ``skin_temperature``)
+                         ``skin_temperature``), ``upper_body`` (yes/no, as ``--upper-body``)
 ``lowpass``              Hz (default 6; 0: off); ``filter_loads``: yes (default) or no
 ``t0`` ``t1``            s, the time range kept
 ``profile``              ``none`` (default) or ``opensim``, as ``lbmsk id --profile``
@@ -48,7 +48,7 @@ _RESERVED_NAMES = {SUMMARY_NAME.lower()}
 _PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model")
 _SUBJECT_KEYS = {"sex": "sex", "age": "age", "height": "height", "mass": "mass", "dominant": "dominant",
                  "workouts": "workouts_per_week", "workouts_per_week": "workouts_per_week",
-                 "skin_temp": "skin_temperature", "skin_temperature": "skin_temperature"}
+                 "skin_temp": "skin_temperature", "skin_temperature": "skin_temperature", "upper_body": "upper_body"}
 _OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset")
 MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS)
 _CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero")}

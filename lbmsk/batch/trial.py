@@ -191,7 +191,8 @@ def _run_trial(task: TrialTask) -> TrialResult:
         from lbmsk.optimisation.static import static_optimization
 
         so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,
-                                        id_result.generalized_forces, solver=task.solver)
+                                        id_result.generalized_forces, solver=task.solver,
+                                        locked=id_result.unmeasured)  # as `lbmsk so` locks them by default
         metrics["max_reserve_Nm"] = max(so_result.summary(include_timing=False)["max_reserve_Nm"].values(), default=0.0)
 
     digest, document = fingerprinted or fingerprint(task, subject)

@@ -38,6 +38,8 @@ def add_subject_arguments(parser: argparse.ArgumentParser, required: bool = True
     group.add_argument("--dominant", choices=["right", "left", "unknown"], help="dominant side (default unknown)")
     group.add_argument("--workouts", type=float, metavar="N", help="workout sessions per week (default 0)")
     group.add_argument("--skin-temp", type=float, metavar="DEGC", help="skin temperature in degC (default: no temperature factor)")
+    group.add_argument("--upper-body", action="store_true", default=None,
+                       help="add the lumped head, arms and trunk to the pelvis, so that the model weighs --mass")
     parser.set_defaults(_subject_required=required)
 
 
@@ -46,7 +48,8 @@ def subject_from_args(args: argparse.Namespace):
     from lbmsk.model.subject import Subject
 
     flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
-             "dominant": args.dominant, "workouts_per_week": args.workouts, "skin_temperature": args.skin_temp}
+             "dominant": args.dominant, "workouts_per_week": args.workouts, "skin_temperature": args.skin_temp,
+             "upper_body": args.upper_body}
     given = {key: value for key, value in flags.items() if value is not None}
     if args.subject is not None:
         subject = Subject.from_toml(args.subject)

@@ -1,9 +1,15 @@
 """``lbmsk so``: static optimisation: inverse dynamics (or stored torques), then MTG activations
-and excitations. The set of outputs is replaced whole (files lbmsk wrote only)."""
+and excitations. The set of outputs is replaced whole (files lbmsk wrote only).
+
+``--lock COORDS`` holds joint coordinates by constraint torques instead of MTGs; by default those
+the motion does not determine are locked (``--profile opensim``: ankle_adduction_r/_l, which the
+mapping sets to 0); ``--lock none`` locks nothing. ``--rate-limits`` is deprecated: it runs
+``--solver dynamic`` (Eq. 9 exactly), which supersedes the tangent-line rate limits."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -31,15 +37,20 @@ def register(subparsers) -> None:
     add_subject_arguments(p)
     p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
     p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="default exact (closed form)")
-    p.add_argument("--rate-limits", action="store_true", help="activation-rate limits from Eq. 9 between frames (qp-batched only)")
+    p.add_argument("--rate-limits", action="store_true",
+                   help="deprecated: runs --solver dynamic (Eq. 9 exactly; it supersedes the tangent-line rate limits)")
+    p.add_argument("--lock", metavar="COORDS",
+                   help="comma-separated joint coordinates whose torque is a constraint torque, not muscle work "
+                        "(written to constraint_torques; their MTGs get no target). Default: the coordinates the motion "
+                        "does not determine (--profile opensim: ankle_adduction_r,ankle_adduction_l); 'none': lock nothing")
     p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
     p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")
-    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --rate-limits: cost of a reserve as large as the DoF's peak capacity, in fully active MTGs (default 1e3)")
+    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve as large as the DoF's peak capacity, in fully active MTGs (default 1e3)")
     p.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
     p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
-                   help="folder of the six tables and summary.json (earlier lbmsk outputs there are replaced)")
+                   help="folder of the seven tables and summary.json (earlier lbmsk outputs there are replaced)")
     p.set_defaults(func=run)
 
 
@@ -62,12 +73,13 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.multibody import build_model
     from lbmsk.optimisation.static import inputs_from_stored_torques, static_optimization, write_static_optimization
 
-    if args.rate_limits and args.solver != "qp-batched":
-        raise ArgumentError("--rate-limits", "couples frames: use --solver qp-batched")
+    if args.rate_limits:
+        print("lbmsk so: --rate-limits is deprecated and now runs --solver dynamic (Eq. 9 exactly)", file=sys.stderr)
+        args.solver, args.rate_limits = "dynamic", False
     if args.cocontraction and args.solver == "exact":
         raise ArgumentError("--cocontraction", "needs --solver qp or qp-batched")
-    if args.reserve_weight is not None and not args.rate_limits:
-        raise ArgumentError("--reserve-weight", "applies with --rate-limits only (otherwise reserves are the exact shortfall)")
+    if args.reserve_weight is not None and args.solver != "dynamic":
+        raise ArgumentError("--reserve-weight", "applies with --solver dynamic only (otherwise reserves are the exact shortfall)")
     if args.torques is not None and (args.loads is not None or args.grf is not None):
         raise ArgumentError("--torques", "already holds the joint torques: drop --loads / --grf")
     check_outputs(output_files(args.output, args.format),
@@ -82,19 +94,57 @@ def run(args: argparse.Namespace) -> int:
         motion = read_motion_from_args(args, model)
         t, q, qd, tau = inputs_from_stored_torques(motion, args.torques, args.lowpass, args.time_range, profile=args.profile)
         inputs = [*loads_provenance(args), ("torques", args.torques)]
+        unmeasured = motion.unmeasured
     else:
         id_result, inputs = run_inverse_dynamics_from_args(args, model)
         t, q, qd, tau = id_result.time, id_result.q, id_result.qd, id_result.generalized_forces
+        unmeasured = id_result.unmeasured
     id_seconds = time.perf_counter() - start
+    locked, why = _locked(args.lock, unmeasured)
     result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
-                                 rate_limits=args.rate_limits, reserve_weight=args.reserve_weight,
-                                 excitation_lowpass_hz=args.excitation_lowpass)
+                                 reserve_weight=args.reserve_weight, excitation_lowpass_hz=args.excitation_lowpass,
+                                 locked=locked)
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
+    if result.locked:
+        header["locked"] = (f"{', '.join(result.locked)} ({why}): their torque (ID minus passive) is a constraint "
+                            "torque (constraint_torques), the MTGs get no target there")
     paths = write_static_optimization(result, args.output, args.format, header)
-    summary = result.summary()
-    worst = max(summary["max_reserve_Nm"].items(), key=lambda item: item[1])
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
-          f"max reserve {worst[1]:.2f} N*m ({worst[0]}); excitations outside [0, 1] in "
-          f"{summary['percent_frames_excitation_outside_0_1']['any']:.1f} % of frames")
+          + so_report(result))
     return EXIT_OK
+
+
+def _locked(spec: str | None, unmeasured) -> tuple[list[str], str]:
+    """(coordinates to lock, why) from --lock and the coordinates the motion does not determine."""
+    from lbmsk.model.coordinates import locked_coordinates
+
+    if spec is None:
+        return list(unmeasured), "not determined by the motion: the mapping set them to 0"
+    if spec.strip().lower() == "none":
+        return [], ""
+    return locked_coordinates(spec, "--lock"), "--lock"
+
+
+def so_report(result) -> str:
+    """The reserve, lock and excitation part of the one-line message (worst cases named)."""
+    summary = result.summary(include_timing=False)
+    worst = max(summary["max_reserve_Nm"].items(), key=lambda item: item[1])
+    parts = [f"max reserve {worst[1]:.2f} N*m ({worst[0]})"]
+    if result.locked:
+        name, peak = max(summary["max_constraint_torque_Nm"].items(), key=lambda item: item[1])
+        parts.append(f"locked {', '.join(result.locked)} (max constraint torque {peak:.2f} N*m at {name})")
+    share = summary["percent_frames_excitation_outside_0_1"]["any"]
+    outside = summary["worst_excitation"]
+    if outside is None:
+        parts.append(f"excitations outside [0, 1] in {share:.1f} % of frames")
+    else:
+        per_mtg = summary["percent_frames_excitation_outside_0_1"]
+        mtgs = sorted((k for k in per_mtg if k != "any" and per_mtg[k] > 0.0), key=lambda k: -per_mtg[k])
+        listed = ", ".join(f"{k} {per_mtg[k]:.1f} %" for k in mtgs[:3]) + (f", {len(mtgs) - 3} more" if len(mtgs) > 3 else "")
+        text = (f"excitations outside [0, 1] in {share:.1f} % of frames (worst {outside['value']:.3g} at {outside['mtg']}; "
+                f"per MTG: {listed})")
+        if result.solution.solver != "dynamic":
+            text += ": no nervous system sends these; --solver dynamic gives excitations Eq. 9 can realise"
+        parts.append(text)
+    return "; ".join(parts)

@@ -80,6 +80,7 @@ class InverseDynamicsResult:
     lowpass_hz: float | None
     notes: list[str] = dataclasses.field(default_factory=list)
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+    unmeasured: tuple[str, ...] = ()  # the motion's coordinates its file did not determine (Motion.unmeasured)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -341,7 +342,7 @@ def uniform_motion(motion: Motion) -> Motion:
         return motion
     q = motion.q if base.kind == "rounded" else resample(motion.time, motion.q, base.time)
     return Motion(base.time, q, source=motion.source, notes=[*motion.notes, base.note],
-                  coordinate_names=motion.coordinate_names)
+                  coordinate_names=motion.coordinate_names, unmeasured=motion.unmeasured)
 
 
 def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FILTER_ORDER) -> Kinematics:
@@ -406,7 +407,8 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
         time, q, qd, qdd = time[keep], q[keep], qd[keep], qdd[keep]
     wrenches = _wrenches(external_loads, time, lowpass if filter_loads else None, filter_order)
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)
-    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, list(kin.notes))
+    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, list(kin.notes),
+                                 unmeasured=tuple(motion.unmeasured))
 
 
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:

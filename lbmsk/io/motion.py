@@ -54,6 +54,9 @@ class Motion:
     source: Path | None = None
     notes: list[str] = dataclasses.field(default_factory=list)  # what the mapping did, for headers and logs
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+    # Coordinates the file does not determine (the mapping set them to 0, e.g. ankle_adduction_r/_l
+    # under the opensim profile): their joint torque is a constraint torque, not muscle work.
+    unmeasured: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.time = _numbers(self.time, "motion time")
@@ -158,6 +161,7 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     notes: list[str] = []
     absent: list[str] = []
     used: set[str] = set()
+    unmeasured: list[str] = []
     angle_scale = math.pi / 180.0 if degrees else 1.0
     for coord in BY_NAME.values():
         source, sign = coord.name, 1.0
@@ -167,6 +171,7 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
                 notes.append(f"{coord.name} = -{source} (subtalar + is inversion)")
             elif coord.dof == "AAA":
                 notes.append(f"{coord.name}: no counterpart in OpenSim gait models, set to 0")
+                unmeasured.append(coord.name)
                 used.add(coord.name)
                 continue
         if source not in columns:
@@ -200,7 +205,7 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
                      f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
     check_plausible_angles(q, storage.time, model, path)
-    return Motion(storage.time.copy(), q, source=path, notes=notes)
+    return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured))
 
 
 # An angle beyond any joint's reach: the data are in degrees labelled radians, or corrupt.

@@ -9,6 +9,11 @@ history is faster than Eq. 9 allows, and is reported, not clipped. ``solver="dyn
 (:mod:`lbmsk.optimisation.dynamic`) instead couples the frames through Eq. 9 and returns
 excitations in [0, 1] from its own backward differences (its Solution's ``excitations``).
 
+A ``locked`` joint coordinate (one the motion does not determine, e.g. ankle_adduction under the
+opensim profile, whose angle the mapping sets to 0) gives its MTGs no target: its inverse-dynamics
+torque minus its passive torque is a constraint torque (``constraint_torques``), not muscle work,
+so MTG + passive + reserve + constraint torques rebuild the inverse-dynamics torques at every joint.
+
 Arrays: per-MTG (2, n, 14) with index 0 the "+" MTG (positive torque) and 1 the "-" MTG; joint
 arrays (n, 14) in :data:`lbmsk.model.coordinates.JOINT_NAMES` order; torques in N*m, time in s.
 """
@@ -21,12 +26,13 @@ import os
 import shutil
 import tempfile
 import time as _time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from lbmsk._version import __version__
+from lbmsk.conventions import generalized_force_label
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
 from lbmsk.errors import ArgumentError, InputError, LbmskError, OutputPathError, ResourceLimitError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
@@ -51,6 +57,12 @@ class StaticOptimizationResult:
     joint_torques: np.ndarray  # (n, 14) N*m, the inverse-dynamics torques
     solution: Solution
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
+    constraint_torques: np.ndarray | None = None  # (n, 14) N*m, tau_ID - tau_p at locked coordinates, 0 elsewhere
+    locked: tuple[str, ...] = ()  # the locked joint coordinates
+
+    def __post_init__(self) -> None:
+        if self.constraint_torques is None:
+            self.constraint_torques = np.zeros_like(self.reserves)
 
     @property
     def n_frames(self) -> int:
@@ -82,10 +94,29 @@ class StaticOptimizationResult:
             },
             "max_abs_residual": {name: float(np.abs(self.residuals[:, i]).max(initial=0.0)) for i, name in enumerate(PELVIS_NAMES)},
             "max_reconstruction_error_Nm": self.solution.equality_error,
+            "excitation_range": {f"{name}_{d}": [float(self.excitations[i, :, j].min(initial=np.inf)),
+                                                 float(self.excitations[i, :, j].max(initial=-np.inf))]
+                                 for j, name in enumerate(JOINT_NAMES) for i, d in enumerate(("pos", "neg"))}
+            if self.n_frames else {},
+            "worst_excitation": self.worst_excitation(),
+            "locked": list(self.locked),
+            "max_constraint_torque_Nm": {name: float(np.abs(self.constraint_torques[:, JOINT_NAMES.index(name)]).max(initial=0.0))
+                                         for name in self.locked},
         }
         if include_timing:
             summary["timing_s"] = self.timing
         return summary
+
+
+    def worst_excitation(self) -> dict | None:
+        """The excitation furthest outside [0, 1] beyond :data:`EXCITATION_TOLERANCE`: ``{"mtg":
+        "<coordinate>_pos|neg", "value": u, "time_s": t}``, or None when all are inside."""
+        u = self.excitations
+        beyond = np.maximum(-u, u - 1.0)
+        if beyond.size == 0 or beyond.max() <= EXCITATION_TOLERANCE:
+            return None
+        i, k, j = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
+        return {"mtg": f"{JOINT_NAMES[j]}_{('pos', 'neg')[i]}", "value": float(u[i, k, j]), "time_s": float(self.time[k])}
 
 
 def mtg_columns() -> list[str]:
@@ -115,12 +146,14 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         generalized_forces: np.ndarray, *, solver: str = "exact",
                         weights: Mapping[str, float] | float | np.ndarray = 1.0, cocontraction: float = 0.0,
                         rate_limits: bool = False, reserve_weight: float | None = None,
-                        excitation_lowpass_hz: float | None = None, **solver_settings) -> StaticOptimizationResult:
+                        excitation_lowpass_hz: float | None = None, locked: "str | Sequence[str]" = (),
+                        **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
     weights (a number, a (2, 14) array, or selectors as :func:`lbmsk.muscle.overrides.per_mtg_array`).
     ``solver="dynamic"`` takes Eq. 9's time constants from ``params`` and the steps from ``time``;
-    ``reserve_weight`` is then its reserve penalty W."""
+    ``reserve_weight`` is then its reserve penalty W. ``locked``: joint coordinates (names, or
+    comma-separated) whose torque is a constraint torque, not the MTGs' (module doc)."""
     from lbmsk.muscle.overrides import per_mtg_array
 
     timing: dict[str, float] = {}
@@ -128,6 +161,7 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     time, q, qd, generalized_forces = _checked_inputs(params, time, q, qd, generalized_forces)
     theta, omega = q[:, JOINT_SLICE], qd[:, JOINT_SLICE]
     joint_torques = generalized_forces[:, JOINT_SLICE]
+    lock = _locked_joints(locked)
     capacity = capacities(params, theta, omega)
     passive = passive_torque(params, theta, omega)
     if isinstance(weights, np.ndarray):
@@ -153,19 +187,47 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
         _check_rate_limited_memory(time.size)
         limits = RateLimits(np.diff(time), params.t_act, params.t_deact)
     options = {} if reserve_weight is None or dynamic else {"reserve_weight": reserve_weight}
-    problem = Problem(capacity, joint_torques - passive, weight_array, cocontraction, limits, **options)
+    demand = joint_torques - passive
+    constraint = np.zeros_like(demand)
+    constraint[:, lock] = demand[:, lock]
+    demand[:, lock] = 0.0  # no target for the MTGs of a locked coordinate
+    problem = Problem(capacity, demand, weight_array, cocontraction, limits, **options)
     timing["mtg_s"] = _time.perf_counter() - start
     solution = solve(problem, solver, **solver_settings)
     timing["solve_s"] = solution.solve_seconds
     start = _time.perf_counter()
+    activations, mtg_torques, reserves = solution.activations, solution.mtg_torques, solution.reserves
+    if lock:  # exactly 0 (the solvers return ~1e-9 for a zero target; a cocontraction reward, a pair that cancels)
+        activations, mtg_torques, reserves = activations.copy(), mtg_torques.copy(), reserves.copy()
+        activations[:, :, lock] = 0.0
+        mtg_torques[:, :, lock] = 0.0
+        reserves[:, lock] = 0.0
     if solution.excitations is not None:  # the dynamic solver's, from its own backward differences
         excitations = solution.excitations
+        if lock:
+            excitations = excitations.copy()
+            excitations[:, :, lock] = 0.0
     else:
-        smoothed, rates = activation_rates(time, solution.activations, excitation_lowpass_hz)
+        smoothed, rates = activation_rates(time, activations, excitation_lowpass_hz)
         excitations = excitation_from_activation(smoothed, rates, params.t_act, params.t_deact)
     timing["excitations_s"] = _time.perf_counter() - start
-    return StaticOptimizationResult(time, solution.activations, solution.mtg_torques, passive, solution.reserves,
-                                    excitations, generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing)
+    return StaticOptimizationResult(time, activations, mtg_torques, passive, reserves, excitations,
+                                    generalized_forces[:, :6].copy(), joint_torques.copy(), solution, timing,
+                                    constraint, tuple(JOINT_NAMES[j] for j in lock))
+
+
+def _locked_joints(locked) -> list[int]:
+    """Joint indices (0-13) of the ``locked`` coordinates, or an ArgumentError naming the bad one."""
+    from lbmsk.model.coordinates import locked_coordinates
+
+    if isinstance(locked, str) and locked.strip().lower() == "none":
+        return []
+    names = locked_coordinates(locked, "locked")
+    pelvis = [name for name in names if name not in JOINT_NAMES]
+    if pelvis:
+        raise ArgumentError("locked", f"'{pelvis[0]}' is a pelvis coordinate: it has no MTG (its generalized force is "
+                            "already a residual); lock joint coordinates only")
+    return sorted(JOINT_NAMES.index(name) for name in names)
 
 
 def _checked_inputs(params, time, q, qd, generalized_forces):
@@ -238,12 +300,13 @@ def _check_rate_limited_memory(n_frames: int) -> None:
                                  "(--time-range) or drop --rate-limits")
 
 
-OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals")
+OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals",
+                "constraint_torques")
 
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
                               header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
-    """Write the six tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
+    """Write the seven tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
     each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
     out of ``summary.json`` (byte-identical files for identical inputs)."""
     from lbmsk.io.atomic import atomic_write_text
@@ -261,7 +324,12 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         "excitations": (mtg_columns(), _interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
         "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
                       result.residuals, "pelvis residuals: forces in N, moments in N*m"),
+        "constraint_torques": ([generalized_force_label(name, False) for name in JOINT_NAMES], result.constraint_torques,
+                               "constraint torques of locked coordinates (ID minus passive) in N*m, 0 elsewhere"),
     }
+    if result.locked and "locked" not in items:
+        items["locked"] = (f"{', '.join(result.locked)}: their torque (ID minus passive) is a constraint torque "
+                           "(constraint_torques), the MTGs get no target there")
     # Write the whole set into a temporary folder beside the target, then move each file in: a
     # failure anywhere leaves the target as it was (no partial set of results).
     out.parent.mkdir(parents=True, exist_ok=True)
