@@ -130,3 +130,15 @@ def test_cli_opensim_profile_locks_ankle_adduction_by_default(tmp_path, capsys):
     # An explicit list replaces the default.
     assert _so(tmp_path, motion, "--lock", "hip_rotation_l", out="so_hip") == 0
     assert json.loads((tmp_path / "so_hip" / "summary.json").read_text())["locked"] == ["hip_rotation_l"]
+
+
+def test_batch_so_locks_what_the_motion_does_not_determine(tmp_path):
+    from lbmsk.batch import read_manifest, run_batch
+
+    motion = _opensim_like_squat(tmp_path)
+    manifest = tmp_path / "trials.csv"
+    manifest.write_text("trial,motion,loads,subject,profile\n"
+                        f"t,{motion.name},{EXAMPLE / 'squat_loads.xml'},{EXAMPLE / 'subject.toml'},opensim\n")
+    run_batch(read_manifest(manifest), tmp_path / "out", steps=("id", "so"), workers=0)
+    summary = json.loads(next((tmp_path / "out").rglob("summary.json")).read_text())
+    assert summary["locked"] == list(AAA)
