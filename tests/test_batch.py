@@ -34,7 +34,7 @@ from lbmsk.examples import write_squat_example
 from lbmsk.io.storage import read_storage
 
 SO_FILES = {"id.sto", "activations.sto", "mtg_torques.sto", "passive_torques.sto", "reserves.sto",
-            "excitations.sto", "residuals.sto", "summary.json", MARKER_NAME}
+            "excitations.sto", "residuals.sto", "constraint_torques.sto", "summary.json", MARKER_NAME}
 BROKEN = {"t07": "bad file", "t23": "missing file", "t41": "impossible subject"}
 N_TRIALS = 50
 PACKAGE_PARENT = str(Path(lbmsk.__file__).resolve().parents[1])

@@ -142,3 +142,5 @@ def test_batch_so_locks_what_the_motion_does_not_determine(tmp_path):
     run_batch(read_manifest(manifest), tmp_path / "out", steps=("id", "so"), workers=0)
     summary = json.loads(next((tmp_path / "out").rglob("summary.json")).read_text())
     assert summary["locked"] == list(AAA)
+    text = next((tmp_path / "out").rglob("constraint_torques.sto")).read_text()
+    assert "locked=ankle_adduction_r, ankle_adduction_l (not determined by the motion" in text

@@ -263,7 +263,7 @@ def test_cli_so_writes_all_outputs(tmp_path, capsys):
     assert main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
                  "--subject", str(EXAMPLE / "subject.toml"), "--format", "csv", "-o", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["activations.csv", "excitations.csv", "mtg_torques.csv", "passive_torques.csv", "reserves.csv",
+    assert names == ["activations.csv", "constraint_torques.csv", "excitations.csv", "mtg_torques.csv", "passive_torques.csv", "reserves.csv",
                      "residuals.csv", "summary.json"]
     activations = read_storage(out / "activations.csv")
     assert list(activations.column_names) == mtg_columns()

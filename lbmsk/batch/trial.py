@@ -203,8 +203,12 @@ def _run_trial(task: TrialTask) -> TrialResult:
         if so_result is not None:
             from lbmsk.optimisation.static import write_static_optimization
 
+            from lbmsk.optimisation.static import UNMEASURED_REASON, locked_note
+
             so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"),
                          **relative_inputs}
+            if so_result.locked:  # the line `lbmsk so` writes for its default lock
+                so_header["locked"] = locked_note(so_result.locked, UNMEASURED_REASON)
             write_static_optimization(so_result, stage, task.fmt, so_header, include_timing=False)
         marker = marker_document(trial.name, digest, document, {name: sha256(stage / name) for name in expected}, metrics)
         atomic_write_text(stage / MARKER_NAME, json.dumps(marker, indent=2, sort_keys=True) + "\n")

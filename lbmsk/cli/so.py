@@ -71,7 +71,8 @@ def _load_weights(path: Path | None):
 def run(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.inverse import provenance_header
     from lbmsk.model.multibody import build_model
-    from lbmsk.optimisation.static import inputs_from_stored_torques, static_optimization, write_static_optimization
+    from lbmsk.optimisation.static import (inputs_from_stored_torques, locked_note, static_optimization,
+                                           write_static_optimization)
 
     if args.rate_limits:
         print("lbmsk so: --rate-limits is deprecated and now runs --solver dynamic (Eq. 9 exactly)", file=sys.stderr)
@@ -107,8 +108,7 @@ def run(args: argparse.Namespace) -> int:
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
     if result.locked:
-        header["locked"] = (f"{', '.join(result.locked)} ({why}): their torque (ID minus passive) is a constraint "
-                            "torque (constraint_torques), the MTGs get no target there")
+        header["locked"] = locked_note(result.locked, why)
     paths = write_static_optimization(result, args.output, args.format, header)
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
           + so_report(result))
@@ -118,9 +118,10 @@ def run(args: argparse.Namespace) -> int:
 def _locked(spec: str | None, unmeasured) -> tuple[list[str], str]:
     """(coordinates to lock, why) from --lock and the coordinates the motion does not determine."""
     from lbmsk.model.coordinates import locked_coordinates
+    from lbmsk.optimisation.static import UNMEASURED_REASON
 
     if spec is None:
-        return list(unmeasured), "not determined by the motion: the mapping set them to 0"
+        return list(unmeasured), UNMEASURED_REASON
     if spec.strip().lower() == "none":
         return [], ""
     return locked_coordinates(spec, "--lock"), "--lock"

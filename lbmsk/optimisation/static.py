@@ -216,6 +216,15 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                                     constraint, tuple(JOINT_NAMES[j] for j in lock))
 
 
+UNMEASURED_REASON = "not determined by the motion: the mapping set them to 0"
+
+
+def locked_note(locked: Sequence[str], why: str = "locked") -> str:
+    """The output header's line on the locked coordinates: which, why, and where their torque went."""
+    return (f"{', '.join(locked)} ({why}): their torque (ID minus passive) is a constraint torque "
+            "(constraint_torques), the MTGs get no target there")
+
+
 def _locked_joints(locked) -> list[int]:
     """Joint indices (0-13) of the ``locked`` coordinates, or an ArgumentError naming the bad one."""
     from lbmsk.model.coordinates import locked_coordinates
@@ -328,8 +337,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
                                "constraint torques of locked coordinates (ID minus passive) in N*m, 0 elsewhere"),
     }
     if result.locked and "locked" not in items:
-        items["locked"] = (f"{', '.join(result.locked)}: their torque (ID minus passive) is a constraint torque "
-                           "(constraint_torques), the MTGs get no target there")
+        items["locked"] = locked_note(result.locked)
     # Write the whole set into a temporary folder beside the target, then move each file in: a
     # failure anywhere leaves the target as it was (no partial set of results).
     out.parent.mkdir(parents=True, exist_ok=True)
