@@ -251,6 +251,9 @@ def read_manifest(path: str | os.PathLike[str], defaults: Mapping[str, Any] | No
 def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Trial]:
     numbered = [(number, line) for number, line in enumerate(text.splitlines(keepends=True), 1)
                 if line.strip() and not line.lstrip().startswith("#")]
+    for number, line in numbered:  # a lone quote would swallow every following row into one cell
+        if line.count('"') % 2:
+            raise ManifestError(f"{path}, line {number}: unbalanced quote (\")")
     if not numbered:
         raise ManifestError(f"{path}: no header row")
     header_line = numbered[0][1]
@@ -357,6 +360,9 @@ def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None
     ``{stem}`` replaced by the motion file's stem, relative to the motion's folder (e.g.
     ``'{stem}_loads.xml'``). Trials are named after the motion files' paths relative to the
     folder they share (folders joined with ``_``)."""
+    given = dict(defaults or {})
+    if "subject" not in given and not all(given.get(k) is not None for k in ("sex", "age", "height", "mass")):
+        raise ManifestError("a glob has no subject: give --subject FILE.toml or --sex, --age, --height and --mass")
     files: list[Path] = []
     for pattern in patterns:
         matches = sorted(_glob.glob(os.path.expanduser(pattern), recursive=True)) if _glob.has_magic(pattern) else [pattern]

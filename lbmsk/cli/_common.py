@@ -5,6 +5,7 @@ before any work (no output is an input; no user's file is replaced)."""
 from __future__ import annotations
 
 import argparse
+import re
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
@@ -21,6 +22,11 @@ Inputs = list[tuple[str, "str | os.PathLike[str] | None"]]
 
 
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse reads "-7.07e-2" as an option (it knows only -1 and -.5 as numbers)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
     def error(self, message: str):  # one line, exit code 2, no usage dump
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
@@ -43,6 +49,9 @@ def add_subject_arguments(parser: argparse.ArgumentParser, required: bool = True
     parser.set_defaults(_subject_required=required)
 
 
+_FLAG_NAMES = {"workouts_per_week": "workouts", "skin_temperature": "skin-temp", "upper_body": "upper-body"}
+
+
 def subject_from_args(args: argparse.Namespace):
     """The Subject of --subject FILE and/or the field flags (flags override the file's fields)."""
     from lbmsk.model.subject import Subject
@@ -54,7 +63,13 @@ def subject_from_args(args: argparse.Namespace):
     if args.subject is not None:
         subject = Subject.from_toml(args.subject)
         if given:
-            subject = Subject.from_mapping({**subject.to_dict(), **given}, source=str(args.subject))
+            try:
+                subject = Subject.from_mapping({**subject.to_dict(), **given}, source=str(args.subject))
+            except SubjectError as exc:  # blame the flag, not the file, for a flag's bad value
+                flag = next((k for k in given if f"'{k}'" in str(exc)), None)
+                if flag is None:
+                    raise
+                raise SubjectError(str(exc).replace(str(args.subject), f"command line (--{_FLAG_NAMES.get(flag, flag)})", 1)) from None
         return subject
     if not given:
         if args._subject_required:
@@ -121,6 +136,8 @@ def external_loads_from_args(args: argparse.Namespace):
     """The external forces of --loads / --grf (with --grf-map), as the library chooses them."""
     from lbmsk.io.external_loads import external_loads_from_files
 
+    if args.grf_map is not None and not args.grf_map.strip():
+        raise ArgumentError("--grf-map", "is empty: give body=FORCE,POINT,TORQUE prefixes, or leave it out to detect them")
     if args.grf_map and args.grf is None:
         raise ArgumentError("--grf-map", "needs --grf FILE")
     return external_loads_from_files(args.loads, args.grf, args.grf_map)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lbmsk.cli._common import EXIT_OK, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
+from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
+                               subject_inputs)
 
 
 def register(subparsers) -> None:
@@ -20,6 +21,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.multibody import build_model
     from lbmsk.model.urdf import write_urdf
 
+    check_output_suffix(args.output, (".urdf",))
     check_outputs([args.output], subject_inputs(args))
     model = build_model(subject_from_args(args))
     path = write_urdf(model, args.output)

@@ -348,6 +348,26 @@ class ForwardDynamics:
 
 
 
+MAX_RK4_STEPS = 50_000_000  # about 20 min of RK4 at 25 µs a step
+MAX_OUTPUT_BYTES = 2e9  # the sampled states, derivatives and forces of the result
+
+
+def check_budget(integrator: Integrator, t0: float, t_end: float, width: int) -> None:
+    """ResourceLimitError for a run that would take more steps or memory than is reasonable, said
+    before any work (lbmsk 0.1 tried to allocate 596 GiB for ``--dt 1e-9``)."""
+    from lbmsk.errors import ResourceLimitError
+
+    span = t_end - t0
+    samples = span / integrator.sample_dt + 2
+    need = samples * (2 * width + _NQ) * 8.0
+    if need > MAX_OUTPUT_BYTES:
+        raise ResourceLimitError(f"{samples:.3g} output samples over {span:g} s need about {need / 1e9:.3g} GB: "
+                                 f"use a larger output interval (now {integrator.sample_dt:g} s) or a shorter span")
+    if integrator.method == "rk4" and span / integrator.dt > MAX_RK4_STEPS:
+        raise ResourceLimitError(f"rk4 with dt = {integrator.dt:g} s over {span:g} s takes {span / integrator.dt:.3g} steps "
+                                 f"(at most {MAX_RK4_STEPS:.0e}): use a larger --dt (1e-3 s is usual) or an adaptive method")
+
+
 def simulate(model: Model, level: str, inputs: Any, t_end: float, *, params: MTGParameters | None = None,
              t0: float | None = None, q0: np.ndarray | None = None, qd0: np.ndarray | None = None,
              a0: np.ndarray | None = None, passive: bool = True, loads: Any = None, locked: Sequence[str] = (),
@@ -393,6 +413,7 @@ def simulate(model: Model, level: str, inputs: Any, t_end: float, *, params: MTG
                          + ("" if probe.size != input_width(system.level) else " with non-finite entries"))
     system.hold(q0)
     x0 = system.pack(q0, qd0, a0)
+    check_budget(integrator, t0, t_end, x0.size)
 
     start = _time.perf_counter()
     if integrator.method == "rk4":

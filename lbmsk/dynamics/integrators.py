@@ -54,6 +54,13 @@ class Integrator:
 
 
 
+MAX_RHS_EVALUATIONS = 500_000  # 10-25 s of right-hand sides; a 10 s gait simulation needs about 60,000
+
+
+class _BudgetExhausted(Exception):
+    pass
+
+
 def output_times(t0: float, t_end: float, dt: float) -> np.ndarray:
     n = int(math.floor((t_end - t0) / dt + 1e-9))
     times = t0 + dt * np.arange(n + 1)
@@ -134,8 +141,24 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
     from scipy.integrate import solve_ivp
 
     t_eval = output_times(t0, t_end, integrator.sample_dt)
-    solution = solve_ivp(system.rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
-                         rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+    calls = [0]
+    reached = [t0]
+    budget = MAX_RHS_EVALUATIONS  # read at call time, so that tests can lower it
+
+    def rhs(t, x):  # a budget: a stiff or diverging system otherwise makes no progress for minutes
+        calls[0] += 1
+        reached[0] = max(reached[0], t)
+        if calls[0] > budget:
+            raise _BudgetExhausted
+        return system.rhs(t, x)
+
+    try:
+        solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
+                             rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+    except _BudgetExhausted:
+        raise SimulationError(f"solve_ivp ({integrator.method}) reached only t = {reached[0]:.6g} s of {t_end:g} s in "
+                              f"{budget:,} evaluations: the system is stiff or diverging (inputs of "
+                              "1e12 N*m?); check the inputs, or try --method Radau, BDF or LSODA") from None
     if not solution.success:
         reached = solution.t[-1] if solution.t.size else t0
         raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {reached:.6g} s: {solution.message}")
