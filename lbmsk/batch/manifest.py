@@ -360,9 +360,6 @@ def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None
     ``{stem}`` replaced by the motion file's stem, relative to the motion's folder (e.g.
     ``'{stem}_loads.xml'``). Trials are named after the motion files' paths relative to the
     folder they share (folders joined with ``_``)."""
-    given = dict(defaults or {})
-    if "subject" not in given and not all(given.get(k) is not None for k in ("sex", "age", "height", "mass")):
-        raise ManifestError("a glob has no subject: give --subject FILE.toml or --sex, --age, --height and --mass")
     files: list[Path] = []
     for pattern in patterns:
         matches = sorted(_glob.glob(os.path.expanduser(pattern), recursive=True)) if _glob.has_magic(pattern) else [pattern]
@@ -371,6 +368,9 @@ def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None
             raise ManifestError(f"{pattern}: no motion files match")
         files += [Path(os.path.abspath(m)) for m in matches]
     files = list(dict.fromkeys(files))  # a file named by two patterns runs once
+    given = dict(defaults or {})
+    if "subject" not in given and not all(given.get(k) is not None for k in ("sex", "age", "height", "mass")):
+        raise ManifestError("a glob has no subject: give --subject FILE.toml or --sex, --age, --height and --mass")
     base = Path(os.path.commonpath([str(f.parent) for f in files]))
     cli_defaults = _defaults(defaults, Path(os.path.abspath(os.curdir)), "command line")
     trials = []

@@ -21,8 +21,8 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.multibody import build_model
     from lbmsk.model.urdf import write_urdf
 
-    check_output_suffix(args.output, (".urdf",))
     check_outputs([args.output], subject_inputs(args))
+    check_output_suffix(args.output, (".urdf",))
     model = build_model(subject_from_args(args))
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
