@@ -125,6 +125,8 @@ def mtg_terms(params: MTGParameters, theta: Any, omega: Any, activations: Any = 
     if theta.shape != omega.shape:
         raise ValueError(f"theta and omega must have the same shape, got {theta.shape} and {omega.shape}")
     frames = theta.shape[:-1]
+    if out is None and not _compiled(kernel):
+        return _fresh_terms(params, theta, omega, activations)  # no buffers to fill: no copies
     if out is None:
         out = MTGBuffers(frames)
     elif out.frame_shape != frames:
@@ -153,6 +155,20 @@ def mtg_terms(params: MTGParameters, theta: Any, omega: Any, activations: Any = 
     if act is None:
         return MTGTerms(out.tau_theta, out.tau_omega, out.capacity, out.passive, None, None)
     return MTGTerms(out.tau_theta, out.tau_omega, out.capacity, out.passive, out.mtg_torque, out.joint_torque)
+
+
+def _fresh_terms(params: MTGParameters, theta: np.ndarray, omega: np.ndarray, activations: Any) -> MTGTerms:
+    """:func:`mtg_terms` on the numpy path into new arrays (the same equations, no buffer copies)."""
+    c, ndim = params.coefficients, theta.ndim
+    tau_theta = E.torque_angle(theta, *(per_mtg(p, ndim) for p in c.angle))
+    tau_omega = E.torque_velocity(omega, *(per_mtg(p, ndim) for p in c.velocity))
+    capacity = E.capacity(tau_theta, tau_omega, per_mtg(c.per_mtg[0], ndim))
+    passive = E.passive_torque(theta, omega, *c.passive)
+    if activations is None:
+        return MTGTerms(tau_theta, tau_omega, capacity, passive, None, None)
+    act = np.broadcast_to(np.asarray(activations, dtype=float), capacity.shape)
+    mtg = E.mtg_torque(act, capacity)
+    return MTGTerms(tau_theta, tau_omega, capacity, passive, mtg, E.joint_torque(mtg[0], mtg[1], passive))
 
 
 def optimum_angle(params: MTGParameters) -> np.ndarray:

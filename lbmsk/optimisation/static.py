@@ -38,7 +38,7 @@ from lbmsk.errors import ArgumentError, InputError, ResourceLimitError
 from lbmsk.dynamics.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
-from lbmsk.muscle.torques import capacities, passive_torque
+from lbmsk.muscle.torques import mtg_terms
 from lbmsk.optimisation import Problem, RateLimits, Solution, solve
 
 RESERVE_REPORT_THRESHOLD_NM = 1e-3  # reserves above this count as "non-zero" in the report
@@ -159,11 +159,11 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     timing: dict[str, float] = {}
     start = _time.perf_counter()
     time, q, qd, generalized_forces = _checked_inputs(params, time, q, qd, generalized_forces)
-    theta, omega = q[:, JOINT_SLICE], qd[:, JOINT_SLICE]
+    theta, omega = np.ascontiguousarray(q[:, JOINT_SLICE]), np.ascontiguousarray(qd[:, JOINT_SLICE])
     joint_torques = generalized_forces[:, JOINT_SLICE]
     lock = _locked_joints(locked)
-    capacity = capacities(params, theta, omega)
-    passive = passive_torque(params, theta, omega)
+    terms = mtg_terms(params, theta, omega)  # capacities and passive torques in one pass
+    capacity, passive = terms.capacity, terms.passive
     if isinstance(weights, np.ndarray):
         weight_array = np.broadcast_to(weights, (2, len(JOINT_NAMES)))
     else:
