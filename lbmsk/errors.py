@@ -80,6 +80,11 @@ class ColumnNotFoundError(MotionFileError, KeyError):
     __str__ = BaseException.__str__
 
 
+class MarkerFileError(MotionFileError):
+    """A marker file (TRC, C3D) or marker map that cannot be read or lacks what was asked of it
+    (a marker, force-plate parameters, enough markers in a frame); names the file and marker or frame."""
+
+
 class ExternalLoadsError(InputError):
     """An ExternalLoads XML file or force mapping that is malformed."""
 
