@@ -69,3 +69,37 @@ class MarkerTrajectories:
             keep &= self.time <= stop + 1e-12
         residual = None if self.residual is None else self.residual[keep]
         return MarkerTrajectories(self.time[keep], self.labels, self.ground_p_markers[keep], residual, self.source)
+
+
+# The lab frame of a file -> lbmsk's ground (Y up, X forward, Z to the right; decision 1).
+LAB_AXES_HELP = (
+    "which lab axis each of ground X, Y (up), Z is, e.g. 'x,y,z' (OpenSim/TRC, Y up) or 'y,z,x' "
+    "(a Z-up lab walking along +y: ground X = lab y, ground Y = lab z, ground Z = lab x); a '-' flips an axis"
+)
+
+
+def ground_R_lab(spec: str, argument: str = "lab_axes") -> np.ndarray:
+    """Rotation matrix taking lab-frame vectors to lbmsk's ground from an axis spec such as 'y,z,x'.
+
+    Row i of the result is the lab axis that ground axis i (X, Y, Z) is: ``ground_v = R @ lab_v``.
+    The spec must name a proper rotation (a right-handed permutation of the lab axes with signs);
+    a reflection is refused because it would mirror the subject (left limb becomes right).
+    """
+    parts = [p.strip().lower() for p in spec.split(",")]
+    if len(parts) != 3:
+        raise ArgumentError(argument, f"'{spec}': expected three comma-separated axes, {LAB_AXES_HELP}")
+    rows = []
+    for part in parts:
+        sign = -1.0 if part.startswith("-") else 1.0
+        axis = part.lstrip("+-")
+        if axis not in ("x", "y", "z"):
+            raise ArgumentError(argument, f"'{spec}': '{part}' is not one of x, y, z, -x, -y, -z")
+        row = np.zeros(3)
+        row["xyz".index(axis)] = sign
+        rows.append(row)
+    rotation = np.array(rows)
+    if sorted(int(np.argmax(np.abs(r))) for r in rows) != [0, 1, 2]:
+        raise ArgumentError(argument, f"'{spec}': each lab axis must appear once")
+    if np.linalg.det(rotation) < 0:
+        raise ArgumentError(argument, f"'{spec}' is a reflection (it would mirror left and right); flip one axis")
+    return rotation
