@@ -99,7 +99,10 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     loads.add_argument("--loads", type=Path, metavar="XML", help="OpenSim ExternalLoads file (with its force data file)")
     loads.add_argument("--grf", type=Path, metavar="FILE", help="force file applied without XML (see --grf-map)")
     parser.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes, ';'-separated "
-                        "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns)")
+                        "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns); "
+                        "for a .c3d: plate numbers, foot_r=1;foot_l=2, or 'auto' (default: by foot markers)")
+    parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .c3d file: which lab axis each of ground X, "
+                        "Y (up), Z is, e.g. 'y,z,x' (default: the file's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
@@ -140,7 +143,7 @@ def external_loads_from_args(args: argparse.Namespace):
         raise ArgumentError("--grf-map", "is empty: give body=FORCE,POINT,TORQUE prefixes, or leave it out to detect them")
     if args.grf_map and args.grf is None:
         raise ArgumentError("--grf-map", "needs --grf FILE")
-    return external_loads_from_files(args.loads, args.grf, args.grf_map)
+    return external_loads_from_files(args.loads, args.grf, args.grf_map, getattr(args, "lab_axes", None))
 
 
 def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:

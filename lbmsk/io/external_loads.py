@@ -196,16 +196,23 @@ def external_loads_data_file(xml_path: str | os.PathLike[str]) -> Path | None:
 
 
 def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: str | os.PathLike[str] | None = None,
-                              grf_map: str | None = None) -> list[ExternalForce] | None:
+                              grf_map: str | None = None, lab_axes: str | None = None) -> list[ExternalForce] | None:
     """The external loads of a trial, as ``lbmsk id`` and ``lbmsk batch`` choose them: an
     ExternalLoads XML (``loads``, with the data file it names), or a force file (``grf``) applied
     with ``grf_map`` (the ``--grf-map`` text, :func:`parse_grf_map`) or, without one, the mapping
     :func:`default_grf_mapping` detects; None when neither file is given (no external loads).
+    A ``.c3d`` force file's plates are read by :func:`lbmsk.io.c3d.read_c3d_force_plates`: ``grf_map``
+    is then ``foot_r=1;foot_l=2`` (plate numbers) or ``auto`` (the default: by foot markers) and
+    ``lab_axes`` the lab frame (default: the file's screen convention, when unambiguous).
     Raises :class:`~lbmsk.errors.ExternalLoadsError` for both files, or a map without a force file."""
     if loads is not None and grf is not None:
         raise ExternalLoadsError(f"give an ExternalLoads XML ({loads}) or a force file ({grf}), not both")
     if loads is not None:
         return read_external_loads(loads)
+    if grf is not None and Path(grf).suffix.lower() == ".c3d":
+        from lbmsk.io.c3d import read_c3d_force_plates
+
+        return read_c3d_force_plates(grf, lab_axes, grf_map)
     if grf is not None:
         storage = read_storage(grf)
         mapping = parse_grf_map(grf_map) if grf_map else default_grf_mapping(storage)
