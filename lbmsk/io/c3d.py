@@ -64,7 +64,7 @@ def _ezc3d():
 
 def _open(path: Path):
     if not path.is_file():
-        raise MarkerFileError(path, f"file not found")
+        raise MarkerFileError(path, "file not found")
     try:
         return _ezc3d().c3d(str(path))
     except (RuntimeError, ValueError, OSError, IndexError) as exc:
@@ -167,7 +167,7 @@ def _marker_arrays(path: Path, c3d, point_units: str | None):
     points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, m, n), file units
     labels = _strings(c3d, "POINT", "LABELS")[: points.shape[1]]
     if points.shape[1] == 0 or points.shape[2] == 0:
-        raise MarkerFileError(path, f"no marker (POINT) data")
+        raise MarkerFileError(path, "no marker (POINT) data")
     if len(labels) < points.shape[1]:
         raise MarkerFileError(path, f"POINT:LABELS names {len(labels)} of the {points.shape[1]} points")
     residual = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)[0].T  # (n, m)
@@ -217,7 +217,7 @@ def _plate_count(path: Path, c3d) -> int:
     used = _value(c3d, "FORCE_PLATFORM", "USED")
     count = int(np.ravel(used)[0]) if used is not None and np.size(used) else 0
     if count == 0:
-        raise MarkerFileError(path, f"no force plates (no FORCE_PLATFORM parameters, or FORCE_PLATFORM:USED is 0)")
+        raise MarkerFileError(path, "no force plates (no FORCE_PLATFORM parameters, or FORCE_PLATFORM:USED is 0)")
     return count
 
 
@@ -269,7 +269,7 @@ def read_c3d_plates(path: str | os.PathLike[str], ground_R_lab=None, *,
     points_rate, first = _point_clock(c3d)
     analog_rate = float(c3d["header"]["analogs"]["frame_rate"])
     if analog_rate <= 0 or analogs.shape[1] == 0:
-        raise MarkerFileError(path, f"force plates but no analog samples")
+        raise MarkerFileError(path, "force plates but no analog samples")
     start = first / points_rate if points_rate > 0 else int(c3d["header"]["analogs"]["first_frame"]) / analog_rate
     time = start + np.arange(analogs.shape[1]) / analog_rate
     plates = []

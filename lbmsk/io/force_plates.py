@@ -26,7 +26,6 @@ GRF files hold swing (zero force and torque, a finite point), so ``point x force
 from __future__ import annotations
 
 import dataclasses
-import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
