@@ -11,7 +11,7 @@ import yourdfpy
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
 from conftest import REPO
-from lbmsk.model.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string, write_urdf
+from lbmsk.model.urdf import PLACEHOLDER_MASS, pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string, write_urdf
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,9 @@ def test_urdf_round_trip_yourdfpy(emitted):
     model, path = emitted
     robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_collision_scene_graph=False)
     segments = model.anthropometry.segments
-    assert {name for name, link in robot.link_map.items() if link.inertial is not None} == set(segments)
+    assert {name for name, link in robot.link_map.items() if link.inertial.mass > PLACEHOLDER_MASS} == set(segments)
+    placeholders = {link.inertial.mass for name, link in robot.link_map.items() if name not in segments}
+    assert placeholders == {PLACEHOLDER_MASS}  # every other link: MuJoCo and PyBullet need an <inertial>
     for name, segment in segments.items():
         inertial = robot.link_map[name].inertial
         assert inertial.mass == segment.mass, name
@@ -147,11 +149,12 @@ def test_urdf_round_trip_pinocchio(emitted):
         assert parsed.lowerPositionLimit[i_parsed] == direct.lowerPositionLimit[i_direct], name
         assert parsed.upperPositionLimit[i_parsed] == direct.upperPositionLimit[i_direct], name
         assert parsed.velocityLimit[parsed.idx_vs[pid]] == direct.velocityLimit[direct.idx_vs[jid]], name
+        # equal but for the placeholder inertias (1e-14 kg) of the massless links and landmark frames
         a, b = parsed.inertias[pid], direct.inertias[jid]
-        assert a.mass == b.mass, name
-        np.testing.assert_array_equal(a.lever, b.lever, err_msg=name)
-        np.testing.assert_array_equal(a.inertia, b.inertia, err_msg=name)
-    assert sum(i.mass for i in parsed.inertias) == pytest.approx(model.total_mass, rel=1e-15)
+        assert a.mass == pytest.approx(b.mass, abs=1e-12), name
+        np.testing.assert_allclose(a.lever, b.lever, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(a.inertia, b.inertia, atol=1e-12, err_msg=name)
+    assert sum(i.mass for i in parsed.inertias) == pytest.approx(model.total_mass, abs=1e-12)
 
 
 def test_urdf_text_has_no_nan_and_is_deterministic(male):
