@@ -18,7 +18,7 @@ import pytest
 import lbmsk
 from conftest import REPO
 
-HEAVY = ("osqp", "clarabel", "casadi", "matplotlib", "numba")
+HEAVY = ("osqp", "clarabel", "casadi", "matplotlib", "numba", "ezc3d", "mujoco", "yourdfpy", "trimesh")
 PACKAGE_ROOT = Path(lbmsk.__file__).resolve().parent
 
 

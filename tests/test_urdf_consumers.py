@@ -8,6 +8,10 @@ file's ``<mujoco><option>`` (its own default would be -Z).
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+import subprocess
+import sys
 import warnings
 import xml.etree.ElementTree as ET
 
@@ -15,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from conftest import REPO
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.model.urdf import PLACEHOLDER_MASS, urdf_string, write_urdf
@@ -129,3 +134,26 @@ def test_visual_shapes_are_sized_from_the_segments(male):
     assert heel_to_toe == pytest.approx(marks["r_TTII"][0] - marks["r_CAL"][0])
     assert all(links[name].find("visual") is not None for name in segments)
     assert root.find("mujoco/compiler").get("inertiafromgeom") == "false"
+
+
+def test_urdf_check_command(tmp_path, capsys, monkeypatch):
+    from lbmsk.cli.main import main
+
+    flags = ["--sex", "male", "--age", "25", "--height", "1.8", "--mass", "80"]
+    out = tmp_path / "s.urdf"
+    assert main(["urdf", *flags, "-o", str(out), "--check"]) == 0
+    report = capsys.readouterr().out
+    assert "yourdfpy: valid" in report and "MuJoCo" in report and "(ok)" in report
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # the urdf extra not installed: exit 2, nothing written
+    missing = tmp_path / "t.urdf"
+    assert main(["urdf", *flags, "-o", str(missing), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "lbmsk[urdf]" in err and not missing.exists()
+
+
+def test_the_core_never_imports_the_urdf_or_c3d_extras():
+    code = ("import json, sys; import lbmsk, lbmsk.cli.main, lbmsk.model.urdf, lbmsk.io.external_loads, lbmsk.io.c3d; "
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & {'yourdfpy', 'trimesh', 'mujoco', 'ezc3d'})))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from lbmsk.errors import EXIT_PARTIAL_FAILURE
 
 from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
                                subject_inputs)
@@ -14,6 +17,9 @@ def register(subparsers) -> None:
     add_subject_arguments(p)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.urdf",
                    help="an existing file is replaced only if lbmsk wrote it")
+    p.add_argument("--check", action="store_true",
+                   help="load the written file in yourdfpy and MuJoCo and compare its mass, mass matrix and gravity "
+                        "torques with lbmsk's model (needs pip install 'lbmsk[urdf]'; exit 1 on a mismatch)")
     p.set_defaults(func=run)
 
 
@@ -23,7 +29,19 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs([args.output], subject_inputs(args))
     check_output_suffix(args.output, (".urdf",))
+    if args.check:
+        from lbmsk.model.urdf_check import require_checkers
+
+        require_checkers()  # before any work: a missing extra writes nothing
     model = build_model(subject_from_args(args))
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
+    if args.check:
+        from lbmsk.model.urdf_check import check_urdf
+
+        ok, lines = check_urdf(path, model)
+        print("\n".join(lines))
+        if not ok:
+            print(f"lbmsk: {path} failed the check (see above)", file=sys.stderr)
+            return EXIT_PARTIAL_FAILURE
     return EXIT_OK
