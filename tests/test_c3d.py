@@ -289,3 +289,41 @@ def test_real_qualisys_file():
         heel = markers.marker("L_FCC" if ext.body == "foot_l" else "R_FCC")
         frame = np.searchsorted(markers.time, ext.time[np.argmax(loaded)])
         assert (heel[frame, [0, 2]] >= low[[0, 2]]).all() and (heel[frame, [0, 2]] <= high[[0, 2]]).all()
+
+
+def test_one_plate_stepped_on_by_both_feet_is_split(tmp_path):
+    """Plate 1 loaded twice (0.05-0.30 s and 0.35-0.45 s); the right foot stands on it the first
+    time, the left foot the second: the automatic assignment gives each foot its own contact."""
+    from lbmsk.io.force_plates import PlateLoads, assign_by_markers
+
+    t = ANALOG_TIME
+    force = np.zeros((t.size, 3))
+    first, second = (t >= 0.05) & (t < 0.30), (t >= 0.35) & (t < 0.45)
+    force[first | second, 1] = 500.0
+    centre = np.array([0.5, 0.0, 0.3])
+    plate = PlateLoads(1, 2, t, force, np.tile(centre, (t.size, 1)), np.zeros_like(force), force[:, 1] >= 20,
+                       np.zeros((4, 3)), centre)
+    marker_time = np.arange(N_FRAMES) / POINT_RATE
+    on_plate = np.tile(centre, (N_FRAMES, 1))
+    away = on_plate + [0.0, 0.0, 0.6]
+    right = np.where((marker_time < 0.32)[:, None], on_plate, away)
+    left = np.where((marker_time < 0.32)[:, None], away, on_plate)
+    assignment = assign_by_markers([plate], marker_time, {"foot_r": right, "foot_l": left}, "test")
+    assert sorted(assignment.values()) == ["foot_l", "foot_r"]
+    for (number, start, stop), body in assignment.items():
+        assert body == ("foot_r" if t[start] < 0.3 else "foot_l")
+    nobody = {"foot_r": away, "foot_l": away}
+    with pytest.raises(MarkerFileError, match="no foot within"):
+        assign_by_markers([plate], marker_time, nobody, "test")
+
+
+def test_lab_axes_only_for_lab_files(c3d_file, tmp_path, capsys):
+    out = tmp_path / "id.sto"
+    assert main(["id", str(_motion(tmp_path)), *FLAGS, "--lab-axes", LAB_AXES, "-o", str(out)]) == 2
+    assert "--lab-axes" in capsys.readouterr().err and not out.exists()
+    assert main(["id", str(_motion(tmp_path)), *FLAGS, "--grf", str(c3d_file), "--lab-axes", "x,y",
+                 "-o", str(out)]) == 2
+    assert "x,y" in capsys.readouterr().err and not out.exists()
+    assert main(["id", str(_motion(tmp_path)), *FLAGS, "--grf", str(c3d_file), "--lab-axes", LAB_AXES,
+                 "--grf-map", "foot_r=7", "-o", str(out)]) == 2
+    assert "plate 7" in capsys.readouterr().err and not out.exists()

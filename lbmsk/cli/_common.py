@@ -143,7 +143,12 @@ def external_loads_from_args(args: argparse.Namespace):
         raise ArgumentError("--grf-map", "is empty: give body=FORCE,POINT,TORQUE prefixes, or leave it out to detect them")
     if args.grf_map and args.grf is None:
         raise ArgumentError("--grf-map", "needs --grf FILE")
-    return external_loads_from_files(args.loads, args.grf, args.grf_map, getattr(args, "lab_axes", None))
+    lab_axes = getattr(args, "lab_axes", None)
+    lab_files = [path for path in (args.grf, getattr(args, "motion", None))
+                 if path is not None and Path(path).suffix.lower() in (".c3d", ".trc")]
+    if lab_axes is not None and not lab_files:
+        raise ArgumentError("--lab-axes", "applies to a lab file (--grf FILE.c3d, or a .c3d/.trc motion)")
+    return external_loads_from_files(args.loads, args.grf, args.grf_map, lab_axes)
 
 
 def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:
