@@ -261,7 +261,9 @@ def read_c3d_plates(path: str | os.PathLike[str], ground_R_lab=None, *,
     analogs = np.asarray(c3d["data"]["analogs"], dtype=float)[0]  # (channels, samples), physical units
     try:
         origins = np.asarray(origins, dtype=float).reshape(3, -1)
-        channels = np.asarray(channels, dtype=int).reshape(-1, max(count, 1))
+        channels = np.asarray(channels, dtype=int)
+        if channels.ndim == 1:  # one plate, or a flat array: column-major like every C3D array
+            channels = channels.reshape(-1, max(count, 1), order="F")
         if types.size < count or origins.shape[1] < count or channels.shape[0] < 6:
             raise ValueError
     except (TypeError, ValueError):
