@@ -31,7 +31,8 @@ pointwise relative error is meaningless where the curve crosses 0 near the ROM e
 
 Files (:func:`write_dynamometer_report`): ``isometric.csv``, ``isokinetic.csv`` (long format,
 columns :data:`COLUMNS`), ``isometric.png`` / ``isokinetic.png`` (simulated points over the direct
-curves, one panel per DoF, as the paper's Figs. 8-11) and ``summary.json`` (max error per sweep).
+curves, one panel per DoF tested, as the paper's Figs. 8-11: :mod:`lbmsk.report.dynamometer_figure`)
+and ``summary.json`` (max error per sweep); a test that was not run has no files.
 """
 
 from __future__ import annotations
@@ -378,77 +379,46 @@ def _table(sweeps: Sequence[Sweep]) -> str:
 
 
 def write_dynamometer_report(report: DynamometerReport, out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write :data:`FILES` into ``out_dir`` (created if needed), each atomically; returns the paths
-    (a test that was not run gets a header-only CSV and no PNG)."""
+    """Write the files of the tests that were run (``<test>.csv``, ``<test>.png``, of
+    :data:`FILES`) and ``summary.json`` into ``out_dir`` (created if needed), each atomically;
+    returns the paths. A test that was not run gets no file (no header-only table)."""
+    from lbmsk.report.figures import png_bytes
+    from lbmsk.report.dynamometer_figure import dynamometer_figure
+
     out = Path(out_dir)
     paths = []
-    for test in TESTS:
+    run = [test for test in TESTS if any(s.test == test for s in report.sweeps)]
+    for test in run:
         path = out / f"{test}.csv"
         atomic_write_text(path, _table([s for s in report.sweeps if s.test == test]))
         paths.append(path)
-    for test in TESTS:
-        sweeps = [s for s in report.sweeps if s.test == test]
-        if sweeps:
-            paths.append(_plot(report, test, sweeps, out / f"{test}.png", title))
+    for test in run:
+        path = out / f"{test}.png"
+        fig = dynamometer_figure(report, test, [s for s in report.sweeps if s.test == test], title)
+        with atomic_output(path, "wb") as stream:
+            stream.write(png_bytes(fig))
+        paths.append(path)
     path = out / "summary.json"
     atomic_write_text(path, json.dumps(report.summary(), indent=2) + "\n")
     paths.append(path)
     return paths
 
 
-_DOF_LABELS = {"HFE": "hip flexion", "HAA": "hip adduction", "HIER": "hip internal rotation", "KFE": "knee extension",
-               "ADPF": "ankle dorsiflexion", "AEI": "ankle eversion", "AAA": "ankle adduction"}
-
-
-def _plot(report: DynamometerReport, test: str, sweeps: Sequence[Sweep], path: Path, title: str) -> Path:
-    # Object-oriented matplotlib on the Agg canvas: no pyplot global state.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
+def direct_curve(report: DynamometerReport, sweep: Sweep, n: int = 181) -> tuple[np.ndarray, np.ndarray]:
+    """The direct MTG torque (active + passive, N·m) the sweep is compared with, on a fine grid:
+    isometric over the ROM at ω = 0 (x in rad, the strength report's total_Nm), isokinetic over
+    ±|ωmax| at the test angle (x in rad/s)."""
     p = report.params
-    colours = {"+": "tab:blue", "-": "tab:red"}
-    fig = Figure(figsize=(16, 8.5), constrained_layout=True)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 4).ravel()
-    used = set()
-    for s in sweeps:
-        c = BY_NAME[s.coordinate]
-        ax = axes[DOF_CODES.index(c.dof)]
-        used.add(c.dof)
-        _, k, d = _mtg_index(s.coordinate, s.direction)
-        style = "-" if c.side == "r" else "--"
-        if test == "isometric":  # direct curve over the ROM at ω = 0 (the strength report's total_Nm)
-            x = np.linspace(p.theta_min[k], p.theta_max[k], 181)
-            active, passive = _direct(p, report.hold, s.coordinate, s.direction, x, np.zeros_like(x))
-            xs, xm = np.degrees(x), np.degrees(s.angle)
-        else:  # direct curve over velocity at the test angle
-            x = np.linspace(-1.0, 1.0, 181) * p.omega_max[d, k]
-            active, passive = _direct(p, report.hold, s.coordinate, s.direction, np.full_like(x, s.angle_ref[0]), x)
-            xs, xm = x, s.velocity
-        ax.plot(xs, active + passive, style, color=colours[s.direction], lw=1.2,
-                label=f"{s.direction} direct ({c.side})")
-        ax.plot(xm, s.measured, "o", color=colours[s.direction], ms=4, mfc="none",
-                label=f"{s.direction} dynamometer ({c.side}), max err {s.max_error_pct:.2f} %")
-    for k, dof in enumerate(DOF_CODES):
-        ax = axes[k]
-        if dof not in used:
-            ax.set_axis_off()
-            continue
-        ax.axhline(0.0, color="0.8", lw=0.8, zorder=0)
-        ax.set_title(f"{dof}: {_DOF_LABELS[dof]}")
-        ax.set_xlabel(f"{_DOF_LABELS[dof]} " + ("angle (deg)" if test == "isometric" else "angular velocity (rad/s)"))
-        ax.set_ylabel("torque (N·m)")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[-1].set_axis_off()
-    what = ("Maximum isometric torque (virtual dynamometer, full activation, passive included)" if test == "isometric"
-            else "Maximum isokinetic torque (virtual dynamometer at the optimum angle, full activation, passive included)")
-    fig.suptitle(f"{what}\n{title}" if title else what)
-    with atomic_output(path, "wb") as stream:
-        fig.savefig(stream, format="png", dpi=100)
-    return path
+    _, k, d = _mtg_index(sweep.coordinate, sweep.direction)
+    if sweep.test == "isometric":
+        x = np.linspace(p.theta_min[k], p.theta_max[k], n)
+        active, passive = _direct(p, report.hold, sweep.coordinate, sweep.direction, x, np.zeros_like(x))
+    else:
+        x = np.linspace(-1.0, 1.0, n) * p.omega_max[d, k]
+        active, passive = _direct(p, report.hold, sweep.coordinate, sweep.direction, np.full_like(x, sweep.angle_ref[0]), x)
+    return x, active + passive
 
 
-__all__ = ["COLUMNS", "FILES", "TESTS", "DynamometerReport", "Protocol", "Servo", "Sweep", "isokinetic_sweep",
+__all__ = ["COLUMNS", "FILES", "TESTS", "DynamometerReport", "Protocol", "Servo", "Sweep", "direct_curve", "isokinetic_sweep",
            "isokinetic_trial", "isometric_sweep", "isometric_trial", "resolve_coordinates", "run_dynamometer",
            "write_dynamometer_report"]

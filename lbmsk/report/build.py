@@ -1,0 +1,97 @@
+"""``lbmsk plot``'s report: every figure of the trials rendered in memory (so that bad input
+writes nothing), then the PNGs and ``report.html`` written atomically into one folder.
+
+One trial: ``moments.png``, ``moments_cycle.png``, ``powers*.png``, ``activations*.png`` (those
+the inputs allow). Several trials: ``<trial>_<figure>.png`` for each and ``trials_<kind>_cycle.png``
+(mean +- SD across trials)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+from lbmsk.report.cycles import covers
+from lbmsk.report.trial_data import TrialData
+
+HTML_NAME = "report.html"
+KIND_ORDER = ("moments", "powers", "activations")
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderedFigure:
+    file_name: str
+    caption: str
+    png: bytes
+    n_axes: int  # panels drawn
+
+
+def event_notes(trial: TrialData) -> list[str]:
+    """One line per foot: the events found and the cycles the trial's series cover."""
+    notes = []
+    series = trial.moments or trial.activations
+    for side, events in trial.events.items():
+        cycles = events.cycles()
+        inside = [c for c in cycles if series is not None and covers(series.time, c.start, c.end)]
+        strikes = ", ".join(f"{t:.3f}" for t in events.heel_strikes) or "none"
+        offs = ", ".join(f"{t:.3f}" for t in events.toe_offs) or "none"
+        stance = ", ".join(f"{c.stance_percent:.1f}" for c in cycles)
+        text = (f"{trial.name} {'right' if side == 'r' else 'left'} foot (vertical force >= {events.threshold_n:g} N "
+                f"for >= {events.min_duration_s:g} s): heel strikes {strikes} s, toe offs {offs} s; "
+                f"{len(cycles)} complete cycle(s)" + (f" (stance {stance} %)" if cycles else ""))
+        if series is not None:
+            text += f", {len(inside)} inside the data's {series.time[0]:g} to {series.time[-1]:g} s"
+        notes.append(text)
+    return notes
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^\w.-]+", "_", name).strip("._") or "trial"
+
+
+def render_report(trials: Sequence[TrialData]) -> list[RenderedFigure]:
+    """Every figure the trials allow, as PNG bytes (nothing is written)."""
+    from lbmsk.report.figures import png_bytes, render
+    from lbmsk.report.panels import batch_cycle_figure, cycle_figure, time_figure
+
+    several = len(trials) > 1
+    out: list[RenderedFigure] = []
+
+    def add(spec, prefix: str = "") -> None:
+        if spec is None:
+            return
+        fig = render(spec)
+        out.append(RenderedFigure(f"{prefix}{spec.name}.png", spec.title, png_bytes(fig), len(fig.axes)))
+
+    for trial in trials:
+        prefix = f"{_safe(trial.name)}_" if several else ""
+        for kind in KIND_ORDER:
+            add(time_figure(trial, kind), prefix)
+            add(cycle_figure(trial, kind), prefix)
+    if several:
+        for kind in KIND_ORDER:
+            add(batch_cycle_figure(trials, kind))
+    return out
+
+
+def report_title(trials: Sequence[TrialData]) -> str:
+    return f"lbmsk report: {trials[0].name}" if len(trials) == 1 else f"lbmsk report: {len(trials)} trials"
+
+
+def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = ()) -> list[Path]:
+    """Write the PNGs and ``report.html`` (the same images inlined) atomically; returns the paths."""
+    from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
+    from lbmsk.report.html import report_page
+
+    out = Path(out_dir)
+    paths = []
+    for figure in figures:
+        atomic_write_bytes(out / figure.file_name, figure.png)
+        paths.append(out / figure.file_name)
+    atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes))
+    paths.append(out / HTML_NAME)
+    return paths
+
+
+__all__ = ["HTML_NAME", "RenderedFigure", "event_notes", "render_report", "report_title", "write_report"]
