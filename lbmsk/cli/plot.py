@@ -74,7 +74,7 @@ def _check_arguments(args: argparse.Namespace, n_trials: int, first_is_table: bo
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.report.build import event_notes, render_report, report_title, write_report
+    from lbmsk.report.build import event_notes, figure_specs, render_report, report_title, write_report
     from lbmsk.report.inputs import discover
     from lbmsk.report.trial_data import load_trial
 
@@ -87,10 +87,11 @@ def run(args: argparse.Namespace) -> int:
                          loads=args.loads, grf=args.grf, grf_map=args.grf_map, reference=args.reference,
                          mass_kg=args.mass, use_recorded=not args.no_recorded, threshold_n=args.threshold,
                          min_duration_s=args.min_duration) for t in found]
-    figures = render_report(trials)
-    notes = [note for trial in trials for note in event_notes(trial) + trial.notes]
-    outputs = [args.output / f.file_name for f in figures] + [args.output / "report.html"]
+    specs = figure_specs(trials)
+    outputs = [args.output / name for name, _ in specs] + [args.output / "report.html"]
     check_outputs(outputs, [item for trial in trials for item in trial.inputs] + explicit)
+    figures = render_report(specs)
+    notes = [note for trial in trials for note in event_notes(trial) + trial.notes]
     paths = write_report(args.output, figures, report_title(trials), notes)
     print(f"wrote {len(paths)} files to {args.output}: {len(figures)} figures of {len(trials)} trial(s) and report.html")
     for note in notes:

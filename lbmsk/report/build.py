@@ -50,28 +50,32 @@ def _safe(name: str) -> str:
     return re.sub(r"[^\w.-]+", "_", name).strip("._") or "trial"
 
 
-def render_report(trials: Sequence[TrialData]) -> list[RenderedFigure]:
-    """Every figure the trials allow, as PNG bytes (nothing is written)."""
-    from lbmsk.report.figures import png_bytes, render
+def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, object]]:
+    """(file name, :class:`~lbmsk.report.figures.FigureSpec`) of every figure the trials allow:
+    cheap, so that the outputs are known (and checked) before anything is drawn."""
     from lbmsk.report.panels import batch_cycle_figure, cycle_figure, time_figure
 
     several = len(trials) > 1
-    out: list[RenderedFigure] = []
-
-    def add(spec, prefix: str = "") -> None:
-        if spec is None:
-            return
-        fig = render(spec)
-        out.append(RenderedFigure(f"{prefix}{spec.name}.png", spec.title, png_bytes(fig), len(fig.axes)))
-
+    specs = []
     for trial in trials:
         prefix = f"{_safe(trial.name)}_" if several else ""
         for kind in KIND_ORDER:
-            add(time_figure(trial, kind), prefix)
-            add(cycle_figure(trial, kind), prefix)
+            specs += [(f"{prefix}{spec.name}.png", spec) for spec in (time_figure(trial, kind), cycle_figure(trial, kind))
+                      if spec is not None]
     if several:
-        for kind in KIND_ORDER:
-            add(batch_cycle_figure(trials, kind))
+        specs += [(f"{spec.name}.png", spec) for spec in (batch_cycle_figure(trials, kind) for kind in KIND_ORDER)
+                  if spec is not None]
+    return specs
+
+
+def render_report(specs: Sequence[tuple[str, object]]) -> list[RenderedFigure]:
+    """The figures of :func:`figure_specs` as PNG bytes (nothing is written)."""
+    from lbmsk.report.figures import png_bytes, render
+
+    out = []
+    for file_name, spec in specs:
+        fig = render(spec)
+        out.append(RenderedFigure(file_name, spec.title, png_bytes(fig), len(fig.axes)))
     return out
 
 
@@ -94,4 +98,4 @@ def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: 
     return paths
 
 
-__all__ = ["HTML_NAME", "RenderedFigure", "event_notes", "render_report", "report_title", "write_report"]
+__all__ = ["HTML_NAME", "RenderedFigure", "event_notes", "figure_specs", "render_report", "report_title", "write_report"]

@@ -15,6 +15,7 @@ import numpy as np
 from lbmsk.errors import ArgumentError
 
 PNG_DPI = 100
+LEGEND_COLUMNS = 4
 SOFTWARE = "lbmsk"  # PNG "Software" text chunk: lbmsk may replace the files it wrote
 
 
@@ -68,9 +69,19 @@ def render(spec: FigureSpec):
     if not panels:
         raise ArgumentError("curves", f"figure '{spec.name}' has nothing to draw")
     rows, columns = grid_shape(len(panels))
-    fig = Figure(figsize=(3.6 * columns + 0.6, 2.7 * rows + 1.2), layout="constrained")
+    labels = list(dict.fromkeys(c.label for c in spec.curves))
+    legend_rows = math.ceil(len(labels) / LEGEND_COLUMNS)
+    # Fixed margins in inches (a layout engine would double the drawing time): room for the y
+    # labels (and the per-kg axis on the right), the titles, and the legend below the panels.
+    panel_w, panel_h, gap_w, gap_h = 3.0, 2.0, 0.9 + (0.75 if spec.per_kg else 0.0), 0.8
+    left, right, top, bottom = 0.75, 0.75 if spec.per_kg else 0.25, 0.6, 0.6 + 0.22 * legend_rows
+    width = left + right + columns * panel_w + (columns - 1) * gap_w
+    height = top + bottom + rows * panel_h + (rows - 1) * gap_h
+    fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
-    axes = np.atleast_1d(fig.subplots(rows, columns, squeeze=False).ravel())
+    axes = fig.subplots(rows, columns, squeeze=False, gridspec_kw=dict(
+        left=left / width, right=1 - right / width, top=1 - top / height, bottom=bottom / height,
+        wspace=gap_w / panel_w, hspace=gap_h / panel_h)).ravel()
     handles: dict[str, object] = {}
     for ax, (key, title) in zip(axes, panels):
         for curve in (c for c in spec.curves if c.panel == key):
@@ -96,9 +107,9 @@ def render(spec: FigureSpec):
     for ax in axes[len(panels):]:
         ax.remove()  # the grid fits the panels: no empty frames
     # One legend for the figure, outside every panel: it can cover no curve.
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=min(len(handles), 6), fontsize=8,
-               frameon=False)
-    fig.suptitle(spec.title, fontsize=11)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", bbox_to_anchor=(0.5, 0.0),
+               ncol=min(len(handles), LEGEND_COLUMNS), fontsize=8, frameon=False)
+    fig.suptitle(spec.title, fontsize=11, y=1 - 0.12 / height, va="top")
     return fig
 
 
