@@ -63,6 +63,24 @@ def test_grid_fits_the_panels():
     assert [grid_shape(n) for n in (1, 2, 4, 5, 7, 8, 9)] == [(1, 1), (1, 2), (1, 4), (2, 3), (2, 4), (2, 4), (3, 3)]
 
 
+def test_figure_grid_and_legend_below_every_panel():
+    """Moments of two DoFs: two panels (no empty frames), a per-kg axis, the legend under them all."""
+    from lbmsk.report.figures import render
+    from lbmsk.report.panels import time_figure
+    from lbmsk.report.trial_data import Series, TrialData
+
+    t = np.linspace(0.0, 1.0, 51)
+    values = np.stack([np.sin(t), np.cos(t), 2 * t], axis=1)
+    trial = TrialData("synthetic", moments=Series(t, values, ("knee_angle_r", "knee_angle_l", "hip_flexion_r"), "N·m"),
+                      mass_kg=70.0)
+    fig = render(time_figure(trial, "moments"))
+    fig.canvas.draw()
+    assert [ax.get_title() for ax in fig.axes] == ["hip flexion (+)", "knee extension (+)"]
+    legend = fig.legends[0].get_window_extent()
+    assert all(legend.y1 <= ax.get_tightbbox().y0 + 1e-6 for ax in fig.axes)
+    assert all(any(c.get_ylabel() == "N·m/kg" for c in ax.child_axes) for ax in fig.axes)
+
+
 def test_body_mass_from_the_header():
     assert body_mass_from_metadata({"subject": "male, 24 yr, 1.8 m, 78 kg, dominant right"}) == 78.0
     assert body_mass_from_metadata({"subject": "female, 22 yr, 1.65 m, 60.5 kg"}) == 60.5
@@ -222,6 +240,9 @@ def test_bad_input_one_line_exit_2_nothing_written(squat, tmp_path, capsys):
 
 
 def test_help_ends_with_examples(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "plot " in capsys.readouterr().out
     with pytest.raises(SystemExit) as exit_info:
         main(["plot", "--help"])
     assert exit_info.value.code == 0

@@ -30,7 +30,7 @@ EPILOG = """examples:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("plot", help="figures of lbmsk results (moments, powers, activations; % gait cycle), PNG and HTML",
+    p = subparsers.add_parser("plot", help="figures of lbmsk results (moments, powers, activations; %% gait cycle), PNG and HTML",
                               description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
                    help="ID table, lbmsk so output folder, batch trial folder or batch output folder")
