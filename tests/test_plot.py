@@ -162,8 +162,10 @@ def test_gait_cycles_from_a_force_file(squat, tmp_path, capsys):
 
     grf = _walk_grf(tmp_path / "steps.mot")
     out = tmp_path / "plots"
-    assert main(["plot", str(squat / "out" / "squat_id.sto"), "--grf", str(grf), "--no-recorded", "-o", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["moments.png", "moments_cycle.png", "report.html"]
+    assert main(["plot", str(squat / "out" / "squat_id.sto"), "--so", str(squat / "out" / "squat_so"), "--grf", str(grf),
+                 "--no-recorded", "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["activations.png", "activations_cycle.png", "moments.png",
+                                                     "moments_cycle.png", "report.html"]
     assert "2 complete cycle(s) (stance 62.5, 62.5 %), 2 inside" in capsys.readouterr().out
     trial = load_trial("squat", squat / "out" / "squat_id.sto", grf=grf, use_recorded=False)
     spec = cycle_figure(trial, "moments")

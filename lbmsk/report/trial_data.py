@@ -195,6 +195,9 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
     if loads is None and grf is None and use_recorded and where is not None:
         loads = _recorded(items, "loads_file", where)
         grf = None if loads is not None else _recorded(items, "grf_file", where)
+        named = items.get("loads_file") or items.get("grf_file")
+        if loads is None and grf is None and named:
+            trial.notes.append(f"force file {named} (from the header) not found: no gait events (give --grf or --loads)")
     if loads is not None or grf is not None:
         forces = external_loads_from_files(loads, grf, grf_map)
         trial.events = gait_events_from_loads(forces, threshold_n, min_duration_s)
