@@ -183,7 +183,7 @@ def test_batch_folder_mean_sd_across_trials(squat, tmp_path):
     """Two trial folders (id.sto as lbmsk batch writes them; the second trial's moments doubled):
     across trials the mean is 1.5 x and the SD 0.5 sqrt(2) x the first trial's cycle mean per kg."""
     from lbmsk.report.inputs import discover
-    from lbmsk.report.panels import batch_cycle_figure
+    from lbmsk.report.panels import batch_cycle_figure, cycle_figure
 
     grf = _walk_grf(tmp_path / "steps.mot")
     stored = read_storage(squat / "out" / "squat_id.sto")
@@ -200,8 +200,7 @@ def test_batch_folder_mean_sd_across_trials(squat, tmp_path):
     spec = batch_cycle_figure(trials, "moments")
     assert "joint moment (N·m/kg)" == spec.ylabel
     single = load_trial("a", batch / "a" / "id.sto")
-    first = next(c for c in __import__("lbmsk.report.panels", fromlist=["x"]).cycle_figure(single, "moments").curves
-                 if c.panel == "HFE" and c.label == "left")
+    first = next(c for c in cycle_figure(single, "moments").curves if c.panel == "HFE" and c.label == "left")
     across = next(c for c in spec.curves if c.panel == "HFE" and c.label == "left")
     np.testing.assert_allclose(across.y, 1.5 * first.y / 78.0, rtol=1e-12)
     np.testing.assert_allclose(across.sd, np.sqrt(0.5) * np.abs(first.y) / 78.0, rtol=1e-9, atol=1e-12)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME
-from lbmsk.report.cycles import CycleAverage, average_cycles, mean_sd
+from lbmsk.report.cycles import CycleAverage, average_cycles, covers, mean_sd
 from lbmsk.report.figures import SIDE_COLOURS, Curve, FigureSpec
 from lbmsk.report.trial_data import Series, TrialData
 
@@ -79,8 +79,6 @@ def side_average(series: Series, trial: TrialData, side: str) -> tuple[CycleAver
     average = average_cycles(series.time, series.values[:, columns], [(c.start, c.end) for c in cycles])
     if average is None:
         return None
-    from lbmsk.report.cycles import covers
-
     stance = [c.stance_percent for c in cycles if covers(series.time, c.start, c.end)]
     return average, [series.labels[j] for j in columns], float(np.mean(stance))
 

@@ -21,10 +21,10 @@ import numpy as np
 
 from lbmsk.errors import ArgumentError, MotionFileError
 from lbmsk.model.coordinates import COORDINATES
+from lbmsk.report.cycles import covers
 from lbmsk.report.gait_events import DEFAULT_MIN_DURATION_S, DEFAULT_THRESHOLD_N, GaitEvents, gait_events_from_loads
 
 JOINTS = tuple(c for c in COORDINATES if c.joint != "pelvis")  # the 14 joint coordinates, model order
-TABLE_SUFFIXES = (".sto", ".mot", ".csv")
 _MASS = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)\s*kg\b")
 
 
@@ -137,8 +137,6 @@ def joint_powers(moments: Series, motion_path: Path, profile: str, lowpass_hz: f
         model = build_model(Subject("male", 25.0, 1.80, 78.0))
         motion = motion_from_storage(read_storage(motion_path), model, profile=profile, missing="zero")
     kin = kinematics(motion, lowpass_hz)
-    from lbmsk.report.cycles import covers
-
     if not covers(kin.time, float(moments.time[0]), float(moments.time[-1])):
         raise MotionFileError(motion_path, f"covers {kin.time[0]:g} to {kin.time[-1]:g} s, the moments "
                                            f"{moments.time[0]:g} to {moments.time[-1]:g} s")
