@@ -1,8 +1,10 @@
-"""Shared fixtures. Real OpenSim data lives in ../shared/data beside the repository (never copied
-into it); tests that need it skip when it is absent."""
+"""Shared fixtures. Real OpenSim data lives outside the repository (never copied into it): in the
+folder $LBMSK_SHARED_DATA names, else in <repo>/../shared/data. Tests that need it skip, with a
+one-line reason, when it is absent."""
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -11,13 +13,15 @@ import pytest
 from lbmsk import Subject
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
+SHARED_DATA_ENV = "LBMSK_SHARED_DATA"
+SHARED_DATA = Path(os.environ[SHARED_DATA_ENV]).expanduser() if os.environ.get(SHARED_DATA_ENV) else REPO.parent / "shared" / "data"
 
 
 def shared_data(*parts: str) -> Path:
+    """A file or folder of the shared OpenSim data; skips the test (one line saying why) when absent."""
     path = SHARED_DATA.joinpath(*parts)
     if not path.exists():
-        pytest.skip(f"shared test data not present: {path}")
+        pytest.skip(f"needs the shared OpenSim data: {path} is absent (set {SHARED_DATA_ENV}=FOLDER)")
     return path
 
 

@@ -18,7 +18,7 @@ from lbmsk.io.external_loads import (
 )
 from lbmsk.io.storage import Storage, read_storage, write_storage
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 
@@ -316,7 +316,7 @@ def test_default_grf_mapping_lists_columns_when_unknown() -> None:
 
 def _real(path: Path) -> Path:
     if not path.is_file():
-        pytest.skip(f"shared example data not present: {path}")
+        shared_data(str(path.relative_to(SHARED)))  # skips, saying why
     return path
 
 

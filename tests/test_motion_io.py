@@ -19,7 +19,7 @@ from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.errors import ColumnNotFoundError, LbmskError, MotionFileError
 from lbmsk.io.storage import Storage, file_sha256, normalise_label, read_storage, write_storage
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 
@@ -439,7 +439,7 @@ def test_storage_rejects_inconsistent_shapes() -> None:
 
 def _real(path: Path) -> Path:
     if not path.is_file():
-        pytest.skip(f"shared example data not present: {path}")
+        shared_data(str(path.relative_to(SHARED)))  # skips, saying why
     return path
 
 
