@@ -134,6 +134,10 @@ class SubjectRangeWarning(UserWarning):
     """A subject field outside the range of the paper's reference subjects (results extrapolate)."""
 
 
+class DeprecatedNameWarning(FutureWarning):
+    """An old spelling of an option, subject field or manifest column: accepted, the message names the new one."""
+
+
 class ExternalLoadsWarning(UserWarning):
     """An ExternalLoads file that is read as written but looks wrong (e.g. a left torque on a right foot)."""
 

@@ -10,15 +10,20 @@ trial, header names case-insensitive, empty cells meaning "not given":
 ``loads`` or ``grf``     an ExternalLoads XML, or a force file (``grf_map`` as ``--grf-map``)
 ``subject``              a subject TOML file
 ``sex`` ``age``          subject fields (override the file's); also ``dominant``,
-``height`` ``mass``      ``workouts`` (or ``workouts_per_week``), ``skin_temp`` (or
-                         ``skin_temperature``), ``upper_body`` (yes/no, as ``--upper-body``)
+``height`` ``mass``      ``workouts_per_week``, ``skin_temperature``, ``upper_body`` (yes/no)
 ``lowpass``              Hz (default 6; 0: off); ``filter_loads``: yes (default) or no
 ``t0`` ``t1``            s, the time range kept
 ``profile``              ``none`` (default) or ``opensim``, as ``lbmsk id --profile``
 ``units`` ``missing``    ``deg``/``rad`` and ``error``/``zero``, as ``lbmsk id``
 ``source_model``         the motion's OpenSim model (.osim), as ``--source-model``, or
 ``source_hip_offset``    ``X Y Z`` in m (three numbers), as ``--source-hip-offset``
+``solver`` ...           the ``so`` step's options, as ``lbmsk so`` names them: ``solver``,
+                         ``cocontraction``, ``weights`` and ``mtg_params`` (TOML files),
+                         ``excitation_lowpass`` (Hz), ``reserve_weight``
 =======================  ================================================================
+
+The old column names ``workouts``, ``skin_temp`` and ``rate_limits`` (yes: ``solver`` dynamic)
+still work and warn once (:class:`~lbmsk.errors.DeprecatedNameWarning`).
 
 Relative paths resolve against the manifest's folder. A TOML manifest has the same keys in
 ``[[trial]]`` tables (``subject`` may also be a table of fields) and an optional ``[defaults]``
@@ -40,18 +45,20 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from lbmsk.conventions import SO_SOLVERS
 from lbmsk.errors import ManifestError
 
 SUMMARY_NAME = "summary.csv"  # OUTDIR/summary.csv: no trial may take its name
 _TRIAL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,199}$")
 _RESERVED_NAMES = {SUMMARY_NAME.lower()}
-_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model")
-_SUBJECT_KEYS = {"sex": "sex", "age": "age", "height": "height", "mass": "mass", "dominant": "dominant",
-                 "workouts": "workouts_per_week", "workouts_per_week": "workouts_per_week",
-                 "skin_temp": "skin_temperature", "skin_temperature": "skin_temperature", "upper_body": "upper_body"}
-_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset")
-MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS)
-_CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero")}
+_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model", "weights", "mtg_params")
+_SUBJECT_KEYS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body")
+_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset",
+                "solver", "cocontraction", "excitation_lowpass", "reserve_weight")
+_RENAMED = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "rate_limits": "solver"}
+MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS, *_RENAMED)
+_NUMBERS = ("lowpass", "t0", "t1", "cocontraction", "excitation_lowpass", "reserve_weight")
+_CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero"), "solver": SO_SOLVERS}
 _TRUE, _FALSE = ("yes", "true", "1", "y", "on"), ("no", "false", "0", "n", "off")
 
 
@@ -78,6 +85,12 @@ class Trial:
     filter_loads: bool = True
     source_model: Path | None = None
     source_hip_offset: tuple[float, float, float] | None = None
+    solver: str | None = None  # the so step's options (None: the batch's --solver)
+    cocontraction: float = 0.0
+    weights: Path | None = None
+    mtg_params: Path | None = None
+    excitation_lowpass: float | None = None
+    reserve_weight: float | None = None
     error: str | None = None
 
 
@@ -94,7 +107,7 @@ def _convert(key: str, value: Any, base: Path, where: str) -> Any:
         if not isinstance(value, (str, os.PathLike)):
             raise ManifestError(f"{where}: expected a file name, got {value!r}")
         return _absolute(value, base)
-    if key in ("lowpass", "t0", "t1"):
+    if key in _NUMBERS:
         if isinstance(value, bool):
             raise ManifestError(f"{where}: expected a number, got {value!r}")
         try:
@@ -103,10 +116,10 @@ def _convert(key: str, value: Any, base: Path, where: str) -> Any:
             raise ManifestError(f"{where}: expected a number, got {value!r}") from None
         if not math.isfinite(number):
             raise ManifestError(f"{where}: expected a finite number, got {value!r}")
-        if key == "lowpass" and number < 0:
+        if key in ("lowpass", "excitation_lowpass") and number < 0:
             raise ManifestError(f"{where}: the cutoff must be >= 0 Hz (0: off), got {value!r}")
         return number
-    if key == "filter_loads":
+    if key in ("filter_loads", "rate_limits"):
         if isinstance(value, bool):
             return value
         word = str(value).strip().lower()
@@ -165,8 +178,17 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
         except ManifestError as exc:
             errors.append(str(exc))
             continue
+        if key in _RENAMED:
+            from lbmsk._deprecation import warn_renamed
+
+            warn_renamed(key, "solver = dynamic" if key == "rate_limits" else _RENAMED[key], "batch manifest")
+            if key == "rate_limits":
+                if not converted:
+                    continue
+                converted = "dynamic"
+            key = _RENAMED[key]
         if key in _SUBJECT_KEYS:
-            subject_fields[_SUBJECT_KEYS[key]] = converted
+            subject_fields[key] = converted
             subject_origins.append(origin)
         elif key == "subject":
             fields["subject_file"] = converted
@@ -346,7 +368,7 @@ def _flatten_subject(table: Mapping[str, Any], where: str) -> dict[str, Any]:
     if isinstance(subject, Mapping):
         del out["subject"]
         for key, value in subject.items():
-            if key not in _SUBJECT_KEYS:
+            if key not in _SUBJECT_KEYS and _RENAMED.get(key) not in _SUBJECT_KEYS:
                 raise ManifestError(f"{where}, key 'subject.{key}': unknown subject field (expected {', '.join(_SUBJECT_KEYS)})")
             out[key] = value
     return out

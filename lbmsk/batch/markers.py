@@ -52,17 +52,22 @@ def fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
             files.append(("loads_data", datafile))
     if trial.source_model is not None:
         files.append(("source_model", trial.source_model))
+    so = "so" in task.steps
+    if so:
+        files += [(role, path) for role, path in (("weights", trial.weights), ("mtg_params", trial.mtg_params)) if path is not None]
     document = {
         "lbmsk_version": __version__,
         "trial": trial.name,
         "steps": list(task.steps),
-        "solver": task.solver if "so" in task.steps else None,
+        "solver": (trial.solver or task.solver) if so else None,
         "format": task.fmt,
         "subject": subject.to_dict(),
         "options": {"lowpass": trial.lowpass, "time_range": list(trial.time_range) if trial.time_range else None,
                     "profile": trial.profile, "units": trial.units, "missing": trial.missing,
                     "filter_loads": trial.filter_loads, "grf_map": trial.grf_map,
-                    "source_hip_offset": list(trial.source_hip_offset) if trial.source_hip_offset else None},
+                    "source_hip_offset": list(trial.source_hip_offset) if trial.source_hip_offset else None,
+                    **({"cocontraction": trial.cocontraction, "excitation_lowpass": trial.excitation_lowpass,
+                        "reserve_weight": trial.reserve_weight} if so else {})},
         "inputs": {role: {"file": relative(path, trial.base_dir), "sha256": file_sha256(path)} for role, path in files},
     }
     digest = hashlib.sha256(json.dumps(document, sort_keys=True).encode()).hexdigest()

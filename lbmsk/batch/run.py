@@ -82,7 +82,8 @@ def batch_inputs(trials: Sequence[Trial]) -> list[tuple[str, Path]]:
     for trial in trials:
         for role, path in input_files(trial):
             inputs += loads_inputs(path) if role == "loads" else [(role, path)]
-        inputs += [(role, path) for role, path in (("subject", trial.subject_file), ("source model", trial.source_model))
+        inputs += [(role, path) for role, path in (("subject", trial.subject_file), ("source model", trial.source_model),
+                                                   ("weights", trial.weights), ("mtg-params", trial.mtg_params))
                    if path is not None]
     return inputs
 

@@ -24,11 +24,12 @@ from typing import Any
 from lbmsk.batch.manifest import Trial, input_files
 from lbmsk.batch.markers import MARKER_NAME, fingerprint, marker_document, marker_matches, relative, sha256
 from lbmsk.batch.outputs import commit, fsync_dir, new_stage
-from lbmsk.errors import LbmskError, ManifestError
+from lbmsk.conventions import SO_SOLVERS
+from lbmsk.errors import ArgumentError, LbmskError, ManifestError
 
 STEPS = ("id", "so")
 FORMATS = ("sto", "csv")
-SOLVERS = ("exact", "qp", "qp-batched")
+SOLVERS = SO_SOLVERS
 ID_STEM = "id"
 
 
@@ -187,12 +188,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                "max_reserve_Nm": None}
     so_result = None
     if "so" in task.steps:
-        from lbmsk.muscle.parameters import mtg_parameters
-        from lbmsk.optimisation.static import static_optimization
-
-        so_result = static_optimization(mtg_parameters(subject), id_result.time, id_result.q, id_result.qd,
-                                        id_result.generalized_forces, solver=task.solver,
-                                        locked=id_result.unmeasured)  # as `lbmsk so` locks them by default
+        so_result = _static_optimization(task, subject, id_result)
         metrics["max_reserve_Nm"] = max(so_result.summary(include_timing=False)["max_reserve_Nm"].values(), default=0.0)
 
     digest, document = fingerprinted or fingerprint(task, subject)
@@ -235,3 +231,34 @@ def _inverse_dynamics(trial: Trial, model):
     loads = external_loads_from_files(trial.loads, trial.grf, trial.grf_map)
     return inverse_dynamics(model, motion, loads, trial.lowpass, filter_loads=trial.filter_loads,
                             time_range=trial.time_range)
+
+
+def solver_of(task: TrialTask) -> str:
+    """The trial's own solver (its manifest column) or the batch's."""
+    return task.trial.solver or task.solver
+
+
+def check_so_options(solver: str, cocontraction: float, reserve_weight: float | None, where: str = "") -> None:
+    """The option combinations ``lbmsk so`` refuses, refused alike for a batch (ArgumentError)."""
+    prefix = f"{where}: " if where else ""
+    if cocontraction and solver not in ("qp", "qp-batched"):
+        raise ArgumentError(f"{prefix}cocontraction", f"needs solver qp or qp-batched (got {solver})")
+    if reserve_weight is not None and solver != "dynamic":
+        raise ArgumentError(f"{prefix}reserve_weight", "applies with solver dynamic only (otherwise reserves are the exact shortfall)")
+
+
+def _static_optimization(task: TrialTask, subject, id_result):
+    """The so step with the trial's options, as ``lbmsk so`` runs it (the same library calls)."""
+    from lbmsk.muscle.overrides import load_overrides
+    from lbmsk.muscle.parameters import mtg_parameters
+    from lbmsk.optimisation.static import static_optimization
+    from lbmsk.resources import read_toml_table
+
+    trial, solver = task.trial, solver_of(task)
+    check_so_options(solver, trial.cocontraction, trial.reserve_weight)
+    params = mtg_parameters(subject, load_overrides(trial.mtg_params) if trial.mtg_params else None)
+    weights = 1.0 if trial.weights is None else read_toml_table(trial.weights, "weights file", "weights")
+    return static_optimization(params, id_result.time, id_result.q, id_result.qd, id_result.generalized_forces,
+                               solver=solver, weights=weights, cocontraction=trial.cocontraction,
+                               reserve_weight=trial.reserve_weight, excitation_lowpass_hz=trial.excitation_lowpass,
+                               locked=id_result.unmeasured)  # as `lbmsk so` locks them by default

@@ -1,20 +1,23 @@
-"""What the ``lbmsk`` commands share: the parser class, subject and motion arguments, reading the
-files they name through the library, progress lines, and the output checks every command runs
-before any work (no output is an input; no user's file is replaced)."""
+"""What the ``lbmsk`` commands share: the parser class, the ``examples:`` epilog of every --help,
+renamed options kept as hidden aliases, subject, motion and loads arguments, reading the files they
+name through the library, progress bars, and the output checks every command runs before any work
+(no output is an input; no user's file is replaced)."""
 
 from __future__ import annotations
 
 import argparse
-import re
 import os
+import re
 import sys
+import textwrap
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
 from lbmsk.errors import EXIT_BAD_INPUT, EXIT_OK, ArgumentError, SubjectError
 
-__all__ = ["EXIT_OK", "Parser", "add_motion_arguments", "add_subject_arguments", "check_outputs",
+__all__ = ["EXIT_OK", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
+           "add_subject_arguments", "check_outputs",
            "check_output_suffix", "external_loads_from_args", "motion_inputs", "mtg_parameters_from_args",
            "progress_printer", "read_motion_from_args", "subject_from_args", "subject_inputs"]
 
@@ -31,6 +34,50 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
+# -- help and renamed options ---------------------------------------------------------------------
+
+
+def _fill(text: str) -> str:
+    """Paragraphs without line breaks of their own wrapped to 88 columns (raw help keeps the others)."""
+    return "\n\n".join(p if "\n" in p.strip() else textwrap.fill(p.strip(), 88)
+                       for p in text.strip().split("\n\n"))
+
+
+def add_examples(parser: argparse.ArgumentParser, *examples: str) -> None:
+    """End ``parser``'s --help with runnable ``examples:`` (one command each, shown verbatim).
+
+    Sets the raw description formatter so that the examples keep their lines; a description or
+    epilog already set is wrapped here, paragraph by paragraph. Every command calls this once."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    if parser.description:
+        parser.description = _fill(parser.description)
+    block = "examples:\n" + "\n".join(f"  {example}" for example in examples)
+    parser.epilog = f"{_fill(parser.epilog)}\n\n{block}" if parser.epilog else block
+
+
+class _RenamedOption(argparse.Action):
+    """An old spelling of an option, hidden from --help: warns once, then acts as ``new`` does."""
+
+    def __init__(self, option_strings, dest, new: str, nargs=None, const=None, **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, nargs=nargs, const=const, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from lbmsk._deprecation import warn_renamed
+
+        shown = self.new if self.nargs != 0 else f"{self.new} {self.const}"
+        warn_renamed(option_string or self.option_strings[0], shown)
+        setattr(namespace, self.dest, self.const if self.nargs == 0 else values)
+
+
+def add_renamed_option(parser, old: str, new: str, dest: str, *, const: object = None, **kwargs) -> None:
+    """``old`` as a hidden, deprecated alias of option ``new`` (stored in ``dest``); with ``const``
+    a flag that stores ``const`` (``--degrees`` -> ``--units deg``)."""
+    if const is not None:
+        kwargs.update(nargs=0, const=const)
+    parser.add_argument(old, dest=dest, action=_RenamedOption, new=new, help=argparse.SUPPRESS, default=None, **kwargs)
+
+
 # -- subject ------------------------------------------------------------------------------------
 
 
@@ -42,14 +89,17 @@ def add_subject_arguments(parser: argparse.ArgumentParser, required: bool = True
     group.add_argument("--height", type=float, metavar="M", help="height in m")
     group.add_argument("--mass", type=float, metavar="KG", help="body mass in kg")
     group.add_argument("--dominant", choices=["right", "left", "unknown"], help="dominant side (default unknown)")
-    group.add_argument("--workouts", type=float, metavar="N", help="workout sessions per week (default 0)")
-    group.add_argument("--skin-temp", type=float, metavar="DEGC", help="skin temperature in degC (default: no temperature factor)")
+    group.add_argument("--workouts-per-week", type=float, metavar="N", help="workout sessions per week (default 0)")
+    group.add_argument("--skin-temperature", type=float, metavar="DEGC",
+                       help="skin temperature in degC (default: no temperature factor)")
+    add_renamed_option(group, "--workouts", "--workouts-per-week", "workouts_per_week", type=float)
+    add_renamed_option(group, "--skin-temp", "--skin-temperature", "skin_temperature", type=float)
     group.add_argument("--upper-body", action="store_true", default=None,
                        help="add the lumped head, arms and trunk to the pelvis, so that the model weighs --mass")
     parser.set_defaults(_subject_required=required)
 
 
-_FLAG_NAMES = {"workouts_per_week": "workouts", "skin_temperature": "skin-temp", "upper_body": "upper-body"}
+_FLAG_NAMES = {"workouts_per_week": "workouts-per-week", "skin_temperature": "skin-temperature", "upper_body": "upper-body"}
 
 
 def subject_from_args(args: argparse.Namespace):
@@ -57,7 +107,7 @@ def subject_from_args(args: argparse.Namespace):
     from lbmsk.model.subject import Subject
 
     flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
-             "dominant": args.dominant, "workouts_per_week": args.workouts, "skin_temperature": args.skin_temp,
+             "dominant": args.dominant, "workouts_per_week": args.workouts_per_week, "skin_temperature": args.skin_temperature,
              "upper_body": args.upper_body}
     given = {key: value for key, value in flags.items() if value is not None}
     if args.subject is not None:
@@ -95,11 +145,7 @@ def mtg_parameters_from_args(args: argparse.Namespace, subject):
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("motion", type=Path, metavar="MOTION", help="coordinates: OpenSim .mot/.sto or .csv")
-    loads = parser.add_mutually_exclusive_group()
-    loads.add_argument("--loads", type=Path, metavar="XML", help="OpenSim ExternalLoads file (with its force data file)")
-    loads.add_argument("--grf", type=Path, metavar="FILE", help="force file applied without XML (see --grf-map)")
-    parser.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes, ';'-separated "
-                        "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns)")
+    add_loads_arguments(parser)
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
@@ -112,6 +158,15 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion (hip offset for pelvis re-referencing)")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
+
+
+def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None:
+    """--loads XML | --grf FILE [--grf-map MAP], as ``lbmsk id`` takes them."""
+    loads = parser.add_mutually_exclusive_group()
+    loads.add_argument("--loads", type=Path, metavar="XML", help=f"{what}OpenSim ExternalLoads file (with its force data file)")
+    loads.add_argument("--grf", type=Path, metavar="FILE", help=f"{what}force file applied without XML (see --grf-map)")
+    parser.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes, ';'-separated "
+                        "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns)")
 
 
 def motion_inputs(args: argparse.Namespace) -> Inputs:

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from lbmsk.conventions import SO_SOLVERS
-from lbmsk.cli._common import add_subject_arguments
+from lbmsk.cli._common import add_examples, add_renamed_option, add_subject_arguments
 from lbmsk.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE, ArgumentError
 
 _MANIFEST_SUFFIXES = (".csv", ".toml")
@@ -49,7 +49,14 @@ def register(subparsers) -> None:
                        help="skip trials whose outputs are complete and match the inputs; recompute the others")
     again.add_argument("--overwrite", action="store_true",
                        help="recompute every trial, replacing earlier lbmsk results in OUTDIR (lbmsk's own files only)")
-    p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="static optimisation solver (default exact)")
+    so = p.add_argument_group("static optimisation (--steps id,so; as lbmsk so; manifest columns of the same names win)")
+    so.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="static optimisation solver (default exact)")
+    so.add_argument("--cocontraction", type=float, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
+    so.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights (as lbmsk so --weights)")
+    so.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    so.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
+    so.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve (as lbmsk so)")
+    add_renamed_option(so, "--rate-limits", "--solver", "solver", const="dynamic")
     p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
     p.add_argument("--loads-pattern", metavar="PATTERN", help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' (beside the motion)")
     p.add_argument("--grf-pattern", metavar="PATTERN", help="with a glob: each motion's force file, e.g. '{stem}_grf.mot'")
@@ -71,10 +78,12 @@ def register(subparsers) -> None:
 def _defaults_from_args(args: argparse.Namespace) -> dict:
     values = {
         "subject": args.subject, "sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
-        "dominant": args.dominant, "workouts": args.workouts, "skin_temp": args.skin_temp,
+        "dominant": args.dominant, "workouts_per_week": args.workouts_per_week, "skin_temperature": args.skin_temperature,
         "lowpass": args.lowpass, "profile": args.profile, "missing": args.missing, "units": args.units,
         "grf_map": args.grf_map, "source_model": args.source_model,
         "filter_loads": False if args.no_filter_loads else None,
+        "cocontraction": args.cocontraction, "weights": args.weights, "mtg_params": args.mtg_params,
+        "excitation_lowpass": args.excitation_lowpass, "reserve_weight": args.reserve_weight,
     }
     if args.time_range:
         values["t0"], values["t1"] = args.time_range
@@ -168,6 +177,17 @@ def run(args: argparse.Namespace) -> int:
     steps = tuple(step.strip().lower() for step in args.steps.split(",") if step.strip())
     if steps not in (("id",), ("id", "so")):
         raise ArgumentError("--steps", f"must be 'id' or 'id,so' (steps: {', '.join(STEPS)}), got '{args.steps}'")
+    so_options = [name for name in ("cocontraction", "weights", "mtg_params", "excitation_lowpass", "reserve_weight")
+                  if getattr(args, name) is not None]
+    if so_options and "so" not in steps:
+        raise ArgumentError(f"--{so_options[0].replace('_', '-')}", "is a static-optimisation option: add --steps id,so")
+    if "so" in steps:
+        from lbmsk.batch.trial import check_so_options
+
+        try:
+            check_so_options(args.solver, args.cocontraction or 0.0, args.reserve_weight)
+        except ArgumentError as exc:
+            raise ArgumentError(f"--{exc.argument.replace('_', '-')}", str(exc).split(": ", 1)[1]) from None
     trials, inputs = _trials(args)
     progress = _Progress(sys.stderr) if sys.stderr.isatty() else None
     try:

@@ -59,9 +59,9 @@ def _error(message: str, code: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     from lbmsk.batch.trial import error_message
 
+    warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
     args = parser.parse_args(argv)
-    warnings.showwarning = _print_warning
     try:
         return int(args.func(args))
     except KeyboardInterrupt:

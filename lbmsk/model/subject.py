@@ -150,6 +150,10 @@ class Subject:
         fields: dict[str, Any] = {}
         for key, value in values.items():
             name = _FIELD_ALIASES.get(key, key)
+            if name != key:
+                from lbmsk._deprecation import warn_renamed
+
+                warn_renamed(key, name, source)
             if name not in FIELDS:
                 raise SubjectError(f"{source}: unknown subject field '{key}' (expected one of {', '.join(FIELDS)})")
             fields[name] = value
