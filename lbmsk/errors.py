@@ -134,6 +134,10 @@ class SubjectRangeWarning(UserWarning):
     """A subject field outside the range of the paper's reference subjects (results extrapolate)."""
 
 
+class RangeOfMotionWarning(UserWarning):
+    """A simulated coordinate that leaves its range of motion (Table 4); names coordinate, time and value."""
+
+
 class DeprecatedNameWarning(FutureWarning):
     """An old spelling of an option, subject field or manifest column: accepted, the message names the new one."""
 

@@ -1,40 +1,18 @@
-"""``lbmsk simulate``: forward dynamics of one model level.
-
-``lbmsk simulate --level LEVEL --inputs FILE SUBJECT --t-end T -o OUT.sto``
-
-The inputs file is a Storage (``.sto``/``.mot``) or CSV table of time (s) plus the level's columns
-(:func:`lbmsk.dynamics.simulation_io.input_columns`), linearly interpolated between rows:
-
-=============  ==========================================================================
-level          columns
-=============  ==========================================================================
-torque         ``<coordinate>_moment`` (N·m) for the 14 joint coordinates; optional pelvis
-               ``pelvis_t{x,y,z}_force`` (N) and ``pelvis_{tilt,list,rotation}_moment``
-               (N·m), default 0 -- the columns ``lbmsk id`` writes, so its output drives a
-               simulation directly
-active         the same columns, holding the active torques τa (the passive torques are added)
-activation     ``<coordinate>_pos`` and ``<coordinate>_neg`` (0-1) for the 14 joint
-               coordinates -- as ``lbmsk so`` writes activations.sto
-excitation     the same 28 columns holding excitations u (0-1) -- as ``lbmsk so``'s
-               excitations.sto (values outside [0, 1] are an error unless ``--clip``)
-=============  ==========================================================================
-
-Other columns are ignored (reported in the output header). The simulation runs from the inputs'
-first time (or ``--t-start``) to ``--t-end``, from the neutral posture at rest or from
-``--initial FILE`` (a motion or an earlier simulation output: q, and ``_speed`` / ``_pos`` /
-``_neg`` columns where present). The output lists q, qd and the activations in radians
-(``inDegrees=no``; ``--degrees`` for degrees) and reads back with ``lbmsk id``. There is no
-contact model: without ``--loads`` or ``--lock pelvis`` the body falls freely.
-"""
+"""``lbmsk simulate``: forward dynamics of one model level (its --help text is :data:`DESCRIPTION`)."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
+    add_loads_arguments,
+    add_renamed_option,
     add_subject_arguments,
+    external_loads_from_args,
     check_output_suffix,
     check_outputs,
     mtg_parameters_from_args,
@@ -46,10 +24,34 @@ from lbmsk.errors import ArgumentError
 
 OUTPUT_SUFFIXES = (".sto", ".mot", ".csv")
 
+# Plain text: argparse shows it as written (no reST markup in --help).
+DESCRIPTION = """\
+Forward dynamics of one model level. The inputs file is a Storage (.sto/.mot) or CSV table of
+time (s) plus the level's columns, linearly interpolated between rows:
+
+  level       columns of --inputs
+  torque      <coordinate>_moment (N*m) for the 14 joint coordinates; optional pelvis
+              pelvis_t{x,y,z}_force (N) and pelvis_{tilt,list,rotation}_moment (N*m), default 0:
+              the columns 'lbmsk id' writes, so its output drives a simulation directly
+  active      the same columns holding the active torques (the passive torques are added):
+              'lbmsk so' writes them as OUTDIR/mtg_torques.sto
+  activation  <coordinate>_pos and <coordinate>_neg (0-1) for the 14 joint coordinates:
+              'lbmsk so' writes them as OUTDIR/activations.sto
+  excitation  the same 28 columns holding excitations (0-1): 'lbmsk so' writes
+              OUTDIR/excitations.sto (values outside [0, 1] are an error unless --clip)
+
+Other columns are ignored (reported in the output header). The simulation runs from the inputs'
+first time (or --t-start) to --t-end, from the neutral posture at rest or from --initial FILE (a
+motion or an earlier simulation output: q, and _speed / _pos / _neg columns where present). The
+output lists q, qd and the activations in radians (--units deg for degrees) and reads back with
+'lbmsk id'. There is no contact model: without --loads/--grf or --lock pelvis the body falls
+freely. A coordinate that leaves its range of motion is reported (first time, value) on stderr
+and in the output header; a simulation that diverges stops with exit code 4."""
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("simulate", help="forward dynamics of one model level (torque, active, activation, excitation)",
-                              description=_description(), formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION)
     p.add_argument("--level", required=True, choices=list(MODEL_LEVELS),
                    help="model level: which quantity the inputs file gives")
     p.add_argument("--inputs", required=True, type=Path, metavar="FILE", help="time + the level's columns (.sto/.mot/.csv)")
@@ -59,33 +61,34 @@ def register(subparsers) -> None:
     p.add_argument("--initial", type=Path, metavar="FILE", help="initial state from a motion or simulation file (default: neutral, at rest)")
     p.add_argument("--initial-time", type=float, metavar="T", help="s, time of the initial state in --initial (default: its first row)")
     p.add_argument("--lock", metavar="COORDS", help="comma-separated coordinates held fixed at their initial values ('pelvis' for all six)")
-    p.add_argument("--loads", type=Path, metavar="XML", help="prescribed external loads: OpenSim ExternalLoads file (no contact model)")
+    add_loads_arguments(p, "prescribed external loads (no contact model): ")
     p.add_argument("--method", default="RK45", choices=list(INTEGRATION_METHODS),
                    help="rk4 (fixed step) or a scipy solve_ivp method (default RK45)")
     p.add_argument("--rtol", type=float, default=1e-6, help="solve_ivp relative tolerance (default 1e-6)")
     p.add_argument("--atol", type=float, default=1e-8, help="solve_ivp absolute tolerance (default 1e-8)")
     p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="rk4 step, and the default output interval (default 0.001 s)")
     p.add_argument("--output-dt", type=float, metavar="S", help="s, output sample interval (default --dt)")
+    p.add_argument("--max-angle", type=float, default=360.0, metavar="DEG",
+                   help="a rotation beyond +-DEG stops the run as diverged, exit code 4 (default 360; 0: no limit)")
     p.add_argument("--no-passive", action="store_true", help="leave out the passive joint torques (Eq. 5)")
     p.add_argument("--clip", action="store_true", help="clip activations/excitations outside [0, 1] instead of stopping")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
-    p.add_argument("--degrees", action="store_true", help="write rotations in degrees (inDegrees=yes) instead of radians")
+    p.add_argument("--units", choices=["deg", "rad"], default=None,
+                   help="angle unit of the output (default rad, inDegrees=no; deg: inDegrees=yes)")
+    add_renamed_option(p, "--degrees", "--units", "units", const="deg")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.sto",
                    help=".sto/.mot (Storage v1) or .csv; an existing file is replaced only if lbmsk wrote it")
     p.set_defaults(func=run)
-
-
-def _description() -> str:
-    """The module doc without its first line (usage to the end)."""
-    doc = __doc__ or ""
-    start = doc.find("``lbmsk simulate --level")
-    return doc[start:].strip() if start >= 0 else ""
+    add_examples(p, "lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so",
+                 "lbmsk simulate --level active --inputs out/squat_so/mtg_torques.sto --initial data/examples/squat.mot "
+                 "--loads data/examples/squat_loads.xml --subject data/examples/subject.toml --t-end 0.5 -o out/squat_sim.sto")
 
 
 def run(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.forward import simulate
     from lbmsk.dynamics.integrators import Integrator
     from lbmsk.dynamics.prescribed_loads import PrescribedLoads
+    from lbmsk.dynamics.range_of_motion import range_of_motion_exits, warn_range_exits
     from lbmsk.dynamics.simulation_io import (
         initial_state_from_storage,
         inputs_from_storage,
@@ -101,8 +104,11 @@ def run(args: argparse.Namespace) -> int:
     if args.initial_time is not None and args.initial is None:
         raise ArgumentError("--initial-time", "needs --initial FILE")
     check_outputs([args.output], [("inputs", args.inputs), ("initial", args.initial), *loads_inputs(args.loads),
-                                  *subject_inputs(args), ("mtg-params", args.mtg_params)])
-    integrator = Integrator(method=args.method, rtol=args.rtol, atol=args.atol, dt=args.dt, output_dt=args.output_dt)
+                                  ("grf", args.grf), *subject_inputs(args), ("mtg-params", args.mtg_params)])
+    if args.max_angle < 0:
+        raise ArgumentError("--max-angle", f"must be >= 0 deg (0: no limit), got {args.max_angle:g}")
+    integrator = Integrator(method=args.method, rtol=args.rtol, atol=args.atol, dt=args.dt, output_dt=args.output_dt,
+                            max_angle_rad=math.radians(args.max_angle) if args.max_angle else None)
     locked = locked_coordinates(args.lock, "--lock")
     subject = subject_from_args(args)
     model = build_model(subject)
@@ -117,18 +123,24 @@ def run(args: argparse.Namespace) -> int:
             qd0[model.q_index[name]] = 0.0  # a held coordinate starts at rest
         inputs.append(("initial", args.initial))
     loads = None
-    if args.loads is not None:
-        loads = PrescribedLoads.from_file(args.loads)
-        inputs.append(("loads", args.loads))
+    forces = external_loads_from_args(args)
+    if forces is not None:
+        loads = PrescribedLoads.from_external_forces(forces)
+        inputs.append(("loads", args.loads) if args.loads is not None else ("grf", args.grf))
     result = simulate(model, args.level, signal, args.t_end, params=params, t0=args.t_start, q0=q0, qd0=qd0,
                       a0=a0 if args.level == "excitation" else None, passive=not args.no_passive, loads=loads,
                       locked=locked, integrator=integrator)
     result.notes.extend(notes)
+    exits = range_of_motion_exits(model, result.time, result.q, skip=locked)
+    result.notes.extend(exit.describe() for exit in exits)
+    warn_range_exits(exits, str(args.output))
     header = provenance_header(model, inputs)
-    write_simulation(result, args.output, header, in_degrees=args.degrees)
+    write_simulation(result, args.output, header, in_degrees=args.units == "deg")
+    within = (f"{len(exits)} coordinate(s) left the range of motion, first {exits[0].coordinate} at t = {exits[0].time:.6g} s"
+              if exits else "every coordinate within its range of motion")
     print(f"wrote {args.output}: {args.level} level, {result.n_frames} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"{integrator.describe()}, {result.nfev} evaluations, {result.wall_time_s:.3g} s "
-          f"({result.real_time_factor:.3g}x real time)")
+          f"({result.real_time_factor:.3g}x real time); {within}")
     for note in result.notes:
         print(f"  note: {note}")
     return EXIT_OK

@@ -418,7 +418,8 @@ def simulate(model: Model, level: str, inputs: Any, t_end: float, *, params: MTG
     start = _time.perf_counter()
     if integrator.method == "rk4":
         every = max(1, int(round(integrator.sample_dt / integrator.dt)))
-        times, states, derivs, forces = integrate_rk4(system, t0, t_end, x0, integrator.dt, every, record=True)
+        times, states, derivs, forces = integrate_rk4(system, t0, t_end, x0, integrator.dt, every, record=True,
+                                                       max_angle_rad=integrator.max_angle_rad)
     else:
         times, states, _ = integrate_solve_ivp(system, t0, t_end, x0, integrator)
         derivs = forces = None

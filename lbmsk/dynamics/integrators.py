@@ -1,5 +1,10 @@
 """Time integration of a :class:`lbmsk.dynamics.forward.ForwardDynamics` system: the classic
-fixed-step RK4 and scipy's ``solve_ivp`` (methods :data:`lbmsk.conventions.INTEGRATION_METHODS`)."""
+fixed-step RK4 and scipy's ``solve_ivp`` (methods :data:`lbmsk.conventions.INTEGRATION_METHODS`).
+
+With ``Integrator(max_angle_rad=...)`` (``lbmsk simulate`` sets :data:`DIVERGED_ANGLE_RAD`, one full
+turn, where the motion readers also stop believing an angle) both stop with a
+:class:`~lbmsk.errors.SimulationError` (exit code 4) as soon as a rotational coordinate passes it:
+such a run has diverged, and integrating it on only wastes minutes."""
 
 from __future__ import annotations
 
@@ -18,13 +23,36 @@ if TYPE_CHECKING:
     from lbmsk.dynamics.forward import ForwardDynamics
 
 _NQ = N_COORDINATES  # 20
+DIVERGED_ANGLE_RAD = 2.0 * math.pi  # beyond one turn no joint (nor a walking pelvis) goes
+
+
+def rotation_slots(system: ForwardDynamics, limit: float | None) -> np.ndarray:
+    """Positions, in the state vector, of the free rotational coordinates (none without a limit)."""
+    from lbmsk.model.coordinates import COORDINATES
+
+    if limit is None:
+        return np.zeros(0, dtype=int)
+    return np.array([k for k, i in enumerate(system.free.tolist()) if not COORDINATES[i].translational], dtype=int)
+
+
+def diverged_error(system: ForwardDynamics, t: float, x: np.ndarray, slots: np.ndarray, limit: float) -> SimulationError:
+    """The error naming the coordinate (the largest) that passed one turn, its value and the time."""
+    from lbmsk.model.coordinates import COORDINATES
+
+    k = int(slots[np.argmax(np.abs(x[slots]))])
+    name = COORDINATES[int(system.free[k])].name
+    bound = math.copysign(math.degrees(limit), float(x[k]))
+    return SimulationError(f"the simulation diverged: {name} passed {bound:+.0f} deg at t = {t:.6g} s: "
+                           "the inputs do not hold the model "
+                           "(an open-loop replay drifts; lock coordinates with --lock, or shorten --t-end)")
 
 
 @dataclasses.dataclass(frozen=True)
 class Integrator:
     """How to integrate: ``method`` "rk4" (fixed step ``dt``, s) or a scipy ``solve_ivp`` method
     with ``rtol``, ``atol`` and ``max_step`` (s). ``output_dt`` (s) is the sample interval of the
-    result; default ``dt`` (with rk4 it is rounded to a whole number of steps)."""
+    result; default ``dt`` (with rk4 it is rounded to a whole number of steps). ``max_angle_rad``:
+    a rotational coordinate beyond it stops the run as diverged (module doc)."""
 
     method: str = "RK45"
     rtol: float = 1e-6
@@ -32,6 +60,7 @@ class Integrator:
     dt: float = 1e-3
     max_step: float = math.inf
     output_dt: float | None = None
+    max_angle_rad: float | None = None  # stop (SimulationError) when a rotation passes it; None: never
 
     def __post_init__(self) -> None:
         if self.method not in INTEGRATION_METHODS:
@@ -42,6 +71,8 @@ class Integrator:
                 raise InputError(f"integrator {name} must be > 0, got {value}")
         if self.output_dt is not None and not (self.output_dt > 0.0 and math.isfinite(self.output_dt)):
             raise InputError(f"integrator output_dt must be > 0, got {self.output_dt}")
+        if self.max_angle_rad is not None and not self.max_angle_rad > 0.0:
+            raise InputError(f"integrator max_angle_rad must be > 0 (or None), got {self.max_angle_rad}")
 
     @property
     def sample_dt(self) -> float:
@@ -71,7 +102,7 @@ def output_times(t0: float, t_end: float, dt: float) -> np.ndarray:
 
 
 def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarray, dt: float,
-                  every: int = 1, record: bool = False):
+                  every: int = 1, record: bool = False, max_angle_rad: float | None = None):
     """Classic fixed-step RK4 from t0 to t_end (a shorter last step lands on t_end); returns the
     sample times and states (every ``every``-th step, the first and the last always) and, with
     ``record``, also x' and the generalized forces at each sample (the first stage of the next step
@@ -91,6 +122,7 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
     else:
         axpy = update = None
     tau = system._tau
+    slots = rotation_slots(system, max_angle_rad)
     j = 0
     for i in range(n_steps):
         t = t0 + i * dt
@@ -127,6 +159,8 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
             x += k1
         if not math.isfinite(float(x.sum())):
             system._non_finite(t + h, x, k1)
+        if slots.size and np.abs(x[slots]).max() > max_angle_rad:
+            raise diverged_error(system, t + h, x, slots, max_angle_rad)
     times[j], states[j] = t_end, x
     if record:
         derivs[j] = system.rhs_into(t_end, x, k1)
@@ -152,13 +186,24 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
             raise _BudgetExhausted
         return system.rhs(t, x)
 
+    limit = integrator.max_angle_rad
+    slots = rotation_slots(system, limit)
+
+    def turned(t, x):  # a terminal event on accepted steps: > 0 while every rotation is within the limit
+        return limit - float(np.abs(x[slots]).max())
+
+    turned.terminal = True
     try:
         solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
+                             events=turned if slots.size else None,
                              rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
     except _BudgetExhausted:
         raise SimulationError(f"solve_ivp ({integrator.method}) reached only t = {reached[0]:.6g} s of {t_end:g} s in "
                               f"{budget:,} evaluations: the system is stiff or diverging (inputs of "
                               "1e12 N*m?); check the inputs, or try --method Radau, BDF or LSODA") from None
+    if solution.status == 1:  # the divergence event ended the run
+        t_hit, x_hit = float(solution.t_events[0][0]), solution.y_events[0][0]
+        raise diverged_error(system, t_hit, x_hit, slots, limit)
     if not solution.success:
         reached = solution.t[-1] if solution.t.size else t0
         raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {reached:.6g} s: {solution.message}")

@@ -135,7 +135,8 @@ def input_columns(level: str) -> tuple[list[str], list[str]]:
 
     torque / active: ``<coordinate>_moment`` for the 14 joint coordinates (N·m; at the active level
     the active torques τa), optionally ``pelvis_t*_force`` (N) and ``pelvis_{tilt,list,rotation}_moment``
-    (N·m), default 0 -- the columns ``lbmsk id`` writes. activation / excitation:
+    (N·m), default 0 -- the columns ``lbmsk id`` writes. The active level also reads ``lbmsk so``'s
+    mtg_torques table (28 ``<coordinate>_pos``/``_neg`` MTG torques, summed per coordinate). activation / excitation:
     ``<coordinate>_pos`` and ``<coordinate>_neg`` (0-1) -- the columns of ``lbmsk so``."""
     level = check_level(level)
     if level in ("torque", "active"):
@@ -152,6 +153,8 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
     level = check_level(level)
     required, optional = input_columns(level)
     columns = {name: i for i, name in enumerate(storage.column_names)}
+    if level == "active" and not any(name in columns for name in required) and all(c in columns for c in activation_columns()):
+        return _active_from_mtg_torques(storage, columns)
     missing = [name for name in required if name not in columns]
     if missing:
         raise MotionFileError(storage.path, f"missing {level} input column(s) {', '.join(missing)}")
@@ -177,6 +180,21 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
         table = np.clip(table, 0.0, 1.0)
     per_mtg = _deinterleave(table)  # (2, n, 14)
     return Signal(storage.time, per_mtg.transpose(1, 0, 2).reshape(n, N_MTG)), notes
+
+
+def _active_from_mtg_torques(storage: Any, columns: Mapping[str, int]) -> tuple[Signal, list[str]]:
+    """The active level from ``lbmsk so``'s mtg_torques table: per joint coordinate the sum of its
+    "+" and "-" MTG torques (N·m, signed: the "-" MTG's is <= 0); the pelvis gets none."""
+    labels = activation_columns()
+    per_mtg = _deinterleave(storage.data[:, [columns[name] for name in labels]])  # (2, n, 14)
+    values = np.zeros((storage.time.size, _NQ))
+    values[:, 6:] = per_mtg[0] + per_mtg[1]
+    ignored = [name for name in storage.column_names if name not in labels]
+    notes = ["active torques from MTG torques (<coordinate>_pos + <coordinate>_neg, lbmsk so's mtg_torques); "
+             "no pelvis forces (the paper's model has no pelvis actuators)"]
+    if ignored:
+        notes.append(f"ignored input columns: {', '.join(ignored)}")
+    return Signal(storage.time, values), notes
 
 
 def initial_state_from_storage(storage: Any, model: Model, time: float | None = None,
