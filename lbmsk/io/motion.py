@@ -150,8 +150,9 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     stated = storage.units_stated
     if in_degrees is not None and stated is not None and bool(in_degrees) != stated:
         given, says = ("deg", "no") if in_degrees else ("rad", "yes")
-        raise MotionFileError(path, f"angle unit {given} was given, but the file's header says inDegrees={says}: "
-                              "drop --units (it is for files that do not state their unit)")
+        statement = f"inDegrees={says}" if storage.units_line else f"angles are in {'degrees' if stated else 'radians'}"
+        raise MotionFileError(path, f"--units {given} contradicts the file's header ({statement}): "
+                              "drop --units (it is for files that do not state their unit)", line=storage.units_line)
     degrees = storage.in_degrees if in_degrees is None else in_degrees
     if degrees is None:
         raise MotionFileError(path, "the file does not say whether angles are in degrees or radians: pass --units deg or --units rad")

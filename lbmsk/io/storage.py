@@ -87,6 +87,7 @@ class Storage:
     source_labels: tuple[str, ...] = ()
     comments: tuple[str, ...] = ()
     units_stated: bool | None = None  # what the file itself says of angles (True: degrees), None: nothing
+    units_line: int | None = None  # the header line that says it (1-based), when it is an inDegrees line
 
     def __post_init__(self) -> None:
         self.column_names = tuple(self.column_names)
@@ -254,6 +255,7 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         data=np.ascontiguousarray(values[:, 1:]),
         in_degrees=units,
         units_stated=stated_units,
+        units_line=item("indegrees")[1] if item("indegrees") is not None else None,
         header=dict(head.items),
         source_labels=source,
         comments=tuple(head.comments),
