@@ -161,7 +161,12 @@ def _run_trial(task: TrialTask) -> TrialResult:
     trial = task.trial
     out_dir = Path(task.out_dir)
     final = out_dir / trial.name
-    subject = subject_of(trial)
+    with warnings.catch_warnings():
+        if "so" not in task.steps:  # inverse dynamics never evaluates the strength regression
+            from lbmsk.errors import SubjectRangeWarning
+
+            warnings.filterwarnings("ignore", category=SubjectRangeWarning)
+        subject = subject_of(trial)
     expected = output_names(task)
     fingerprinted = None
     if task.resume:

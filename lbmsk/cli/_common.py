@@ -102,8 +102,21 @@ def add_subject_arguments(parser: argparse.ArgumentParser, required: bool = True
 _FLAG_NAMES = {"workouts_per_week": "workouts-per-week", "skin_temperature": "skin-temperature", "upper_body": "upper-body"}
 
 
-def subject_from_args(args: argparse.Namespace):
-    """The Subject of --subject FILE and/or the field flags (flags override the file's fields)."""
+def subject_from_args(args: argparse.Namespace, uses_strength: bool = True):
+    """The Subject of --subject FILE and/or the field flags (flags override the file's fields).
+    ``uses_strength=False`` (commands that never evaluate the MTGs: id, urdf, info, simulate's
+    torque level) silences the SubjectRangeWarning, which is about the strength regression only."""
+    import warnings
+
+    from lbmsk.errors import SubjectRangeWarning
+
+    with warnings.catch_warnings():
+        if not uses_strength:
+            warnings.filterwarnings("ignore", category=SubjectRangeWarning)
+        return _subject_from_args(args)
+
+
+def _subject_from_args(args: argparse.Namespace):
     from lbmsk.model.subject import Subject
 
     flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,

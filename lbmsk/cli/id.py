@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
     check_outputs([args.output], [*motion_inputs(args), *subject_inputs(args)])
-    model = build_model(subject_from_args(args))
+    model = build_model(subject_from_args(args, uses_strength=False))
     result, inputs = run_inverse_dynamics_from_args(args, model)
     header = provenance_header(model, inputs, profile=args.profile)
     write_inverse_dynamics(result, args.output, header)

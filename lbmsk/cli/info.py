@@ -17,5 +17,5 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.info import model_info_text
     from lbmsk.model.multibody import build_model
 
-    print(model_info_text(build_model(subject_from_args(args))), end="")
+    print(model_info_text(build_model(subject_from_args(args, uses_strength=False))), end="")
     return EXIT_OK

@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     integrator = Integrator(method=args.method, rtol=args.rtol, atol=args.atol, dt=args.dt, output_dt=args.output_dt,
                             max_angle_rad=math.radians(args.max_angle) if args.max_angle else None)
     locked = locked_coordinates(args.lock, "--lock")
-    subject = subject_from_args(args)
+    subject = subject_from_args(args, uses_strength=args.level in ("activation", "excitation"))
     model = build_model(subject)
     params = mtg_parameters_from_args(args, subject)
     storage = read_storage(args.inputs)

@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs([args.output], subject_inputs(args))
     check_output_suffix(args.output, (".urdf",))
-    model = build_model(subject_from_args(args))
+    model = build_model(subject_from_args(args, uses_strength=False))
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
     return EXIT_OK
