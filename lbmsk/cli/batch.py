@@ -73,6 +73,8 @@ def register(subparsers) -> None:
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
     add_subject_arguments(p, required=False)
     p.set_defaults(func=run)
+    add_examples(p, "lbmsk batch data/examples/squat.mot --loads-pattern '{stem}_loads.xml' --subject data/examples/subject.toml --steps id,so --workers 1 -o out/batch",
+                 "lbmsk batch data/examples/squat.mot --grf-pattern '{stem}_grf.mot' --subject data/examples/subject.toml --steps id,so --solver qp --cocontraction 0.1 -o out/batch_qp")
 
 
 def _defaults_from_args(args: argparse.Namespace) -> dict:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_subject_arguments,
     check_outputs,
     directory_outputs,
@@ -35,6 +36,7 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
                    help="folder (isometric.csv, isokinetic.csv, their PNGs and summary.json there are replaced)")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk dynamometer --subject data/examples/subject.toml --dof KFE --test isometric -o out/dynamometer')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_subject_arguments,
     check_outputs,
     directory_outputs,
@@ -26,6 +27,7 @@ def register(subparsers) -> None:
     p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed; the exported files of the same names there are replaced)")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk export-equations --subject data/examples/subject.toml --no-c -o out/equations')
 
 
 def output_names() -> list[str]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_motion_arguments,
     add_subject_arguments,
     check_output_suffix,
@@ -27,6 +28,8 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.sto",
                    help=".sto/.mot (Storage v1) or .csv; an existing file is replaced only if lbmsk wrote it")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto',
+                 'lbmsk id data/examples/squat.mot --grf data/examples/squat_grf.mot --subject data/examples/subject.toml --lowpass 8 -o out/squat_id.csv')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -31,7 +31,11 @@ EPILOG = """exit codes:
   4    a simulation diverged or left the model's range
   5    out of memory, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
-Errors print one line 'lbmsk: error: ...' on stderr."""
+Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
+
+examples:
+  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
+  lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so"""
 
 
 def build_parser() -> Parser:

@@ -33,8 +33,8 @@ time (s) plus the level's columns, linearly interpolated between rows:
   torque      <coordinate>_moment (N*m) for the 14 joint coordinates; optional pelvis
               pelvis_t{x,y,z}_force (N) and pelvis_{tilt,list,rotation}_moment (N*m), default 0:
               the columns 'lbmsk id' writes, so its output drives a simulation directly
-  active      the same columns holding the active torques (the passive torques are added):
-              'lbmsk so' writes them as OUTDIR/mtg_torques.sto
+  active      the same columns holding the active torques (the passive torques are added),
+              or 'lbmsk so''s OUTDIR/mtg_torques.sto (<coordinate>_pos + _neg, summed)
   activation  <coordinate>_pos and <coordinate>_neg (0-1) for the 14 joint coordinates:
               'lbmsk so' writes them as OUTDIR/activations.sto
   excitation  the same 28 columns holding excitations (0-1): 'lbmsk so' writes

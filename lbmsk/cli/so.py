@@ -15,6 +15,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_motion_arguments,
     add_subject_arguments,
     check_outputs,
@@ -52,6 +53,8 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the seven tables and summary.json (earlier lbmsk outputs there are replaced)")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so',
+                 'lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml --solver dynamic --format csv -o out/squat_so_dynamic')
 
 
 def output_files(out_dir: Path, fmt: str) -> list[Path]:

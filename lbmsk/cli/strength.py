@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_subject_arguments,
     check_outputs,
     directory_outputs,
@@ -24,6 +25,7 @@ def register(subparsers) -> None:
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help=f"folder ({', '.join(FILES)} are replaced)")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk strength --subject data/examples/subject.toml -o out/strength')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
+from lbmsk.cli._common import (EXIT_OK, add_examples, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
                                subject_inputs)
 
 
@@ -15,6 +15,8 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.urdf",
                    help="an existing file is replaced only if lbmsk wrote it")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk urdf --subject data/examples/subject.toml -o out/subject.urdf',
+                 'lbmsk urdf --sex female --age 30 --height 1.65 --mass 60 -o out/female.urdf')
 
 
 def run(args: argparse.Namespace) -> int:

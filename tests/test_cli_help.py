@@ -1,0 +1,112 @@
+"""A CLI that teaches itself: every --help ends with runnable examples that the real parser
+accepts, no reST reaches the terminal, one spelling per option (old spellings hidden, warning
+once), and the strength-regression warning only where the regression is used."""
+
+from __future__ import annotations
+
+import shlex
+import warnings
+
+import pytest
+
+from lbmsk import _deprecation
+from lbmsk.cli.main import build_parser, main
+from lbmsk.errors import DeprecatedNameWarning, SubjectRangeWarning
+
+COMMANDS = ("urdf", "info", "id", "so", "strength", "simulate", "dynamometer", "batch", "export-equations")
+# Outside the paper's male reference subjects (19-26 yr, 1.78-1.85 m, 71-85 kg): the regression extrapolates.
+OLD_TALL = ["--sex", "male", "--age", "70", "--height", "1.95", "--mass", "110"]
+
+
+def _help(capsys, *argv: str) -> str:
+    with pytest.raises(SystemExit) as exit_info:
+        main([*argv, "--help"])
+    assert exit_info.value.code == 0
+    return capsys.readouterr().out
+
+
+def _examples(text: str) -> list[str]:
+    assert "\nexamples:\n" in text, text[-400:]
+    block = text.split("\nexamples:\n", 1)[1]
+    return [line.strip() for line in block.splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_help_ends_with_examples_the_parser_accepts(capsys, command):
+    examples = _examples(_help(capsys, command))
+    assert 1 <= len(examples) <= 2
+    assert command == shlex.split(examples[-1])[1]  # an earlier one may make its input (so -> simulate)
+    for example in examples:
+        words = shlex.split(example)
+        assert words[0] == "lbmsk"
+        build_parser().parse_args(words[1:])  # exits 2 on an option the command does not have
+
+
+def test_top_level_help_ends_with_examples(capsys):
+    for example in _examples(_help(capsys)):
+        build_parser().parse_args(shlex.split(example)[1:])
+
+
+def test_simulate_help_is_plain_text(capsys):
+    text = _help(capsys, "simulate")
+    for markup in ("``", ":func:", ":class:", ":mod:", "====="):
+        assert markup not in text
+    assert "mtg_torques.sto" in text and "exit code 4" in text
+
+
+@pytest.mark.parametrize("old, new, value, field", [
+    ("--workouts", "--workouts-per-week", "3", "workouts_per_week"),
+    ("--skin-temp", "--skin-temperature", "31", "skin_temperature"),
+])
+def test_old_subject_flags_are_hidden_aliases_that_warn_once(capsys, old, new, value, field):
+    text = _help(capsys, "info")
+    assert new in text and f"{old} " not in text
+    parser = build_parser()
+    _deprecation._warned.clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        args_old = parser.parse_args(["info", *OLD_TALL, old, value])
+        parser.parse_args(["info", *OLD_TALL, old, value])
+        args_new = parser.parse_args(["info", *OLD_TALL, new, value])
+    renamed = [w for w in caught if issubclass(w.category, DeprecatedNameWarning)]
+    assert len(renamed) == 1 and old in str(renamed[0].message) and new in str(renamed[0].message)
+    assert getattr(args_old, field) == getattr(args_new, field) == float(value)
+
+
+def test_simulate_units_replaces_degrees():
+    parser = build_parser()
+    base = ["simulate", "--level", "torque", "--inputs", "x.sto", "--t-end", "1", "-o", "y.sto"]
+    _deprecation._warned.clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert parser.parse_args([*base, "--degrees"]).units == "deg"
+    assert any("--units deg" in str(w.message) for w in caught)
+    assert parser.parse_args([*base, "--units", "deg"]).units == "deg"
+    assert parser.parse_args(base).units is None
+    assert parser.parse_args([*base, "--grf", "g.mot", "--grf-map", "foot_r=a,b,c"]).grf.name == "g.mot"
+
+
+def _range_warnings(capsys) -> list[str]:
+    return [line for line in capsys.readouterr().err.splitlines() if "extrapolates" in line]
+
+
+@pytest.mark.parametrize("command, extra", [("urdf", ["-o", "s.urdf"]), ("info", [])])
+def test_commands_without_strength_do_not_warn_that_it_extrapolates(tmp_path, capsys, command, extra):
+    extra = [str(tmp_path / e) if e.endswith(".urdf") else e for e in extra]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", SubjectRangeWarning)
+        assert main([command, *OLD_TALL, *extra]) == 0
+    assert _range_warnings(capsys) == []
+
+
+def test_id_does_not_warn_but_strength_does(tmp_path, capsys):
+    from conftest import REPO
+
+    examples = REPO / "data" / "examples"
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", SubjectRangeWarning)
+        assert main(["id", str(examples / "squat.mot"), "--loads", str(examples / "squat_loads.xml"), *OLD_TALL,
+                     "-o", str(tmp_path / "id.sto")]) == 0
+        assert _range_warnings(capsys) == []
+        assert main(["strength", *OLD_TALL, "-o", str(tmp_path / "strength")]) == 0
+    assert len(_range_warnings(capsys)) == 3  # age, height and mass: the warning is not gone, only placed
