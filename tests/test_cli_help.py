@@ -110,3 +110,40 @@ def test_id_does_not_warn_but_strength_does(tmp_path, capsys):
         assert _range_warnings(capsys) == []
         assert main(["strength", *OLD_TALL, "-o", str(tmp_path / "strength")]) == 0
     assert len(_range_warnings(capsys)) == 3  # age, height and mass: the warning is not gone, only placed
+
+
+class _Terminal:
+    """A stderr stand-in that says it is a terminal (tqdm writes to it)."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def isatty(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        self.text += text
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_progress_is_a_tqdm_bar_on_a_terminal_and_silent_otherwise(monkeypatch):
+    import sys
+
+    from lbmsk.cli._common import progress_printer
+    from lbmsk.cli.batch import _Progress
+
+    assert progress_printer("inverse dynamics") is None  # pytest's stderr is not a terminal
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    report = progress_printer("inverse dynamics")
+    for done in (10, 100):
+        report(done, 100)
+    assert "lbmsk: inverse dynamics" in terminal.text and "/100" in terminal.text
+    batch = _Progress(terminal)
+    batch(1, 2, 1, 0)
+    batch(2, 2, 1, 0)
+    batch.close()
+    assert "2/2" in terminal.text and "1 failed" in terminal.text

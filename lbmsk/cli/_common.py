@@ -258,14 +258,21 @@ def directory_outputs(directory: Path, names: Sequence[str]) -> list[Path]:
 
 
 def progress_printer(label: str, unit: str = "frames", percent: bool = True) -> Callable[[int, int], None] | None:
-    """A progress callback printing to a terminal; None when stderr is not one (logs stay clean)."""
+    """A ``progress(done, total)`` callback drawing a tqdm bar on stderr; None when stderr is not a
+    terminal (logs and pipes stay clean). ``percent`` is kept for callers; tqdm always shows it."""
     if not sys.stderr.isatty():
         return None
+    bar = None
 
     def report(done: int, total: int) -> None:
-        end = "\n" if done >= total else ""
-        share = f"{100 * done // max(total, 1):3d} % " if percent else ""
-        print(f"\rlbmsk: {label} {share}({done}/{total} {unit})" if percent else f"\rlbmsk: {label} {done}/{total} {unit}",
-              end=end, file=sys.stderr, flush=True)
+        nonlocal bar
+        from tqdm import tqdm
+
+        if bar is None:
+            bar = tqdm(total=total, desc=f"lbmsk: {label}", unit=unit.rstrip("s") or unit, file=sys.stderr,
+                       leave=False, dynamic_ncols=True)
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
 
     return report

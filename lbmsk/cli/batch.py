@@ -12,7 +12,6 @@ import argparse
 import contextlib
 import signal
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -111,48 +110,25 @@ def _trials(args: argparse.Namespace):
 
 
 class _Progress:
-    """One stderr line, rewritten: count, failures, rate and ETA (a terminal only)."""
+    """A tqdm bar on stderr: trials done, failures and already complete ones, rate and ETA."""
 
     def __init__(self, stream) -> None:
         self.stream = stream
-        self.start = time.monotonic()
-        self.first: tuple[float, int] | None = None  # (time, trials computed) at the first computed trial
-        self.last = 0.0
-        self.shown = False
+        self.bar = None
 
     def __call__(self, done: int, total: int, failed: int, reused: int) -> None:
-        now = time.monotonic()
-        if done < total and now - self.last < 0.2:
-            return
-        self.last = now
-        computed = done - reused
-        if self.first is None and computed:
-            self.first = (now, computed)
-        # The rate since the first computed trial: worker start-up is not in it.
-        rate = 0.0
-        if self.first is not None and computed > self.first[1] and now > self.first[0]:
-            rate = (computed - self.first[1]) / (now - self.first[0])
-        eta = _duration((total - done) / rate) if rate else "?"
-        text = f"lbmsk: batch {done}/{total} trials"
-        if failed:
-            text += f", {failed} failed"
-        if reused:
-            text += f", {reused} already complete"
-        text += f", {rate:.2f} trials/s, ETA {eta}"
-        self.stream.write(f"\r{text}\x1b[K")
-        self.stream.flush()
-        self.shown = True
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=total, desc="lbmsk: batch", unit="trial", file=self.stream, dynamic_ncols=True)
+        self.bar.set_postfix_str(", ".join(part for part in (f"{failed} failed" if failed else "",
+                                                              f"{reused} already complete" if reused else "") if part),
+                                 refresh=False)
+        self.bar.update(done - self.bar.n)
 
     def close(self) -> None:
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _duration(seconds: float) -> str:
-    seconds = round(seconds)
-    hours, rest = divmod(seconds, 3600)
-    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
+        if self.bar is not None:
+            self.bar.close()
 
 
 @contextlib.contextmanager
