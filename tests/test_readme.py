@@ -1,0 +1,113 @@
+"""Docs that run: every ```python block of the README executes as written (in order, in one
+namespace, in a temporary folder that holds the repository's data/), every ```toml manifest reads
+as a batch manifest, and every `lbmsk ...` line of a ```sh / ```bash / ```console block parses
+with the real command-line parser."""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import warnings
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, SHARED_DATA, SHARED_DATA_ENV
+
+README = REPO / "README.md"
+_BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```\s*$", re.S | re.M)
+NEEDS_SHARED = "# needs the shared OpenSim data"  # a block's first line: it runs where that data is
+
+
+def _blocks(language: str | tuple[str, ...]) -> list[str]:
+    languages = (language,) if isinstance(language, str) else language
+    return [body for lang, body in _BLOCK.findall(README.read_text(encoding="utf-8")) if lang in languages]
+
+
+def _commands(body: str) -> list[str]:
+    """The `lbmsk ...` commands of a shell block (continuation lines joined, `$ ` prompts and
+    `&&`-chained set-up commands dropped)."""
+    text = body.replace("\\\n", " ")
+    commands = []
+    for line in text.splitlines():
+        for part in line.split("&&"):
+            words = part.strip().removeprefix("$ ").strip()
+            words = re.sub(r"^\S*/lbmsk\b", "lbmsk", words)  # .venv/bin/lbmsk
+            if words.startswith("lbmsk "):
+                commands.append(words)
+    return commands
+
+
+@pytest.fixture
+def in_temp_folder(tmp_path, monkeypatch):
+    (tmp_path / "data").symlink_to(REPO / "data", target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_readme_python_blocks_run_as_written(in_temp_folder):
+    blocks = _blocks("python")
+    assert len(blocks) >= 3, "too few python blocks found: the pattern is broken"
+    namespace: dict = {"__name__": "__readme__"}
+    skipped = []
+    for number, body in enumerate(blocks, 1):
+        if body.startswith(NEEDS_SHARED):
+            folder = SHARED_DATA / "opensim_gait2354_walk1"
+            if not folder.is_dir():
+                skipped.append(number)
+                continue
+            for path in folder.iterdir():
+                if not (in_temp_folder / path.name).exists():
+                    (in_temp_folder / path.name).symlink_to(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            exec(compile(body, f"README.md python block {number}", "exec"), namespace)  # noqa: S102
+    if skipped:
+        pytest.skip(f"README python block(s) {skipped} need the shared OpenSim data (set {SHARED_DATA_ENV}=FOLDER)")
+
+
+def test_readme_toml_manifest_reads(in_temp_folder):
+    from lbmsk.batch.manifest import read_manifest
+
+    manifests = [body for body in _blocks("toml") if "[[trial]]" in body]
+    assert manifests, "the README shows no TOML manifest"
+    for body in manifests:
+        path = in_temp_folder / "manifest.toml"
+        path.write_text(body, encoding="utf-8")
+        trials = read_manifest(path)
+        assert trials and all(trial.error is None for trial in trials), [t.error for t in trials]
+        assert all(trial.motion.is_file() for trial in trials)
+
+
+def test_readme_subject_file_reads(in_temp_folder):
+    from lbmsk.model.subject import Subject
+
+    subjects = [body for body in _blocks("toml") if body.lstrip().startswith("[subject]")]
+    assert subjects, "the README shows no subject file"
+    for body in subjects:
+        path = in_temp_folder / "subject.toml"
+        path.write_text(body, encoding="utf-8")
+        Subject.from_toml(path)
+
+
+def test_readme_commands_parse(capsys):
+    from lbmsk.cli.main import build_parser
+
+    commands = [c for body in _blocks(("sh", "bash", "console", "shell")) for c in _commands(body)]
+    assert len(commands) >= 4, "too few lbmsk commands found: the pattern is broken"
+    for command in commands:
+        try:
+            build_parser().parse_args(shlex.split(command)[1:])
+        except SystemExit as exc:
+            pytest.fail(f"README command does not parse (exit {exc.code}): {command}\n{capsys.readouterr().err}")
+
+
+def test_readme_starts_with_the_setup_and_test_commands():
+    text = README.read_text(encoding="utf-8")
+    first, second = _blocks("sh")[:2]
+    assert text.index(first) < text.index("## ")  # before any section
+    assert "lbmsk id data/examples/squat.mot" in first and "pytest" in second
+    for path in re.findall(r"data/examples/\S+", first):
+        assert (REPO / path).is_file(), path
+    assert os.path.isfile(REPO / "pyproject.toml") and "[test" in second
