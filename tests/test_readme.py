@@ -46,25 +46,31 @@ def in_temp_folder(tmp_path, monkeypatch):
     return tmp_path
 
 
+def _run(body: str, number: int, namespace: dict) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        exec(compile(body, f"README.md python block {number}", "exec"), namespace)  # noqa: S102
+
+
 def test_readme_python_blocks_run_as_written(in_temp_folder):
-    blocks = _blocks("python")
+    blocks = list(enumerate(_blocks("python"), 1))
     assert len(blocks) >= 3, "too few python blocks found: the pattern is broken"
     namespace: dict = {"__name__": "__readme__"}
-    skipped = []
-    for number, body in enumerate(blocks, 1):
-        if body.startswith(NEEDS_SHARED):
-            folder = SHARED_DATA / "opensim_gait2354_walk1"
-            if not folder.is_dir():
-                skipped.append(number)
-                continue
-            for path in folder.iterdir():
-                if not (in_temp_folder / path.name).exists():
-                    (in_temp_folder / path.name).symlink_to(path)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            exec(compile(body, f"README.md python block {number}", "exec"), namespace)  # noqa: S102
-    if skipped:
-        pytest.skip(f"README python block(s) {skipped} need the shared OpenSim data (set {SHARED_DATA_ENV}=FOLDER)")
+    for number, body in blocks:
+        if not body.startswith(NEEDS_SHARED):
+            _run(body, number, namespace)  # in order: later blocks use earlier ones' names
+
+
+def test_readme_python_blocks_on_opensim_data_run(in_temp_folder):
+    blocks = [(n, body) for n, body in enumerate(_blocks("python"), 1) if body.startswith(NEEDS_SHARED)]
+    assert blocks, "the README shows no library use of the OpenSim mapping"
+    folder = SHARED_DATA / "opensim_gait2354_walk1"
+    if not folder.is_dir():
+        pytest.skip(f"needs the shared OpenSim data: {folder} is absent (set {SHARED_DATA_ENV}=FOLDER)")
+    for path in folder.iterdir():
+        (in_temp_folder / path.name).symlink_to(path)
+    for number, body in blocks:
+        _run(body, number, {"__name__": "__readme__"})
 
 
 def test_readme_toml_manifest_reads(in_temp_folder):
