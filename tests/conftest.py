@@ -42,3 +42,12 @@ def female() -> Subject:
 @pytest.fixture(scope="session", params=["male", "female"])
 def subject(request, male, female) -> Subject:
     return male if request.param == "male" else female
+
+
+@pytest.fixture(autouse=True)
+def _fresh_deprecation_warnings():
+    """Renamed options warn once per process; each test sees its own first use."""
+    from lbmsk import _deprecation
+
+    _deprecation._warned.clear()
+    yield

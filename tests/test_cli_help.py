@@ -147,3 +147,16 @@ def test_progress_is_a_tqdm_bar_on_a_terminal_and_silent_otherwise(monkeypatch):
     batch(2, 2, 1, 0)
     batch.close()
     assert "2/2" in terminal.text and "1 failed" in terminal.text
+
+
+def test_units_that_contradict_the_header_name_the_file_and_line(tmp_path, capsys):
+    from conftest import REPO
+
+    motion = REPO / "data" / "examples" / "squat.mot"
+    line = next(i for i, text in enumerate(motion.read_text().splitlines(), 1) if text.lower().startswith("indegrees="))
+    out = tmp_path / "id.sto"
+    assert main(["id", str(motion), "--loads", str(motion.with_name("squat_loads.xml")), "--subject",
+                 str(motion.with_name("subject.toml")), "--units", "rad", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"squat.mot, line {line}:" in err[0] and "inDegrees=yes" in err[0] and "--units rad" in err[0]
+    assert not out.exists()

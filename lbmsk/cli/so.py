@@ -3,13 +3,12 @@ and excitations. The set of outputs is replaced whole (files lbmsk wrote only).
 
 ``--lock COORDS`` holds joint coordinates by constraint torques instead of MTGs; by default those
 the motion does not determine are locked (``--profile opensim``: ankle_adduction_r/_l, which the
-mapping sets to 0); ``--lock none`` locks nothing. ``--rate-limits`` is deprecated: it runs
+mapping sets to 0); ``--lock none`` locks nothing. ``--rate-limits`` is a hidden, deprecated alias of
 ``--solver dynamic`` (Eq. 9 exactly), which supersedes the tangent-line rate limits."""
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from lbmsk.cli._common import (
     EXIT_OK,
     add_examples,
     add_motion_arguments,
+    add_renamed_option,
     add_subject_arguments,
     check_outputs,
     directory_outputs,
@@ -38,8 +38,8 @@ def register(subparsers) -> None:
     add_subject_arguments(p)
     p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
     p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="default exact (closed form)")
-    p.add_argument("--rate-limits", action="store_true",
-                   help="deprecated: runs --solver dynamic (Eq. 9 exactly; it supersedes the tangent-line rate limits)")
+    # 0.1's tangent-line rate limits: superseded by --solver dynamic (Eq. 9 exactly), which it now runs
+    add_renamed_option(p, "--rate-limits", "--solver", "solver", const="dynamic")
     p.add_argument("--lock", metavar="COORDS",
                    help="comma-separated joint coordinates whose torque is a constraint torque, not muscle work "
                         "(written to constraint_torques; their MTGs get no target). Default: the coordinates the motion "
@@ -77,9 +77,6 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.optimisation.static import (inputs_from_stored_torques, locked_note, static_optimization,
                                            write_static_optimization)
 
-    if args.rate_limits:
-        print("lbmsk so: --rate-limits is deprecated and now runs --solver dynamic (Eq. 9 exactly)", file=sys.stderr)
-        args.solver, args.rate_limits = "dynamic", False
     if args.cocontraction and args.solver == "exact":
         raise ArgumentError("--cocontraction", "needs --solver qp or qp-batched")
     if args.reserve_weight is not None and args.solver != "dynamic":
