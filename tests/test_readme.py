@@ -9,7 +9,6 @@ import os
 import re
 import shlex
 import warnings
-from pathlib import Path
 
 import pytest
 

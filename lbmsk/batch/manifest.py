@@ -38,29 +38,20 @@ from __future__ import annotations
 import csv
 import dataclasses
 import glob as _glob
-import math
 import os
 import re
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lbmsk.conventions import SO_SOLVERS
+from lbmsk.batch.manifest_values import MANIFEST_KEYS, RENAMED_KEYS, SUBJECT_KEYS
+from lbmsk.batch.manifest_values import absolute as _absolute
+from lbmsk.batch.manifest_values import convert as _convert
 from lbmsk.errors import ManifestError
 
 SUMMARY_NAME = "summary.csv"  # OUTDIR/summary.csv: no trial may take its name
 _TRIAL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,199}$")
 _RESERVED_NAMES = {SUMMARY_NAME.lower()}
-_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model", "weights", "mtg_params")
-_SUBJECT_KEYS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body")
-_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset",
-                "solver", "cocontraction", "excitation_lowpass", "reserve_weight")
-_RENAMED = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "rate_limits": "solver"}
-MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS, *_RENAMED)
-_NUMBERS = ("lowpass", "t0", "t1", "cocontraction", "excitation_lowpass", "reserve_weight")
-_CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero"), "solver": SO_SOLVERS}
-_TRUE, _FALSE = ("yes", "true", "1", "y", "on"), ("no", "false", "0", "n", "off")
-
 
 @dataclasses.dataclass(frozen=True)
 class Trial:
@@ -96,55 +87,6 @@ class Trial:
 
 
 
-def _absolute(value: str | os.PathLike[str], base: Path) -> Path:
-    """``value`` against ``base``, normalised but not resolved (symlinked mounts keep their names)."""
-    return Path(os.path.normpath(os.path.join(base, os.path.expanduser(os.fspath(value)))))
-
-
-def _convert(key: str, value: Any, base: Path, where: str) -> Any:
-    """A manifest value as the Trial field wants it; ManifestError naming ``where`` on a bad value."""
-    if key in _PATH_KEYS:
-        if not isinstance(value, (str, os.PathLike)):
-            raise ManifestError(f"{where}: expected a file name, got {value!r}")
-        return _absolute(value, base)
-    if key in _NUMBERS:
-        if isinstance(value, bool):
-            raise ManifestError(f"{where}: expected a number, got {value!r}")
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            raise ManifestError(f"{where}: expected a number, got {value!r}") from None
-        if not math.isfinite(number):
-            raise ManifestError(f"{where}: expected a finite number, got {value!r}")
-        if key in ("lowpass", "excitation_lowpass") and number < 0:
-            raise ManifestError(f"{where}: the cutoff must be >= 0 Hz (0: off), got {value!r}")
-        return number
-    if key in ("filter_loads", "rate_limits"):
-        if isinstance(value, bool):
-            return value
-        word = str(value).strip().lower()
-        if word in _TRUE or word in _FALSE:
-            return word in _TRUE
-        raise ManifestError(f"{where}: expected yes or no, got {value!r}")
-    if key in _CHOICES:
-        word = str(value).strip().lower()
-        if word not in _CHOICES[key]:
-            raise ManifestError(f"{where}: expected {' or '.join(_CHOICES[key])}, got {value!r}")
-        return word
-    if key == "grf_map":
-        return str(value).strip()
-    if key == "source_hip_offset":
-        parts = value.replace(",", " ").split() if isinstance(value, str) else value
-        try:
-            numbers = tuple(float(x) for x in parts)
-        except (TypeError, ValueError):
-            numbers = ()
-        if len(numbers) != 3 or not all(math.isfinite(x) for x in numbers):
-            raise ManifestError(f"{where}: expected three numbers X Y Z (m), got {value!r}")
-        return numbers
-    return value  # subject fields: Subject checks them (in the worker, with the subject file)
-
-
 def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tuple[Any, Path, str]],
                 base: Path, where: str, default_name: str | None = None) -> Trial:
     """A Trial from the row's ``values`` (key -> (raw value, location for messages)); ``defaults``
@@ -178,16 +120,16 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
         except ManifestError as exc:
             errors.append(str(exc))
             continue
-        if key in _RENAMED:
+        if key in RENAMED_KEYS:
             from lbmsk._deprecation import warn_renamed
 
-            warn_renamed(key, "solver = dynamic" if key == "rate_limits" else _RENAMED[key], "batch manifest")
+            warn_renamed(key, "solver = dynamic" if key == "rate_limits" else RENAMED_KEYS[key], "batch manifest")
             if key == "rate_limits":
                 if not converted:
                     continue
                 converted = "dynamic"
-            key = _RENAMED[key]
-        if key in _SUBJECT_KEYS:
+            key = RENAMED_KEYS[key]
+        if key in SUBJECT_KEYS:
             subject_fields[key] = converted
             subject_origins.append(origin)
         elif key == "subject":
@@ -368,8 +310,8 @@ def _flatten_subject(table: Mapping[str, Any], where: str) -> dict[str, Any]:
     if isinstance(subject, Mapping):
         del out["subject"]
         for key, value in subject.items():
-            if key not in _SUBJECT_KEYS and _RENAMED.get(key) not in _SUBJECT_KEYS:
-                raise ManifestError(f"{where}, key 'subject.{key}': unknown subject field (expected {', '.join(_SUBJECT_KEYS)})")
+            if key not in SUBJECT_KEYS and RENAMED_KEYS.get(key) not in SUBJECT_KEYS:
+                raise ManifestError(f"{where}, key 'subject.{key}': unknown subject field (expected {', '.join(SUBJECT_KEYS)})")
             out[key] = value
     return out
 
