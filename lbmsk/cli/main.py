@@ -32,7 +32,11 @@ EPILOG = """exit codes:
   4    a simulation diverged or left the model's range
   5    out of memory, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
-Errors print one line 'lbmsk: error: ...' on stderr."""
+Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
+
+examples:
+  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
+  lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so"""
 
 
 def build_parser() -> Parser:
@@ -60,9 +64,9 @@ def _error(message: str, code: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     from lbmsk.batch.trial import error_message
 
+    warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
     args = parser.parse_args(argv)
-    warnings.showwarning = _print_warning
     try:
         return int(args.func(args))
     except KeyboardInterrupt:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from lbmsk.errors import EXIT_PARTIAL_FAILURE
 
-from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
+from lbmsk.cli._common import (EXIT_OK, add_examples, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
                                subject_inputs)
 
 
@@ -21,6 +21,8 @@ def register(subparsers) -> None:
                    help="load the written file in yourdfpy and MuJoCo and compare its mass, mass matrix and gravity "
                         "torques with lbmsk's model (needs pip install 'lbmsk[urdf]'; exit 1 on a mismatch)")
     p.set_defaults(func=run)
+    add_examples(p, 'lbmsk urdf --subject data/examples/subject.toml -o out/subject.urdf',
+                 'lbmsk urdf --sex female --age 30 --height 1.65 --mass 60 -o out/female.urdf')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         from lbmsk.model.urdf_check import require_checkers
 
         require_checkers()  # before any work: a missing extra writes nothing
-    model = build_model(subject_from_args(args))
+    model = build_model(subject_from_args(args, uses_strength=False))
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
     if args.check:
