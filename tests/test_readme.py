@@ -103,7 +103,7 @@ def test_readme_commands_parse(capsys):
     assert len(commands) >= 4, "too few lbmsk commands found: the pattern is broken"
     for command in commands:
         try:
-            build_parser().parse_args(shlex.split(command)[1:])
+            build_parser().parse_args(shlex.split(command, comments=True)[1:])
         except SystemExit as exc:
             pytest.fail(f"README command does not parse (exit {exc.code}): {command}\n{capsys.readouterr().err}")
 
