@@ -37,6 +37,7 @@ from lbmsk.model.coordinates import JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINA
 
 QP_SOLVERS = ("hpipm", "qrqp", "osqp")
 ACCELERATION_BOUND = 1e4  # rad/s², a box HPIPM needs (it replaces infinities by 1e8)
+RATE_ROW_BOUND = 100.0  # the rate rows (1/s times t_act) never exceed ~4; a finite box suits HPIPM
 DYNAMICS_SCALE = 100.0  # N·m: the Eq. 10 rows in hundreds of N·m, O(1) for the QP
 
 
@@ -134,7 +135,7 @@ class HorizonProblem:
         # Constraint bounds per stage: gap = 0, Eq. 10 rows = 0, rate rows >= 0.
         n_rates = int(rates.numel())
         stage_lb = np.concatenate([np.zeros(nx + n), np.zeros(n_rates)])
-        stage_ub = np.concatenate([np.zeros(nx + n), np.full(n_rates, np.inf)])
+        stage_ub = np.concatenate([np.zeros(nx + n), np.full(n_rates, RATE_ROW_BOUND)])  # finite: HPIPM's IPM
         self.lbg, self.ubg = np.tile(stage_lb, N), np.tile(stage_ub, N)
 
         # Variable bounds (Eq. 16).

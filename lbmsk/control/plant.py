@@ -34,7 +34,7 @@ _NQ = N_COORDINATES
 
 @dataclasses.dataclass(frozen=True)
 class Push:
-    """A wrench on ``body`` (a model link, e.g. ``"tibia_r"``) from ``t_start`` to ``t_end`` (s):
+    """A wrench on ``body`` (a model link, e.g. ``"leg_r"``, the shank) from ``t_start`` to ``t_end`` (s):
     ``force`` (N) through the body's centre of mass and ``moment`` (N·m), both in ground axes."""
 
     body: str

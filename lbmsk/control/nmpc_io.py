@@ -1,0 +1,79 @@
+"""Files of an NMPC run: the reference read from a motion file, and the outputs written into one
+folder (:data:`OUTPUT_NAMES`), every table with lbmsk's provenance header.
+
+* ``trajectory.sto``: the plant's closed-loop q, q̇ and activations at the control instants;
+* ``controls.sto``: the excitations applied over each period (``<coordinate>_pos``/``_neg``);
+* ``reference.sto``: the reference q at the control instants;
+* ``steps.csv``: per control step the solve time (s), its constraint-evaluation and QP parts, SQP
+  iterations, success (1/0), the largest scaled constraint violation and the QP status code
+  (the codes' meanings in the header);
+* ``summary.json``: :meth:`lbmsk.control.nmpc.NMPCResult.summary` plus the inputs.
+
+Rotations are written in degrees (``inDegrees=yes``), as OpenSim writes motions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES
+
+OUTPUT_NAMES = ("trajectory.sto", "controls.sto", "reference.sto", "steps.csv", "summary.json")
+
+
+def read_reference(path: str | Path, model, coordinates: Sequence[str], units: str | None = None):
+    """The :class:`lbmsk.control.nmpc.Reference` of a motion file (.mot/.sto/.csv; angles in the
+    unit its header states, or ``units`` "deg"/"rad"). Every tracked coordinate needs a column
+    (InputError naming the file and the missing columns); absent others are 0 (held)."""
+    from lbmsk.control.nmpc import Reference, check_reference_columns
+    from lbmsk.io.motion import motion_from_storage
+    from lbmsk.io.storage import normalise_label, read_storage
+
+    storage = read_storage(path)
+    check_reference_columns([normalise_label(c) for c in storage.column_names], coordinates, path)
+    motion = motion_from_storage(storage, model, missing="zero", in_degrees=None if units is None else units == "deg")
+    return Reference(motion.time, motion.q)
+
+
+def _degrees_scale() -> np.ndarray:
+    return np.array([1.0 if c.translational else 180.0 / math.pi for c in COORDINATES])
+
+
+def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = None,
+               inputs: Mapping[str, object] | None = None) -> list[Path]:
+    """Write :data:`OUTPUT_NAMES` into ``out_dir`` (atomic files); returns their paths."""
+    from lbmsk._version import __version__
+    from lbmsk.dynamics.simulation_io import _interleave, activation_columns
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.io.storage import write_storage
+
+    out = Path(out_dir)
+    items = {"lbmsk_version": __version__, "controller": "NMPC, Eq. 15 under Eq. 16 (lbmsk.control.nmpc)",
+             "period_s": f"{result.period:g}", "horizon_s": f"{result.horizon:g}", "nodes": str(result.nodes),
+             "tracked": " ".join(result.coordinates), "pelvis": "fixed (no contact model)"}
+    items.update({str(k): str(v) for k, v in (header or {}).items()})
+    scale = _degrees_scale()
+    speeds = [c + "_speed" for c in COORDINATE_NAMES]
+    a = result.a.transpose(1, 0, 2)  # (2, K+1, 14)
+    write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + activation_columns(),
+                  np.hstack([result.q * scale, result.qd * scale, _interleave(a)]), name="lbmsk nmpc trajectory",
+                  in_degrees=True, header={**items, "units": "s; m and m/s (pelvis_t*), deg and deg/s; activations 0-1"})
+    u = result.u.transpose(1, 0, 2)
+    write_storage(out / "controls.sto", result.time[:-1], activation_columns(), _interleave(u), name="lbmsk nmpc excitations",
+                  header={**items, "units": "excitations 0-1, each held from its time for one period"})
+    write_storage(out / "reference.sto", result.time, list(COORDINATE_NAMES), result.q_ref * scale,
+                  name="lbmsk nmpc reference", in_degrees=True, header={**items, "units": "s; m (pelvis_t*), deg"})
+    codes = sorted(set(result.status))
+    steps = np.column_stack([result.solve_s, result.eval_s, result.qp_s, result.iterations, result.success.astype(float),
+                             result.violation, [codes.index(s) for s in result.status]])
+    write_storage(out / "steps.csv", result.time[:-1], ["solve_s", "eval_s", "qp_s", "iterations", "success",
+                                                        "violation", "status_code"], steps, name="lbmsk nmpc steps",
+                  header={**items, "status_codes": "; ".join(f"{i}={s}" for i, s in enumerate(codes))})
+    summary = {"lbmsk_version": __version__, **result.summary(), "inputs": dict(inputs or {})}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str) + "\n")
+    return [out / name for name in OUTPUT_NAMES]
