@@ -1,24 +1,17 @@
-"""A short activation-driven tracking problem in the form of the paper's NMPC (Eqs. 15-16), solved
-with CasADi's IPOPT on lbmsk's symbolic equations (:mod:`lbmsk.dynamics.symbolic`).
+"""The paper's NMPC (Eqs. 15-16, Fig. 7) on a suspended-leg swing, through lbmsk.control.nmpc.
 
-Setting: the model hangs from a fixed pelvis (the 6 pelvis coordinates held at 0: the pelvis
-rows of Eq. 10 are the fixture's reaction and drop out); the 14 joints are driven by the 28 MTGs
-of Eq. 12. Over ``duration`` seconds the right hip, knee and ankle follow a smooth swing
-(θd = A (1 - cos(π t / T)) / 2) while every other joint is asked to stay at 0.
+Setting: the model hangs from a fixed pelvis; over ``duration`` seconds the right hip, knee and
+ankle follow a smooth swing (θd = A (1 - cos(π t / T)) / 2). Two uses of the library:
 
-Transcription: N intervals of h = T / N, backward Euler, Eq. 10 kept implicit through the
-inverse dynamics (no matrix inverse in the NLP)::
+* :func:`solve_tracking`: one horizon problem (:class:`lbmsk.control.nmpc_ocp.HorizonProblem`)
+  over the whole swing, every joint free, the others asked to stay at 0 -- Eq. 15 under Eq. 16
+  with backward-Euler dynamics, solved to convergence by Gauss-Newton SQP on HPIPM;
+* :func:`main`: the closed loop (:func:`lbmsk.control.nmpc.solve_nmpc`): the excitation-level
+  plant, re-planned every 10 ms over a 0.2 s horizon, the tracked joints free and the others held;
+  ``--plant-strength 0.8`` makes the plant weaker than the controller's model.
 
-    θ[k+1] = θ[k] + h ω[k+1]                      a[k+1] = a[k] + h ȧ[k]
-    ID(q[k+1], q̇[k+1], (ω[k+1] - ω[k]) / h)[6:] = τ_MTG(θ[k+1], ω[k+1], a[k+1])     (Eqs. 10, 12)
-    J = Σ_k h [ W1ᵀ(θ - θd)² + W2ᵀ(ω - ωd)² + W3ᵀ a² + W4ᵀ ȧ² ]                      (Eq. 15)
-    θmin <= θ <= θmax,  |ω| <= ωmax,  0 <= a <= 1,  -2/t_deact <= ȧ <= 2/t_act       (Eq. 16)
-
-(the rate bounds are Eq. 9's extreme rates: u = 1 at a = 0 and u = 0 at a = 1).
-θ[0], ω[0] are the reference's; a[0] is free.
-
-    python examples/tracking_nmpc.py                        # 0.3 s, 30 nodes
-    python examples/tracking_nmpc.py --duration 0.2 --nodes 20 --sex female --age 30 --height 1.65 --mass 60
+    python examples/tracking_nmpc.py                          # closed loop, 0.4 s swing
+    python examples/tracking_nmpc.py --plant-strength 0.8 --duration 0.3
 """
 
 from __future__ import annotations
@@ -39,14 +32,9 @@ import numpy as np
 
 from lbmsk import Subject
 from lbmsk.model.coordinates import JOINT_NAMES
-from lbmsk.model.multibody import build_model
-from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
 
 # Joint -> swing amplitude A (rad) of the reference; the other joints track 0.
 DEFAULT_TRACKED = {"hip_flexion_r": 0.5, "knee_angle_r": -0.8, "ankle_angle_r": 0.2}
-# Eq. 15 weights (per joint or per MTG; the paper gives no numbers)
-W_THETA, W_OMEGA, W_ACT, W_ACT_RATE = 1e3, 1.0, 1.0, 1e-3
 
 
 @dataclasses.dataclass
@@ -81,97 +69,77 @@ def reference(t: np.ndarray, duration: float, tracked: dict[str, float]) -> tupl
     return theta, omega
 
 
+def _subject(subject: Subject | None) -> Subject:
+    if subject is not None:
+        return subject
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return Subject("male", 25, 1.80, 80.0, dominant="right")
+
+
 def solve_tracking(subject: Subject | None = None, duration: float = 0.3, nodes: int = 30,
-                   tracked: dict[str, float] | None = None, max_iter: int = 300, print_level: int = 0) -> TrackingResult:
-    """Build and solve the Eq. 15-16 problem (see the module docstring)."""
-    cs = require_casadi()
-    if subject is None:
-        subject = Subject("male", 25, 1.80, 80.0, dominant="right")
+                   tracked: dict[str, float] | None = None, max_iter: int = 30) -> TrackingResult:
+    """One Eq. 15-16 horizon over the whole swing, all 14 joints free (see the module docstring)."""
+    from lbmsk.control.bounds import bounds
+    from lbmsk.control.nmpc_ocp import HorizonProblem
+    from lbmsk.control.weights import TrackingWeights
+    from lbmsk.model.multibody import build_model
+    from lbmsk.muscle.parameters import mtg_parameters
+
+    subject = _subject(subject)
     tracked = dict(DEFAULT_TRACKED if tracked is None else tracked)
-    model = build_model(subject)
-    params = mtg_parameters(subject)
-    sym = symbolic_model(model, params)
-    n, h = nodes, duration / nodes
-    t = np.linspace(0.0, duration, n + 1)
+    model, params = build_model(subject), mtg_parameters(subject)
+    t = np.linspace(0.0, duration, nodes + 1)
     theta_ref, omega_ref = reference(t, duration, tracked)
-
-    # One implicit step of Eq. 10 (joint rows, pelvis fixed) with Eq. 12 on the right-hand side.
-    th0, om0, th1, om1, a1 = (cs.SX.sym(s, k) for s, k in (("th0", 14), ("om0", 14), ("th1", 14), ("om1", 14), ("a1", 28)))
-    zeros6 = cs.SX.zeros(6)
-    tau_id = sym.inverse_dynamics(cs.vertcat(zeros6, th1), cs.vertcat(zeros6, om1), cs.vertcat(zeros6, (om1 - om0) / h))[6:]
-    tau_mtg = sym.mtg_torque(th1, om1, a1[:14], a1[14:])
-    step = cs.Function("implicit_step", [th0, om0, th1, om1, a1], [tau_id - tau_mtg]).map(n)
-
-    theta = cs.MX.sym("theta", 14, n + 1)
-    omega = cs.MX.sym("omega", 14, n + 1)
-    act = cs.MX.sym("act", 28, n + 1)
-    rate = cs.MX.sym("act_rate", 28, n)
-    w = cs.vertcat(cs.vec(theta), cs.vec(omega), cs.vec(act), cs.vec(rate))
-    g = cs.vertcat(
-        cs.vec(theta[:, 1:] - theta[:, :-1] - h * omega[:, 1:]),
-        cs.vec(act[:, 1:] - act[:, :-1] - h * rate),
-        cs.vec(step(theta[:, :-1], omega[:, :-1], theta[:, 1:], omega[:, 1:], act[:, 1:])) / 100.0,  # N·m / 100
-    )
-    cost = h * (W_THETA * cs.sumsqr(theta[:, 1:] - theta_ref[1:].T) + W_OMEGA * cs.sumsqr(omega[:, 1:] - omega_ref[1:].T)
-                + W_ACT * cs.sumsqr(act[:, 1:]) + W_ACT_RATE * cs.sumsqr(rate))
-
-    w_max = np.array([j.velocity for j in model.skeleton.joints[6:]])  # |ωmax| (Table 4)
-    rate_lo, rate_hi = -2.0 / params.t_deact, 2.0 / params.t_act
-    lb_theta = np.tile(params.theta_min[:, None], (1, n + 1))
-    ub_theta = np.tile(params.theta_max[:, None], (1, n + 1))
-    lb_omega, ub_omega = np.tile(-w_max[:, None], (1, n + 1)), np.tile(w_max[:, None], (1, n + 1))
-    lb_theta[:, 0] = ub_theta[:, 0] = theta_ref[0]
-    lb_omega[:, 0] = ub_omega[:, 0] = omega_ref[0]
-    lbw = np.concatenate([lb_theta.ravel("F"), lb_omega.ravel("F"), np.zeros(28 * (n + 1)), np.full(28 * n, rate_lo)])
-    ubw = np.concatenate([ub_theta.ravel("F"), ub_omega.ravel("F"), np.ones(28 * (n + 1)), np.full(28 * n, rate_hi)])
-    w0 = np.concatenate([theta_ref.T.ravel("F"), omega_ref.T.ravel("F"), np.full(28 * (n + 1), 0.05), np.zeros(28 * n)])
-    w0 = np.clip(w0, lbw, ubw)
-
-    options = {"ipopt.print_level": print_level, "print_time": False, "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8,
-               "ipopt.sb": "yes"}
-    solver = cs.nlpsol("tracking", "ipopt", {"x": w, "f": cost, "g": g}, options)
+    ocp = HorizonProblem(model, params, JOINT_NAMES, np.zeros(20), nodes, duration / nodes, TrackingWeights(),
+                         bounds(model, params), qp_tolerance=1e-10)
+    x0 = np.concatenate([theta_ref[0], omega_ref[0], np.zeros(28)])
+    guess = ocp.join(np.concatenate([theta_ref, omega_ref, np.zeros((nodes + 1, 28))], axis=1), np.zeros((nodes, ocp.nu)))
     start = time.perf_counter()
-    solution = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+    step = ocp.solve(x0, guess, ocp.target(theta_ref, omega_ref), max_iter, tol=1e-9)
     seconds = time.perf_counter() - start
-    stats = solver.stats()
-    x = solution["x"].full().ravel()
-    sizes = [14 * (n + 1), 14 * (n + 1), 28 * (n + 1), 28 * n]
-    parts = np.split(x, np.cumsum(sizes)[:-1])
-    theta_v, omega_v = parts[0].reshape(n + 1, 14), parts[1].reshape(n + 1, 14)
-    act_v, rate_v = parts[2].reshape(n + 1, 28), parts[3].reshape(n, 28)
+    states, inputs = ocp.split(step.w)
+    act = states[:, 28:]
+    rate = inputs[:, :28]
+    converged = step.success and step.violation < 1e-7
     return TrackingResult(
-        time=t, theta=theta_v, omega=omega_v,
-        activations=np.stack([act_v[:, :14], act_v[:, 14:]]), activation_rate=np.stack([rate_v[:, :14], rate_v[:, 14:]]),
-        reference=theta_ref, tracked=tuple(tracked), status=str(stats["return_status"]), success=bool(stats["success"]),
-        iterations=int(stats["iter_count"]), cost=float(solution["f"]), solve_seconds=seconds,
+        time=t, theta=states[:, :14], omega=states[:, 14:28],
+        activations=np.stack([act[:, :14], act[:, 14:]]), activation_rate=np.stack([rate[:, :14], rate[:, 14:]]),
+        reference=theta_ref, tracked=tuple(tracked), status=step.status, success=converged,
+        iterations=step.iterations, cost=step.cost, solve_seconds=seconds,
     )
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lbmsk.control.nmpc import NMPCProblem, Reference, solve_nmpc
+    from lbmsk.model.multibody import build_model
+    from lbmsk.muscle.parameters import mtg_parameters
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--duration", type=float, default=0.3, help="s (default 0.3)")
-    parser.add_argument("--nodes", type=int, default=30, help="intervals (default 30)")
-    parser.add_argument("--sex", default="male")
-    parser.add_argument("--age", type=float, default=25.0)
-    parser.add_argument("--height", type=float, default=1.80)
-    parser.add_argument("--mass", type=float, default=80.0)
-    parser.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
+    parser.add_argument("--duration", type=float, default=0.4, help="s, the swing (default 0.4)")
+    parser.add_argument("--horizon", type=float, default=0.2, help="s (default 0.2)")
+    parser.add_argument("--period", type=float, default=0.01, help="s (default 0.01)")
+    parser.add_argument("--plant-strength", type=float, default=1.0)
+    parser.add_argument("--compile", action="store_true", help="compile the constraint Jacobian to C")
     args = parser.parse_args(argv)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        subject = Subject(args.sex, args.age, args.height, args.mass, dominant="right")
-    start = time.perf_counter()
-    result = solve_tracking(subject, args.duration, args.nodes, print_level=5 if args.verbose else 0)
-    total = time.perf_counter() - start
-    print(f"IPOPT: {result.status} after {result.iterations} iterations, cost {result.cost:.4g}; "
-          f"solve {result.solve_seconds:.2f} s, total {total:.2f} s (model, symbols, NLP)")
-    for name, rms in result.rms_error_deg().items():
-        j = JOINT_NAMES.index(name)
-        print(f"  {name:<16s} reference {np.degrees(result.reference[-1, j]):6.1f} deg at {args.duration:g} s, "
-              f"reached {np.degrees(result.theta[-1, j]):6.1f} deg, RMS error {rms:.2f} deg")
-    peak = result.activations.max(axis=(1, 2))
-    print(f"  peak activation: '+' MTGs {peak[0]:.3f}, '-' MTGs {peak[1]:.3f}")
-    return 0 if result.success else 1
+    subject = _subject(None)
+    model, params = build_model(subject), mtg_parameters(subject)
+    t = np.linspace(0.0, args.duration, 201)
+    theta, omega = reference(t, args.duration, DEFAULT_TRACKED)
+    q, qd = np.zeros((t.size, 20)), np.zeros((t.size, 20))
+    q[:, 6:], qd[:, 6:] = theta, omega
+    problem = NMPCProblem(model, params, Reference(t, q, qd), horizon=args.horizon, period=args.period,
+                          nodes=int(round(args.horizon / args.period)), coordinates=tuple(DEFAULT_TRACKED),
+                          plant_strength=args.plant_strength, compile=args.compile)
+    result = solve_nmpc(problem)
+    summary = result.summary()
+    print(f"{summary['steps']} steps of {args.period * 1e3:g} ms, horizon {args.horizon:g} s ({problem.nodes} nodes), "
+          f"plant strength {args.plant_strength:g}: solve {summary['solve_time_s']['median'] * 1e3:.2f} ms median, "
+          f"{summary['solve_time_s']['max'] * 1e3:.2f} ms max; real-time factor {summary['real_time_factor']['median']:.2f}; "
+          f"{summary['failed_steps']} failed steps")
+    for name, rms in summary["rms_error_deg"].items():
+        print(f"  {name:<16s} RMS error {rms:.3f} deg (max {summary['max_abs_error_deg'][name]:.3f} deg)")
+    return 0 if summary["failed_steps"] == 0 else 1
 
 
 if __name__ == "__main__":

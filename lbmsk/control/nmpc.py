@@ -151,6 +151,7 @@ class NMPCResult:
     success: np.ndarray
     violation: np.ndarray
     setup_s: float = 0.0
+    cpu_s: np.ndarray | None = None  # process CPU time per step (s): the solve time without the machine's load
 
     def rms_error_deg(self) -> dict[str, float]:
         """RMS of q - q_ref per tracked coordinate over the run, degrees."""
@@ -178,6 +179,7 @@ class NMPCResult:
             "solve_time_s": {"median": float(np.median(self.solve_s)), "max": float(np.max(self.solve_s)),
                              "mean": float(np.mean(self.solve_s))},
             "real_time_factor": self.real_time_factor(),
+            "cpu_time_s": None if self.cpu_s is None else {"median": float(np.median(self.cpu_s)), "max": float(np.max(self.cpu_s))},
             "iterations": {"median": float(np.median(self.iterations)), "max": int(np.max(self.iterations))},
             "solver_statuses": statuses, "failed_steps": self.failures,
             "max_constraint_violation": float(np.max(self.violation)), "setup_s": self.setup_s,
@@ -244,7 +246,7 @@ def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     times = t0 + problem.period * np.arange(steps + 1)
     Q, QD, A = np.zeros((steps + 1, N_COORDINATES)), np.zeros((steps + 1, N_COORDINATES)), np.zeros((steps + 1, 2, 14))
     U = np.zeros((steps, 2, N_JOINT_COORDINATES))
-    solve_s, eval_s, qp_s = np.zeros(steps), np.zeros(steps), np.zeros(steps)
+    solve_s, eval_s, qp_s, cpu_s = np.zeros(steps), np.zeros(steps), np.zeros(steps), np.zeros(steps)
     iterations, success, violation = np.zeros(steps, int), np.zeros(steps, bool), np.zeros(steps)
     status: list[str] = []
     a_est = np.zeros(2 * n)  # the free MTGs' activations as the controller believes them
@@ -263,7 +265,7 @@ def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
             guess, budget = ocp.join(*_shift(*plan, problem.period / h)), problem.max_iter
         guess[ocp.state_slice(0)] = x0
         step = ocp.solve(x0, guess, target, budget)
-        solve_s[k], eval_s[k], qp_s[k] = step.solve_s, step.eval_s, step.qp_s
+        solve_s[k], eval_s[k], qp_s[k], cpu_s[k] = step.solve_s, step.eval_s, step.qp_s, step.cpu_s
         iterations[k], success[k], violation[k] = step.iterations, step.success, step.violation
         status.append(step.status)
         if not step.success:
@@ -286,7 +288,7 @@ def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     Q[steps], QD[steps], A[steps] = plant.state
     q_ref_all, _ = ref.at(times)
     return NMPCResult(times, Q, QD, A, U, q_ref_all, free, problem.period, problem.horizon, N, solve_s, eval_s, qp_s,
-                      iterations, status, success, violation, setup_s)
+                      iterations, status, success, violation, setup_s, cpu_s)
 
 
 def check_reference_columns(columns: Sequence[str], coordinates: Sequence[str], source: object) -> None:

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lbmsk.errors import ArgumentError, SolverError
+from lbmsk.errors import ArgumentError, InputError, SolverError
 from lbmsk.model.coordinates import JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 
 QP_SOLVERS = ("hpipm", "qrqp", "osqp")
@@ -55,6 +55,7 @@ class StepSolution:
     qp_s: float
     violation: float
     cost: float
+    cpu_s: float = 0.0  # process CPU time of the whole solve: what a dedicated core would take
 
     @property
     def solve_s(self) -> float:
@@ -67,10 +68,12 @@ class HorizonProblem:
     ``free`` names the joint coordinates the controller moves; ``q_hold`` (20,) the values at which
     everything else is held (m, rad); ``nodes`` N and ``step`` h (s); ``weights`` a
     :class:`lbmsk.control.weights.TrackingWeights`; ``limits`` a :class:`lbmsk.control.bounds.Bounds`;
-    ``compile`` generates C for the constraint Jacobian and compiles it (needs a C compiler)."""
+    ``compile`` generates C for the constraint Jacobian and compiles it (needs a C compiler);
+    ``qp_tolerance`` HPIPM's residual tolerances (1e-5 is ample for one SQP step of a control
+    period; an offline solve to convergence wants ~1e-10)."""
 
     def __init__(self, model, params, free: Sequence[str], q_hold: np.ndarray, nodes: int, step: float, weights, limits,
-                 *, qp_solver: str = "hpipm", compile: bool = False):
+                 *, qp_solver: str = "hpipm", compile: bool = False, qp_tolerance: float = 1e-5):
         from lbmsk.control.transcription import cost_integrand_function, implicit_dynamics_function, rate_constraints_expr
         from lbmsk.dynamics.symbolic import require_casadi
 
@@ -125,10 +128,24 @@ class HorizonProblem:
         g = cs.vec(stage.map(N)(X, U, Xn))
         A = cs.jacobian(g, W)
         options = {}
-        if compile:
-            options = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}}
-        self._g_and_jacobian = cs.Function("nmpc_constraints", [W], [g, A], options)
-        self._g_only = cs.Function("nmpc_g", [W], [g], options)
+        folder = None
+        if compile:  # C code and library in a temporary folder, removed once loaded (never the cwd)
+            import tempfile
+
+            folder = tempfile.mkdtemp(prefix="lbmsk_nmpc_")
+            options = {"jit": True, "compiler": "shell", "jit_cleanup": False,
+                       "jit_options": {"flags": ["-O1"], "verbose": False, "directory": folder, "cleanup": False}}
+        try:
+            self._g_and_jacobian = cs.Function("nmpc_constraints", [W], [g, A], options)
+        except RuntimeError as exc:
+            raise InputError(f"compile: the constraint Jacobian could not be compiled to C ({str(exc).splitlines()[-1]}); "
+                             "run without compiling, or install a C compiler") from None
+        finally:
+            if folder is not None:
+                import shutil
+
+                shutil.rmtree(folder, ignore_errors=True)
+        self._g_only = cs.Function("nmpc_g", [W], [g])  # diagnostics only: not worth a second compilation
         self.A_sparsity = A.sparsity()
         self.ng = int(g.numel())
 
@@ -170,7 +187,8 @@ class HorizonProblem:
         qp_options: dict = {"error_on_fail": False}
         if qp_solver == "hpipm":
             qp_options.update({"N": N, "nx": [nx] * (N + 1), "nu": [nu] * N + [0], "ng": [self.n_path] * N + [0],
-                               "hpipm": {"iter_max": 100}})
+                               "hpipm": {"iter_max": 100, "res_g_max": qp_tolerance, "res_b_max": qp_tolerance,
+                                         "res_d_max": qp_tolerance, "res_m_max": qp_tolerance}})
         elif qp_solver == "osqp":
             qp_options.update({"osqp": {"verbose": False, "polish": True, "max_iter": 20000, "eps_abs": 1e-7, "eps_rel": 1e-7},
                                "warm_start_primal": True})
@@ -213,6 +231,7 @@ class HorizonProblem:
     def solve(self, x0: np.ndarray, w: np.ndarray, target: np.ndarray, max_iter: int, tol: float = 1e-6) -> StepSolution:
         """Up to ``max_iter`` Gauss-Newton SQP steps from ``w`` with the initial state fixed at ``x0``;
         stops early when the step's largest entry is below ``tol``."""
+        cpu_start = time.process_time()
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         x0 = np.clip(np.asarray(x0, float), self.x_lb, self.x_ub)
         lbx[: self.nx] = ubx[: self.nx] = x0
@@ -244,7 +263,7 @@ class HorizonProblem:
         eval_s += time.perf_counter() - start
         violation = float(np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0).max()) if g.size else 0.0
         cost = float(0.5 * np.sum(self.hessian * (w - target) ** 2))
-        return StepSolution(w, status, success, done, eval_s, qp_s, violation, cost)
+        return StepSolution(w, status, success, done, eval_s, qp_s, violation, cost, time.process_time() - cpu_start)
 
 
 def require_finite(values: np.ndarray, what: str) -> np.ndarray:
