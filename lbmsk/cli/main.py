@@ -20,7 +20,7 @@ from lbmsk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE,
 
 # Command modules, in the order of ``lbmsk --help``.
 COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.id", "lbmsk.cli.so", "lbmsk.cli.strength",
-                   "lbmsk.cli.simulate", "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.export_equations")
+                   "lbmsk.cli.simulate", "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.export_equations", "lbmsk.cli.track")
 
 EPILOG = """exit codes:
   0    success

@@ -1,0 +1,131 @@
+"""``lbmsk track``: tracking dynamic optimisation of a measured trial (Eqs. 10-16, paper §6.2):
+the MTG-driven model follows the motion under the measured ground reactions, with six small pelvis
+residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_motion_arguments,
+    add_subject_arguments,
+    check_outputs,
+    directory_outputs,
+    loads_provenance,
+    motion_inputs,
+    mtg_parameters_from_args,
+    read_motion_from_args,
+    external_loads_from_args,
+    subject_from_args,
+    subject_inputs,
+)
+from lbmsk.conventions import OUTPUT_FORMATS
+from lbmsk.errors import ArgumentError, SolverError
+
+EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weights):
+  [weights]
+  tracking = 1.0          # per (1 deg or 1 cm) of error squared
+  velocity = 0.01         # per (10 deg/s or 0.1 m/s) squared
+  activation = 1.0        # per activation squared, 28 MTGs
+  activation_rate = 0.01  # per (10 /s) squared
+  residual = 1.0          # per (1 % body weight) squared
+  [weights.coordinates]
+  knee_angle_r = 2.0
+exit codes: 0 converged, 2 bad input (nothing written), 3 IPOPT did not converge (the last iterate
+is written as <stem>_not_converged.sto, summary.json says "not converged").
+
+examples:
+  # the bundled squat (lbmsk's own example files in data/examples), 0.5 s at 25 nodes
+  lbmsk track data/examples/squat.mot --loads data/examples/squat_loads.xml \\
+      --subject data/examples/subject.toml --start 0.5 --stop 1.0 --nodes 25 -o squat_track
+  # an OpenSim gait trial (IK result + ExternalLoads), 1.2 s at 50 nodes, own weights
+  lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
+      --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
+      --start 0.4 --stop 1.6 --nodes 50 --weights weights.toml -o walk_track"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("track", help="tracking dynamic optimisation of a trial (Eqs. 15-16, CasADi + IPOPT)",
+                              description=__doc__, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_motion_arguments(p)
+    add_subject_arguments(p)
+    p.add_argument("--no-upper-body", action="store_true",
+                   help="the paper's lower body only (default here: with the upper body, which the measured forces carry)")
+    p.add_argument("--start", type=float, metavar="T0", help="s, first time of the window (or --time-range)")
+    p.add_argument("--stop", type=float, metavar="T1", help="s, last time of the window")
+    p.add_argument("--nodes", type=int, default=50, metavar="N", help="mesh intervals over the window (default 50)")
+    p.add_argument("--weights", type=Path, metavar="FILE.toml", help="Eq. 15 weights (see the examples below)")
+    p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    p.add_argument("--max-iter", type=int, default=1000, metavar="N", help="IPOPT iterations (default 1000)")
+    p.add_argument("--tolerance", type=float, default=1e-6, metavar="TOL", help="IPOPT tolerance (default 1e-6)")
+    p.add_argument("--verbose", action="store_true", help="print IPOPT's iteration log")
+    p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
+                   help="folder of the tables and summary.json (earlier lbmsk outputs there are replaced)")
+    p.set_defaults(func=run)
+
+
+def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | None:
+    if args.time_range and (args.start is not None or args.stop is not None):
+        raise ArgumentError("--start/--stop", "give the window as --start/--stop or --time-range, not both")
+    if args.time_range:
+        return tuple(args.time_range)
+    if args.start is None and args.stop is None:
+        return None
+    if args.start is not None and args.stop is not None and args.stop <= args.start:
+        raise ArgumentError("--stop", f"{args.stop:g} s must be after --start {args.start:g} s")
+    return (args.start, args.stop)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
+    from lbmsk.control.track_io import all_output_names, write_tracking
+    from lbmsk.control.weights import TrackingWeights, weights_from_toml
+    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.model.multibody import build_model
+    from lbmsk.model.subject import Subject
+
+    window = _window(args)
+    if not MIN_NODES <= args.nodes <= MAX_NODES:
+        raise ArgumentError("--nodes", f"must be from {MIN_NODES} to {MAX_NODES}, got {args.nodes}")
+    if args.max_iter < 1 or not args.tolerance > 0.0:
+        raise ArgumentError("--max-iter/--tolerance", "must be >= 1 and > 0")
+    check_outputs(directory_outputs(args.output, all_output_names(args.format)),
+                  [*motion_inputs(args), *subject_inputs(args), ("mtg-params", args.mtg_params), ("weights", args.weights)])
+    require_casadi()
+    weights = weights_from_toml(args.weights) if args.weights else TrackingWeights()
+    subject = subject_from_args(args)
+    if not args.no_upper_body and not subject.upper_body:
+        subject = Subject.from_mapping({**subject.to_dict(), "upper_body": True}, source="command line")
+    if args.no_upper_body and args.upper_body:
+        raise ArgumentError("--no-upper-body", "contradicts --upper-body")
+    if args.no_upper_body and subject.upper_body:
+        subject = Subject.from_mapping({**subject.to_dict(), "upper_body": False}, source="command line")
+    model = build_model(subject)
+    params = mtg_parameters_from_args(args, subject)
+    motion = read_motion_from_args(args, model)
+    loads = external_loads_from_args(args)
+    say = (lambda message: print(f"lbmsk track: {message}", file=sys.stderr, flush=True))
+    problem = tracking_problem(model, motion, loads, nodes=args.nodes, time_range=window, lowpass=args.lowpass,
+                               filter_loads=not args.no_filter_loads, params=params, weights=weights,
+                               tolerance=args.tolerance, max_iter=args.max_iter, progress=say)
+    problem.print_level = 5 if args.verbose else 0
+    say(f"IPOPT on {problem.nodes} intervals ({problem.time[0]:g} to {problem.time[-1]:g} s)")
+    result = solve_tracking(problem)
+    header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
+                               nodes=problem.nodes)
+    paths = write_tracking(result, args.output, args.format, header)
+    summary = result.summary()
+    line = (f"{len(paths)} files in {args.output}: {result.status} after {result.iterations} iterations, "
+            f"{result.wall_time_s:.1f} s; tracking RMS max {summary['tracking_rms_max_deg']:.2f} deg, "
+            f"max residual force {summary['max_residual_force_percent_body_weight']:.2f} % body weight")
+    if not result.success:
+        raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line}")
+    print("wrote " + line)
+    for note in problem.notes:
+        print(f"  note: {note}")
+    return EXIT_OK

@@ -1,0 +1,295 @@
+"""Tracking dynamic optimisation of a measured trial (paper §6.2: forward dynamic optimisation,
+Eqs. 15-16 over the whole trial): ``lbmsk track``'s library API.
+
+Given a motion (q(t) in model coordinates) and the measured external loads, find the states q, q̇,
+a (20 + 20 + 28) and controls ȧ (28, Eq. 9 exactly, see :mod:`lbmsk.control.transcription`) on a
+uniform mesh of ``nodes`` intervals that satisfy Eqs. 10-14 with the loads prescribed, stay within
+Eq. 16's bounds (:mod:`lbmsk.control.bounds`) and minimise Eq. 15 (:mod:`lbmsk.control.weights`).
+Six pelvis residual actuators (forces along ground X, Y, Z; moments about the pelvis axes) close
+the balance where the loads and the model disagree; their cost keeps them small. Joint reserves
+are off: every joint torque comes from the MTGs (Eq. 12).
+
+Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
+
+1. inverse dynamics (:func:`lbmsk.dynamics.inverse.inverse_dynamics`: low-pass, spline derivatives,
+   RNEA with the loads) over the window gives the reference q, q̇ and the initial guess of q̈ and
+   the residuals;
+2. ``static_optimization(..., solver="dynamic")`` on those torques gives activations Eq. 9 can
+   realise: the initial guess of a and ȧ;
+3. the NLP is built in CasADi (SX functions of one node, mapped over the mesh, expanded to SX) and
+   solved by IPOPT (MUMPS).
+
+Arrays on the mesh: time (N+1,) s; q, qd, qdd (N+1, 20) in model coordinate order (m, rad, ...);
+per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time as _time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from lbmsk.control.bounds import Bounds, bounds as eq16_bounds
+from lbmsk.control.weights import TrackingWeights
+from lbmsk.conventions import DEFAULT_LOWPASS_HZ
+from lbmsk.errors import ArgumentError, SolverError
+from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES, N_JOINT_COORDINATES
+
+DEFAULT_NODES = 50
+MIN_NODES = 2
+MAX_NODES = 2000
+DEFAULT_TOLERANCE = 1e-6
+DEFAULT_MAX_ITER = 1000
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_M = N_JOINT_COORDINATES
+
+
+@dataclasses.dataclass
+class TrackingProblem:
+    """One tracking problem on its mesh: everything :func:`solve_tracking` needs.
+
+    ``time`` (N+1,) s, uniform; ``q_ref``/``qd_ref`` (N+1, 20) the reference; ``load_bodies`` the
+    loaded bodies and ``wrenches`` (N+1, 6 len(load_bodies)) their force and moment about the
+    ground origin (N, N·m, in ground) at the nodes; ``guess`` a dict of initial arrays (q, qd, qdd
+    (N+1, 20), a, adot (N+1, 28), r (N+1, 6)); ``params`` the MTG parameters; ``bounds`` Eq. 16."""
+
+    model: Any
+    params: Any
+    time: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    load_bodies: tuple[str, ...]
+    wrenches: np.ndarray
+    guess: dict[str, np.ndarray]
+    weights: TrackingWeights = dataclasses.field(default_factory=TrackingWeights)
+    bounds: Bounds | None = None
+    tolerance: float = DEFAULT_TOLERANCE
+    max_iter: int = DEFAULT_MAX_ITER
+    print_level: int = 0
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.time.size
+        if n < MIN_NODES + 1:
+            raise ArgumentError("nodes", f"need at least {MIN_NODES} intervals, got {n - 1}")
+        for name in ("q_ref", "qd_ref"):
+            if getattr(self, name).shape != (n, N_COORDINATES):
+                raise ArgumentError(name, f"must have shape ({n}, {N_COORDINATES}), got {getattr(self, name).shape}")
+        if self.wrenches.shape != (n, 6 * len(self.load_bodies)):
+            raise ArgumentError("wrenches", f"must have shape ({n}, {6 * len(self.load_bodies)}), got {self.wrenches.shape}")
+        if self.bounds is None:
+            self.bounds = eq16_bounds(self.model, self.params, self.q_ref)
+
+    @property
+    def nodes(self) -> int:
+        """Mesh intervals N."""
+        return self.time.size - 1
+
+    @property
+    def body_weight_n(self) -> float:
+        return float(self.model.total_mass * np.linalg.norm(self.model.skeleton.gravity))
+
+
+@dataclasses.dataclass
+class TrackingResult:
+    """The solution (or IPOPT's last iterate when ``success`` is False) on the problem's mesh."""
+
+    problem: TrackingProblem
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    activations: np.ndarray  # (2, N+1, 14)
+    activation_rates: np.ndarray  # (2, N+1, 14) 1/s
+    excitations: np.ndarray  # (2, N+1, 14), Eq. 9's exact inverse at the nodes, clipped to [0, 1]
+    mtg_torques: np.ndarray  # (2, N+1, 14) N·m, a C
+    joint_torques: np.ndarray  # (N+1, 14) N·m, Eq. 12 (passive included)
+    residuals: np.ndarray  # (N+1, 6) N, N·m
+    status: str
+    success: bool
+    iterations: int
+    cost: float
+    wall_time_s: float
+    timing: dict[str, float] = dataclasses.field(default_factory=dict)
+    excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
+
+    def tracking_rms(self) -> dict[str, float]:
+        """RMS of q - q_ref per coordinate over the nodes: degrees for rotations, m for translations."""
+        err = self.q - self.problem.q_ref
+        rms = np.sqrt(np.mean(err ** 2, axis=0))
+        return {name: float(rms[i] if i < 3 else np.degrees(rms[i])) for i, name in enumerate(COORDINATE_NAMES)}
+
+    def summary(self) -> dict[str, Any]:
+        """What summary.json holds (see :mod:`lbmsk.control.track_io`)."""
+        from lbmsk.control.track_io import summary
+
+        return summary(self)
+
+
+def _window(values_time: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Columns of ``values`` (n, k) linearly interpolated at ``t``."""
+    return np.column_stack([np.interp(t, values_time, values[:, j]) for j in range(values.shape[1])])
+
+
+def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nodes: int = DEFAULT_NODES,
+                     time_range: tuple[float | None, float | None] | None = None,
+                     lowpass: float | None = DEFAULT_LOWPASS_HZ, filter_loads: bool = True, params: Any = None,
+                     weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
+                     max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
+                     **mapping_options) -> TrackingProblem:
+    """The tracking problem of a trial: ``motion`` and ``external_loads`` as
+    :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion, Storage or path; None,
+    an ExternalLoads XML path or ExternalForce/ExternalWrench list), ``time_range`` (t0, t1) s the
+    window, ``nodes`` the mesh intervals N over it; ``params`` MTG parameters (default: the
+    model's subject's). Runs inverse dynamics and dynamic static optimisation for the reference
+    and the initial guess (module doc)."""
+    from lbmsk.dynamics.inverse import inverse_dynamics
+    from lbmsk.muscle.parameters import mtg_parameters
+    from lbmsk.optimisation.static import static_optimization
+
+    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or not MIN_NODES <= nodes <= MAX_NODES:
+        raise ArgumentError("nodes", f"must be an integer from {MIN_NODES} to {MAX_NODES}, got {nodes!r}")
+    if weights is not None and not isinstance(weights, TrackingWeights):
+        raise ArgumentError("weights", f"must be TrackingWeights (lbmsk.control.weights), got {type(weights).__name__}")
+    params = mtg_parameters(model.subject) if params is None else params
+    say = progress or (lambda message: None)
+    start = _time.perf_counter()
+    say("inverse dynamics")
+    # The loads are kept as read (ExternalForce) so that they can be resampled onto the mesh below.
+    if isinstance(external_loads, (str, bytes)) or hasattr(external_loads, "__fspath__"):
+        from lbmsk.io.external_loads import read_external_loads
+
+        external_loads = read_external_loads(external_loads)
+    loads = None if external_loads is None else list(external_loads)
+    ident = inverse_dynamics(model, motion, loads, lowpass, filter_loads=filter_loads, time_range=time_range,
+                             **mapping_options)
+    if ident.time.size < 2:
+        raise ArgumentError("time_range", f"keeps {ident.time.size} frame(s) of the motion: tracking needs at least two")
+    timing = {"inverse_dynamics_s": _time.perf_counter() - start}
+    t = np.linspace(ident.time[0], ident.time[-1], int(nodes) + 1)
+    q_ref, qd_ref = _window(ident.time, ident.q, t), _window(ident.time, ident.qd, t)
+    bodies, wrenches = _node_wrenches(loads, t, lowpass if filter_loads else None)
+    say("dynamic static optimisation (initial guess)")
+    start = _time.perf_counter()
+    so = static_optimization(params, ident.time, ident.q, ident.qd, ident.generalized_forces, solver="dynamic")
+    timing["initial_guess_so_s"] = _time.perf_counter() - start
+    a_frames = np.concatenate([so.activations[0], so.activations[1]], axis=1)  # (n, 28)
+    a = np.clip(_window(ident.time, a_frames, t), 0.0, 1.0)
+    guess = {"q": q_ref.copy(), "qd": qd_ref.copy(), "qdd": _window(ident.time, ident.qdd, t), "a": a,
+             "adot": np.gradient(a, t, axis=0), "r": _window(ident.time, ident.generalized_forces[:, :6], t)}
+    problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
+                              weights or TrackingWeights(), None, tolerance, max_iter,
+                              notes=list(ident.notes))
+    outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
+    if outside:
+        problem.notes.append("the reference leaves Table 4's range of motion at " + ", ".join(
+            f"{name} (by {np.degrees(v):.1f} deg)" for name, v in outside.items()) + ": tracking stops at the bound")
+    problem.guess["q"] = problem.bounds.clip_q(problem.guess["q"])
+    problem.guess["qd"] = problem.bounds.clip_qd(problem.guess["qd"])
+    problem.guess["adot"] = np.clip(problem.guess["adot"], problem.bounds.rate_lower, problem.bounds.rate_upper)
+    problem.timing = timing  # type: ignore[attr-defined]
+    return problem
+
+
+def _node_wrenches(loads, t: np.ndarray, lowpass_hz: float | None) -> tuple[tuple[str, ...], np.ndarray]:
+    """(loaded bodies, (N+1, 6 per body) force and moment about the ground origin) at the nodes,
+    the loads filtered at their own rate as inverse dynamics filters them."""
+    from lbmsk.dynamics.inverse import ExternalWrench, wrenches_from_external_forces
+
+    if not loads:
+        return (), np.zeros((t.size, 0))
+    if any(isinstance(load, ExternalWrench) for load in loads):
+        raise ArgumentError("external_loads", "give ExternalForce objects (or an ExternalLoads XML): an ExternalWrench "
+                            "is on the motion's frames, the tracking mesh needs the loads resampled")
+    wrench_list = wrenches_from_external_forces(loads, t, lowpass_hz)
+    bodies = tuple(dict.fromkeys(w.body for w in wrench_list))
+    wrenches = np.zeros((t.size, 6 * len(bodies)))
+    for w in wrench_list:
+        b = bodies.index(w.body)
+        wrenches[:, 6 * b: 6 * b + 3] += w.force
+        wrenches[:, 6 * b + 3: 6 * b + 6] += w.moment
+    return bodies, wrenches
+
+
+def _nlp(problem: TrackingProblem):
+    """(nlp dict, lbx, ubx, lbg, ubg, x0 matrix) of the problem (the variables are the
+    (122, N+1) matrix of :data:`lbmsk.control.transcription.NODE_LAYOUT` columns, column-major)."""
+    from lbmsk.control import transcription as T
+    from lbmsk.dynamics.symbolic import require_casadi
+
+    cs = require_casadi()
+    n1, h = problem.time.size, float(problem.time[1] - problem.time[0])
+    sl = T.node_slices()
+    weight = problem.body_weight_n
+    b = problem.bounds
+    z = cs.MX.sym("z", T.NODE_SIZE, n1)
+    q, qd, a, qdd, adot, r = (z[sl[name], :] for name, _ in T.NODE_LAYOUT)
+    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight).map(n1)
+    a_sym, adot_sym = cs.SX.sym("a", T.N_MTG), cs.SX.sym("adot", T.N_MTG)
+    rates = cs.Function("rates", [a_sym, adot_sym], [T.rate_constraints_expr(a_sym, adot_sym, b.t_act, b.t_deact)]).map(n1)
+    integrand = T.cost_integrand_function(problem.weights, weight).map(n1)
+    duration = float(problem.time[-1] - problem.time[0])
+    quadrature = cs.DM(T.trapezoidal_weights(n1, h) / duration)
+    cost = cs.mtimes(integrand(q, qd, a, adot, r, cs.DM(problem.q_ref.T), cs.DM(problem.qd_ref.T)), quadrature)
+    dynamics = dyn(q, qd, qdd, a, r, cs.DM(problem.wrenches.T))
+    defects = T.trapezoidal_defects(cs.vertcat(q, qd, a), cs.vertcat(qd, qdd, adot), h)
+    g = cs.vertcat(cs.vec(dynamics), cs.vec(rates(a, adot)), cs.vec(defects))
+    n_dyn, n_rate, n_def = N_COORDINATES * n1, 2 * T.N_MTG * n1, T.STATE_SIZE * (n1 - 1)
+    lbg = np.concatenate([np.zeros(n_dyn), np.zeros(n_rate), np.zeros(n_def)])
+    ubg = np.concatenate([np.zeros(n_dyn), np.full(n_rate, np.inf), np.zeros(n_def)])
+    lower = np.concatenate([b.q_lower, b.qd_lower, np.zeros(T.N_MTG), np.full(N_COORDINATES, -np.inf),
+                            np.full(T.N_MTG, b.rate_lower), np.full(T.N_RESIDUALS, -np.inf)])
+    upper = np.concatenate([b.q_upper, b.qd_upper, np.ones(T.N_MTG), np.full(N_COORDINATES, np.inf),
+                            np.full(T.N_MTG, b.rate_upper), np.full(T.N_RESIDUALS, np.inf)])
+    lbx, ubx = np.tile(lower, n1), np.tile(upper, n1)
+    x0 = np.vstack([problem.guess[name].T for name, _ in T.NODE_LAYOUT])
+    x0 = np.clip(x0.ravel("F"), lbx, ubx)
+    return {"x": cs.vec(z), "f": cost, "g": g}, lbx, ubx, lbg, ubg, x0
+
+
+def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) -> TrackingResult:
+    """Solve ``problem`` with IPOPT. The result holds the solution, or IPOPT's last iterate with
+    ``success`` False when it did not converge (``raise_on_failure``: raise :class:`SolverError`
+    instead, the result attached as ``error.result``)."""
+    from lbmsk.control import transcription as T
+    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.muscle.activation import excitation_from_activation
+
+    cs = require_casadi()
+    timing = dict(getattr(problem, "timing", {}))
+    start = _time.perf_counter()
+    nlp, lbx, ubx, lbg, ubg, x0 = _nlp(problem)
+    options = {"expand": bool(getattr(problem, "expand", True)), "print_time": False,
+               "ipopt": {"print_level": int(problem.print_level), "sb": "yes", "linear_solver": "mumps",
+                         "tol": float(problem.tolerance), "max_iter": int(problem.max_iter),
+                         "mu_strategy": "adaptive", "mumps_pivot_order": 5, **dict(getattr(problem, "ipopt_options", {}))}}
+    solver = cs.nlpsol("lbmsk_track", "ipopt", nlp, options)
+    timing["build_s"] = _time.perf_counter() - start
+    start = _time.perf_counter()
+    solution = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    timing["solve_s"] = _time.perf_counter() - start
+    stats = solver.stats()
+    timing["ipopt_stats"] = {k: v for k, v in stats.items() if k.startswith("t_wall") or k.startswith("n_call")}
+    status = str(stats.get("return_status", "unknown"))
+    success = status in CONVERGED
+    x = np.asarray(solution["x"]).reshape(T.NODE_SIZE, -1, order="F")
+    sl = T.node_slices()
+    part = {name: x[sl[name], :].T.copy() for name, _ in T.NODE_LAYOUT}
+    a, adot = part["a"], part["adot"]
+    per_mtg = lambda v: np.stack([v[:, :_M], v[:, _M:]])  # noqa: E731 - (n, 28) -> (2, n, 14)
+    u_raw = excitation_from_activation(np.clip(a, 0.0, 1.0), adot, problem.params.t_act, problem.params.t_deact)
+    clip = float(np.maximum(u_raw - 1.0, -u_raw).max(initial=0.0))
+    mtg = T.mtg_torque_function(problem.params).map(problem.time.size)
+    tau, per = (np.asarray(v).T for v in mtg(part["q"].T, part["qd"].T, np.clip(a, 0.0, 1.0).T))
+    result = TrackingResult(
+        problem, problem.time.copy(), part["q"], part["qd"], part["qdd"], per_mtg(np.clip(a, 0.0, 1.0)), per_mtg(adot),
+        per_mtg(np.clip(u_raw, 0.0, 1.0)), per_mtg(per), tau, part["r"], status, success,
+        int(stats.get("iter_count", -1)), float(solution["f"]), timing["build_s"] + timing["solve_s"], timing, max(clip, 0.0))
+    if not success and raise_on_failure:
+        error = SolverError(f"IPOPT did not converge ({status}) after {result.iterations} iterations")
+        error.result = result  # type: ignore[attr-defined]
+        raise error
+    return result

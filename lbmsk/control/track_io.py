@@ -1,0 +1,151 @@
+"""``lbmsk track``'s outputs: the tables (OpenSim Storage or CSV) and summary.json.
+
+Files in the output folder (stems in :data:`OUTPUT_STEMS`; a result that did not converge writes
+``<stem>_not_converged.<ext>`` instead, and summary.json says ``"status": "not converged"``):
+
+* ``kinematics`` -- the tracked q at the nodes, degrees for rotations and m for the pelvis
+  translations, ``inDegrees=yes`` like OpenSim's IK output (columns: lbmsk's coordinate names);
+* ``reference_kinematics`` -- the reference it tracked (same layout);
+* ``activations``, ``excitations`` (Eq. 9's exact inverse at the nodes), ``mtg_torques`` (a C,
+  N·m) -- columns ``<coordinate>_pos`` / ``_neg``;
+* ``joint_torques`` -- Eq. 12 (MTGs plus passive), N·m, ``<coordinate>_moment``;
+* ``residuals`` -- the six pelvis residual actuators, ``pelvis_t*_force`` (N) and ``*_moment`` (N·m);
+* ``summary.json`` -- tracking RMS per coordinate (degrees, or m for translations), residual RMS and
+  peaks (N, N·m and % body weight), solver status, iterations, wall time, weights, notes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lbmsk._version import __version__
+from lbmsk.conventions import generalized_force_label, mtg_labels
+from lbmsk.errors import InputError
+from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
+
+OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
+                "residuals")
+NOT_CONVERGED_SUFFIX = "_not_converged"
+SUMMARY = "summary.json"
+
+
+def output_names(fmt: str, converged: bool) -> list[str]:
+    """The file names of one result set (``fmt`` "sto" or "csv")."""
+    suffix = "" if converged else NOT_CONVERGED_SUFFIX
+    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [SUMMARY]
+
+
+def all_output_names(fmt: str) -> list[str]:
+    """Both sets (a converged run removes an earlier run's not-converged files, and the reverse)."""
+    return list(dict.fromkeys(output_names(fmt, True) + output_names(fmt, False)))
+
+
+def _degrees(q: np.ndarray) -> np.ndarray:
+    out = q.copy()
+    rotations = [not c.translational for c in COORDINATES]
+    out[:, rotations] = np.degrees(out[:, rotations])
+    return out
+
+
+def _interleave(per_mtg: np.ndarray) -> np.ndarray:
+    """(2, n, 14) -> (n, 28) in ``<coordinate>_pos, <coordinate>_neg`` order."""
+    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
+
+
+def _rms(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(x ** 2, axis=0))
+
+
+def summary(result: Any) -> dict[str, Any]:
+    """The summary.json contents of a :class:`lbmsk.control.track.TrackingResult`."""
+    problem = result.problem
+    bw = problem.body_weight_n
+    res = result.residuals
+    rms, peak = _rms(res), np.abs(res).max(axis=0)
+    residual = {name: {"rms": float(rms[i]), "peak": float(peak[i]), "unit": "N" if i < 3 else "N*m",
+                       "rms_percent_body_weight": float(100.0 * rms[i] / bw), "peak_percent_body_weight": float(100.0 * peak[i] / bw)}
+                for i, name in enumerate(PELVIS_NAMES)}
+    tracking = result.tracking_rms()
+    stats = {k: v for k, v in result.timing.items() if k != "ipopt_stats"}
+    return {
+        "lbmsk_version": __version__,
+        "status": "converged" if result.success else "not converged",
+        "solver": "ipopt (mumps)",
+        "solver_status": result.status,
+        "iterations": result.iterations,
+        "cost": result.cost,
+        "wall_time_s": result.wall_time_s,
+        "timing_s": stats,
+        "nodes": problem.nodes,
+        "time_range_s": [float(result.time[0]), float(result.time[-1])],
+        "transcription": "trapezoidal collocation, implicit dynamics, activation rates as controls (Eq. 9 exact)",
+        "body_weight_N": bw,
+        "tracking_rms": {"unit": "deg (rotations), m (pelvis translations)", **tracking},
+        "tracking_rms_max_deg": max(v for k, v in tracking.items() if k not in PELVIS_NAMES[:3]),
+        "residuals": residual,
+        "max_residual_force_percent_body_weight": float(100.0 * np.abs(res[:, :3]).max() / bw),
+        "activation_range": [float(result.activations.min()), float(result.activations.max())],
+        "excitation_outside_0_1_before_clipping": result.excitation_clip,
+        "weights": problem.weights.to_dict(),
+        "notes": list(problem.notes),
+    }
+
+
+def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
+    """Write the tables and summary.json (module doc) into ``out_dir``: staged in a temporary
+    folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
+    other set (converged / not converged) that an earlier run left are removed. Returns the paths."""
+    from lbmsk.io.atomic import atomic_write_text
+    from lbmsk.io.storage import write_storage
+
+    if fmt not in ("sto", "csv"):
+        raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
+    out = Path(out_dir)
+    items = {**dict(header or {}), "solver_status": "converged" if result.success else f"NOT CONVERGED ({result.status})"}
+    suffix = "" if result.success else NOT_CONVERGED_SUFFIX
+    joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
+    pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
+    tables = {
+        "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
+        "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
+        "activations": (mtg_labels(JOINT_NAMES), _interleave(result.activations), False, "MTG activations (0-1)"),
+        "excitations": (mtg_labels(JOINT_NAMES), _interleave(result.excitations), False,
+                        "MTG excitations (0-1), Eq. 9 inverted at the nodes"),
+        "mtg_torques": (mtg_labels(JOINT_NAMES), _interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
+        "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
+        "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        staged = []
+        for stem in OUTPUT_STEMS:
+            labels, data, degrees, what = tables[stem]
+            path = staging / f"{stem}{suffix}.{fmt}"
+            write_storage(path, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
+                          header={**items, "contents": what})
+            staged.append(path)
+        text = json.dumps({**summary(result), "inputs": {k: v for k, v in items.items() if k != "solver_status"}}, indent=2)
+        atomic_write_text(staging / SUMMARY, text + "\n")
+        staged.append(staging / SUMMARY)
+        out.mkdir(parents=True, exist_ok=True)
+        blocked = [str(out / p.name) for p in staged if (out / p.name).is_dir()]
+        if blocked:
+            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
+        for path in staged:
+            os.replace(path, out / path.name)
+        for name in set(all_output_names(fmt)) - {p.name for p in staged}:
+            stale = out / name
+            if stale.is_file():
+                stale.unlink()  # the other set, an earlier lbmsk run's (check_outputs cleared it)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [out / p.name for p in staged]
