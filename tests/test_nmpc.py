@@ -221,3 +221,49 @@ def test_cli_weights_with_unknown_coordinate(reference_file, tmp_path, capsys):
 def test_cli_bad_push(reference_file, tmp_path, capsys):
     _bad([str(reference_file), "--horizon", "0.1", "--period", "0.01", "--push", "shin,1,2,3,0,1"], tmp_path, capsys,
          "unknown body 'shin'")
+
+
+def _failing_at(step_index: int, monkeypatch):
+    """Make the horizon solver report failure on one control step (a QP that did not converge)."""
+    import lbmsk.control.nmpc_ocp as ocp
+
+    original = ocp.HorizonProblem.solve
+    calls = {"n": 0}
+
+    def solve(self, *args, **kwargs):
+        result = original(self, *args, **kwargs)
+        if calls["n"] == step_index:
+            result.success, result.status = False, "forced failure"
+        calls["n"] += 1
+        return result
+
+    monkeypatch.setattr(ocp.HorizonProblem, "solve", solve)
+
+
+def test_failed_step_is_counted_and_the_loop_goes_on(setup, monkeypatch):
+    model, params, ref = setup
+    _failing_at(3, monkeypatch)
+    result = solve_nmpc(NMPCProblem(model, params, ref, horizon=0.05, period=PERIOD, nodes=5, coordinates=FREE, duration=0.08))
+    assert result.failures == 1 and not result.success[3] and result.status[3] == "forced failure"
+    assert result.summary()["solver_statuses"]["forced failure"] == 1
+    assert result.u.shape[0] == 8
+
+
+def test_failed_step_with_on_failure_raise(setup, monkeypatch):
+    from lbmsk.errors import SolverError
+
+    model, params, ref = setup
+    _failing_at(2, monkeypatch)
+    with pytest.raises(SolverError, match="step 2"):
+        solve_nmpc(NMPCProblem(model, params, ref, horizon=0.05, period=PERIOD, nodes=5, coordinates=FREE, duration=0.08,
+                               on_failure="raise"))
+
+
+def test_cli_on_failure_stop_exits_3_and_writes_nothing(reference_file, tmp_path, capsys, monkeypatch):
+    _failing_at(1, monkeypatch)
+    out = tmp_path / "stopped"
+    code = main(["nmpc", str(reference_file), *SUBJECT_FLAGS, "--horizon", "0.05", "--period", "0.01", "--duration", "0.05",
+                 "--on-failure", "stop", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3 and "step 1" in err and err.count("\n") == 1, err
+    assert not out.exists()
