@@ -108,8 +108,6 @@ class NMPCProblem:
             raise ArgumentError("horizon", f"{self.horizon:g} s is shorter than the control period {self.period:g} s")
         if int(self.nodes) < 1:
             raise ArgumentError("nodes", f"must be >= 1, got {self.nodes}")
-        if self.horizon / int(self.nodes) > self.horizon + 1e-12 or self.horizon / int(self.nodes) <= 0.0:
-            raise ArgumentError("nodes", "gives no positive node spacing")
         unknown = [c for c in self.coordinates if c not in JOINT_NAMES]
         if unknown or not self.coordinates:
             raise ArgumentError("coordinates", f"unknown joint coordinate(s) {', '.join(unknown) or '(none given)'} "
