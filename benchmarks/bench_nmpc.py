@@ -16,6 +16,14 @@ slowest step), SQP iterations, tracking RMS (deg) and QP failures; the machine's
 before and after. Nothing is asserted.
 
     python benchmarks/bench_nmpc.py [--nodes 10 20 40] [--max-iter 1] [--no-compile] [--json out.json]
+
+Measured (2026-12, 2 shared cores at load 9-13 from other jobs, three runs; max_iter 1, compiled):
+wall-clock solve per step, median (max), ms -- N=10: 10.7-13.8 (19-41), N=20: 20.7-32.2 (34-47),
+N=40: 29-60 (35-77); process CPU time per step, median, ms -- N=10: 3.2-7.0, N=20: 6.7-13.8,
+N=40: 10.8-25.0; HPIPM is ~90 % of it (constraint evaluation 0.5-2 ms compiled, 3 ms in CasADi's
+virtual machine). Real-time factor at 20 nodes: 0.31-0.48 wall-clock, 0.72-1.48 on CPU time; RMS
+tracking error 0.09-0.36 deg in every run. All 14 joints free (--all-joints --no-compile, N=10):
+349 ms wall, 72 ms CPU per step.
 """
 
 from __future__ import annotations

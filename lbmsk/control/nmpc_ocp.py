@@ -36,6 +36,7 @@ from lbmsk.errors import ArgumentError, InputError, SolverError
 from lbmsk.model.coordinates import JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 
 QP_SOLVERS = ("hpipm", "qrqp", "osqp")
+HPIPM_STATUS = {"0": "success", "1": "maximum iterations", "2": "minimum step length", "3": "NaN in the solution"}
 ACCELERATION_BOUND = 1e4  # rad/s², a box HPIPM needs (it replaces infinities by 1e8)
 RATE_ROW_BOUND = 100.0  # the rate rows (1/s times t_act) never exceed ~4; a finite box suits HPIPM
 DYNAMICS_SCALE = 100.0  # N·m: the Eq. 10 rows in hundreds of N·m, O(1) for the QP
@@ -250,6 +251,7 @@ class HorizonProblem:
             stats = self._qp.stats()
             success = bool(stats.get("success", False))
             status = str(stats.get("return_status", "unknown"))
+            status = HPIPM_STATUS.get(status, status) if self.qp_solver == "hpipm" else status
             done = it + 1
             step = np.asarray(solution["x"]).ravel()
             if not np.isfinite(step).all():
