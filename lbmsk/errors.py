@@ -138,6 +138,11 @@ class ExternalLoadsWarning(UserWarning):
     """An ExternalLoads file that is read as written but looks wrong (e.g. a left torque on a right foot)."""
 
 
+class StorageFileWarning(UserWarning):
+    """A storage file read as it is although its header disagrees with it (a row count ``nRows`` /
+    ``datarows`` other than the rows the file holds, as in several of OpenSim's own examples)."""
+
+
 class PlausibilityWarning(UserWarning):
     """A value no human body produces (an angle far outside the range of motion, an excitation
     outside [0, 1]); the result is computed but should not be believed without a look."""

@@ -318,8 +318,10 @@ def test_in_process_run_resume_and_invalidation(trial_set, reference, tmp_path):
     third = run_batch(read_manifest(small), out, steps=("id",), workers=0, resume=True)
     assert third.n_reused == 0 and {p.name for p in (out / "t00").iterdir()} == {"id.sto", MARKER_NAME}
     fourth = run_batch(read_manifest(small)[:1], out, steps=("id", "so"), fmt="csv", workers=0, resume=True)
-    assert fourth.n_reused == 0
-    assert {p.name for p in (out / "t00").iterdir()} == {n.replace(".sto", ".csv") for n in SO_FILES}
+    assert fourth.n_reused == 0 and fourth.all_ok, [r.error for r in fourth.results]
+    tables = {n.replace(".sto", ".csv") for n in SO_FILES if n.endswith(".sto")}
+    sidecars = {n.replace(".csv", ".json") for n in tables}  # each CSV's JSON sidecar (lbmsk.io.tables)
+    assert {p.name for p in (out / "t00").iterdir()} == (SO_FILES - {n for n in SO_FILES if n.endswith(".sto")}) | tables | sidecars
 
 
 def crashing_trial(task: TrialTask):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import contextlib
 import math
 import os
 import stat
@@ -228,10 +229,8 @@ STORAGE_ERRORS = {
     "time_repeats": ("x\nendheader\ntime\ta\n0\t1\n0.1\t2\n0.1\t3\n", 6, "time", "time 0.1 s is not after the previous row's 0.1 s"),
     "time_decreases": ("x\nendheader\ntime\ta\n0\t1\n\n0.2\t2\n0.1\t3\n", 7, "time", "increase"),
     "duplicate_column": ("x\nendheader\ntime\ta\tb\ta\n0\t1\t2\t3\n", 3, "a", "duplicate"),
-    "nrows_truncated": ("x\nversion=1\nnRows=3\nendheader\ntime\ta\n0\t1\n0.1\t2\n", 3, None, "truncated"),
-    "nrows_too_few": ("x\nnRows=1\nendheader\ntime\ta\n0\t1\n0.1\t2\n", 2, None, "nRows=1 but the file has 2 data rows"),
+    "cut_off_last_row": ("x\nversion=1\nnRows=3\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\t2", 7, None, "cut off"),
     "nrows_not_integer": ("x\nnRows=many\nendheader\ntime\ta\n0\t1\n", 2, None, "nRows=many: not an integer"),
-    "datarows_truncated": ("name g\ndatacolumns 2\ndatarows 4\nendheader\ntime\ta\n0\t1\n", 3, None, "truncated"),
     "empty_data": ("x\nversion=1\nendheader\ntime\ta\n\n", 4, None, "no data rows"),
     "unknown_unit": ("x\ninDegrees=maybe\nendheader\ntime\ta\n0\t1\n", 2, None, "unknown unit"),
     "unsupported_datatype": ("DataType=Vec3\nversion=3\nendheader\ntime\tm\n0\t1,2,3\n", 1, None, "DataType"),
@@ -268,6 +267,21 @@ def test_csv_errors(tmp_path: Path, case: str) -> None:
     _check(_error(_write(tmp_path / f"{case}.csv", text)), line, column, fragment)
 
 
+@pytest.mark.parametrize("text, stated", [
+    ("x\nversion=1\nnRows=3\nendheader\ntime\ta\n0\t1\n0.1\t2\n", "nRows=3"),  # fewer rows than stated
+    ("x\nnRows=1\nendheader\ntime\ta\n0\t1\n0.1\t2\n", "nRows=1"),  # more rows than stated
+    ("name g\ndatacolumns 2\ndatarows 4\nendheader\ntime\ta\n0\t1\n0.1\t2\n", "datarows=4"),  # legacy SIMM
+])
+def test_row_count_disagreeing_with_header_is_read_with_a_warning(tmp_path: Path, text: str, stated: str) -> None:
+    # OpenSim reads such files (several of its own examples are like that): read the rows there are.
+    from lbmsk.errors import StorageFileWarning
+
+    with pytest.warns(StorageFileWarning, match=f"{stated} but the file has 2 data rows"):
+        storage = read_storage(_write(tmp_path / "count.sto", text))
+    np.testing.assert_array_equal(storage.time, [0.0, 0.1])
+    np.testing.assert_array_equal(storage.data[:, 0], [1.0, 2.0])
+
+
 # -------------------------------------------------------------------------------------- round trips
 
 
@@ -287,10 +301,12 @@ def test_round_trip(tmp_path: Path, suffix: str, in_degrees: bool) -> None:
     assert storage.in_degrees is in_degrees
     assert header.items() <= storage.header.items()
     assert storage.comments == comments
-    np.testing.assert_array_equal(storage.time, time)
-    np.testing.assert_array_equal(storage.data, data)
-    assert np.signbit(storage.data[0, 1])  # even -0.0 survives
-    assert _leftovers(path.parent) == [path.name]
+    # 15 significant digits: within 1e-14 relative (lbmsk.io.number_format), -0.0 written as 0.
+    np.testing.assert_allclose(storage.time, time, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(storage.data, data, rtol=1e-14, atol=0)
+    assert storage.data[0, 1] == 0.0 and not np.signbit(storage.data[0, 1])
+    expected = [path.name, "result.json"] if suffix == ".csv" else [path.name]
+    assert sorted(_leftovers(path.parent)) == sorted(expected)
 
 
 def test_storage_v1_layout(tmp_path: Path) -> None:
@@ -299,7 +315,7 @@ def test_storage_v1_layout(tmp_path: Path) -> None:
     lines = path.read_text().splitlines()
     assert lines[:8] == ["ID", "version=1", "nRows=2", "nColumns=3", "inDegrees=no", "k=v", "note", "endheader"]
     assert lines[8] == "time\ta\tb"
-    assert lines[9] == "0.0\t1.0\t2.0"
+    assert lines[9] == "0\t1\t2"
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
@@ -325,9 +341,10 @@ def test_round_trip_property(table: tuple[np.ndarray, list[str], np.ndarray], su
         storage = read_storage(path)
     assert storage.column_names == tuple(names)
     assert storage.in_degrees is in_degrees
-    assert storage.time.tolist() == time.tolist()
+    np.testing.assert_allclose(storage.time, time, rtol=1e-14, atol=0)
+    assert (np.diff(storage.time) > 0).all()  # times that 15 digits would merge are written exactly
     assert storage.data.shape == data.shape
-    assert storage.data.tolist() == data.tolist()
+    np.testing.assert_allclose(storage.data, data, rtol=1e-14, atol=0)
 
 
 # --------------------------------------------------------------------------------- writing failures
@@ -373,11 +390,24 @@ def test_exception_mid_write_leaves_no_partial_file(tmp_path: Path, monkeypatch:
     path = tmp_path / f"out{suffix}"
     time, data = np.arange(5.0), np.ones((5, 2))
 
-    def failing_rows(*args: object):
-        yield "0.0\t1.0\t1.0\n"
-        raise RuntimeError("disk on fire")
+    real_output = motion_io.atomic_output
 
-    monkeypatch.setattr(motion_io, "_format_rows", failing_rows)
+    class Failing:  # the header goes out, the rows do not
+        def __init__(self, stream):
+            self.stream, self.writes = stream, 0
+
+        def write(self, data):
+            self.writes += 1
+            if self.writes > 1:
+                raise RuntimeError("disk on fire")
+            return self.stream.write(data)
+
+    @contextlib.contextmanager
+    def failing_output(*args, **kwargs):
+        with real_output(*args, **kwargs) as stream:
+            yield Failing(stream)
+
+    monkeypatch.setattr(motion_io, "atomic_output", failing_output)
     with pytest.raises(RuntimeError, match="disk on fire"):
         write_storage(path, time, ["a", "b"], data)
     assert _leftovers(tmp_path) == []
@@ -492,5 +522,6 @@ def test_real_file_round_trips(tmp_path: Path) -> None:
     out = tmp_path / "copy.sto"
     write_storage(out, storage.time, storage.column_names, storage.data, name=storage.name, in_degrees=True)
     again = read_storage(out)
+    # OpenSim wrote at most 15 significant digits: 15-digit writing gives back the same floats.
     np.testing.assert_array_equal(again.data, storage.data)
     np.testing.assert_array_equal(again.time, storage.time)

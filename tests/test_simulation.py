@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -365,16 +366,17 @@ def test_written_motion_reads_back(model, params, tmp_path):
     result = simulate(model, "excitation", lambda t: u, 0.05, params=params, q0=q0, qd0=qd0 * 0.1,
                         integrator=Integrator(method="rk4", dt=1e-3, output_dt=1e-2))
     path = write_simulation(result, tmp_path / "sim.sto")
+    close = functools.partial(np.testing.assert_allclose, rtol=1e-14, atol=0)  # 15 digits written
     storage = read_storage(path)
     assert storage.in_degrees is False
     assert list(storage.column_names) == simulation_columns(True)
-    np.testing.assert_array_equal(storage.data[:, :20], result.q)
-    np.testing.assert_array_equal(storage.data[:, 20:40], result.qd)
-    np.testing.assert_array_equal(storage.column("knee_angle_r_neg"), result.a[1, :, JOINT_NAMES.index("knee_angle_r")])
+    close(storage.data[:, :20], result.q)
+    close(storage.data[:, 20:40], result.qd)
+    close(storage.column("knee_angle_r_neg"), result.a[1, :, JOINT_NAMES.index("knee_angle_r")])
     q, qd, a = initial_state_from_storage(storage, model, time=float(result.time[3]))
-    np.testing.assert_array_equal(q, result.q[3])
-    np.testing.assert_array_equal(qd, result.qd[3])
-    np.testing.assert_array_equal(a, result.a[:, 3])
+    close(q, result.q[3])
+    close(qd, result.qd[3])
+    close(a, result.a[:, 3])
     # In degrees: lbmsk's motion reader gives back the same radians.
     degrees = read_storage(write_simulation(result, tmp_path / "sim_deg.mot", in_degrees=True))
     assert degrees.in_degrees is True
@@ -441,7 +443,7 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys):
     assert main(["simulate", "--level", "excitation", "--inputs", str(bad), *SUBJECT, "--t-end", "1", "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "hip_flexion_r_pos" in err
-    assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+    assert not out.exists() and sorted(tmp_path.iterdir()) == [bad, bad.with_suffix(".json")]  # the CSV, its sidecar
     inputs = tmp_path / "u.csv"
     write_storage(inputs, time, activation_columns(), np.clip(table, 0.0, 1.0))
     assert main(["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--t-end", "1", "--lock", "knee",
@@ -449,7 +451,7 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys):
     assert "unknown coordinate 'knee'" in capsys.readouterr().err
     assert main(["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--t-end", "5", "-o", str(out)]) == 2
     assert "cover 0 to 1 s" in capsys.readouterr().err
-    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "u.csv"]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "bad.json", "u.csv", "u.json"]
 
 
 def test_cli_excitation_with_clip_and_initial_state(tmp_path, capsys):

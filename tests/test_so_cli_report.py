@@ -34,7 +34,8 @@ def test_excitations_outside_reported_with_worst_mtg(tmp_path, capsys):
     k, c = np.unravel_index(np.argmax(beyond), beyond.shape)
     assert beyond[k, c] > EXCITATION_TOLERANCE  # the squat's static excitations do leave [0, 1]
     worst = summary["worst_excitation"]
-    assert worst["mtg"] == table.column_names[c] and worst["value"] == table.data[k, c]
+    # (the table holds 15 significant digits: lbmsk.io.number_format)
+    assert worst["mtg"] == table.column_names[c] and worst["value"] == pytest.approx(table.data[k, c], rel=1e-14)
     share = 100.0 * np.mean((beyond > EXCITATION_TOLERANCE).any(axis=1))
     assert summary["percent_frames_excitation_outside_0_1"]["any"] == pytest.approx(share, rel=1e-12)
     assert summary["excitation_range"][worst["mtg"]][0 if worst["value"] < 0 else 1] == worst["value"]

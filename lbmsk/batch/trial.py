@@ -111,10 +111,11 @@ def output_names(task: TrialTask) -> list[str]:
     """The files the trial writes into its folder (besides the marker)."""
     from lbmsk.optimisation.static import OUTPUT_STEMS
 
-    names = [f"{ID_STEM}.{task.fmt}"]
-    if "so" in task.steps:
-        names += [f"{stem}.{task.fmt}" for stem in OUTPUT_STEMS] + ["summary.json"]
-    return names
+    stems = [ID_STEM] + (list(OUTPUT_STEMS) if "so" in task.steps else [])
+    names = [f"{stem}.{task.fmt}" for stem in stems]
+    if task.fmt == "csv":  # each CSV table's JSON sidecar (lbmsk.io.tables)
+        names += [f"{stem}.json" for stem in stems]
+    return names + (["summary.json"] if "so" in task.steps else [])
 
 
 def _peak_rss_mb() -> float | None:

@@ -455,7 +455,7 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
     return ready + wrenches_from_external_forces(raw, time, lowpass_hz, order)
 
 
-def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (), **items) -> dict[str, str]:
+def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (), **items) -> dict[str, object]:
     """Header items recording how a result was made: lbmsk version, subject, inputs and their SHA-256."""
     from lbmsk._version import __version__
     from lbmsk.io.storage import file_sha256
@@ -464,19 +464,22 @@ def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (
     for role, path in inputs:
         header[f"{role}_file"] = str(path)
         header[f"{role}_sha256"] = file_sha256(path)
-    header.update({key: str(value) for key, value in items.items() if value is not None})
+    # Numbers stay numbers (JSON sidecars and summaries write them as such; .sto headers as text).
+    header.update({key: value if isinstance(value, (bool, int, float)) else str(value)
+                   for key, value in items.items() if value is not None})
     return header
 
 
-def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, header: dict[str, str] | None = None) -> Path:
-    """Write generalized forces as Storage v1 (.sto/.mot) or CSV (.csv), atomically, with a
-    provenance header; columns ``<coordinate>_force`` (N) / ``<coordinate>_moment`` (N*m)."""
+def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, header: dict[str, object] | None = None) -> Path:
+    """Write generalized forces as Storage v1 (.sto/.mot) or CSV (.csv) + JSON sidecar, atomically,
+    with a provenance header (:func:`lbmsk.io.storage.write_storage`); columns
+    ``<coordinate>_force`` (N) / ``<coordinate>_moment`` (N*m), 15 significant digits."""
     from lbmsk.io.storage import write_storage
 
     items = dict(header or {})
-    items["lowpass_hz"] = f"{result.lowpass_hz:g}" if result.lowpass_hz else "none"
+    items["lowpass_hz"] = float(result.lowpass_hz) if result.lowpass_hz else "none"
     if result.time.size > 1:
-        items["sample_rate_hz"] = f"{sample_rate(result.time):.6g}"
+        items["sample_rate_hz"] = float(f"{sample_rate(result.time):.6g}")
     items["units"] = "forces in N, moments in N*m, time in s"
     for i, note in enumerate(result.notes, 1):
         items[f"note_{i}"] = note

@@ -18,8 +18,9 @@ reported in :attr:`Storage.in_degrees`.
 Every read error is a :class:`~lbmsk.errors.MotionFileError` with a one-line message naming the
 file, the 1-based line number in the file and, where one applies, the column label.
 
-Writing (:func:`write_storage`) produces Storage v1 (``.sto``/``.mot``) or CSV, atomically, with
-shortest round-trip float formatting, so that ``read_storage`` gives back exactly the same floats.
+Writing (:func:`write_storage`) produces Storage v1 (``.sto``/``.mot``) or CSV + JSON sidecar
+(:mod:`lbmsk.io.tables`), atomically, with 15 significant digits (:mod:`lbmsk.io.number_format`):
+``read_storage`` gives back every float within 1e-14 relative.
 """
 
 from __future__ import annotations
@@ -27,16 +28,19 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import json
 import math
 import os
 import re
-from collections.abc import Iterator, Mapping, Sequence
+import warnings
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from lbmsk.io.atomic import atomic_output, atomic_write_text
-from lbmsk.errors import ColumnNotFoundError, MotionFileError
+from lbmsk.errors import ColumnNotFoundError, MotionFileError, StorageFileWarning
 
 __all__ = [
     "Storage",
@@ -171,19 +175,24 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
     column-label line; a first column other than time; empty or duplicate column labels; an
     unknown ``inDegrees`` value or an unsupported ``DataType``; a row with the wrong number of cells;
     a non-numeric, NaN or infinite cell; no data rows; a row count that disagrees with
-    ``nRows``/``datarows``; time that does not increase strictly.
+    time that does not increase strictly. A row count ``nRows``/``datarows`` that disagrees with
+    the rows the file holds gives a :class:`~lbmsk.errors.StorageFileWarning` (the rows are read, as
+    OpenSim reads them); a short last line is reported as a cut-off (truncated) file. A ``.csv``
+    with an lbmsk sidecar (``<stem>.json``, :mod:`lbmsk.io.tables`) takes its name, ``inDegrees``
+    and header items from it.
     """
     path = Path(path)
     lines = _read_lines(path)
     if path.suffix.lower() in CSV_SUFFIXES:
         head = _parse_csv_header(path, lines)
+        _merge_sidecar(path, head)
     else:
         head = _parse_storage_header(path, lines)
     lower_items = {key.lower(): key for key in head.items}
 
     def item(key: str) -> tuple[str, int] | None:
         original = lower_items.get(key)
-        return None if original is None else (head.items[original], head.item_lines[original])
+        return None if original is None else (head.items[original], head.item_lines[original] or None)
 
     data_type = item("datatype")
     if data_type is not None and data_type[0].strip().lower() != "double":
@@ -232,8 +241,11 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         except ValueError:
             raise MotionFileError(path, f"{written}: not an integer", line=line) from None
         if expected != n_rows:
-            hint = " (truncated file?)" if n_rows < expected else ""
-            raise MotionFileError(path, f"the header says {written} but the file has {n_rows} data rows{hint}", line=line)
+            # OpenSim reads the rows that are there, and several of its own example files state a
+            # wrong count: read them too, and say so. A cut-off row is caught when parsing the body.
+            warnings.warn(f"{path}, line {line}: the header says {written} but the file has {n_rows} data rows; "
+                          f"reading the {n_rows} rows", StorageFileWarning, stacklevel=2)
+            break
 
     time = np.ascontiguousarray(values[:, 0])
     steps = np.flatnonzero(np.diff(time) <= 0.0)
@@ -378,6 +390,26 @@ def _parse_csv_header(path: Path, lines: list[str]) -> _Header:
     return _Header(name, items, item_lines, comments, label_index, ",")
 
 
+def _merge_sidecar(path: Path, head: _Header) -> None:
+    """Header items of a CSV's lbmsk sidecar (as text, the way a Storage header holds them); the
+    sidecar's items win over legacy ``# key=value`` lines. Lines of sidecar items are unknown (0)."""
+    from lbmsk.io.tables import read_sidecar, sto_header_value
+
+    document = read_sidecar(path)
+    if document is None:
+        return
+    for key, value in document.items():
+        if key == "comments" and isinstance(value, list):
+            head.comments.extend(str(note) for note in value)
+            continue
+        text = value if isinstance(value, str) else sto_header_value(value) if not isinstance(value, (list, dict)) \
+            else json.dumps(value)
+        head.items[key] = text
+        head.item_lines[key] = 0
+    if isinstance(document.get("name"), str):
+        head.name = document["name"]
+
+
 def _header_units(path: Path, stated: tuple[str, int] | None, comments: Sequence[str]) -> bool | None:
     if stated is not None:
         word = stated[0].strip().lower()
@@ -442,8 +474,11 @@ def _parse_body_slowly(
         if delimiter is not None:
             cells = [cell.strip() for cell in cells]
         if len(cells) != len(labels):
+            last = not any(rest.strip() for rest in lines[index + 1:])
+            cut = " (the file ends inside this row: cut off while being written or copied?)" \
+                if last and len(cells) < len(labels) else ""
             raise MotionFileError(
-                path, f"{len(cells)} cells but {len(labels)} column labels (time included)", line=index + 1
+                path, f"{len(cells)} cells but {len(labels)} column labels (time included){cut}", line=index + 1
             )
         row = []
         for cell, label in zip(cells, labels):
@@ -482,21 +517,32 @@ def write_storage(
     *,
     name: str = "lbmsk",
     in_degrees: bool = False,
-    header: Mapping[str, str] | None = None,
+    header: Mapping[str, Any] | None = None,
     comments: Sequence[str] = (),
 ) -> None:
-    """Write a table atomically as Storage v1 (``.sto``/``.mot``) or CSV (``.csv``).
+    """Write a table atomically as Storage v1 (``.sto``/``.mot``) or CSV (``.csv``) + JSON sidecar.
 
     ``time`` in s, shape (n,), finite and strictly increasing; ``data`` shape (n, len(column_names)),
-    finite, in the units ``in_degrees`` states. Storage v1 gets the name line, ``version=1``,
-    ``nRows``, ``nColumns`` (time included, as OpenSim counts), ``inDegrees``, one ``key=value``
-    line per ``header`` item (values stripped) and one line per comment, ``endheader``, then
-    tab-separated labels and rows. CSV gets ``# name=``, ``# inDegrees=``, ``# key=value`` and ``# comment`` lines, then a header
-    row and comma-separated rows. Floats are written in Python's shortest round-trip form, so
-    :func:`read_storage` returns them bit for bit. Parent folders are created; on any failure no
-    file (and no temporary file) is left and an existing file is kept.
+    finite, in the units ``in_degrees`` states. ``header``: key -> value (text, number, bool, None).
+
+    * Storage v1 gets the name line, ``version=1``, ``nRows``, ``nColumns`` (time included, as
+      OpenSim counts), ``inDegrees``, one ``key=value`` line per ``header`` item and one line per
+      comment, ``endheader``, then tab-separated labels and rows. Values are written so that
+      OpenSim's parser reads them back (:func:`lbmsk.io.tables.sto_header_value`: an ``=`` inside
+      a value is written ``:``), so every header line holds at most one ``=``.
+    * CSV gets one header row (``time`` and the columns) and comma-separated rows, nothing else, so
+      that ``pandas.read_csv(path)`` loads it with no options; ``name``, ``inDegrees``, the
+      ``header`` items (numbers as JSON numbers) and ``comments`` go to the sidecar
+      ``<stem>.json`` (:mod:`lbmsk.io.tables`), written once the table is complete and before it
+      appears (a failure leaves neither).
+
+    Numbers are written with 15 significant digits (:mod:`lbmsk.io.number_format`): every value
+    reads back within 1e-14 relative, ``-0.0`` as ``0``. Parent folders are created; on any failure
+    no file (and no temporary file) is left and an existing file is kept.
     Raises :class:`~lbmsk.errors.MotionFileError` for bad arguments or an unknown extension.
     """
+    from lbmsk.io.tables import sto_header_value, write_sidecar
+
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in STORAGE_SUFFIXES + CSV_SUFFIXES:
@@ -508,30 +554,42 @@ def write_storage(
         raise MotionFileError(path, f"name {name!r} must be one line of text without '=' or surrounding spaces")
     units = "yes" if in_degrees else "no"
     if suffix in CSV_SUFFIXES:
-        head = [f"# name={name}", f"# inDegrees={units}"]
-        head += [f"# {key}={value}" for key, value in items]
-        head += [f"# {note}".rstrip() for note in notes]
-        head.append(",".join(("time", *names)))
+        head = [",".join(("time", *names))]
         separator = ","
     else:
         head = [name, "version=1", f"nRows={times.size}", f"nColumns={len(names) + 1}", f"inDegrees={units}"]
-        head += [f"{key}={value}" for key, value in items]
+        head += [f"{key}={sto_header_value(value)}" for key, value in items]
         head += list(notes)
         head.append("endheader")
         head.append("\t".join(("time", *names)))
         separator = "\t"
     try:
-        with atomic_output(path, "w", newline="\n") as stream:
-            stream.write("\n".join(head) + "\n")
-            stream.writelines(_format_rows(times, values, separator))
+        body = _format_body(times, values, separator)
+        with atomic_output(path, "wb") as stream:
+            stream.write(("\n".join(head) + "\n").encode("utf-8"))
+            stream.write(body)
+            if suffix in CSV_SUFFIXES:  # once the table is complete, before it appears
+                metadata: dict[str, Any] = {"name": name, "inDegrees": bool(in_degrees)}
+                metadata.update(items)
+                if notes:
+                    metadata["comments"] = list(notes)
+                write_sidecar(path, metadata)
     except OSError as exc:
         raise MotionFileError(path, f"cannot write file: {exc.strerror or exc}") from exc
 
 
-def _format_rows(time: np.ndarray, data: np.ndarray, separator: str) -> Iterator[str]:
-    """Text rows; repr() of a Python float is its shortest exact round-trip form."""
-    for t, row in zip(time.tolist(), data.tolist()):
-        yield separator.join(map(repr, (t, *row))) + "\n"
+def _format_body(times: np.ndarray, values: np.ndarray, separator: str) -> bytes:
+    """The data rows: 15 significant digits (fast, :mod:`lbmsk.io.number_format`), unless two times
+    would then read back equal; such a table is written in Python's shortest exact form instead."""
+    from lbmsk.io.number_format import format_table
+
+    table = np.column_stack([times, values])
+    gaps = np.diff(times)
+    if times.size > 1 and not np.all(gaps > 1e-13 * np.maximum(np.abs(times[1:]), np.abs(times[:-1]))):
+        stamps = format_table(times[:, None]).split(b"\n")[:-1]
+        if any(a == b for a, b in zip(stamps, stamps[1:])):
+            return "".join(separator.join(map(repr, row)) + "\n" for row in (table + 0.0).tolist()).encode("ascii")
+    return format_table(table, separator=separator)
 
 
 def _check_table(
@@ -570,16 +628,18 @@ def _check_table(
     return times, names, values
 
 
-def _check_header(path: Path, header: Mapping[str, str]) -> list[tuple[str, str]]:
+def _check_header(path: Path, header: Mapping[str, Any]) -> list[tuple[str, Any]]:
     items = []
     for key, value in header.items():
-        key, value = str(key), str(value).strip()  # reading strips values too
+        key = str(key)
+        if isinstance(value, str):
+            value = value.strip()  # reading strips values too
+            if any(c in value for c in "\r\n"):
+                raise MotionFileError(path, f"header value of '{key}' must be one line")
         if not _KEY.match(key) or key.startswith("#"):
             raise MotionFileError(path, f"header key {key!r} must be one word without '=' or '#'")
-        if key.lower() in _RESERVED_KEYS:
+        if key.lower() in _RESERVED_KEYS or key.lower() == "comments":
             raise MotionFileError(path, f"header key '{key}' is set by write_storage itself (use its arguments)")
-        if any(c in value for c in "\r\n"):
-            raise MotionFileError(path, f"header value of '{key}' must be one line")
         items.append((key, value))
     return items
 

@@ -315,11 +315,12 @@ OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "ex
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
                               header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
-    """Write the seven tables (``.sto`` Storage v1 or ``.csv``) and ``summary.json`` into ``out_dir``,
+    """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json`` into ``out_dir``,
     each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
     out of ``summary.json`` (byte-identical files for identical inputs)."""
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.io.storage import write_storage
+    from lbmsk.io.tables import sidecar_path
 
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
@@ -349,6 +350,8 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
             path = staging / f"{stem}.{fmt}"
             write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
                           header={**items, "contents": what, "solver": result.solution.solver})
+            if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
+                staged.append(sidecar_path(path))
             staged.append(path)
         summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
         atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
