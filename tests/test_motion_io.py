@@ -226,7 +226,6 @@ STORAGE_ERRORS = {
     "non_numeric": ("x\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\t1\tabc\n", 5, "b", "non-numeric"),
     "nan": ("x\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\tnan\t2\n", 5, "a", "nan"),
     "inf": ("x\nendheader\ntime\ta\tb\n0\t1\t2\n\n0.1\t1\t-inf\n", 6, "b", "infinite"),
-    "time_repeats": ("x\nendheader\ntime\ta\n0\t1\n0.1\t2\n0.1\t3\n", 6, "time", "time 0.1 s is not after the previous row's 0.1 s"),
     "time_decreases": ("x\nendheader\ntime\ta\n0\t1\n\n0.2\t2\n0.1\t3\n", 7, "time", "increase"),
     "duplicate_column": ("x\nendheader\ntime\ta\tb\ta\n0\t1\t2\t3\n", 3, "a", "duplicate"),
     "cut_off_last_row": ("x\nversion=1\nnRows=3\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\t2", 7, None, "cut off"),
@@ -254,7 +253,6 @@ CSV_ERRORS = {
     "non_numeric": ("time,a,b\n0,1,2\n0.1,1,x2\n", 3, "b", "non-numeric"),
     "empty_cell": ("time,a,b\n0,1,2\n0.1,,2\n", 3, "a", "empty cell"),
     "nan": ("time,a\n0,1\n0.1,NaN\n", 3, "a", "nan"),
-    "time_repeats": ("time,a\n0,1\n0,2\n", 3, "time", "increase"),
     "duplicate_column": ("time,a,a\n0,1,2\n", 1, "a", "duplicate"),
     "unknown_unit": ("# inDegrees=grad\ntime,a\n0,1\n", 1, None, "unknown unit"),
     "empty_data": ("time,a\n", 1, None, "no data rows"),
@@ -280,6 +278,19 @@ def test_row_count_disagreeing_with_header_is_read_with_a_warning(tmp_path: Path
         storage = read_storage(_write(tmp_path / "count.sto", text))
     np.testing.assert_array_equal(storage.time, [0.0, 0.1])
     np.testing.assert_array_equal(storage.data[:, 0], [1.0, 2.0])
+
+
+def test_repeated_time_rows_are_dropped_with_a_warning(tmp_path: Path) -> None:
+    # As OpenSim's CMC/RRA results hold them: the same instant twice, values equal to ~1e-10.
+    from lbmsk.errors import StorageFileWarning
+
+    text = "x\nendheader\ntime\ta\n0\t1\n0.1\t2\n0.1\t2.5\n0.2\t3\n0.2\t3\n"
+    with pytest.warns(StorageFileWarning, match=r"line 6: 2 row\(s\) repeat .*largest difference in their values 0.5"):
+        storage = read_storage(_write(tmp_path / "twice.sto", text))
+    np.testing.assert_array_equal(storage.time, [0.0, 0.1, 0.2])
+    np.testing.assert_array_equal(storage.data[:, 0], [1.0, 2.0, 3.0])  # the first row of each time
+    with pytest.raises(MotionFileError, match="time 0.1 s is not after the previous row's 0.2 s"):  # decreasing: an error
+        read_storage(_write(tmp_path / "back.sto", "x\nendheader\ntime\ta\n0\t1\n0.2\t2\n0.2\t2\n0.1\t3\n"))
 
 
 # -------------------------------------------------------------------------------------- round trips

@@ -175,7 +175,8 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
     column-label line; a first column other than time; empty or duplicate column labels; an
     unknown ``inDegrees`` value or an unsupported ``DataType``; a row with the wrong number of cells;
     a non-numeric, NaN or infinite cell; no data rows; a row count that disagrees with
-    time that does not increase strictly. A row count ``nRows``/``datarows`` that disagrees with
+    time that decreases. Rows that repeat the previous row's time are dropped with a
+    :class:`~lbmsk.errors.StorageFileWarning` (OpenSim's CMC/RRA outputs hold such rows). A row count ``nRows``/``datarows`` that disagrees with
     the rows the file holds gives a :class:`~lbmsk.errors.StorageFileWarning` (the rows are read, as
     OpenSim reads them); a short last line is reported as a cut-off (truncated) file. A ``.csv``
     with an lbmsk sidecar (``<stem>.json``, :mod:`lbmsk.io.tables`) takes its name, ``inDegrees``
@@ -248,7 +249,7 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
             break
 
     time = np.ascontiguousarray(values[:, 0])
-    steps = np.flatnonzero(np.diff(time) <= 0.0)
+    steps = np.flatnonzero(np.diff(time) < 0.0)
     if steps.size:
         row = int(steps[0]) + 1
         raise MotionFileError(
@@ -258,6 +259,19 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
             line=_row_line(lines, head.label_index + 1, row),
             column=labels[0],
         )
+    repeated = np.flatnonzero(np.diff(time) == 0.0) + 1
+    if repeated.size:
+        # OpenSim's CMC, RRA and forward tools record some instants twice (the same printed time,
+        # values equal to ~1e-10): keep the first row of each instant, and say so.
+        kept = np.ones(time.size, dtype=bool)
+        kept[repeated] = False
+        first = np.maximum.accumulate(np.where(kept, np.arange(time.size), 0))
+        spread = float(np.max(np.abs(values[repeated, 1:] - values[first[repeated], 1:]), initial=0.0))
+        warnings.warn(f"{path}, line {_row_line(lines, head.label_index + 1, int(repeated[0]))}: {repeated.size} row(s) "
+                      f"repeat the time of the row before (largest difference in their values {spread:.3g}); "
+                      "keeping the first row of each time", StorageFileWarning, stacklevel=2)
+        values = values[kept]
+        time = np.ascontiguousarray(values[:, 0])
     return Storage(
         path=path,
         name=head.name,
