@@ -427,7 +427,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--repeats", type=int, default=5, help="best of N repeats per measurement, default 5")
     parser.add_argument("--opensim", action="store_true", help="also time OpenSim's InverseDynamicsTool")
     parser.add_argument("--opensim-python", metavar="PATH",
-                        help="interpreter that can import opensim (default: this one, if it can)")
+                        help="interpreter that can import opensim (default: $LBMSK_OPENSIM_PYTHON, else this one if it can)")
     parser.add_argument("--opensim-repeats", type=int, default=None, help="repeats for OpenSim (default: --repeats)")
     parser.add_argument("--json", metavar="OUT", type=Path, help="also write the numbers as JSON")
     args = parser.parse_args(argv)
