@@ -457,7 +457,9 @@ def _split_labels(line: str, delimiter: str | None) -> list[str]:
 def _parse_body(path: Path, lines: list[str], start: int, labels: Sequence[str], delimiter: str | None) -> np.ndarray:
     """The numeric block below the label line, shape (rows, len(labels)); errors name line and column."""
     body = lines[start:]
-    n_rows = sum(1 for line in body if line.strip())
+    n_rows = len(body) - body.count("")  # rows, unless some line is only spaces (counted below then)
+    if n_rows == 0 or not body[-1].strip():
+        n_rows = sum(1 for line in body if line.strip())
     if n_rows == 0:
         raise MotionFileError(path, "no data rows after the column labels", line=start)
     # Fast path: numpy's C parser (numpy >= 1.23 loadtxt) also checks every row's cell count. The
@@ -466,6 +468,8 @@ def _parse_body(path: Path, lines: list[str], start: int, labels: Sequence[str],
         values = np.loadtxt(body, dtype=np.float64, delimiter=delimiter, comments=None, ndmin=2)
     except ValueError:
         values = None
+    if values is not None and values.shape[0] != n_rows and values.shape[1:] == (len(labels),):
+        n_rows = sum(1 for line in body if line.strip())  # whitespace-only lines: count exactly
     if values is None or values.shape != (n_rows, len(labels)):
         values = _parse_body_slowly(path, lines, start, labels, delimiter)
     bad = ~np.isfinite(values)
