@@ -7,6 +7,19 @@ checkout of https://github.com/opensim-org/opensim-models (Apache-2.0) and lbmsk
 folder (``../shared/data``). Nothing is copied; the files are only read. Exit code 0 when every
 file read or failed with a :class:`lbmsk.errors.LbmskError` (a worded reason), 1 when any reader
 raised something else (a bug to fix).
+
+What was tried (December 2026): every .mot/.sto/.trc of opensim-org/opensim-models at commit
+20a888b (129 files; 11 of its largest were absent from the snapshot used: CMC/forward states,
+Hamner muscle analyses) and the shared data folder (opensim_gait2354_walk1, opensim_gait2392_so):
+
+* 103 read as they are;
+* 14 read with a StorageFileWarning: CMC/RRA/forward results (Gait10dof18musc RRA, Gait2392
+  CMC/RRA/forward controls, pseudo, states) record some instants twice (same printed time, values
+  equal to ~1e-10); the repeated rows are dropped, the first of each time kept;
+* 1 refused with a reason: Gait2392_Simbody/OutputReference/subject01_walk1_ik.mot holds two columns
+  labelled ground_force_vx (and the other GRF labels twice): "duplicate column name";
+* 10 .trc files: all read by lbmsk.io.trc.read_trc (branch ik) without a warning;
+* none raised anything but an lbmsk error.
 """
 
 from __future__ import annotations
