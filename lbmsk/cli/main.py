@@ -20,7 +20,8 @@ from lbmsk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE,
 
 # Command modules, in the order of ``lbmsk --help``.
 COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.id", "lbmsk.cli.so", "lbmsk.cli.strength",
-                   "lbmsk.cli.simulate", "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.export_equations")
+                   "lbmsk.cli.simulate", "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot",
+                   "lbmsk.cli.export_equations")
 
 EPILOG = """exit codes:
   0    success
@@ -31,7 +32,11 @@ EPILOG = """exit codes:
   4    a simulation diverged or left the model's range
   5    out of memory, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
-Errors print one line 'lbmsk: error: ...' on stderr."""
+Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
+
+examples:
+  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
+  lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so"""
 
 
 def build_parser() -> Parser:
@@ -59,9 +64,9 @@ def _error(message: str, code: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     from lbmsk.batch.trial import error_message
 
+    warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
     args = parser.parse_args(argv)
-    warnings.showwarning = _print_warning
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
