@@ -1,0 +1,203 @@
+"""Inverse kinematics: per frame, the 20 coordinates minimising the weighted squared distances between
+measured and model markers within Table 4's range of motion (:mod:`lbmsk.kinematics.solver`), each frame
+warm-started from the previous one; the first from the pelvis pose fitted to the pelvis markers (Kabsch)
+with the joints at 0.
+
+Gaps are reported, not invented: a frame in which a segment has fewer visible markers than its joint
+needs (pelvis 3; thigh and foot 2, their joint centre giving the third point; leg 1, the knee being a
+hinge) has that segment's joint coordinates NaN in the result and an entry in ``gaps``. A frame with no
+visible marker at all is an error naming the file and frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from lbmsk.errors import MarkerFileError
+from lbmsk.io.markers import MarkerTrajectories
+from lbmsk.kinematics.marker_kinematics import MarkerKinematics
+from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap
+from lbmsk.kinematics.solver import fit_frame
+from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.model.multibody import Model
+
+PELVIS_TRANSLATION_BOUND_M = 100.0
+MIN_MARKERS = {"pelvis": 3, "thigh": 2, "leg": 1, "foot": 2}
+_JOINT_SEGMENT = {"hip": "thigh", "knee": "leg", "ankle": "foot"}
+
+
+@dataclasses.dataclass
+class Gap:
+    frame: int
+    time: float
+    segment: str
+    visible: int  # markers seen on the segment
+    needed: int
+
+
+@dataclasses.dataclass
+class InverseKinematicsResult:
+    """``q`` (n, 20) in model order (m, rad), NaN where a gap leaves a coordinate undetermined;
+    ``marker_rms`` / ``marker_max`` (n,) in m over the visible markers; ``marker_error`` (n, m) in m
+    (NaN where missing); ``marker_names`` the m markers used."""
+
+    time: np.ndarray
+    q: np.ndarray
+    marker_names: tuple[str, ...]
+    marker_error: np.ndarray
+    marker_rms: np.ndarray
+    marker_max: np.ndarray
+    iterations: np.ndarray
+    gaps: list[Gap]
+    source: Path | None = None
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return COORDINATE_NAMES
+
+
+def segment_of_coordinate(index: int) -> str:
+    coord = COORDINATES[index]
+    return "pelvis" if coord.joint == "pelvis" else f"{_JOINT_SEGMENT[coord.joint]}_{coord.side}"
+
+
+def coordinate_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) for q: Table 4's ROM for the joints, +-100 m and +-pi for the pelvis."""
+    lower = model.pin_model.lowerPositionLimit.copy()
+    upper = model.pin_model.upperPositionLimit.copy()
+    lower[:3], upper[:3] = -PELVIS_TRANSLATION_BOUND_M, PELVIS_TRANSLATION_BOUND_M
+    lower[3:6], upper[3:6] = -math.pi, math.pi
+    return lower, upper
+
+
+def measured_for_map(markers: MarkerTrajectories, marker_map: MarkerMap) -> np.ndarray:
+    """(n, m, 3) measured positions in the map's marker order; MarkerFileError naming a marker the
+    file lacks."""
+    columns = []
+    for spec in marker_map.markers:
+        if spec.name not in markers.labels:
+            raise MarkerFileError(markers.source or "marker data", f"no marker '{spec.name}' that the marker map "
+                                  f"{marker_map.source or ''} names", column=spec.name)
+        columns.append(markers.labels.index(spec.name))
+    return markers.ground_p_markers[:, columns, :]
+
+
+def kinematics_for_map(model: Model, marker_map: MarkerMap) -> MarkerKinematics:
+    marker_map.check_complete("inverse kinematics")
+    return MarkerKinematics(model, [m.segment for m in marker_map.markers],
+                            np.array([m.position for m in marker_map.markers]))
+
+
+def zxy_angles(R: np.ndarray) -> tuple[float, float, float]:
+    """(tilt, list, rotation) with R = Rz(tilt) Rx(list) Ry(rotation) (the pelvis's body-fixed order)."""
+    list_ = math.asin(max(-1.0, min(1.0, R[2, 1])))
+    return math.atan2(-R[0, 1], R[1, 1]), list_, math.atan2(-R[2, 0], R[2, 2])
+
+
+def kabsch(local: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) minimising |R local + t - measured|^2 over the rows (proper rotation)."""
+    a, b = local.mean(axis=0), measured.mean(axis=0)
+    u, _, vt = np.linalg.svd((measured - b).T @ (local - a))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    R = u @ np.diag([1.0, 1.0, d]) @ vt
+    return R, b - R @ a
+
+
+def pelvis_start(marker_map: MarkerMap, measured: np.ndarray) -> np.ndarray:
+    """q with the pelvis placed on the visible pelvis markers (>= 3) and the joints at 0."""
+    q = np.zeros(len(COORDINATE_NAMES))
+    rows = [k for k, m in enumerate(marker_map.markers) if m.segment == "pelvis" and not np.isnan(measured[k]).any()]
+    if len(rows) >= 3:
+        R, t = kabsch(np.array([marker_map.markers[k].position for k in rows]), measured[rows])
+        q[:3] = t
+        q[3:6] = zxy_angles(R)
+    else:
+        visible = measured[~np.isnan(measured).any(axis=1)]
+        q[:3] = visible.mean(axis=0) if visible.size else 0.0
+    return q
+
+
+def frame_gaps(marker_map: MarkerMap, visible: np.ndarray) -> list[tuple[str, int, int]]:
+    """(segment, visible, needed) for each segment short of markers in one frame."""
+    out = []
+    for segment in SEGMENTS:
+        needed = MIN_MARKERS[segment.split("_")[0]]
+        seen = sum(1 for k, m in enumerate(marker_map.markers) if m.segment == segment and visible[k])
+        if seen < needed:
+            out.append((segment, seen, needed))
+    return out
+
+
+def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: MarkerMap, *,
+                       q0: np.ndarray | None = None, progress: Callable[[int, int], None] | None = None
+                       ) -> InverseKinematicsResult:
+    """Joint angles of a marker trial with a subject marker map (every marker with a position)."""
+    marker_map = marker_map.for_motion()
+    kin = kinematics_for_map(model, marker_map)
+    measured = measured_for_map(markers, marker_map)
+    weights = np.array([m.weight for m in marker_map.markers])
+    lower, upper = coordinate_bounds(model)
+    n, m = measured.shape[0], measured.shape[1]
+    visible = ~np.isnan(measured).any(axis=2)
+    empty = np.flatnonzero(~visible.any(axis=1))
+    if empty.size:
+        k = int(empty[0])
+        raise MarkerFileError(markers.source or "marker data", f"frame {k + 1} (t = {markers.time[k]:g} s): all "
+                              f"{m} mapped markers are missing ({empty.size} such frames)")
+    q_out = np.zeros((n, len(COORDINATE_NAMES)))
+    error = np.full((n, m), np.nan)
+    iterations = np.zeros(n, dtype=int)
+    gaps: list[Gap] = []
+    segment_of = np.array([segment_of_coordinate(i) for i in range(len(COORDINATE_NAMES))])
+    q = np.asarray(q0, dtype=float) if q0 is not None else pelvis_start(marker_map, measured[0])
+    for i in range(n):
+        fit = fit_frame(kin, measured[i], weights, q, lower, upper)
+        q = fit.q
+        q_out[i] = q
+        iterations[i] = fit.iterations
+        error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
+        short = frame_gaps(marker_map, visible[i])
+        for segment, seen, needed in short:
+            gaps.append(Gap(i, float(markers.time[i]), segment, seen, needed))
+            q_out[i, segment_of == segment] = np.nan
+            if segment == "pelvis":
+                q_out[i] = np.nan
+        if progress is not None and (i % 50 == 0 or i == n - 1):
+            progress(i + 1, n)
+    rms = np.sqrt(np.nanmean(error**2, axis=1))
+    return InverseKinematicsResult(markers.time.copy(), q_out, marker_map.names, error, rms,
+                                   np.nanmax(error, axis=1), iterations, gaps, markers.source)
+
+
+def gaps_message(result: InverseKinematicsResult, limit: int = 3) -> str:
+    """One line describing the first gaps (frame, time, segment, markers seen/needed)."""
+    parts = [f"frame {g.frame + 1} (t = {g.time:g} s) {g.segment}: {g.visible} of {g.needed} markers"
+             for g in result.gaps[:limit]]
+    more = f" and {len(result.gaps) - limit} more" if len(result.gaps) > limit else ""
+    return "; ".join(parts) + more
+
+
+def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, errors_path: str | Path | None,
+                             header: dict[str, str] | None = None) -> None:
+    """The coordinates as an OpenSim motion file (angles in degrees, translations in m, lbmsk's
+    coordinate names: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
+    max error and each marker's distance (m)."""
+    from lbmsk.io.storage import write_storage
+
+    values = result.q.copy()
+    rotational = np.array([not c.translational for c in COORDINATES])
+    values[:, rotational] = np.degrees(values[:, rotational])
+    items = dict(header or {})
+    items["marker_rms_mean_m"] = f"{float(np.mean(result.marker_rms)):.6g}"
+    items["marker_rms_max_m"] = f"{float(np.max(result.marker_rms)):.6g}"
+    write_storage(path, result.time, COORDINATE_NAMES, values, name="lbmsk_ik", in_degrees=True, header=items)
+    if errors_path is not None:
+        columns = ("marker_rms", "marker_max", *(f"{name}_error" for name in result.marker_names))
+        table = np.column_stack([result.marker_rms, result.marker_max, np.nan_to_num(result.marker_error, nan=-1.0)])
+        write_storage(errors_path, result.time, columns, table, name="lbmsk_ik_marker_errors", in_degrees=False,
+                      comments=("marker distances in m; -1 where the marker was missing",))

@@ -1,0 +1,167 @@
+"""Marker maps: which model place each lab marker sits on (the TOML format of data/markers/README.md).
+
+A map has one ``[markers."NAME"]`` table per marker, NAME as the marker file labels it:
+
+- ``landmark = "r_LFE"``: an anatomical marker on a Table 2 landmark of the model (a landmark frame
+  of :mod:`lbmsk.model.skeleton`: ``r_LFE``, ``l_LM``, ``r_CAL``, ...); its place is the model's.
+- ``segment = "thigh_r"``: a technical marker on a segment (pelvis, thigh_r/l, leg_r/l, foot_r/l)
+  whose place in the segment frame :func:`lbmsk.kinematics.calibrate.calibrate` estimates from a static
+  trial. ``position_per_height = [x, y, z]`` (segment frame, fractions of body height) or
+  ``position = [x, y, z]`` (m) give it an a-priori place: it then also takes part in the static pose.
+- ``weight`` (default 1): its weight in the squared-distance objective.
+- ``static = true``: in the static trial only (knee and ankle markers removed before walking); IK
+  does not ask for it.
+
+A subject marker file (what ``lbmsk calibrate`` writes) is a map in which every marker has
+``segment`` and ``position`` (m); ``landmark`` stays as a record of where it came from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lbmsk.errors import MarkerFileError
+from lbmsk.model.skeleton import Skeleton
+
+SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")
+SHIPPED_MAPS = ("gait2354", "plug_in_gait")
+_KEYS = {"landmark", "segment", "position", "position_per_height", "weight", "static"}
+
+
+@dataclasses.dataclass(frozen=True)
+class MarkerSpec:
+    """One marker of a map. ``position`` in m in ``segment``'s frame (None: to be estimated)."""
+
+    name: str
+    segment: str
+    landmark: str | None = None
+    position: np.ndarray | None = None
+    weight: float = 1.0
+    static_only: bool = False
+
+    @property
+    def technical(self) -> bool:
+        return self.landmark is None
+
+
+@dataclasses.dataclass(frozen=True)
+class MarkerMap:
+    markers: tuple[MarkerSpec, ...]
+    source: Path | None = None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.markers)
+
+    def for_motion(self) -> MarkerMap:
+        """The markers IK uses (not the static-only ones)."""
+        return MarkerMap(tuple(m for m in self.markers if not m.static_only), self.source)
+
+    def placed(self) -> MarkerMap:
+        """The markers whose place is known (landmarks and a-priori positions)."""
+        return MarkerMap(tuple(m for m in self.markers if m.position is not None), self.source)
+
+    def check_complete(self, what: str) -> None:
+        missing = [m.name for m in self.markers if m.position is None]
+        if missing:
+            raise MarkerFileError(self.source or "marker map", f"markers without a position ({', '.join(missing)}): "
+                                  f"{what} needs a subject marker file written by 'lbmsk calibrate'")
+
+
+def shipped_map_path(name: str) -> Path:
+    from lbmsk.resources import data_dir
+
+    return data_dir() / "markers" / f"{name}.toml"
+
+
+def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: float) -> MarkerMap:
+    """Read a marker map (or a shipped one by name: 'gait2354', 'plug_in_gait'), resolved for a
+    subject: landmarks become (segment, position in m), ``position_per_height`` is scaled by
+    ``height`` (m). Raises :class:`~lbmsk.errors.MarkerFileError` naming the file and marker."""
+    from lbmsk.resources import read_toml_table
+
+    text = os.fspath(path)
+    path = shipped_map_path(text) if text in SHIPPED_MAPS and not Path(text).exists() else Path(text)
+    document = read_toml_table(path, "marker map", error=_toml_error)
+    table = document.get("markers")
+    if not isinstance(table, dict) or not table:
+        raise MarkerFileError(path, "no [markers.\"NAME\"] tables (see data/markers/README.md)")
+    landmarks = {lm.name: lm for lm in skeleton.landmarks}
+    specs = []
+    for name, entry in table.items():
+        specs.append(_spec(path, name, entry, landmarks, height))
+    return MarkerMap(tuple(specs), path)
+
+
+def _toml_error(message: str) -> MarkerFileError:
+    where, _, what = message.partition(": ")  # read_toml_table's messages are "<path>: <what>"
+    return MarkerFileError(where, what)
+
+
+def _spec(path: Path, name: str, entry: object, landmarks: dict, height: float) -> MarkerSpec:
+    def fail(message: str) -> MarkerFileError:
+        return MarkerFileError(path, message, column=name)
+
+    if not isinstance(entry, dict):
+        raise fail("must be a table with 'landmark' or 'segment'")
+    unknown = set(entry) - _KEYS
+    if unknown:
+        raise fail(f"unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(_KEYS))})")
+    weight = entry.get("weight", 1.0)
+    if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not math.isfinite(weight) or weight <= 0:
+        raise fail(f"weight {weight!r} must be a positive number")
+    static = entry.get("static", False)
+    if not isinstance(static, bool):
+        raise fail(f"static {static!r} must be true or false")
+    position = None
+    if "position" in entry and "position_per_height" in entry:
+        raise fail("give 'position' (m) or 'position_per_height', not both")
+    for key, scale in (("position", 1.0), ("position_per_height", height)):
+        if key in entry:
+            position = _vector(entry[key], fail, key) * scale
+    landmark = entry.get("landmark")
+    segment = entry.get("segment")
+    if landmark is not None:
+        if landmark not in landmarks:
+            raise fail(f"landmark '{landmark}' is not one of the model's ({', '.join(sorted(landmarks))})")
+        frame = landmarks[landmark]
+        if segment is not None and segment != frame.parent:
+            raise fail(f"landmark '{landmark}' is on {frame.parent}, not on segment '{segment}'")
+        segment = frame.parent
+        if position is None:
+            position = np.array(frame.position, dtype=float)
+    if segment is None:
+        raise fail("needs 'landmark' (a Table 2 landmark) or 'segment' (a technical marker)")
+    if segment not in SEGMENTS:
+        raise fail(f"segment '{segment}' is not one of {', '.join(SEGMENTS)}")
+    return MarkerSpec(name, segment, landmark, position, float(weight), static)
+
+
+def _vector(value: object, fail, key: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3 or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value):
+        raise fail(f"{key} must be three finite numbers, got {value!r}")
+    return np.array(value, dtype=float)
+
+
+def marker_map_toml(marker_map: MarkerMap, comments: list[str]) -> str:
+    """A subject marker file: every marker with its segment and position (m)."""
+    lines = [f"# {c}" for c in comments] + [""]
+    for spec in marker_map.markers:
+        if spec.position is None:
+            raise MarkerFileError(marker_map.source or "marker map", "no position to write", column=spec.name)
+        lines.append(f'[markers."{spec.name}"]')
+        if spec.landmark is not None:
+            lines.append(f'landmark = "{spec.landmark}"')
+        lines.append(f'segment = "{spec.segment}"')
+        lines.append("position = [" + ", ".join(f"{x:.6f}" for x in spec.position) + "]  # m, segment frame")
+        lines.append(f"weight = {spec.weight:g}")
+        if spec.static_only:
+            lines.append("static = true")
+        lines.append("")
+    return "\n".join(lines)
