@@ -19,7 +19,8 @@ from lbmsk.cli._common import Parser
 from lbmsk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE, EXIT_RESOURCES, LbmskError
 
 # Command modules, in the order of ``lbmsk --help``.
-COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.id", "lbmsk.cli.so", "lbmsk.cli.strength",
+COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.calibrate", "lbmsk.cli.ik",
+                   "lbmsk.cli.id", "lbmsk.cli.so", "lbmsk.cli.strength",
                    "lbmsk.cli.simulate", "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.export_equations")
 
 EPILOG = """exit codes:

@@ -103,3 +103,30 @@ def ground_R_lab(spec: str, argument: str = "lab_axes") -> np.ndarray:
     if np.linalg.det(rotation) < 0:
         raise ArgumentError(argument, f"'{spec}' is a reflection (it would mirror left and right); flip one axis")
     return rotation
+
+
+MARKER_SUFFIXES = (".trc", ".c3d")
+
+
+def is_marker_file(path: str | Path) -> bool:
+    """True for a marker trajectory file (.trc, .c3d) rather than a coordinate file."""
+    return Path(path).suffix.lower() in MARKER_SUFFIXES
+
+
+def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTrajectories:
+    """Read a .trc or .c3d marker file by its suffix. ``lab_axes`` (see :data:`LAB_AXES_HELP`) names
+    the lab frame: TRC defaults to Y up ('x,y,z', OpenSim's convention); C3D to what
+    :mod:`lbmsk.io.c3d` reads from its header (an explicit spec wins)."""
+    from lbmsk.errors import MarkerFileError
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".trc":
+        from lbmsk.io.trc import TRC_DEFAULT_LAB_AXES, read_trc
+
+        return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES)
+    if suffix == ".c3d":
+        from lbmsk.io.c3d import read_c3d_markers  # lazy: ezc3d is only needed for C3D
+
+        return read_c3d_markers(path, None if lab_axes is None else ground_R_lab(lab_axes, "--lab-axes"))
+    raise MarkerFileError(path, f"unknown marker file extension '{path.suffix}' (expected .trc or .c3d)")

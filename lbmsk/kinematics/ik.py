@@ -155,9 +155,12 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     gaps: list[Gap] = []
     segment_of = np.array([segment_of_coordinate(i) for i in range(len(COORDINATE_NAMES))])
     q = np.asarray(q0, dtype=float) if q0 is not None else pelvis_start(marker_map, measured[0])
+    previous = None
     for i in range(n):
-        fit = fit_frame(kin, measured[i], weights, q, lower, upper)
-        q = fit.q
+        # warm start: the previous frame's solution extrapolated linearly (constant velocity)
+        start = q if previous is None else np.clip(2.0 * q - previous, lower, upper)
+        fit = fit_frame(kin, measured[i], weights, start, lower, upper)
+        previous, q = q, fit.q
         q_out[i] = q
         iterations[i] = fit.iterations
         error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
@@ -201,3 +204,33 @@ def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, 
         table = np.column_stack([result.marker_rms, result.marker_max, np.nan_to_num(result.marker_error, nan=-1.0)])
         write_storage(errors_path, result.time, columns, table, name="lbmsk_ik_marker_errors", in_degrees=False,
                       comments=("marker distances in m; -1 where the marker was missing",))
+
+
+def motion_from_ik(result: InverseKinematicsResult):
+    """The IK result as a :class:`lbmsk.io.motion.Motion`; MarkerFileError naming the first frames
+    whose segments lacked markers (a gap is not invented)."""
+    from lbmsk.io.motion import Motion
+
+    if result.gaps:
+        raise MarkerFileError(result.source or "marker data", f"too few markers to place a segment: "
+                              f"{gaps_message(result)} (choose a time range without gaps)")
+    return Motion(result.time.copy(), result.q.copy(), source=result.source,
+                  notes=[f"inverse kinematics of {len(result.marker_names)} markers: marker RMS mean "
+                         f"{1000 * float(np.mean(result.marker_rms)):.1f} mm, worst frame "
+                         f"{1000 * float(np.max(result.marker_rms)):.1f} mm"])
+
+
+def motion_from_marker_file(model: Model, marker_path: str | Path, subject_markers: str | Path, *,
+                            lab_axes: str | None = None, time_range: tuple[float, float] | None = None,
+                            progress: Callable[[int, int], None] | None = None):
+    """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion."""
+    from lbmsk.io.markers import read_marker_file
+    from lbmsk.kinematics.marker_map import read_marker_map
+
+    markers = read_marker_file(marker_path, lab_axes)
+    if time_range is not None:
+        markers = markers.between(*time_range)
+        if markers.n_frames == 0:
+            raise MarkerFileError(marker_path, f"no frames between {time_range[0]:g} and {time_range[1]:g} s")
+    marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height)
+    return motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))

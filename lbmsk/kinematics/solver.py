@@ -20,8 +20,8 @@ import numpy as np
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 
 MAX_ITERATIONS = 100
-STEP_TOLERANCE = 1e-8  # rad or m
-COST_TOLERANCE = 1e-10  # relative decrease
+STEP_TOLERANCE = 1e-6  # rad or m
+COST_TOLERANCE = 1e-8  # relative decrease
 
 
 @dataclasses.dataclass
@@ -66,12 +66,8 @@ def fit_frame(kin: MarkerKinematics, ground_p_measured: np.ndarray, weights: np.
             mu = 1e-6 * max(float(np.max(np.diag(H))), 1e-12)
         # active set: at a bound with the descent direction (-g) pointing out of the box
         held = ((q <= lower + 1e-12) & (g > 0.0)) | ((q >= upper - 1e-12) & (g < 0.0))
-        free = ~held
-        step = np.zeros(nv)
-        Hf = H[np.ix_(free, free)]
-        try:
-            step[free] = -np.linalg.solve(Hf + mu * np.diag(np.diag(Hf) + 1e-9), g[free])
-        except np.linalg.LinAlgError:
+        step = _bounded_step(H, g, mu, q, lower, upper, held)
+        if step is None:
             mu *= nu
             nu *= 2.0
             continue
@@ -97,3 +93,28 @@ def fit_frame(kin: MarkerKinematics, ground_p_measured: np.ndarray, weights: np.
             mu *= nu
             nu *= 2.0
     return FrameFit(q, p, float(cost), iterations, converged)
+
+
+def _bounded_step(H: np.ndarray, g: np.ndarray, mu: float, q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                  held: np.ndarray) -> np.ndarray | None:
+    """The damped Gauss-Newton step with the ``held`` coordinates fixed; a coordinate whose step would
+    leave the box is moved onto its bound and fixed, and the others re-solved (a few passes), so that
+    a bound does not cost an iteration each time it is met. None if the system is singular."""
+    nv = q.size
+    step = np.zeros(nv)
+    held = held.copy()
+    damping = mu * (np.diag(H) + 1e-9)
+    for _ in range(4):
+        free = ~held
+        rhs = -(g[free] + H[np.ix_(free, held)] @ step[held])
+        try:
+            step[free] = np.linalg.solve(H[np.ix_(free, free)] + np.diag(damping[free]), rhs)
+        except np.linalg.LinAlgError:
+            return None
+        target = q + step
+        out = free & ((target < lower) | (target > upper))
+        if not out.any():
+            break
+        step[out] = np.clip(target[out], lower[out], upper[out]) - q[out]
+        held |= out
+    return step

@@ -1,0 +1,67 @@
+"""``lbmsk ik``: inverse kinematics of a marker file (.trc, .c3d) with a subject marker file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs,
+                               progress_printer, subject_from_args, subject_inputs)
+from lbmsk.io.markers import LAB_AXES_HELP
+
+OUTPUT_SUFFIXES = (".mot", ".sto")
+EXAMPLES = """examples:
+  lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml
+  lbmsk ik walk.trc --subject subject.toml --markers subject_markers.toml -o walk_ik.mot
+  lbmsk id walk_ik.mot --subject subject.toml --loads walk_grf.xml -o walk_id.sto
+  lbmsk ik walk.c3d --subject subject.toml --markers subject_markers.toml --lab-axes y,z,x -o walk_ik.mot"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("ik", help="inverse kinematics: joint angles from marker trajectories",
+                              description="Per frame, the 20 coordinates minimising the weighted squared distances "
+                              "between measured and model markers within Table 4's range of motion.",
+                              epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("marker_file", type=Path, metavar="MARKERS", help="marker trajectories: .trc or .c3d")
+    add_subject_arguments(p)
+    p.add_argument("--markers", type=Path, required=True, metavar="SUBJECT_MARKERS.toml",
+                   help="subject marker file written by 'lbmsk calibrate'")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="IK.mot",
+                   help="coordinates (.mot/.sto, angles in degrees) that 'lbmsk id' reads")
+    p.add_argument("--errors", type=Path, metavar="FILE.sto",
+                   help="per-frame marker RMS, max and per-marker errors in m (default: OUT_marker_errors.sto)")
+    p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP} "
+                   "(default: TRC 'x,y,z'; C3D from its header)")
+    p.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to solve")
+    p.set_defaults(func=run)
+
+
+def errors_path(args: argparse.Namespace) -> Path:
+    return args.errors if args.errors is not None else args.output.with_name(f"{args.output.stem}_marker_errors.sto")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.io.markers import read_marker_file
+    from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik, write_inverse_kinematics
+    from lbmsk.kinematics.marker_map import read_marker_map
+    from lbmsk.model.multibody import build_model
+
+    check_output_suffix(args.output, OUTPUT_SUFFIXES)
+    errors = errors_path(args)
+    check_output_suffix(errors, OUTPUT_SUFFIXES + (".csv",))
+    check_outputs([args.output, errors], [("markers", args.marker_file), ("subject markers", args.markers),
+                                          *subject_inputs(args)])
+    model = build_model(subject_from_args(args))
+    markers = read_marker_file(args.marker_file, args.lab_axes)
+    if args.time_range:
+        markers = markers.between(*args.time_range)
+    marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
+    result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"))
+    motion_from_ik(result)  # refuses gaps before anything is written
+    header = provenance_header(model, [("markers", args.marker_file), ("subject_markers", args.markers)])
+    write_inverse_kinematics(result, args.output, errors, header)
+    print(f"wrote {args.output} and {errors}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
+          f"marker RMS mean {1000 * result.marker_rms.mean():.1f} mm, worst frame {1000 * result.marker_rms.max():.1f} mm, "
+          f"largest marker error {1000 * result.marker_max.max():.1f} mm")
+    return EXIT_OK
