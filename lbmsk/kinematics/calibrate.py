@@ -72,11 +72,12 @@ def _mean_positions(static: MarkerTrajectories, marker_map: MarkerMap) -> tuple[
 
 def calibrate(model: Model, static: MarkerTrajectories, marker_map: MarkerMap, *,
               estimate_height: bool = False, height_tolerance: float = HEIGHT_TOLERANCE,
-              register_landmarks: bool = True) -> CalibrationResult:
+              register_landmarks: bool = True, regularisation: float = STATIC_REGULARISATION) -> CalibrationResult:
     """Register a marker map on a subject's static trial (see the module doc). ``register_landmarks``:
     anatomical markers that the motion trials also carry (not ``static``) get, for inverse kinematics,
     their place measured in the static pose, as OpenSim's marker placement does (the skin marker sits
-    off the bony landmark: heel and toe markers by several cm); False keeps the model's landmark."""
+    off the bony landmark: heel and toe markers by several cm); False keeps the model's landmark.
+    ``regularisation``: the pull of the joints towards 0 in the static pose (weighted m^2 per rad^2)."""
     mean, spread = _mean_positions(static, marker_map)
     placed_rows = [k for k, m in enumerate(marker_map.markers) if m.position is not None]
     placed = MarkerMap(tuple(marker_map.markers[k] for k in placed_rows), marker_map.source)
@@ -87,7 +88,7 @@ def calibrate(model: Model, static: MarkerTrajectories, marker_map: MarkerMap, *
     lower, upper = coordinate_bounds(model)
     q0 = pelvis_start(placed, mean[placed_rows])
     weights = np.array([m.weight for m in placed.markers])
-    fit = fit_frame(kin, mean[placed_rows], weights, q0, lower, upper, regularisation=STATIC_REGULARISATION)
+    fit = fit_frame(kin, mean[placed_rows], weights, q0, lower, upper, regularisation=regularisation)
     pin.forwardKinematics(model.pin_model, kin.pin_data, fit.q)
     body_joint = model.body_joint
     specs: list[MarkerSpec] = []
