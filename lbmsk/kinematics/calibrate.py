@@ -10,9 +10,10 @@
    ``segment_p = segment_R_ground (ground_p_mean - ground_p_segment)``; anatomical markers keep the model's.
 Residuals: for the markers of step 2, the distance between model and measured marker at the pose (m);
 for the technical markers, the RMS movement of the marker about its mean over the static trial (m).
-The height estimate (optional) is the least-squares scale between the model's anatomical markers and
-the measured ones about their centroids, times the given height: the model's geometry is proportional
-to height (Tables 2-3), so a scale far from 1 says the given height (or the marker map) is wrong.
+The height estimate (optional): the model's geometry is proportional to height (Tables 2-3), so the
+least-squares scale between the model's anatomical markers and the measured ones about their centroids,
+iterated with the model rebuilt at the scaled height, estimates it; far from the given height, the
+height (or the marker map) is wrong.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def calibrate(model: Model, static: MarkerTrajectories, marker_map: MarkerMap, *
             residuals.append(MarkerResidual(spec.name, "technical", spec.segment, float(spec_spread(spread, k))))
     height = None
     if estimate_height:
-        height = _height_estimate(model, placed, fit.ground_p_model, mean[placed_rows])
+        height = _height_estimate(model, placed, fit.ground_p_model, mean[placed_rows], regularisation)
         given = model.subject.height
         if height is not None and abs(height / given - 1.0) > height_tolerance:
             warnings.warn(f"{static.source or 'static trial'}: the markers suggest a height of {height:.2f} m, "
@@ -126,12 +127,34 @@ def spec_spread(spread: np.ndarray, k: int) -> float:
     return float(spread[k]) if np.isfinite(spread[k]) else 0.0
 
 
-def _height_estimate(model: Model, placed: MarkerMap, ground_p_model: np.ndarray, ground_p_measured: np.ndarray
-                     ) -> float | None:
+def _height_estimate(model: Model, placed: MarkerMap, ground_p_model: np.ndarray, ground_p_measured: np.ndarray,
+                     regularisation: float, iterations: int = 6) -> float | None:
+    """Height whose model best fits the placed markers: the centroid scale between model and measured
+    anatomical markers, iterated with the model rebuilt at the new height and the pose solved again
+    (at one height the pose absorbs part of a wrong scale, so a single ratio is biased towards 1)."""
+    from lbmsk.model.multibody import build_model
+
     rows = [k for k, m in enumerate(placed.markers) if m.landmark is not None]
     if len(rows) < 2:
         return None
-    p = ground_p_model[rows] - ground_p_model[rows].mean(axis=0)
-    y = ground_p_measured[rows] - ground_p_measured[rows].mean(axis=0)
-    scale = float(np.sum(p * y) / np.sum(p * p))
-    return scale * model.subject.height
+    height = model.subject.height
+    lower, upper = coordinate_bounds(model)
+    weights = np.array([m.weight for m in placed.markers])
+    q = None
+    for _ in range(iterations):
+        p = ground_p_model[rows] - ground_p_model[rows].mean(axis=0)
+        y = ground_p_measured[rows] - ground_p_measured[rows].mean(axis=0)
+        scale = float(np.sum(p * y) / np.sum(p * p))
+        height *= scale
+        if abs(scale - 1.0) < 1e-4 or not 0.5 < height < 2.5:
+            break
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the trial heights may leave the paper's reference range
+            scaled = build_model(dataclasses.replace(model.subject, height=height))
+        ratio = height / model.subject.height
+        kin = kinematics_for_map(scaled, MarkerMap(tuple(dataclasses.replace(m, position=m.position * ratio)
+                                                         for m in placed.markers)))
+        start = pelvis_start(placed, ground_p_measured) if q is None else q
+        fit = fit_frame(kin, ground_p_measured, weights, start, lower, upper, regularisation=regularisation)
+        q, ground_p_model = fit.q, fit.ground_p_model
+    return height
