@@ -184,3 +184,29 @@ def test_real_walk_against_opensim(tmp_path, capsys):
           {label: (round(moments[("ours", label)][0], 3), round(moments[("ours", label)][1], 1),
                    round(moments[("osim", label)][0], 3), round(moments[("osim", label)][1], 1))
            for (_, label) in moments if _ == "ours"})
+
+
+def test_id_and_batch_take_a_marker_file(tmp_path, model, capsys):
+    marker_map = synthetic_map(model)
+    q = random_trajectory(model, 30, seed=6)
+    trc, subject_markers = _files(tmp_path, model, markers_at(model, marker_map, q, np.arange(30) * 0.01), marker_map)
+    assert main(["ik", str(trc), *SUBJECT_FLAGS, "--markers", str(subject_markers), "-o", str(tmp_path / "ik.mot")]) == 0
+    via_ik = tmp_path / "via_ik.sto"
+    assert main(["id", str(tmp_path / "ik.mot"), *SUBJECT_FLAGS, "--lowpass", "0", "-o", str(via_ik)]) == 0
+    direct = tmp_path / "direct.sto"
+    assert main(["id", str(trc), "--markers", str(subject_markers), *SUBJECT_FLAGS, "--lowpass", "0", "-o", str(direct)]) == 0
+    a, b = read_storage(via_ik), read_storage(direct)
+    np.testing.assert_allclose(b.data, a.data, rtol=1e-6, atol=1e-4)  # the .mot rounds nothing: same solve
+    # a marker file without --markers, or --markers with a coordinate file: one line, exit 2
+    assert main(["id", str(trc), *SUBJECT_FLAGS, "-o", str(tmp_path / "x.sto")]) == 2
+    assert main(["id", str(tmp_path / "ik.mot"), "--markers", str(subject_markers), *SUBJECT_FLAGS,
+                 "-o", str(tmp_path / "x.sto")]) == 2
+    assert "--markers" in capsys.readouterr().err
+    manifest = tmp_path / "trials.csv"
+    manifest.write_text("trial,motion,markers,sex,age,height,mass,lowpass\n"
+                        f"walk,{trc.name},{subject_markers.name},male,25,1.8,80,0\n"
+                        f"nomap,{trc.name},,male,25,1.8,80,0\n")
+    assert main(["batch", str(manifest), "-o", str(tmp_path / "out")]) == 1  # the row without markers fails alone
+    batch = read_storage(tmp_path / "out" / "walk" / "id.sto")
+    np.testing.assert_allclose(batch.data, a.data, rtol=1e-6, atol=1e-4)
+    assert "give the subject marker file in a 'markers' column" in capsys.readouterr().err

@@ -6,7 +6,9 @@ trial, header names case-insensitive, empty cells meaning "not given":
 =======================  ================================================================
 ``trial``                output folder name (default: the motion file's stem): letters,
                          digits, ``.``, ``_``, ``-``
-``motion``               the motion file (required)
+``motion``               the motion file (required): coordinates, or markers (.trc/.c3d) with
+``markers``              the subject marker file (``lbmsk calibrate``): IK runs first;
+                         ``lab_axes`` the marker file's lab frame, as ``--lab-axes``
 ``loads`` or ``grf``     an ExternalLoads XML, or a force file (``grf_map`` as ``--grf-map``)
 ``subject``              a subject TOML file
 ``sex`` ``age``          subject fields (override the file's); also ``dominant``,
@@ -45,11 +47,12 @@ from lbmsk.errors import ManifestError
 SUMMARY_NAME = "summary.csv"  # OUTDIR/summary.csv: no trial may take its name
 _TRIAL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,199}$")
 _RESERVED_NAMES = {SUMMARY_NAME.lower()}
-_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model")
+_PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model", "markers")
 _SUBJECT_KEYS = {"sex": "sex", "age": "age", "height": "height", "mass": "mass", "dominant": "dominant",
                  "workouts": "workouts_per_week", "workouts_per_week": "workouts_per_week",
                  "skin_temp": "skin_temperature", "skin_temperature": "skin_temperature", "upper_body": "upper_body"}
-_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset")
+_OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset",
+                "lab_axes")
 MANIFEST_KEYS = ("trial", *_PATH_KEYS, *_SUBJECT_KEYS, *_OPTION_KEYS)
 _CHOICES = {"profile": ("none", "opensim"), "units": ("deg", "rad"), "missing": ("error", "zero")}
 _TRUE, _FALSE = ("yes", "true", "1", "y", "on"), ("no", "false", "0", "n", "off")
@@ -78,6 +81,8 @@ class Trial:
     filter_loads: bool = True
     source_model: Path | None = None
     source_hip_offset: tuple[float, float, float] | None = None
+    markers: Path | None = None  # subject marker file: the motion is a marker file, solved by IK first
+    lab_axes: str | None = None
     error: str | None = None
 
 
@@ -118,7 +123,7 @@ def _convert(key: str, value: Any, base: Path, where: str) -> Any:
         if word not in _CHOICES[key]:
             raise ManifestError(f"{where}: expected {' or '.join(_CHOICES[key])}, got {value!r}")
         return word
-    if key == "grf_map":
+    if key in ("grf_map", "lab_axes"):
         return str(value).strip()
     if key == "source_hip_offset":
         parts = value.replace(",", " ").split() if isinstance(value, str) else value
@@ -185,6 +190,9 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
             del fields["grf_map"]
     if fields.get("source_model") is not None and fields.get("source_hip_offset") is not None:
         errors.append(f"{where}: give source_model or source_hip_offset, not both")
+    marker_error = _marker_motion_error(motion, fields.get("markers"), where)
+    if marker_error:
+        errors.append(marker_error)
     fields["subject_fields"] = tuple(sorted(subject_fields.items()))
     if subject_origins:  # name the row if any field is the row's, else where the defaults came from
         fields["subject_source"] = where if where in subject_origins else subject_origins[0]
@@ -194,6 +202,17 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
     if errors:
         fields["error"] = errors[0]
     return Trial(**fields)
+
+
+def _marker_motion_error(motion: Path, markers: Path | None, where: str) -> str | None:
+    """A marker motion (.trc/.c3d) needs a subject marker file, and only it takes one."""
+    from lbmsk.io.markers import is_marker_file
+
+    if is_marker_file(motion) and markers is None:
+        return f"{where}: {motion.name} is a marker file: give the subject marker file in a 'markers' column"
+    if markers is not None and not is_marker_file(motion):
+        return f"{where}: 'markers' is for a .trc/.c3d motion, not {motion.name}"
+    return None
 
 
 def _defaults(mapping: Mapping[str, Any] | None, base: Path, origin: str) -> dict[str, tuple[Any, Path, str]]:
@@ -397,4 +416,6 @@ def input_files(trial: Trial) -> list[tuple[str, Path]]:
         inputs.append(("loads", trial.loads))
     elif trial.grf is not None:
         inputs.append(("grf", trial.grf))
+    if trial.markers is not None:
+        inputs.append(("subject_markers", trial.markers))
     return inputs

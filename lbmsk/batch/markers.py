@@ -62,7 +62,8 @@ def fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
         "options": {"lowpass": trial.lowpass, "time_range": list(trial.time_range) if trial.time_range else None,
                     "profile": trial.profile, "units": trial.units, "missing": trial.missing,
                     "filter_loads": trial.filter_loads, "grf_map": trial.grf_map,
-                    "source_hip_offset": list(trial.source_hip_offset) if trial.source_hip_offset else None},
+                    "source_hip_offset": list(trial.source_hip_offset) if trial.source_hip_offset else None,
+                    **({"lab_axes": trial.lab_axes} if trial.lab_axes else {})},
         "inputs": {role: {"file": relative(path, trial.base_dir), "sha256": file_sha256(path)} for role, path in files},
     }
     digest = hashlib.sha256(json.dumps(document, sort_keys=True).encode()).hexdigest()

@@ -229,9 +229,14 @@ def _inverse_dynamics(trial: Trial, model):
     from lbmsk.io.storage import read_storage
 
     in_degrees = None if trial.units is None else trial.units == "deg"
-    motion = motion_from_storage(read_storage(trial.motion), model, profile=trial.profile, missing=trial.missing,
-                                 in_degrees=in_degrees, source_hip_offset=trial.source_hip_offset,
-                                 source_model=trial.source_model)
+    if trial.markers is not None:  # a marker file: inverse kinematics first (as lbmsk id --markers)
+        from lbmsk.kinematics.ik import motion_from_marker_file
+
+        motion = motion_from_marker_file(model, trial.motion, trial.markers, lab_axes=trial.lab_axes)
+    else:
+        motion = motion_from_storage(read_storage(trial.motion), model, profile=trial.profile, missing=trial.missing,
+                                     in_degrees=in_degrees, source_hip_offset=trial.source_hip_offset,
+                                     source_model=trial.source_model)
     loads = external_loads_from_files(trial.loads, trial.grf, trial.grf_map)
     return inverse_dynamics(model, motion, loads, trial.lowpass, filter_loads=trial.filter_loads,
                             time_range=trial.time_range)

@@ -94,7 +94,9 @@ def mtg_parameters_from_args(args: argparse.Namespace, subject):
 
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("motion", type=Path, metavar="MOTION", help="coordinates: OpenSim .mot/.sto or .csv")
+    parser.add_argument("motion", type=Path, metavar="MOTION",
+                        help="coordinates: OpenSim .mot/.sto or .csv; or markers (.trc/.c3d) with --markers")
+    add_marker_motion_arguments(parser)
     loads = parser.add_mutually_exclusive_group()
     loads.add_argument("--loads", type=Path, metavar="XML", help="OpenSim ExternalLoads file (with its force data file)")
     loads.add_argument("--grf", type=Path, metavar="FILE", help="force file applied without XML (see --grf-map)")
@@ -118,11 +120,14 @@ def motion_inputs(args: argparse.Namespace) -> Inputs:
     """Every file the motion arguments name (the loads XML with its data file)."""
     from lbmsk.io.output_paths import loads_inputs
 
-    return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model)]
+    return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model),
+            ("subject markers", getattr(args, "markers", None))]
 
 
 def read_motion_from_args(args: argparse.Namespace, model):
     """The motion named on the command line, mapped onto the model's coordinates."""
+    if is_marker_motion(args):
+        return read_marker_motion_from_args(args, model)
     from lbmsk.io.motion import motion_from_storage
     from lbmsk.io.storage import read_storage
 
@@ -130,6 +135,39 @@ def read_motion_from_args(args: argparse.Namespace, model):
     return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
                                in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
                                source_model=args.source_model)
+
+
+def add_marker_motion_arguments(parser: argparse.ArgumentParser) -> None:
+    """--markers and --lab-axes: a .trc/.c3d MOTION runs inverse kinematics first (``lbmsk ik``)."""
+    from lbmsk.io.markers import LAB_AXES_HELP
+
+    parser.add_argument("--markers", type=Path, metavar="SUBJECT_MARKERS.toml",
+                        help="subject marker file from 'lbmsk calibrate': MOTION is a .trc/.c3d marker file, "
+                        "solved by inverse kinematics first")
+    parser.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of a marker MOTION: {LAB_AXES_HELP}")
+
+
+def is_marker_motion(args: argparse.Namespace) -> bool:
+    """True when MOTION is a marker file (then --markers is required); False for coordinate files."""
+    from lbmsk.io.markers import is_marker_file
+
+    markers = getattr(args, "markers", None)
+    if not is_marker_file(args.motion):
+        if markers is not None:
+            raise ArgumentError("--markers", f"is for a .trc/.c3d MOTION, not {args.motion.suffix or 'a file without suffix'}")
+        return False
+    if markers is None:
+        raise ArgumentError("--markers", f"{args.motion} is a marker file: give the subject marker file "
+                            "(lbmsk calibrate STATIC ... -o subject_markers.toml)")
+    return True
+
+
+def read_marker_motion_from_args(args: argparse.Namespace, model):
+    """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its ends)."""
+    from lbmsk.kinematics.ik import motion_from_marker_file
+
+    return motion_from_marker_file(model, args.motion, args.markers, lab_axes=args.lab_axes,
+                                   progress=progress_printer("inverse kinematics"))
 
 
 def external_loads_from_args(args: argparse.Namespace):
