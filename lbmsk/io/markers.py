@@ -126,7 +126,12 @@ def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTra
 
         return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES)
     if suffix == ".c3d":
-        from lbmsk.io.c3d import read_c3d_markers  # lazy: ezc3d is only needed for C3D
+        import importlib
 
-        return read_c3d_markers(path, None if lab_axes is None else ground_R_lab(lab_axes, "--lab-axes"))
+        # imported by name, lazily: the C3D reader (and ezc3d) are needed only for C3D files
+        try:
+            c3d = importlib.import_module("lbmsk.io.c3d")
+        except ModuleNotFoundError as exc:
+            raise MarkerFileError(path, f"C3D files need lbmsk.io.c3d and ezc3d ({exc})") from None
+        return c3d.read_c3d_markers(path, None if lab_axes is None else ground_R_lab(lab_axes, "--lab-axes"))
     raise MarkerFileError(path, f"unknown marker file extension '{path.suffix}' (expected .trc or .c3d)")
