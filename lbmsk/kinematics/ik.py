@@ -122,15 +122,11 @@ def pelvis_start(marker_map: MarkerMap, measured: np.ndarray) -> np.ndarray:
     return q
 
 
-def frame_gaps(marker_map: MarkerMap, visible: np.ndarray) -> list[tuple[str, int, int]]:
-    """(segment, visible, needed) for each segment short of markers in one frame."""
-    out = []
-    for segment in SEGMENTS:
-        needed = MIN_MARKERS[segment.split("_")[0]]
-        seen = sum(1 for k, m in enumerate(marker_map.markers) if m.segment == segment and visible[k])
-        if seen < needed:
-            out.append((segment, seen, needed))
-    return out
+def segment_marker_counts(marker_map: MarkerMap, visible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 7) visible markers per segment of :data:`SEGMENTS` in each frame, and (7,) the number needed."""
+    onehot = np.array([[m.segment == segment for segment in SEGMENTS] for m in marker_map.markers], dtype=float)
+    needed = np.array([MIN_MARKERS[segment.split("_")[0]] for segment in SEGMENTS])
+    return (visible.astype(float) @ onehot).astype(int), needed
 
 
 def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: MarkerMap, *,
@@ -154,6 +150,8 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     iterations = np.zeros(n, dtype=int)
     gaps: list[Gap] = []
     segment_of = np.array([segment_of_coordinate(i) for i in range(len(COORDINATE_NAMES))])
+    counts, needed = segment_marker_counts(marker_map, visible)
+    short_frames = (counts < needed).any(axis=1)
     q = np.asarray(q0, dtype=float) if q0 is not None else pelvis_start(marker_map, measured[0])
     previous = None
     for i in range(n):
@@ -164,12 +162,13 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
         q_out[i] = q
         iterations[i] = fit.iterations
         error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
-        short = frame_gaps(marker_map, visible[i])
-        for segment, seen, needed in short:
-            gaps.append(Gap(i, float(markers.time[i]), segment, seen, needed))
-            q_out[i, segment_of == segment] = np.nan
-            if segment == "pelvis":
-                q_out[i] = np.nan
+        if short_frames[i]:
+            for s in np.flatnonzero(counts[i] < needed):
+                segment = SEGMENTS[s]
+                gaps.append(Gap(i, float(markers.time[i]), segment, int(counts[i, s]), int(needed[s])))
+                q_out[i, segment_of == segment] = np.nan
+                if segment == "pelvis":
+                    q_out[i] = np.nan
         if progress is not None and (i % 50 == 0 or i == n - 1):
             progress(i + 1, n)
     rms = np.sqrt(np.nanmean(error**2, axis=1))

@@ -20,8 +20,8 @@ import numpy as np
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 
 MAX_ITERATIONS = 100
-STEP_TOLERANCE = 1e-6  # rad or m
-COST_TOLERANCE = 1e-8  # relative decrease
+STEP_TOLERANCE = 1e-6  # rad or m: stop after a step this small
+COST_TOLERANCE = 1e-6  # or after a step that lowers the cost by less than this fraction (linear GN tail: < 0.01 deg left)
 
 
 @dataclasses.dataclass
@@ -45,6 +45,7 @@ def fit_frame(kin: MarkerKinematics, ground_p_measured: np.ndarray, weights: np.
     reg = np.zeros(nv)
     if regularisation > 0.0:
         reg[6:] = regularisation  # the joints only: the pelvis is what the markers place
+    reg_matrix = np.diag(reg)
     ref = np.zeros(nv) if q_ref is None else q_ref
     q = np.clip(q0, lower, upper)
 
@@ -60,7 +61,7 @@ def fit_frame(kin: MarkerKinematics, ground_p_measured: np.ndarray, weights: np.
     iterations = 0
     for iterations in range(1, max_iterations + 1):
         J = (sqrt_w[:, :, None] * jac).reshape(-1, nv)
-        H = J.T @ J + np.diag(reg)
+        H = J.T @ J + reg_matrix
         g = J.T @ r + reg * (q - ref)
         if mu is None:
             mu = 1e-6 * max(float(np.max(np.diag(H))), 1e-12)
@@ -101,9 +102,17 @@ def _bounded_step(H: np.ndarray, g: np.ndarray, mu: float, q: np.ndarray, lower:
     leave the box is moved onto its bound and fixed, and the others re-solved (a few passes), so that
     a bound does not cost an iteration each time it is met. None if the system is singular."""
     nv = q.size
+    damping = mu * (np.diag(H) + 1e-9)
+    if not held.any():  # the common case: one solve, inside the box
+        try:
+            step = np.linalg.solve(H + np.diag(damping), -g)
+        except np.linalg.LinAlgError:
+            return None
+        target = q + step
+        if np.all(target >= lower) and np.all(target <= upper):
+            return step
     step = np.zeros(nv)
     held = held.copy()
-    damping = mu * (np.diag(H) + 1e-9)
     for _ in range(4):
         free = ~held
         rhs = -(g[free] + H[np.ix_(free, held)] @ step[held])
