@@ -42,6 +42,32 @@ def test_jacobian_matches_finite_differences(model):
         np.testing.assert_allclose(jac[:, :, j], numeric, atol=1e-8)
 
 
+def test_lane_kinematics_match_pinocchio(model):
+    from lbmsk.kinematics.lanes import LaneKinematics
+
+    marker_map = synthetic_map(model)
+    segments, positions = [m.segment for m in marker_map.markers], np.array([m.position for m in marker_map.markers])
+    q = random_trajectory(model, 6, seed=9)
+    p, jac = LaneKinematics(model, segments, positions).positions_and_jacobian(q)
+    single = MarkerKinematics(model, segments, positions)
+    for i in range(6):
+        p_i, jac_i = single.positions_and_jacobian(q[i])
+        np.testing.assert_allclose(p[i], p_i, atol=1e-12)
+        np.testing.assert_allclose(jac[i], jac_i, atol=1e-12)
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_lanes_and_sequential_recover_the_same_coordinates(model, lanes):
+    marker_map = synthetic_map(model)
+    q = np.concatenate([random_trajectory(model, 30, seed=11), random_trajectory(model, 30, seed=12)[::-1]])
+    markers = markers_at(model, marker_map, q, np.arange(60) * 0.01)
+    result = inverse_kinematics(model, markers, marker_map, lanes=lanes)
+    assert np.abs(result.q - q).max() < 1e-6
+    noisy = markers_at(model, marker_map, q, np.arange(60) * 0.01, noise_m=1e-3)
+    rms_deg = np.degrees(np.sqrt(np.mean((inverse_kinematics(model, noisy, marker_map, lanes=lanes).q[:, 3:] - q[:, 3:]) ** 2)))
+    assert rms_deg < 1.0
+
+
 def test_noise_free_markers_give_the_coordinates(model):
     marker_map = synthetic_map(model)
     q = random_trajectory(model, 25)

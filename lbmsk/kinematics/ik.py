@@ -129,10 +129,23 @@ def segment_marker_counts(marker_map: MarkerMap, visible: np.ndarray) -> tuple[n
     return (visible.astype(float) @ onehot).astype(int), needed
 
 
+FRAMES_PER_LANE = 50  # a lane's first frame starts cold: keep lanes long enough to amortise it
+MAX_LANES = 256
+
+
+def default_lanes(n_frames: int) -> int:
+    return int(max(1, min(MAX_LANES, n_frames // FRAMES_PER_LANE)))
+
+
 def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: MarkerMap, *,
-                       q0: np.ndarray | None = None, progress: Callable[[int, int], None] | None = None
-                       ) -> InverseKinematicsResult:
-    """Joint angles of a marker trial with a subject marker map (every marker with a position)."""
+                       q0: np.ndarray | None = None, lanes: int | None = None,
+                       progress: Callable[[int, int], None] | None = None) -> InverseKinematicsResult:
+    """Joint angles of a marker trial with a subject marker map (every marker with a position).
+
+    ``lanes``: 1 solves the frames one after the other through Pinocchio (:mod:`.solver`); more cut
+    the trial into that many pieces solved together (:mod:`.lanes`); default one lane per
+    ``FRAMES_PER_LANE`` frames (so a short trial is sequential). ``q0`` starts the first frame
+    (sequential only)."""
     marker_map = marker_map.for_motion()
     kin = kinematics_for_map(model, marker_map)
     measured = measured_for_map(markers, marker_map)
@@ -151,26 +164,37 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     gaps: list[Gap] = []
     segment_of = np.array([segment_of_coordinate(i) for i in range(len(COORDINATE_NAMES))])
     counts, needed = segment_marker_counts(marker_map, visible)
-    short_frames = (counts < needed).any(axis=1)
-    q = np.asarray(q0, dtype=float) if q0 is not None else pelvis_start(marker_map, measured[0])
-    previous = None
-    for i in range(n):
-        # warm start: the previous frame's solution extrapolated linearly (constant velocity)
-        start = q if previous is None else np.clip(2.0 * q - previous, lower, upper)
-        fit = fit_frame(kin, measured[i], weights, start, lower, upper)
-        previous, q = q, fit.q
-        q_out[i] = q
-        iterations[i] = fit.iterations
-        error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
-        if short_frames[i]:
-            for s in np.flatnonzero(counts[i] < needed):
-                segment = SEGMENTS[s]
-                gaps.append(Gap(i, float(markers.time[i]), segment, int(counts[i, s]), int(needed[s])))
-                q_out[i, segment_of == segment] = np.nan
-                if segment == "pelvis":
-                    q_out[i] = np.nan
-        if progress is not None and (i % 50 == 0 or i == n - 1):
-            progress(i + 1, n)
+    lanes = default_lanes(n) if lanes is None else int(lanes)
+    if lanes > 1 and q0 is None:
+        from lbmsk.kinematics.lanes import LaneKinematics, solve_in_lanes
+
+        lane_kin = LaneKinematics(model, [s.segment for s in marker_map.markers],
+                                  np.array([s.position for s in marker_map.markers]))
+        q_all, p_all, iterations = solve_in_lanes(lane_kin, measured, weights, lower, upper,
+                                                  lambda f: pelvis_start(marker_map, measured[f]), lanes, progress)
+        q_out[:] = q_all
+        diff = np.linalg.norm(p_all - measured, axis=2)
+        error[visible] = diff[visible]
+    else:
+        q = np.asarray(q0, dtype=float) if q0 is not None else pelvis_start(marker_map, measured[0])
+        previous = None
+        for i in range(n):
+            # warm start: the previous frame's solution extrapolated linearly (constant velocity)
+            start = q if previous is None else np.clip(2.0 * q - previous, lower, upper)
+            fit = fit_frame(kin, measured[i], weights, start, lower, upper)
+            previous, q = q, fit.q
+            q_out[i] = q
+            iterations[i] = fit.iterations
+            error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
+            if progress is not None and (i % 50 == 0 or i == n - 1):
+                progress(i + 1, n)
+    for i in np.flatnonzero((counts < needed).any(axis=1)):
+        for s in np.flatnonzero(counts[i] < needed):
+            segment = SEGMENTS[s]
+            gaps.append(Gap(int(i), float(markers.time[i]), segment, int(counts[i, s]), int(needed[s])))
+            q_out[i, segment_of == segment] = np.nan
+            if segment == "pelvis":
+                q_out[i] = np.nan
     rms = np.sqrt(np.nanmean(error**2, axis=1))
     return InverseKinematicsResult(markers.time.copy(), q_out, marker_map.names, error, rms,
                                    np.nanmax(error, axis=1), iterations, gaps, markers.source)
