@@ -129,7 +129,7 @@ def segment_marker_counts(marker_map: MarkerMap, visible: np.ndarray) -> tuple[n
     return (visible.astype(float) @ onehot).astype(int), needed
 
 
-FRAMES_PER_LANE = 50  # a lane's first frame starts cold: keep lanes long enough to amortise it
+FRAMES_PER_LANE = 6  # a lane's first frame starts cold (pelvis on its markers, joints at 0): 6 frames amortise it
 MAX_LANES = 256
 
 
@@ -144,7 +144,7 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
 
     ``lanes``: 1 solves the frames one after the other through Pinocchio (:mod:`.solver`); more cut
     the trial into that many pieces solved together (:mod:`.lanes`); default one lane per
-    ``FRAMES_PER_LANE`` frames (so a short trial is sequential). ``q0`` starts the first frame
+    ``FRAMES_PER_LANE`` frames (a trial under 12 frames is sequential). ``q0`` starts the first frame
     (sequential only)."""
     marker_map = marker_map.for_motion()
     kin = kinematics_for_map(model, marker_map)
