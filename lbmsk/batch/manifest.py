@@ -6,7 +6,9 @@ trial, header names case-insensitive, empty cells meaning "not given":
 =======================  ================================================================
 ``trial``                output folder name (default: the motion file's stem): letters,
                          digits, ``.``, ``_``, ``-``
-``motion``               the motion file (required)
+``motion``               the motion file (required): coordinates, or markers (.trc/.c3d) with
+``markers``              the subject marker file (``lbmsk calibrate``): IK runs first;
+                         ``lab_axes`` the marker file's lab frame, as ``--lab-axes``
 ``loads`` or ``grf``     an ExternalLoads XML, or a force file (``grf_map`` as ``--grf-map``)
 ``subject``              a subject TOML file
 ``sex`` ``age``          subject fields (override the file's); also ``dominant``,
@@ -82,6 +84,8 @@ class Trial:
     mtg_params: Path | None = None
     excitation_lowpass: float | None = None
     reserve_weight: float | None = None
+    markers: Path | None = None  # subject marker file: the motion is a marker file, solved by IK first
+    lab_axes: str | None = None
     error: str | None = None
 
 
@@ -149,6 +153,9 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
             del fields["grf_map"]
     if fields.get("source_model") is not None and fields.get("source_hip_offset") is not None:
         errors.append(f"{where}: give source_model or source_hip_offset, not both")
+    marker_error = _marker_motion_error(motion, fields.get("markers"), where)
+    if marker_error:
+        errors.append(marker_error)
     fields["subject_fields"] = tuple(sorted(subject_fields.items()))
     if subject_origins:  # name the row if any field is the row's, else where the defaults came from
         fields["subject_source"] = where if where in subject_origins else subject_origins[0]
@@ -158,6 +165,17 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
     if errors:
         fields["error"] = errors[0]
     return Trial(**fields)
+
+
+def _marker_motion_error(motion: Path, markers: Path | None, where: str) -> str | None:
+    """A marker motion (.trc/.c3d) needs a subject marker file, and only it takes one."""
+    from lbmsk.io.markers import is_marker_file
+
+    if is_marker_file(motion) and markers is None:
+        return f"{where}: {motion.name} is a marker file: give the subject marker file in a 'markers' column"
+    if markers is not None and not is_marker_file(motion):
+        return f"{where}: 'markers' is for a .trc/.c3d motion, not {motion.name}"
+    return None
 
 
 def _defaults(mapping: Mapping[str, Any] | None, base: Path, origin: str) -> dict[str, tuple[Any, Path, str]]:
@@ -361,4 +379,6 @@ def input_files(trial: Trial) -> list[tuple[str, Path]]:
         inputs.append(("loads", trial.loads))
     elif trial.grf is not None:
         inputs.append(("grf", trial.grf))
+    if trial.markers is not None:
+        inputs.append(("subject_markers", trial.markers))
     return inputs

@@ -12,10 +12,10 @@ from typing import Any
 from lbmsk.conventions import SO_SOLVERS
 from lbmsk.errors import ManifestError
 
-PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model", "weights", "mtg_params")
+PATH_KEYS = ("motion", "loads", "grf", "subject", "source_model", "weights", "mtg_params", "markers")
 SUBJECT_KEYS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body")
 OPTION_KEYS = ("grf_map", "lowpass", "t0", "t1", "profile", "units", "missing", "filter_loads", "source_hip_offset",
-                "solver", "cocontraction", "excitation_lowpass", "reserve_weight")
+                "solver", "cocontraction", "excitation_lowpass", "reserve_weight", "lab_axes")
 RENAMED_KEYS = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "rate_limits": "solver"}
 MANIFEST_KEYS = ("trial", *PATH_KEYS, *SUBJECT_KEYS, *OPTION_KEYS, *RENAMED_KEYS)
 _NUMBERS = ("lowpass", "t0", "t1", "cocontraction", "excitation_lowpass", "reserve_weight")
@@ -58,7 +58,7 @@ def convert(key: str, value: Any, base: Path, where: str) -> Any:
         if word not in _CHOICES[key]:
             raise ManifestError(f"{where}: expected {' or '.join(_CHOICES[key])}, got {value!r}")
         return word
-    if key == "grf_map":
+    if key in ("grf_map", "lab_axes"):
         return str(value).strip()
     if key == "source_hip_offset":
         parts = value.replace(",", " ").split() if isinstance(value, str) else value

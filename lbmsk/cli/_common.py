@@ -157,8 +157,12 @@ def mtg_parameters_from_args(args: argparse.Namespace, subject):
 
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("motion", type=Path, metavar="MOTION", help="coordinates: OpenSim .mot/.sto or .csv")
-    add_loads_arguments(parser)
+    parser.add_argument("motion", type=Path, metavar="MOTION",
+                        help="coordinates: OpenSim .mot/.sto or .csv; or markers (.trc/.c3d) with --markers")
+    parser.add_argument("--markers", type=Path, metavar="SUBJECT_MARKERS.toml",
+                        help="subject marker file from 'lbmsk calibrate': MOTION is a .trc/.c3d marker file, "
+                        "solved by inverse kinematics first")
+    add_loads_arguments(parser)  # with --lab-axes, the lab frame of a marker MOTION and of .c3d force plates
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
@@ -181,19 +185,23 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
     parser.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes, ';'-separated "
                         "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns); "
                         "for a .c3d: plate numbers, foot_r=1;foot_l=2, or 'auto' (default: by foot markers)")
-    parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .c3d file: which lab axis each of ground X, "
-                        "Y (up), Z is, e.g. 'y,z,x' (default: the file's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
+    parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .trc/.c3d marker MOTION and of .c3d force "
+                        "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x' (default: x,y,z for a .trc, "
+                        "OpenSim's Y-up convention; a .c3d's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
 
 
 def motion_inputs(args: argparse.Namespace) -> Inputs:
     """Every file the motion arguments name (the loads XML with its data file)."""
     from lbmsk.io.output_paths import loads_inputs
 
-    return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model)]
+    return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model),
+            ("subject markers", getattr(args, "markers", None))]
 
 
 def read_motion_from_args(args: argparse.Namespace, model):
     """The motion named on the command line, mapped onto the model's coordinates."""
+    if is_marker_motion(args):
+        return read_marker_motion_from_args(args, model)
     from lbmsk.io.motion import motion_from_storage
     from lbmsk.io.storage import read_storage
 
@@ -201,6 +209,29 @@ def read_motion_from_args(args: argparse.Namespace, model):
     return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
                                in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
                                source_model=args.source_model)
+
+
+def is_marker_motion(args: argparse.Namespace) -> bool:
+    """True when MOTION is a marker file (then --markers is required); False for coordinate files."""
+    from lbmsk.io.markers import is_marker_file
+
+    markers = getattr(args, "markers", None)
+    if not is_marker_file(args.motion):
+        if markers is not None:
+            raise ArgumentError("--markers", f"is for a .trc/.c3d MOTION, not {args.motion.suffix or 'a file without suffix'}")
+        return False
+    if markers is None:
+        raise ArgumentError("--markers", f"{args.motion} is a marker file: give the subject marker file "
+                            "(lbmsk calibrate STATIC ... -o subject_markers.toml)")
+    return True
+
+
+def read_marker_motion_from_args(args: argparse.Namespace, model):
+    """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its ends)."""
+    from lbmsk.kinematics.ik import motion_from_marker_file
+
+    return motion_from_marker_file(model, args.motion, args.markers, lab_axes=args.lab_axes,
+                                   progress=progress_printer("inverse kinematics"))
 
 
 def external_loads_from_args(args: argparse.Namespace):
