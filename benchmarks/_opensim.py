@@ -5,24 +5,25 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
-DEFAULT_OPENSIM_PYTHON = Path("/tmp/opensim-venv/bin/python")  # see benchmarks/README.md
+OPENSIM_PYTHON_ENV = "LBMSK_OPENSIM_PYTHON"  # an interpreter that can import opensim (benchmarks/README.md)
 
 
 def opensim_interpreter(requested: str | None) -> tuple[str | None, str]:
-    """(interpreter path or None, why): the requested one, else this one if it can import opensim,
-    else /tmp/opensim-venv/bin/python if present."""
+    """(interpreter path or None, why): the requested one, else $LBMSK_OPENSIM_PYTHON, else this
+    one if it can import opensim."""
     if requested:
         return requested, "--opensim-python"
+    if os.environ.get(OPENSIM_PYTHON_ENV):
+        return os.environ[OPENSIM_PYTHON_ENV], f"${OPENSIM_PYTHON_ENV}"
     if importlib.util.find_spec("opensim") is not None:
         return sys.executable, "this interpreter"
-    if DEFAULT_OPENSIM_PYTHON.exists():
-        return str(DEFAULT_OPENSIM_PYTHON), "/tmp/opensim-venv (default)"
-    return None, ("opensim is not importable here; pass --opensim-python PATH "
-                  "(e.g. /tmp/opensim-venv/bin/python, see benchmarks/README.md)")
+    return None, (f"opensim is not importable here; pass --opensim-python PATH or set ${OPENSIM_PYTHON_ENV} "
+                  "(an interpreter of a venv with PyPI opensim 4.6, see benchmarks/README.md)")
 
 
 def run_opensim_worker(python: str, worker: str, spec: dict, folder: Path) -> dict:

@@ -472,7 +472,7 @@ def main(argv: list[str] | None = None) -> dict:
                         help="frames of the real trial for the rate-limited qp-batched (0: skip), default 500")
     parser.add_argument("--opensim", action="store_true", help="also time OpenSim's Static Optimization")
     parser.add_argument("--opensim-python", metavar="PATH",
-                        help="interpreter that can import opensim (default: this one, if it can, else /tmp/opensim-venv)")
+                        help="interpreter that can import opensim (default: $LBMSK_OPENSIM_PYTHON, else this one if it can)")
     parser.add_argument("--opensim-repeats", type=int, default=1, help="repeats for OpenSim (about 14 s each), default 1")
     parser.add_argument("--json", metavar="OUT", type=Path, help="also write the numbers as JSON")
     args = parser.parse_args(argv)

@@ -15,10 +15,33 @@ optimisation), :mod:`lbmsk.batch` and :mod:`lbmsk.cli`.
 
 from lbmsk._version import __version__
 from lbmsk.errors import LbmskError, SubjectError, SubjectRangeWarning
-from lbmsk.model.multibody import Model, build_model
-from lbmsk.model.subject import Subject
-from lbmsk.dynamics.inverse import InverseDynamicsResult, inverse_dynamics  # noqa: E402  (rebinds the name to the function)
-from lbmsk.optimisation.static import StaticOptimizationResult, static_optimization  # noqa: E402
+
+# The rest of the API loads on first use (PEP 562): `python -m lbmsk --help` and the light
+# commands then do not pay for Pinocchio, the optimisers and their scipy imports.
+_LAZY = {
+    "Model": "lbmsk.model.multibody",
+    "build_model": "lbmsk.model.multibody",
+    "Subject": "lbmsk.model.subject",
+    "InverseDynamicsResult": "lbmsk.dynamics.inverse",
+    "inverse_dynamics": "lbmsk.dynamics.inverse",
+    "StaticOptimizationResult": "lbmsk.optimisation.static",
+    "static_optimization": "lbmsk.optimisation.static",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'lbmsk' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "__version__",

@@ -56,9 +56,13 @@ def _error(message: str, code: int) -> int:
     return code
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from lbmsk.batch.trial import error_message
+def error_message(exc: BaseException) -> str:
+    from lbmsk.batch.trial import error_message as message  # here: lbmsk.batch only when something failed
 
+    return message(exc)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     warnings.showwarning = _print_warning

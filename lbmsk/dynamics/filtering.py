@@ -4,14 +4,17 @@ velocities and accelerations from quintic splines.
 Conventions: time in s along axis 0, any number of channels along axis 1.
 
 - ``lowpass`` designs a Butterworth filter of the given order (default 4) at the cutoff and runs it
-  forward and backward (scipy ``sosfiltfilt``): zero phase lag, magnitude squared, so the response
+  forward and backward (scipy's ``butter`` and ``sosfiltfilt``, or for short records the same
+  arithmetic in :mod:`lbmsk.dynamics.butterworth`, which gives the same numbers without scipy's
+  1 s import): zero phase lag, magnitude squared, so the response
   at the cutoff is -6 dB. So that the first and last frames are usable, each end is padded over
   six periods of the cutoff with a quadratic fitted to the end samples (a quarter period, at least
   5) plus the odd reflection of what the quadratic leaves. Plain odd reflection (MATLAB's filtfilt) keeps value and slope but
   flips the curvature, which corrupts accelerations near the ends (measured on the bundled squat:
   acceleration errors at the ends 100 % with odd reflection, 0.3 % with this padding).
 - ``spline_derivatives`` interpolates each channel with a quintic (degree-5) B-spline through every
-  sample (scipy ``make_interp_spline``) and differentiates it analytically; for smooth data its
+  sample (scipy ``make_interp_spline``'s arithmetic, in :mod:`lbmsk.dynamics.bspline`) and
+  differentiates it analytically; for smooth data its
   errors fall as dt^4 for velocities and dt^3 for accelerations (first and last few samples less
   accurate: that is the price of no extrapolation).
 """
@@ -19,9 +22,13 @@ Conventions: time in s along axis 0, any number of channels along axis 1.
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import numpy as np
 
+from lbmsk.dynamics.bspline import derivative_at, interpolating_coefficients
+from lbmsk.dynamics.butterworth import butter_lowpass_sos, sosfiltfilt_nopad
+from lbmsk.dynamics.cubic_spline import cubic_spline_values
 from lbmsk.errors import FilterError
 
 # A time base counts as uniform when no step deviates from the mean by more than this fraction;
@@ -107,19 +114,22 @@ def uniform_time_base(time: np.ndarray) -> TimeBase:
 
 def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.ndarray:
     """Values at ``new_time`` by cubic interpolation (linear when there are fewer than 4 samples)."""
-    from scipy import interpolate  # here, not at module level: `import lbmsk` stays light
-
     values = np.asarray(values, dtype=float)
     if time.size < 4:
         return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
             (new_time.size,) + values.shape[1:])
-    return interpolate.CubicSpline(time, values, axis=0)(new_time)
+    new_time = np.asarray(new_time, dtype=float)
+    if np.isnan(new_time).any() or np.isnan(time).any() or np.any(np.diff(time) <= 0):
+        from scipy import interpolate  # scipy's own checks and messages for input it would refuse
+
+        return interpolate.CubicSpline(time, values, axis=0)(new_time)
+    # scipy's CubicSpline(time, values, axis=0)(new_time), the same numbers without its import
+    flat = cubic_spline_values(time, values.reshape(time.size, -1), new_time.ravel())
+    return flat.reshape(new_time.shape + values.shape[1:])
 
 
 def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: int = 4) -> np.ndarray:
     """Zero-lag Butterworth low-pass along axis 0; ``cutoff_hz`` None or 0 returns a copy."""
-    from scipy import signal  # here, not at module level: `import lbmsk` stays light
-
     values = np.asarray(values, dtype=float)
     if not cutoff_hz:
         return values.copy()
@@ -130,7 +140,7 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     if values.shape[0] < MIN_FILTER_SAMPLES:
         raise FilterError(f"{values.shape[0]} samples are too few to low-pass filter (at least {MIN_FILTER_SAMPLES}; "
                           "or turn the filter off with 0)")
-    sos = signal.butter(order, cutoff_hz / nyquist, btype="low", output="sos")
+    sos = butter_lowpass_sos(order, cutoff_hz / nyquist)
     n = values.shape[0]
     # Six cutoff periods of padding let the filter's transient die out before the record starts;
     # the end curvature comes from a quadratic over a quarter period (at least 5 samples).
@@ -139,7 +149,20 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     head = _curvature_preserving_pad(values[: pad + 1][::-1], pad, window)[::-1]
     tail = _curvature_preserving_pad(values[-(pad + 1):], pad, window)
     padded = np.concatenate([head, values, tail], axis=0)
-    return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)[pad: pad + n]
+    return _sosfiltfilt(sos, padded)[pad: pad + n]
+
+
+# Above this many samples the per-sample Python loop of lbmsk.dynamics.butterworth (~25 us a
+# sample for 20 channels) costs more than importing scipy.signal (~1 s); both give the same bits.
+OWN_FILTER_MAX_SAMPLES = 4000
+
+
+def _sosfiltfilt(sos: np.ndarray, padded: np.ndarray) -> np.ndarray:
+    if padded.shape[0] > OWN_FILTER_MAX_SAMPLES or "scipy.signal" in sys.modules:
+        from scipy import signal  # here, not at module level: `import lbmsk` stays light
+
+        return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)
+    return sosfiltfilt_nopad(sos, padded)
 
 
 def _curvature_preserving_pad(end: np.ndarray, pad: int, window: int) -> np.ndarray:
@@ -161,12 +184,14 @@ def _curvature_preserving_pad(end: np.ndarray, pad: int, window: int) -> np.ndar
 
 def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(values, first derivative, second derivative) at the samples, from an interpolating spline."""
-    from scipy import interpolate
-
     time = np.asarray(time, dtype=float)
     values = np.asarray(values, dtype=float)
     degree = min(degree, time.size - 1)
     if degree < 2:
         raise FilterError("at least three frames are needed for accelerations")
-    spline = interpolate.make_interp_spline(time, values, k=degree, axis=0)
-    return values.copy(), spline.derivative(1)(time), spline.derivative(2)(time)
+    if time.ndim != 1 or time.size != values.shape[0] or np.any(np.diff(time) <= 0):
+        raise FilterError("spline_derivatives needs a strictly increasing time vector with one time per row of values")
+    knots, coefficients = interpolating_coefficients(time, values.reshape(time.size, -1), degree)
+    first = derivative_at(knots, coefficients, degree, 1, time).reshape(values.shape)
+    second = derivative_at(knots, coefficients, degree, 2, time).reshape(values.shape)
+    return values.copy(), first, second
