@@ -12,7 +12,8 @@ after (other jobs on the machine slow both sides, not necessarily alike).
 
 - lbmsk: ``<this interpreter> -m lbmsk id walk_ik.mot --loads walk_grf.xml --profile opensim
   --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 -o OUT``
-  with this repository first on PYTHONPATH (``--lbmsk CMD`` to time an installed executable).
+  with this repository first on PYTHONPATH, byte-compiled first (``compileall``, as an installed
+  package is), or ``--lbmsk CMD`` to time an installed executable.
 - OpenSim: ``<opensim python> -c "import opensim; opensim.InverseDynamicsTool(SETUP).run()"`` on
   a copy of ``subject01_Setup_InverseDynamics.xml`` (and of its ExternalLoads XML) whose file
   names are made absolute and whose results go to a temporary folder (the shared data folder is
@@ -90,6 +91,9 @@ def main() -> int:
     env = {**os.environ}
     if not args.lbmsk:
         env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
+        # byte-compile once, as an installed package is: otherwise (PYTHONDONTWRITEBYTECODE, a
+        # fresh checkout) every run recompiles lbmsk's sources, ~0.2 s
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(REPO / "lbmsk")], check=True)
     subject = ["--sex", SUBJECT["sex"], "--age", f"{SUBJECT['age']:g}", "--height", f"{SUBJECT['height']:g}",
                "--mass", f"{SUBJECT['mass']:g}"]
     times: dict[str, list[float]] = {"lbmsk id": [], "opensim InverseDynamicsTool": [], "lbmsk --help": [], "lbmsk info": []}

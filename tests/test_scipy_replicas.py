@@ -39,8 +39,9 @@ def test_sosfiltfilt_is_scipys():
         shape = (n,) if trial % 3 == 0 else (n, int(RNG.integers(1, 7))) if trial % 3 == 1 else (n, 2, 3)
         x = RNG.normal(size=shape) * 10.0 ** RNG.uniform(-3, 3)
         sos = signal.butter(order, wn, output="sos")
-        np.testing.assert_array_equal(butterworth.sosfiltfilt_nopad(sos, x),
-                                      signal.sosfiltfilt(sos, x, axis=0, padtype=None))
+        reference = signal.sosfiltfilt(sos, x, axis=0, padtype=None)
+        np.testing.assert_array_equal(butterworth.sosfiltfilt_nopad(sos, x), reference)
+        np.testing.assert_array_equal(butterworth.sosfiltfilt_nopad(sos, x, use_kernel=False), reference)
 
 
 def test_sosfiltfilt_filters():
@@ -99,10 +100,13 @@ def test_filtering_resample_is_scipys_and_exact_on_a_cubic():
 
 
 def test_lowpass_same_numbers_on_both_paths(monkeypatch):
-    """filtering.lowpass uses the replica for short records and scipy for long ones: same bits."""
+    """filtering.lowpass: the replica, the numpy loop and scipy.signal give the same bits."""
     values = np.cumsum(RNG.normal(size=(900, 4)), axis=0)
     own = filtering.lowpass(values, 1000.0, 6.0)
+    monkeypatch.setattr(butterworth, "scipy_sosfilt_kernel", lambda: None)
+    np.testing.assert_array_equal(filtering.lowpass(values, 1000.0, 6.0), own)
     monkeypatch.setattr(filtering, "OWN_FILTER_MAX_SAMPLES", 0)
+    monkeypatch.setattr(filtering, "scipy_sosfilt_kernel", lambda: None)
     np.testing.assert_array_equal(filtering.lowpass(values, 1000.0, 6.0), own)
 
 
@@ -113,6 +117,9 @@ def test_replicas_do_not_import_scipy():
 
     code = ("import sys, numpy as np; from lbmsk.dynamics import filtering as f; t = np.arange(300) / 100.0; "
             "v = np.sin(np.stack([t, 2 * t], 1)); f.spline_derivatives(t, f.lowpass(v, 100.0, 6.0)); "
-            "f.resample(t, v, t[:50] + 0.003); print(any(m.split('.')[0] == 'scipy' for m in sys.modules))")
+            "f.resample(t, v, t[:50] + 0.003); "
+            "print(sorted({'scipy.signal', 'scipy.interpolate', 'scipy.linalg', 'scipy.sparse', 'scipy.special', "
+            "'scipy._lib._array_api'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    # at most scipy's package root and the one compiled filter loop, loaded from its file
+    assert out.stdout.strip() == "[]", out.stdout

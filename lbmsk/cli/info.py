@@ -14,8 +14,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.model.info import model_info_text
-    from lbmsk.model.multibody import build_model
+    from lbmsk.model.info import model_info_text, model_summary
 
-    print(model_info_text(build_model(subject_from_args(args))), end="")
+    print(model_info_text(model_summary(subject_from_args(args))), end="")
     return EXIT_OK

@@ -12,6 +12,12 @@ cutoffs). Derived from SciPy (BSD 3-clause licence, Copyright (c) 2001-2002 Enth
 
 from __future__ import annotations
 
+import functools
+import glob
+import importlib.util
+import os
+import sys
+
 import numpy as np
 
 
@@ -212,13 +218,54 @@ def _sosfilt_columns(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarr
     return out
 
 
-def sosfiltfilt_nopad(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
+@functools.lru_cache(maxsize=1)
+def scipy_sosfilt_kernel():
+    """scipy's compiled section loop ``scipy.signal._sosfilt._sosfilt(sos, x, zi)`` (in place on
+    x (signals, samples) and zi (signals, sections, 2)), loaded from its file without running
+    ``scipy/signal/__init__`` (0.07 s instead of 1 s), or None. It registers itself as
+    ``scipy.signal._sosfilt``, the module a later ``import scipy.signal`` then reuses."""
+    loaded = sys.modules.get("scipy.signal._sosfilt")
+    if loaded is not None:
+        return getattr(loaded, "_sosfilt", None)
+    spec = importlib.util.find_spec("scipy")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    found = glob.glob(os.path.join(list(spec.submodule_search_locations)[0], "signal", "_sosfilt.*"))
+    found = [f for f in found if f.endswith((".so", ".pyd"))]
+    if len(found) != 1:
+        return None
+    try:
+        module_spec = importlib.util.spec_from_file_location("scipy.signal._sosfilt", found[0])
+        module = importlib.util.module_from_spec(module_spec)
+        module_spec.loader.exec_module(module)
+        sys.modules.setdefault("scipy.signal._sosfilt", module)
+        return module._sosfilt
+    except Exception:  # noqa: BLE001 - any failure: the numpy loop gives the same numbers
+        return None
+
+
+def _sosfilt_kernel(kernel, sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """scipy's kernel on x (samples, signals) with zi (n_sections, 2, signals), as sosfilt calls it."""
+    signals = np.array(x.T, dtype=np.float64, order="C")
+    state = np.ascontiguousarray(np.moveaxis(zi, (0, 1), (1, 2)))  # (signals, sections, 2)
+    kernel(np.ascontiguousarray(sos, dtype=np.float64), signals, state)
+    return signals.T
+
+
+def sosfiltfilt_nopad(sos: np.ndarray, x: np.ndarray, use_kernel: bool = True) -> np.ndarray:
     """Forward-backward filtering along axis 0 with scipy's initial conditions and no padding
-    (scipy's ``sosfiltfilt(sos, x, axis=0, padtype=None)``); ``x`` (samples, ...) float."""
+    (scipy's ``sosfiltfilt(sos, x, axis=0, padtype=None)``); ``x`` (samples, ...) float. Runs
+    scipy's compiled section loop when it can be loaded alone, else the same loop in numpy
+    (``use_kernel=False`` forces that; ~25 us a sample)."""
     x = np.asarray(x, dtype=np.float64)
     shape = x.shape
     flat = x.reshape(shape[0], -1)
+    kernel = scipy_sosfilt_kernel() if use_kernel else None
     zi = sosfilt_zi(sos)[:, :, None]  # (n_sections, 2, 1): broadcast over signals
-    y = _sosfilt_columns(sos, flat, zi * flat[:1][None])
-    y = _sosfilt_columns(sos, y[::-1], zi * y[-1:][None])
+    if kernel is not None:
+        y = _sosfilt_kernel(kernel, sos, flat, zi * flat[:1][None])
+        y = _sosfilt_kernel(kernel, sos, y[::-1], zi * y[-1:][None])
+    else:
+        y = _sosfilt_columns(sos, flat, zi * flat[:1][None])
+        y = _sosfilt_columns(sos, y[::-1], zi * y[-1:][None])
     return y[::-1].reshape(shape)

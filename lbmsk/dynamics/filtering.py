@@ -27,7 +27,7 @@ import sys
 import numpy as np
 
 from lbmsk.dynamics.bspline import derivative_at, interpolating_coefficients
-from lbmsk.dynamics.butterworth import butter_lowpass_sos, sosfiltfilt_nopad
+from lbmsk.dynamics.butterworth import butter_lowpass_sos, scipy_sosfilt_kernel, sosfiltfilt_nopad
 from lbmsk.dynamics.cubic_spline import cubic_spline_values
 from lbmsk.errors import FilterError
 
@@ -152,13 +152,14 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     return _sosfiltfilt(sos, padded)[pad: pad + n]
 
 
-# Above this many samples the per-sample Python loop of lbmsk.dynamics.butterworth (~25 us a
-# sample for 20 channels) costs more than importing scipy.signal (~1 s); both give the same bits.
+# Without scipy's compiled section loop (lbmsk.dynamics.butterworth.scipy_sosfilt_kernel), above
+# this many samples the numpy loop (~25 us a sample) costs more than importing scipy.signal (~1 s).
 OWN_FILTER_MAX_SAMPLES = 4000
 
 
 def _sosfiltfilt(sos: np.ndarray, padded: np.ndarray) -> np.ndarray:
-    if padded.shape[0] > OWN_FILTER_MAX_SAMPLES or "scipy.signal" in sys.modules:
+    """scipy's ``sosfiltfilt(sos, padded, axis=0, padtype=None)``: the same numbers on every path."""
+    if "scipy.signal" in sys.modules or (padded.shape[0] > OWN_FILTER_MAX_SAMPLES and scipy_sosfilt_kernel() is None):
         from scipy import signal  # here, not at module level: `import lbmsk` stays light
 
         return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)

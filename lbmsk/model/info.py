@@ -2,12 +2,41 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import TYPE_CHECKING
 
-from lbmsk.model.multibody import Model
+from lbmsk.model.anthropometry import Anthropometry, anthropometry
+from lbmsk.model.skeleton import Skeleton, build_skeleton
+from lbmsk.model.subject import Subject
+
+if TYPE_CHECKING:
+    from lbmsk.model.multibody import Model
 
 
-def model_info_text(model: Model) -> str:
+@dataclasses.dataclass(frozen=True)
+class ModelSummary:
+    """What :func:`model_info_text` reads of a model, built without Pinocchio (``lbmsk info``
+    then starts in a fraction of the time)."""
+
+    subject: Subject
+    anthropometry: Anthropometry
+    skeleton: Skeleton
+
+    @property
+    def total_mass(self) -> float:
+        """kg: the masses of the links in joint order, summed as Model.total_mass sums Pinocchio's
+        inertias (the same number)."""
+        links = {link.name: link for link in self.skeleton.links}
+        return float(sum([0.0] + [links[joint.child].mass for joint in self.skeleton.joints]))
+
+
+def model_summary(subject: Subject) -> ModelSummary:
+    anthro = anthropometry(subject)
+    return ModelSummary(subject, anthro, build_skeleton(anthro))
+
+
+def model_info_text(model: Model | ModelSummary) -> str:
     hat = model.anthropometry.upper_body
     content = "no trunk, arms or head" if hat is None else "with the upper body fixed to the pelvis"
     lines = [f"lbmsk model: {model.subject.describe()}",
