@@ -36,6 +36,12 @@ from lbmsk.optimisation.osqp_frames import (CAPACITY_FLOOR, SOLVED, fixed_and_fr
 from lbmsk.optimisation.problem import Problem, RateLimits, Solution, SolverError, quiet_stdout
 
 DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 50000, "verbose": False}
+# When the problem is separable the warm start is its optimum: OSQP's default of checking for
+# termination every 25 iterations would run 25 ADMM iterations (half the solve) where one
+# suffices; checking every iteration stops after the first with the same polished solution, bit
+# for bit (tests/test_qp_batched_speed.py). A speed setting with no effect on the result, so it is
+# not recorded in the solution's settings (an explicit check_termination is).
+SEPARABLE_CHECK_TERMINATION = 1
 RATE_LIMITED_SETTINGS = {"verbose": False}  # Clarabel's defaults (gap and feasibility tolerances 1e-8)
 
 
@@ -66,7 +72,8 @@ def solve_qp_batched(problem: Problem, **settings) -> Solution:
     duals = separable_duals(problem, guess, p_pp, p_nn)
     solver = osqp.OSQP()
     with quiet_stdout():
-        solver.setup(P, np.zeros(2 * m * n), A, lower, upper, **options)
+        speed = {"check_termination": SEPARABLE_CHECK_TERMINATION} if problem.separable else {}
+        solver.setup(P, np.zeros(2 * m * n), A, lower, upper, **{**speed, **options})
         solver.warm_start(x=np.concatenate([guess[0], guess[1]], axis=1).ravel(),
                           y=np.concatenate([duals[:, :m].ravel(), duals[:, m:].ravel()]))
         result = solver.solve(raise_error=False)
