@@ -207,17 +207,31 @@ def external_generalized_forces(model: Model, q: np.ndarray, wrenches: Sequence[
     about the ground origin) on the bodies beyond joint i."""
     _check_bodies(model, wrenches)
     n = q.shape[0]
+    q_ext = np.zeros((n, model.nq))
+    # In blocks of frames: every operation is per frame, so the numbers are those of one block,
+    # and the temporaries (rotation columns and origins of every link, ~2 kB a frame) stay bounded.
+    for start in range(0, n, EXTERNAL_CHUNK_FRAMES):
+        stop = min(n, start + EXTERNAL_CHUNK_FRAMES)
+        _external_block(model, q[start:stop], [(w.body, w.force[start:stop], w.moment[start:stop]) for w in wrenches],
+                        q_ext[start:stop])
+    return q_ext
+
+
+EXTERNAL_CHUNK_FRAMES = 20_000
+
+
+def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.ndarray, np.ndarray]],
+                    q_ext: np.ndarray) -> None:
     parent = {joint.child: joint.parent for joint in model.skeleton.joints}
     # The wrench beyond each link: the loads on it and on every link below it, summed once.
     force: dict[str, np.ndarray] = {}
     moment: dict[str, np.ndarray] = {}
-    for w in wrenches:
-        link = w.body
+    for body, load_force, load_moment in loads:
+        link = body
         while link in parent:
-            force[link] = force.get(link, 0.0) + w.force.T
-            moment[link] = moment.get(link, 0.0) + w.moment.T
+            force[link] = force.get(link, 0.0) + load_force.T
+            moment[link] = moment.get(link, 0.0) + load_moment.T
             link = parent[link]
-    q_ext = np.zeros((n, model.nq))
     for joint, columns, position in _walk(model, q, set(force)):
         axis = np.asarray(joint.coordinate.axis, dtype=float)
         a = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # world axis (3, n)
@@ -229,7 +243,6 @@ def external_generalized_forces(model: Model, q: np.ndarray, wrenches: Sequence[
             a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
             q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
                                                 - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
-    return q_ext
 
 
 def _check_bodies(model: Model, wrenches: Sequence[ExternalWrench]) -> None:

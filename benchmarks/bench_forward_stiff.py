@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Forward simulation of the excitation-driven model at strong constant activations: fixed-step
+RK4 at 1 kHz (lbmsk's simulate(), Pinocchio ABA + numba kernels) against scipy's implicit Radau
+and BDF with the exact (CasADi AD) Jacobian of the right-hand side
+(lbmsk.dynamics.compiled_forward.StiffExcitationSolver; its one-off build, a few seconds, is
+reported apart), and the same Radau with scipy's
+finite-difference Jacobian (simulate(..., Integrator("Radau"))). Accuracy: max |q - q_ref| over
+the run (q in rad and m), the reference being Radau with the AD Jacobian at rtol = atol = 1e-10
+(checked against LSODA at 1e-10). Scenario as bench_simulation.py's stability check: male 25 y,
+1.80 m, 80 kg, from the neutral posture at rest with a(0) = u, constant u on all 28 MTGs, free
+flight, 0.3 s.
+
+    python benchmarks/bench_forward_stiff.py [--levels 0.2 0.5 1.0] [--seconds 0.3] [--json OUT.json]
+
+Needs casadi. Asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from lbmsk.dynamics.compiled_forward import StiffExcitationSolver
+from lbmsk.dynamics.forward import simulate
+from lbmsk.dynamics.integrators import Integrator
+from lbmsk.dynamics.mtg_kernels import numba_available
+from lbmsk.errors import SimulationError
+from lbmsk.model.multibody import build_model
+from lbmsk.model.subject import Subject
+from lbmsk.muscle.parameters import mtg_parameters
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--levels", type=float, nargs="+", default=[0.2, 0.5, 1.0])
+    parser.add_argument("--seconds", type=float, default=0.3)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    subject = Subject("male", 25, 1.80, 80.0, dominant="right")
+    model, params = build_model(subject), mtg_parameters(subject)
+    T, dt = args.seconds, 1e-3
+    x_rest = np.zeros(68)
+    simulate(model, "excitation", lambda t: np.full((2, 14), 0.1), 0.01, params=params)  # numba warm-up
+    rows = []
+    start = time.perf_counter()
+    stiff = StiffExcitationSolver(model.skeleton, params)
+    build_s = time.perf_counter() - start
+    print(f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs); numba {'yes' if numba_available() else 'no'}; "
+          f"{T:g} s simulated; AD right-hand side and Jacobian built in {build_s:.1f} s (once per subject)")
+    for level in args.levels:
+        u = np.full((2, 14), level)
+        x0 = x_rest.copy()
+        x0[40:] = level
+        ref = stiff.run(u, T, x0, rtol=1e-10, atol=1e-10)
+        check = simulate(model, "excitation", lambda t, u=u: u, T, params=params, a0=u,
+                         integrator=Integrator(method="LSODA", rtol=1e-10, atol=1e-10, output_dt=dt))
+        cases = []
+        start = time.perf_counter()
+        try:
+            r = simulate(model, "excitation", lambda t, u=u: u, T, params=params, a0=u, integrator=Integrator(method="rk4", dt=dt))
+            cases.append(("rk4 1 kHz (simulate)", time.perf_counter() - start, r.q, r.nfev))
+        except SimulationError as exc:
+            cases.append(("rk4 1 kHz (simulate)", time.perf_counter() - start, None, str(exc)[:50]))
+        for method in ("Radau", "BDF"):
+            start = time.perf_counter()
+            s = stiff.run(u, T, x0, method=method, rtol=1e-6, atol=1e-8)
+            cases.append((f"{method} rtol 1e-6 atol 1e-8, AD Jacobian", time.perf_counter() - start, s.x[:, :20],
+                          f"{s.nfev} f, {s.njev} J, {s.nlu} LU"))
+        start = time.perf_counter()
+        try:
+            r = simulate(model, "excitation", lambda t, u=u: u, T, params=params, a0=u,
+                         integrator=Integrator(method="Radau", rtol=1e-6, atol=1e-8, output_dt=dt))
+            cases.append(("Radau rtol 1e-6 atol 1e-8, finite-difference Jacobian (simulate)", time.perf_counter() - start,
+                          r.q, r.nfev))
+        except SimulationError as exc:
+            cases.append(("Radau, finite-difference Jacobian (simulate)", time.perf_counter() - start, None, str(exc)[:50]))
+        ref_q = ref.x[:, :20]
+        print(f"\nu = a(0) = {level:g}: reference Radau 1e-10 vs LSODA 1e-10 max |dq| = {np.abs(ref_q - check.q).max():.1e}")
+        for label, wall, q, info in cases:
+            err = None if q is None else float(np.abs(q - ref_q).max())
+            rows.append({"level": level, "case": label, "wall_s": wall, "real_time_x": T / wall, "max_abs_q_error": err,
+                         "info": info})
+            print(f"  {label:66s} {1e3 * wall:9.1f} ms {T / wall:8.2f}x real time  max|q - ref| "
+                  f"{'diverged' if err is None else f'{err:.2e}'}  ({info})")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""The excitation-driven model (Eqs. 9, 10, 12-14) integrated by RK4 in generated C: the whole
+fixed-step run is one call, with no Python between steps.
+
+Pinocchio's ABA through its Python binding costs about 7 us a call, so any integrator that calls
+it from Python four times a step stays below about 40x real time at 1 kHz
+(benchmarks/bench_forward_compiled.py). Here the right-hand side is built once as CasADi
+expressions from the one definition of each equation -- the mass matrix and bias force of
+:mod:`lbmsk.dynamics.symbolic` (CRBA, RNEA over the same skeleton as the Pinocchio model), the MTG
+torques of :func:`lbmsk.dynamics.symbolic.mtg_torque_expr` and Eq. 9 from
+:mod:`lbmsk.muscle.equations` bound to CasADi -- with M q'' = F + Q solved by a sparse symbolic
+factorisation of M (the two legs are decoupled). One RK4 step is a CasADi function; ``mapaccum``
+chains ``n_steps`` of them; CasADi writes C for it, the system compiler builds a shared library
+(:func:`lbmsk.dynamics.export.compile_shared_library`), cached per subject, step and length.
+
+State x = [q (20), qd (20), a (28)] as in :mod:`lbmsk.dynamics.forward` ("excitation" level,
+nothing locked, no loads, passive torques on); the excitations are linearly interpolated between
+their samples at each RK4 stage time (t, t + dt/2, t + dt), as :class:`~lbmsk.dynamics.signals.Signal`
+does. Needs casadi (``lbmsk[symbolic]``) and a C compiler.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
+
+N_MTG = 28
+
+
+def excitation_rhs(skeleton: Any, params: Any):
+    """CasADi Function ``xdot = f(x (68), u (28))`` of the excitation-driven model."""
+    from lbmsk.dynamics.symbolic import mtg_torque_expr, require_casadi
+    from lbmsk.dynamics.symbolic_aba import aba_expr
+    from lbmsk.muscle.equations import bind, casadi_primitives
+
+    cs = require_casadi()
+    eq = bind(casadi_primitives())
+    n = N_COORDINATES
+    x = cs.SX.sym("x", 2 * n + N_MTG)
+    u = cs.SX.sym("u", N_MTG)
+    q, qd, a = x[:n], x[n:2 * n], x[2 * n:]
+    theta, omega = q[JOINT_SLICE.start:JOINT_SLICE.stop], qd[JOINT_SLICE.start:JOINT_SLICE.stop]
+    m = n - JOINT_SLICE.start
+    tau_joints = mtg_torque_expr(params, theta, omega, a[:m], a[m:])
+    tau = cs.vertcat(cs.SX.zeros(JOINT_SLICE.start), tau_joints)
+    qdd = aba_expr(skeleton, q, qd, tau)
+    adot = cs.vertcat(*[eq.activation_rate(u[i], a[i], float(params.t_act), float(params.t_deact)) for i in range(N_MTG)])
+    return cs.Function("lbmsk_excitation_rhs", [x, u], [cs.vertcat(qd, qdd, adot)], ["x", "u"], ["xdot"])
+
+
+def rk4_step(rhs, dt: float):
+    """CasADi Function ``x_next = step(x, u3)``, u3 = [u(t), u(t + dt/2), u(t + dt)] (84)."""
+    from lbmsk.dynamics.symbolic import require_casadi
+
+    cs = require_casadi()
+    x = cs.SX.sym("x", rhs.size1_in(0))
+    u3 = cs.SX.sym("u3", 3 * N_MTG)
+    u0, uh, u1 = u3[:N_MTG], u3[N_MTG:2 * N_MTG], u3[2 * N_MTG:]
+    k1 = rhs(x, u0)
+    k2 = rhs(x + 0.5 * dt * k1, uh)
+    k3 = rhs(x + 0.5 * dt * k2, uh)
+    k4 = rhs(x + dt * k3, u1)
+    return cs.Function("lbmsk_rk4_step", [x, u3], [x + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)], ["x", "u3"], ["x_next"])
+
+
+@dataclasses.dataclass
+class CompiledExcitationRK4:
+    """``run(x0, u3)`` -> states after each step (n_steps, 68); ``u3`` (n_steps, 84): the
+    excitations at each step's three stage times. Built by :func:`compiled_excitation_rk4`."""
+
+    dt: float
+    n_steps: int
+    library: Path
+    function: Any
+
+    def run(self, x0: np.ndarray, u3: np.ndarray) -> np.ndarray:
+        out = self.function(np.asarray(x0, dtype=float), np.asarray(u3, dtype=float).T)
+        return np.asarray(out).T
+
+    def simulate(self, time: np.ndarray, u: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(times (n_steps + 1,), states (n_steps + 1, 68)) from t = time[0], with excitations
+        ``u`` (2, len(time), 14) sampled at ``time`` and linearly interpolated (held at the ends)."""
+        t = time[0] + self.dt * np.arange(self.n_steps + 1)
+        flat = np.asarray(u, dtype=float).transpose(1, 0, 2).reshape(len(time), N_MTG)
+        stage = np.stack([t[:-1], t[:-1] + 0.5 * self.dt, t[1:]], axis=1).ravel()
+        values = np.stack([np.interp(stage, time, flat[:, i]) for i in range(N_MTG)], axis=1)
+        u3 = values.reshape(self.n_steps, 3 * N_MTG)
+        states = self.run(x0, u3)
+        return t, np.vstack([np.asarray(x0, dtype=float)[None], states])
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("LBMSK_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                             os.path.join(Path.home(), ".cache"), "lbmsk")
+    return Path(root) / "compiled_forward"
+
+
+def compiled_excitation_rk4(skeleton: Any, params: Any, dt: float, n_steps: int, *,
+                            cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] = ("-O2",)) -> CompiledExcitationRK4:
+    """Generate, compile (or reuse from the cache) and load the RK4 run of ``n_steps`` steps of
+    ``dt`` s for one subject's ``skeleton`` and MTG ``params``."""
+    from lbmsk.dynamics.export import compile_shared_library
+    from lbmsk.dynamics.symbolic import require_casadi
+
+    cs = require_casadi()
+    step = rk4_step(excitation_rhs(skeleton, params), dt)
+    run = step.mapaccum("lbmsk_rk4_run", n_steps)
+    with tempfile.TemporaryDirectory(prefix="lbmsk-rk4-") as tmp:
+        source = Path(tmp) / "lbmsk_rk4_run.c"
+        generator = cs.CodeGenerator(source.name, {"with_header": False})
+        generator.add(run)
+        generator.generate(str(Path(tmp)) + os.sep)
+        code = source.read_bytes()
+        key = hashlib.sha256(code + " ".join(flags).encode()).hexdigest()[:20]
+        folder = Path(cache_dir) if cache_dir is not None else _cache_dir()
+        library = folder / f"lbmsk_rk4_{key}.so"
+        if not library.exists():
+            compile_shared_library([source], library, flags=flags)
+    function = cs.external(run.name(), str(library))
+    return CompiledExcitationRK4(dt, n_steps, library, function)
+
+
+@dataclasses.dataclass
+class StiffRun:
+    """A :func:`simulate_excitation_stiff` result: ``time`` (n,), ``x`` (n, 68), solver counts."""
+
+    time: np.ndarray
+    x: np.ndarray
+    nfev: int
+    njev: int
+    nlu: int
+
+
+class StiffExcitationSolver:
+    """The excitation-driven model by scipy's implicit ``Radau`` (or ``BDF``) with the exact
+    Jacobian of the right-hand side by CasADi's algorithmic differentiation (a finite-difference
+    Jacobian costs 68 evaluations; LSODA spends most of its time on them). For strong activations,
+    where fixed-step RK4 at 1 kHz is inaccurate (benchmarks/bench_forward_stiff.py). Building the
+    functions (once per subject) takes a few seconds; ``run`` then integrates."""
+
+    def __init__(self, skeleton: Any, params: Any):
+        from lbmsk.dynamics.symbolic import require_casadi
+
+        cs = require_casadi()
+        self.rhs = excitation_rhs(skeleton, params)
+        x, u = cs.SX.sym("x", self.rhs.size1_in(0)), cs.SX.sym("u", N_MTG)
+        self.jacobian = cs.Function("lbmsk_excitation_jacobian", [x, u], [cs.densify(cs.jacobian(self.rhs(x, u), x))])
+
+    def run(self, excitation: Any, t_end: float, x0: np.ndarray, *, method: str = "Radau", rtol: float = 1e-6,
+            atol: float = 1e-8, output_dt: float = 1e-3) -> StiffRun:
+        """``excitation``: a callable t -> (2, 14) or a constant (2, 14) array; state as module doc."""
+        from scipy.integrate import solve_ivp
+
+        constant = None if callable(excitation) else np.asarray(excitation, dtype=float).reshape(N_MTG)
+
+        def inputs(t: float) -> np.ndarray:
+            return constant if constant is not None else np.asarray(excitation(t), dtype=float).reshape(N_MTG)
+
+        rhs, jac = self.rhs, self.jacobian
+        solution = solve_ivp(lambda t, s: np.asarray(rhs(s, inputs(t))).ravel(), (0.0, t_end),
+                             np.asarray(x0, dtype=float), method=method, rtol=rtol, atol=atol,
+                             jac=lambda t, s: np.asarray(jac(s, inputs(t))),
+                             t_eval=np.linspace(0.0, t_end, int(round(t_end / output_dt)) + 1))
+        if not solution.success:
+            from lbmsk.errors import SimulationError
+
+            raise SimulationError(f"solve_ivp ({method}) stopped at t = {solution.t[-1]:.6g} s: {solution.message}")
+        return StiffRun(solution.t, solution.y.T, int(solution.nfev), int(solution.njev), int(solution.nlu))
