@@ -7,7 +7,9 @@ iterations, polishing = a second factorisation), and that the two give the same 
 
     python benchmarks/bench_qp_batched.py [--frames 10000] [--repeats 5] [--json OUT.json]
 
-Target: >= 20,000 frames/s. Asserts nothing about timings.
+Wall and CPU time (``time.process_time``; OSQP runs on one thread, so on a machine shared with
+other jobs the CPU time is what the solve itself costs). Target: >= 20,000 frames/s. Asserts
+nothing about timings.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ def main() -> int:
     osqp.OSQP.solve = _recording_solve
     variants = {"lbmsk (check every iteration)": batched.SEPARABLE_CHECK_TERMINATION, "OSQP default interval (25)": 25}
     times: dict[str, list[float]] = {name: [] for name in variants}
+    cpu: dict[str, list[float]] = {name: [] for name in variants}
     phases: dict[str, list[dict]] = {name: [] for name in variants}
     solutions = {}
     load_before = os.getloadavg()
@@ -62,9 +65,10 @@ def main() -> int:
         for name, interval in variants.items():
             batched.SEPARABLE_CHECK_TERMINATION = interval
             PHASES.clear()
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             solutions[name] = solve(problem, "qp-batched")
             times[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
             phases[name].append(PHASES[-1])
     load_after = os.getloadavg()
     a, b = solutions.values()
@@ -74,11 +78,13 @@ def main() -> int:
     result = {"frames": args.frames, "load_before": load_before, "load_after": load_after, "identical": identical,
               "variants": {}}
     for name in variants:
-        median = statistics.median(times[name])
+        median, median_cpu = statistics.median(times[name]), statistics.median(cpu[name])
         ph = {key: statistics.median(p[key] for p in phases[name]) for key in phases[name][0]}
         result["variants"][name] = {"median_s": median, "frames_per_s": args.frames / median, "times_s": times[name],
+                                    "median_cpu_s": median_cpu, "frames_per_cpu_s": args.frames / median_cpu,
                                     "osqp_phases_median": ph}
-        print(f"  {name:32s} {median:.3f} s  {args.frames / median:9,.0f} frames/s   OSQP: {ph['iterations']:.0f} iterations, "
+        print(f"  {name:32s} {median:.3f} s  {args.frames / median:9,.0f} frames/s (CPU {median_cpu:.3f} s: "
+              f"{args.frames / median_cpu:,.0f} frames per CPU s)   OSQP: {ph['iterations']:.0f} iterations, "
               f"setup {ph['setup_s']:.3f} s, ADMM {ph['solve_s']:.3f} s, polish {ph['polish_s']:.3f} s")
     names = list(variants)
     ratio = result["variants"][names[1]]["median_s"] / result["variants"][names[0]]["median_s"]

@@ -7,8 +7,9 @@ InverseDynamicsTool running the trial's own setup file, and of ``lbmsk --help`` 
 Each sample is one fresh process timed from outside (``time.perf_counter`` around
 ``subprocess.run``): what a user waits for. The runs alternate (lbmsk id, OpenSim, lbmsk --help,
 lbmsk info, repeat) so that both sides see the same machine load; medians are reported, and the
-ratio lbmsk / OpenSim of the medians measured in this run. The load average is printed before and
-after (other jobs on the machine slow both sides, not necessarily alike).
+ratio lbmsk / OpenSim of the medians measured in this run; also the CPU time (user + system) of
+each process, which other jobs on a shared machine inflate much less than the wall time. The load
+average is printed before and after (other jobs slow both sides, not necessarily alike).
 
 - lbmsk: ``<this interpreter> -m lbmsk id walk_ik.mot --loads walk_grf.xml --profile opensim
   --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 -o OUT``
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -66,13 +68,20 @@ def opensim_setup(trial: Path, folder: Path) -> Path:
     return setup
 
 
-def timed(command: list[str], cwd: Path, env: dict) -> float:
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(command: list[str], cwd: Path, env: dict) -> tuple[float, float]:
+    """(wall s, CPU s = user + system of the process and its children)."""
+    cpu = _children_cpu()
     start = time.perf_counter()
     done = subprocess.run(command, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(command[:4])} ... failed (exit {done.returncode}):\n{done.stderr[-2000:]}")
-    return elapsed
+    return elapsed, _children_cpu() - cpu
 
 
 def main() -> int:
@@ -97,6 +106,7 @@ def main() -> int:
     subject = ["--sex", SUBJECT["sex"], "--age", f"{SUBJECT['age']:g}", "--height", f"{SUBJECT['height']:g}",
                "--mass", f"{SUBJECT['mass']:g}"]
     times: dict[str, list[float]] = {"lbmsk id": [], "opensim InverseDynamicsTool": [], "lbmsk --help": [], "lbmsk info": []}
+    cpu: dict[str, list[float]] = {name: [] for name in times}
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         folder = Path(tmp)
@@ -112,21 +122,28 @@ def main() -> int:
         for _ in range(args.repeats):
             for name, command in commands.items():
                 if command:
-                    times[name].append(timed(command, folder, env))
+                    wall, used = timed(command, folder, env)
+                    times[name].append(wall)
+                    cpu[name].append(used)
     load_after = os.getloadavg()
     medians = {name: statistics.median(v) for name, v in times.items() if v}
+    cpu_medians = {name: statistics.median(v) for name, v in cpu.items() if v}
     print(f"load average before {load_before[0]:.2f} {load_before[1]:.2f} {load_before[2]:.2f}, "
           f"after {load_after[0]:.2f} {load_after[1]:.2f} {load_after[2]:.2f} (1, 5, 15 min; {os.cpu_count()} CPUs)")
-    print(f"{args.repeats} alternating runs each, medians (min - max) [s]:")
+    print(f"{args.repeats} alternating runs each, medians (min - max) [s]; CPU = user + system time of the process "
+          "(less sensitive to other jobs than the wall time):")
     for name, values in times.items():
         if values:
-            print(f"  {name:30s} {medians[name]:.3f}  ({min(values):.3f} - {max(values):.3f})")
+            print(f"  {name:30s} wall {medians[name]:.3f}  ({min(values):.3f} - {max(values):.3f})   "
+                  f"CPU {cpu_medians[name]:.3f}  ({min(cpu[name]):.3f} - {max(cpu[name]):.3f})")
     result = {"repeats": args.repeats, "load_before": load_before, "load_after": load_after, "times_s": times,
-              "medians_s": medians, "opensim_python": python}
+              "cpu_s": cpu, "medians_s": medians, "cpu_medians_s": cpu_medians, "opensim_python": python}
     if "opensim InverseDynamicsTool" in medians:
         ratio = medians["lbmsk id"] / medians["opensim InverseDynamicsTool"]
+        cpu_ratio = cpu_medians["lbmsk id"] / cpu_medians["opensim InverseDynamicsTool"]
         result["ratio_lbmsk_over_opensim"] = ratio
-        print(f"lbmsk id / OpenSim whole process: {ratio:.2f}x (target <= 1.0, aim 0.75)")
+        result["cpu_ratio_lbmsk_over_opensim"] = cpu_ratio
+        print(f"lbmsk id / OpenSim whole process: wall {ratio:.2f}x, CPU {cpu_ratio:.2f}x (target <= 1.0, aim 0.75)")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1), encoding="utf-8")
     return 0
