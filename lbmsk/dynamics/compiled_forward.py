@@ -12,6 +12,13 @@ factorisation of M (the two legs are decoupled). One RK4 step is a CasADi functi
 chains ``n_steps`` of them; CasADi writes C for it, the system compiler builds a shared library
 (:func:`lbmsk.dynamics.export.compile_shared_library`), cached per subject, step and length.
 
+Measured (benchmarks/README.md): the same trajectory as :func:`lbmsk.dynamics.forward.simulate`'s
+RK4 to 1e-15, 2.7x faster than that path in the same run (9.7x against 3.6x real time on a
+machine loaded 13 deep; about 65x expected on an idle core), not the 100x of issue 16: the
+right-hand side is 9,391 scalar instructions, 8,083 of them the ABA in ground-frame spatial
+algebra (dense 6x6 articulated inertias; local joint frames with constant axes would cut that).
+The generated C takes about 1.5 min to compile (cached).
+
 State x = [q (20), qd (20), a (28)] as in :mod:`lbmsk.dynamics.forward` ("excitation" level,
 nothing locked, no loads, passive torques on); the excitations are linearly interpolated between
 their samples at each RK4 stage time (t, t + dt/2, t + dt), as :class:`~lbmsk.dynamics.signals.Signal`
