@@ -123,3 +123,20 @@ def test_replicas_do_not_import_scipy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     # at most scipy's package root and the one compiled filter loop, loaded from its file
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_banded_solves_without_the_bundled_library_give_the_same_bits(monkeypatch):
+    """lapack.gbsv/gtsv fall back to scipy.linalg's wrappers of the same routines when scipy's
+    bundled OpenBLAS cannot be located (another scipy build): the splines must not change."""
+    from lbmsk.dynamics import lapack
+
+    time = np.cumsum(RNG.uniform(0.5, 1.5, 120)) * 1e-2
+    values = np.cumsum(RNG.normal(size=(120, 3)), axis=0)
+    new_time = np.linspace(time[0], time[-1], 57)
+    direct = (filtering.spline_derivatives(time, values), filtering.resample(time, values, new_time))
+    monkeypatch.setattr(lapack, "_scipy_lapack", lambda: None)
+    fallback = (filtering.spline_derivatives(time, values), filtering.resample(time, values, new_time))
+    for a, b in zip(direct, fallback):
+        for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
+            np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(fallback[1], interpolate.CubicSpline(time, values, axis=0)(new_time))

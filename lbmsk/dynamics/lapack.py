@@ -50,7 +50,7 @@ def gbsv(kl: int, ku: int, ab: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray,
     """(solution (n, nrhs), info) of the banded system in LAPACK band storage ``ab``
     ((2 kl + ku + 1, n), Fortran order, overwritten) for ``rhs`` (n, nrhs)."""
     lib = _scipy_lapack()
-    if lib is None:  # pragma: no cover - a scipy without bundled OpenBLAS
+    if lib is None:  # a scipy without bundled OpenBLAS (tested by monkeypatching)
         from scipy.linalg.lapack import get_lapack_funcs
 
         routine, = get_lapack_funcs(("gbsv",), (ab, rhs))
@@ -71,7 +71,7 @@ def gtsv(dl: np.ndarray, d: np.ndarray, du: np.ndarray, rhs: np.ndarray) -> tupl
     """(solution (n, nrhs), info) of the tridiagonal system with sub-, main and super-diagonals
     ``dl`` (n-1), ``d`` (n), ``du`` (n-1) for ``rhs`` (n, nrhs); the inputs are not modified."""
     lib = _scipy_lapack()
-    if lib is None:  # pragma: no cover
+    if lib is None:  # as in gbsv
         from scipy.linalg.lapack import get_lapack_funcs
 
         routine, = get_lapack_funcs(("gtsv",), (d, rhs))
