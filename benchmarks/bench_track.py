@@ -195,17 +195,18 @@ def run_moco(python: str, folder: Path, result, intervals: int, work: Path, time
     model = result.problem.model
     spec = skeleton_spec(model)
     spec["actuated"] = [{"name": n, "optimal_force": 100.0 if i < 6 else 250.0} for i, n in enumerate(COORDINATE_NAMES)]
-    # The reference: lbmsk's (filtered) kinematics at 1 ms, radians, lbmsk's coordinate names.
+    # The reference: lbmsk's (filtered) kinematics at 1 ms, radians, lbmsk's coordinate names, held
+    # 20 ms beyond both ends (Moco refuses a reference that ends a rounding error before its final time).
     problem = result.problem
     ref = work / "reference.sto"
-    t = np.linspace(problem.time[0], problem.time[-1], 1201)
+    t = np.round(np.arange(problem.time[0] - 0.02, problem.time[-1] + 0.0205, 0.001), 6)
     q = np.column_stack([np.interp(t, problem.time, problem.q_ref[:, j]) for j in range(20)])
     write_storage(ref, t, list(COORDINATE_NAMES), q, in_degrees=False)
     xml = (folder / ID_LOADS).read_text().replace("calcn_r", "foot_r").replace("calcn_l", "foot_l")
     data = folder / "subject01_walk1_grf.mot"
     (work / "loads.xml").write_text(xml.replace("subject01_walk1_grf.mot", str(data)))
     spec.update({"osim": str(work / "lbmsk_skeleton.osim"), "loads": str(work / "loads.xml"), "reference": str(ref),
-                 "t0": float(problem.time[0]), "t1": float(problem.time[-1]), "intervals": intervals,
+                 "t0": round(float(problem.time[0]), 6), "t1": round(float(problem.time[-1]), 6), "intervals": intervals,
                  "out": str(work / "moco.json")})
     (work / "spec.json").write_text(json.dumps(spec))
     start = time.perf_counter()
@@ -262,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"  Moco skipped: no OpenSim interpreter (--opensim-python or ${OPENSIM_ENV})")
         report["runs"].append(entry)
+        if args.json:  # after every run: a long Moco solve that is stopped leaves the earlier numbers
+            args.json.write_text(json.dumps(report, indent=2))
     report["load_after"] = os.getloadavg()
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
