@@ -19,6 +19,14 @@ OpenSim runs in its own interpreter: ``--opensim-python`` or ``$LBMSK_OPENSIM_PY
 assumed); without one the Moco side is skipped with the reason.
 
     python benchmarks/bench_track.py [--nodes 50 100] [--opensim-python VENV/bin/python] [--json out.json]
+
+Measured (2 cores shared with other jobs, load average 9-12 throughout, so every wall time is
+inflated several-fold; the ratio is from the same run): 50 intervals -- lbmsk 24 IPOPT iterations
+(exact Hessian), set-up 4.3 s, NLP build 7.2 s, IPOPT 95.3 s; MocoTrack (torque-driven, Moco's
+default limited-memory Hessian, tolerances 1e-4) 85 iterations, 810 s: lbmsk's IPOPT 8.5x faster,
+7.7x end to end (target 10x: not reached on this machine). lbmsk's tracking RMS <= 1.71 deg
+(ankle_angle_r), residual force RMS <= 5.5 N (0.78 % body weight), pelvis_tilt moment RMS 23.3 N*m;
+activations against so --solver dynamic: median Pearson r 0.88 over the 28 MTGs.
 """
 
 from __future__ import annotations
