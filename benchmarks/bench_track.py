@@ -26,7 +26,9 @@ inflated several-fold; the ratio is from the same run): 50 intervals -- lbmsk 24
 default limited-memory Hessian, tolerances 1e-4) 85 iterations, 810 s: lbmsk's IPOPT 8.5x faster,
 7.7x end to end (target 10x: not reached on this machine). lbmsk's tracking RMS <= 1.71 deg
 (ankle_angle_r), residual force RMS <= 5.5 N (0.78 % body weight), pelvis_tilt moment RMS 23.3 N*m;
-activations against so --solver dynamic: median Pearson r 0.88 over the 28 MTGs.
+activations against so --solver dynamic: median Pearson r 0.88 over the 28 MTGs. 100 intervals --
+lbmsk did NOT converge: IPOPT stopped at max_iter 1000 (1715 s; its last iterate tracks as well:
+RMS <= 1.67 deg), so the 100-interval Moco run was not made within the time available.
 """
 
 from __future__ import annotations
