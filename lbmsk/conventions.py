@@ -33,6 +33,16 @@ def mtg_labels(coordinates: "tuple[str, ...] | list[str]") -> list[str]:
 
 DEFAULT_LOWPASS_HZ = 6.0  # zero-lag Butterworth cutoff for coordinates and loads (0/None: off)
 DEFAULT_FILTER_ORDER = 4  # overall order of the zero-lag (forward-backward) filter
+GAIT_EVENT_THRESHOLD_N = 20.0  # foot contact: vertical GRF at or above this (lbmsk.report.gait_events)
+GAIT_EVENT_MIN_DURATION_S = 0.05  # a contact or flight phase shorter than this is noise
+
+# -- help texts shared by commands (here so that building the parser imports no numpy) ----------
+
+# The lab frame of a marker or force-plate file -> lbmsk's ground (Y up, X forward, Z right; decision 1).
+LAB_AXES_HELP = (
+    "which lab axis each of ground X, Y (up), Z is, e.g. 'x,y,z' (OpenSim/TRC, Y up) or 'y,z,x' "
+    "(a Z-up lab walking along +y: ground X = lab y, ground Y = lab z, ground Z = lab x); a '-' flips an axis"
+)
 
 # -- names --------------------------------------------------------------------------------------
 

@@ -179,7 +179,8 @@ def test_cli_writes_the_outputs(reference_file, tmp_path, capsys):
                  "--duration", "0.1", "-o", str(out)])
     assert code == 0, capsys.readouterr().err
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(["trajectory.sto", "controls.sto", "reference.sto", "steps.csv", "summary.json"])
+    # steps.csv carries its metadata in the sidecar steps.json
+    assert names == sorted(["trajectory.sto", "controls.sto", "reference.sto", "steps.csv", "steps.json", "summary.json"])
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["rms_error_deg"]) == set(FREE) and summary["steps"] == 10
     assert max(summary["rms_error_deg"].values()) < 1.0

@@ -263,8 +263,9 @@ def test_cli_so_writes_all_outputs(tmp_path, capsys):
     assert main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"),
                  "--subject", str(EXAMPLE / "subject.toml"), "--format", "csv", "-o", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["activations.csv", "constraint_torques.csv", "excitations.csv", "mtg_torques.csv", "passive_torques.csv", "reserves.csv",
-                     "residuals.csv", "summary.json"]
+    tables = ["activations", "constraint_torques", "excitations", "mtg_torques", "passive_torques", "reserves", "residuals"]
+    # each CSV with its JSON sidecar (the metadata pandas cannot read from a comment line)
+    assert names == sorted([f"{t}.csv" for t in tables] + [f"{t}.json" for t in tables] + ["summary.json"])
     activations = read_storage(out / "activations.csv")
     assert list(activations.column_names) == mtg_columns()
     assert activations.column_names[:2] == ("hip_flexion_r_pos", "hip_flexion_r_neg")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import EXIT_OK, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
 from lbmsk.errors import ArgumentError, OutputPathError
-from lbmsk.io.markers import LAB_AXES_HELP
+from lbmsk.conventions import LAB_AXES_HELP
 
 EXAMPLES = """examples:
   lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml

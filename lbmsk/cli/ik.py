@@ -7,7 +7,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs,
                                progress_printer, subject_from_args, subject_inputs)
-from lbmsk.io.markers import LAB_AXES_HELP
+from lbmsk.conventions import LAB_AXES_HELP
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
 EXAMPLES = """examples:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from lbmsk.cli._common import EXIT_OK, check_outputs
 from lbmsk.errors import ArgumentError
-from lbmsk.report.gait_events import DEFAULT_MIN_DURATION_S, DEFAULT_THRESHOLD_N
+from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_S
+from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
 
 DESCRIPTION = """Plot lbmsk's results as PNGs and one self-contained HTML page (report.html, images inlined).
 

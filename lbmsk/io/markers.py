@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lbmsk.conventions import LAB_AXES_HELP
 from lbmsk.errors import ArgumentError
 
 
@@ -70,12 +71,6 @@ class MarkerTrajectories:
         residual = None if self.residual is None else self.residual[keep]
         return MarkerTrajectories(self.time[keep], self.labels, self.ground_p_markers[keep], residual, self.source)
 
-
-# The lab frame of a file -> lbmsk's ground (Y up, X forward, Z to the right; decision 1).
-LAB_AXES_HELP = (
-    "which lab axis each of ground X, Y (up), Z is, e.g. 'x,y,z' (OpenSim/TRC, Y up) or 'y,z,x' "
-    "(a Z-up lab walking along +y: ground X = lab y, ground Y = lab z, ground Z = lab x); a '-' flips an axis"
-)
 
 
 def ground_R_lab(spec: str, argument: str = "lab_axes") -> np.ndarray:

@@ -23,10 +23,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S, GAIT_EVENT_THRESHOLD_N
 from lbmsk.errors import ArgumentError
 
-DEFAULT_THRESHOLD_N = 20.0
-DEFAULT_MIN_DURATION_S = 0.05
+DEFAULT_THRESHOLD_N = GAIT_EVENT_THRESHOLD_N
+DEFAULT_MIN_DURATION_S = GAIT_EVENT_MIN_DURATION_S
 SIDES = ("r", "l")
 
 
