@@ -276,9 +276,15 @@ def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
 # -- outputs and progress -----------------------------------------------------------------------
 
 
-def check_output_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
+def check_output_suffix(path: Path, suffixes: tuple[str, ...], option: str = "-o") -> None:
     if path.suffix.lower() not in suffixes:
-        raise ArgumentError("-o", f"{path}: output must end in {', '.join(suffixes)}")
+        raise ArgumentError(option, f"{path}: output must end in {', '.join(suffixes)}")
+
+
+def check_output_folder(path: Path, option: str = "-o") -> None:
+    """Before any work: an output folder must not be an existing file (a user's file is never replaced)."""
+    if path.exists() and not path.is_dir():
+        raise ArgumentError(option, f"{path}: exists and is not a folder")
 
 
 def check_outputs(outputs: Iterable[str | os.PathLike[str]], inputs: Inputs, *, replace_own_only: bool = True) -> None:

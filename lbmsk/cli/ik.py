@@ -8,6 +8,7 @@ from pathlib import Path
 from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs,
                                progress_printer, subject_from_args, subject_inputs)
 from lbmsk.conventions import LAB_AXES_HELP
+from lbmsk.errors import ArgumentError
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
 EXAMPLES = """examples:
@@ -42,6 +43,7 @@ def errors_path(args: argparse.Namespace) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.io.output_paths import check_distinct_outputs
     from lbmsk.io.markers import read_marker_file
     from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik, write_inverse_kinematics
     from lbmsk.kinematics.marker_map import read_marker_map
@@ -49,13 +51,17 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
     errors = errors_path(args)
-    check_output_suffix(errors, OUTPUT_SUFFIXES + (".csv",))
+    check_output_suffix(errors, OUTPUT_SUFFIXES + (".csv",), "--errors")
+    check_distinct_outputs([("-o", args.output), ("--errors", errors)])
     check_outputs([args.output, errors], [("markers", args.marker_file), ("subject markers", args.markers),
                                           *subject_inputs(args)])
     model = build_model(subject_from_args(args))
     markers = read_marker_file(args.marker_file, args.lab_axes)
     if args.time_range:
         markers = markers.between(*args.time_range)
+        if markers.n_frames == 0:
+            raise ArgumentError("--time-range", f"no frames of {args.marker_file} between {args.time_range[0]:g} "
+                                f"and {args.time_range[1]:g} s")
     marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
     result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"))
     motion_from_ik(result)  # refuses gaps before anything is written

@@ -30,6 +30,7 @@ from pathlib import Path
 from lbmsk.cli._common import (
     EXIT_OK,
     add_subject_arguments,
+    check_output_folder,
     check_outputs,
     directory_outputs,
     mtg_parameters_from_args,
@@ -145,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     coordinates = _coordinates(args.coordinates)
     push = parse_push(args.push) if args.push else None
     noise = parse_noise(args.noise)
+    check_output_folder(args.output)
     check_outputs(directory_outputs(args.output, OUTPUT_NAMES),
                   [("reference", args.reference), *subject_inputs(args), ("weights", args.weights), ("mtg-params", args.mtg_params)])
     weights = weights_from_toml(args.weights) if args.weights is not None else None

@@ -4,10 +4,12 @@ and % gait cycle, as PNGs and one self-contained HTML page (:mod:`lbmsk.report`)
 from __future__ import annotations
 
 import argparse
+import math
+import os
 from pathlib import Path
 
 from lbmsk.cli._common import EXIT_OK, check_outputs
-from lbmsk.errors import ArgumentError
+from lbmsk.errors import ArgumentError, OutputPathError
 from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_S
 from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
 
@@ -55,9 +57,9 @@ def register(subparsers) -> None:
 
 
 def _check_arguments(args: argparse.Namespace, n_trials: int, first_is_table: bool) -> None:
-    if not args.threshold > 0:
+    if not math.isfinite(args.threshold) or not args.threshold > 0:
         raise ArgumentError("--threshold", f"must be > 0 N, got {args.threshold:g}")
-    if not args.min_duration >= 0:
+    if not math.isfinite(args.min_duration) or not args.min_duration >= 0:
         raise ArgumentError("--min-duration", f"must be >= 0 s, got {args.min_duration:g}")
     if args.mass is not None and not args.mass > 0:
         raise ArgumentError("--mass", f"must be > 0 kg, got {args.mass:g}")
@@ -72,6 +74,10 @@ def _check_arguments(args: argparse.Namespace, n_trials: int, first_is_table: bo
         raise ArgumentError("--so", "goes with an ID table INPUT (a folder INPUT brings its own activations)")
     if args.output.exists() and not args.output.is_dir():
         raise ArgumentError("-o", f"{args.output}: exists and is not a folder")
+    for folder in [p for p in args.inputs if p.is_dir()] + ([args.so] if args.so is not None else []):
+        if args.output.is_dir() and os.path.samefile(args.output, folder):
+            raise OutputPathError(f"{args.output}: is an input folder of this command; write the figures "
+                                  "to another folder")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ from lbmsk.cli._common import (
     EXIT_OK,
     add_motion_arguments,
     add_subject_arguments,
+    check_output_folder,
     check_outputs,
     directory_outputs,
     loads_provenance,
@@ -90,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.subject import Subject
 
     window = _window(args)
+    check_output_folder(args.output)
     if not MIN_NODES <= args.nodes <= MAX_NODES:
         raise ArgumentError("--nodes", f"must be from {MIN_NODES} to {MAX_NODES}, got {args.nodes}")
     if args.max_iter < 1 or not args.tolerance > 0.0:

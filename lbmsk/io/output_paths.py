@@ -40,6 +40,18 @@ def _same(a: Path, b: Path) -> bool:
         return os.path.realpath(a) == os.path.realpath(b)
 
 
+def check_distinct_outputs(outputs: Iterable[tuple[str, str | os.PathLike[str]]]) -> None:
+    """Raise OutputPathError if two user-named outputs ((option, path) pairs) are the same file:
+    the second would overwrite the first."""
+    seen: list[tuple[str, Path]] = []
+    for option, path in outputs:
+        for other_option, other in seen:
+            if _same(Path(path), other):
+                raise OutputPathError(f"{path}: given as both {other_option} and {option}; one would overwrite "
+                                      "the other (choose distinct outputs)")
+        seen.append((option, Path(path)))
+
+
 def check_outputs_not_inputs(outputs: Iterable[str | os.PathLike[str]],
                              inputs: Iterable[tuple[str, str | os.PathLike[str] | None]]) -> None:
     """Raise OutputPathError if any output file is one of the inputs.
