@@ -127,7 +127,7 @@ def _coordinates(spec: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from lbmsk.control.nmpc import NMPCProblem, solve_nmpc
+    from lbmsk.control.nmpc import MAX_NODES, NMPCProblem, solve_nmpc
     from lbmsk.control.nmpc_io import OUTPUT_NAMES, read_reference, write_nmpc
     from lbmsk.control.weights import weights_from_toml
     from lbmsk.model.multibody import build_model
@@ -139,8 +139,13 @@ def run(args: argparse.Namespace) -> int:
     if args.horizon < args.period:
         raise ArgumentError("--horizon", f"{args.horizon:g} s is shorter than the control period --period {args.period:g} s")
     nodes = args.nodes if args.nodes is not None else max(1, int(round(args.horizon / args.period)))
-    if nodes < 1:
-        raise ArgumentError("--nodes", f"must be >= 1, got {nodes}")
+    if not 1 <= nodes <= MAX_NODES:
+        raise ArgumentError("--nodes" if args.nodes is not None else "--horizon/--period",
+                            f"must give from 1 to {MAX_NODES} intervals over the horizon, got {nodes}")
+    if args.seed < 0:
+        raise ArgumentError("--seed", f"must be >= 0, got {args.seed}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
+        raise ArgumentError("--duration", f"must be a positive number of seconds, got {args.duration:g}")
     if args.max_iter < 1:
         raise ArgumentError("--max-iter", f"must be >= 1, got {args.max_iter}")
     coordinates = _coordinates(args.coordinates)

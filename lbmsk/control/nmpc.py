@@ -68,6 +68,11 @@ class Reference:
         return q, qd
 
 
+# Intervals over one horizon: every control step solves a QP of this size; beyond it a run would
+# take hours or exhaust memory (a horizon of 1e9 s at a 0.05 s period asked for 2e10).
+MAX_NODES = 1000
+
+
 @dataclasses.dataclass
 class NMPCProblem:
     """A closed-loop run. ``model`` (:class:`lbmsk.model.multibody.Model`) and ``params`` (MTG
@@ -106,8 +111,10 @@ class NMPCProblem:
                 raise ArgumentError(name, f"must be a positive number of seconds, got {value!r}")
         if self.horizon < self.period:
             raise ArgumentError("horizon", f"{self.horizon:g} s is shorter than the control period {self.period:g} s")
-        if int(self.nodes) < 1:
-            raise ArgumentError("nodes", f"must be >= 1, got {self.nodes}")
+        if not 1 <= int(self.nodes) <= MAX_NODES:
+            raise ArgumentError("nodes", f"must be from 1 to {MAX_NODES} intervals over the horizon, got {self.nodes}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ArgumentError("seed", f"must be an integer >= 0, got {self.seed!r}")
         unknown = [c for c in self.coordinates if c not in JOINT_NAMES]
         if unknown or not self.coordinates:
             raise ArgumentError("coordinates", f"unknown joint coordinate(s) {', '.join(unknown) or '(none given)'} "
@@ -120,7 +127,9 @@ class NMPCProblem:
             raise ArgumentError("max_iter", "the iteration budgets must be >= 1")
         span = float(self.reference.time[-1] - self.reference.time[0])
         duration = span if self.duration is None else float(self.duration)
-        if not (math.isfinite(duration) and duration >= self.period):
+        if not math.isfinite(duration):
+            raise ArgumentError("duration", f"must be a finite number of seconds, got {duration:g}")
+        if not duration >= self.period:
             raise ArgumentError("duration", f"{duration:g} s is shorter than one control period ({self.period:g} s)")
 
 

@@ -1,0 +1,81 @@
+"""Hostile input to the newer commands (ik, plot, track, nmpc): each is refused with one line on
+stderr, exit 2, naming the option, before any work and with nothing written."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from conftest import REPO, shared_data
+from lbmsk.cli.main import main
+
+EXAMPLES = REPO / "data" / "examples"
+SUBJECT = ["--subject", str(EXAMPLES / "subject.toml")]
+
+
+def _refused(capsys, argv, *needles):
+    capsys.readouterr()
+    assert main([str(a) for a in argv]) == 2, argv
+    err = capsys.readouterr().err
+    assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+@pytest.mark.parametrize("window", [("5", "1"), ("nan", "1"), ("100", "200")])
+def test_ik_time_range_without_frames_names_the_option(tmp_path, capsys, window):
+    trc = shared_data("opensim_gait2354_walk1", "subject01_walk1.trc")
+    out = tmp_path / "ik.mot"
+    _refused(capsys, ["ik", trc, *SUBJECT, "--markers", tmp_path / "unused.toml", "--time-range", *window, "-o", out],
+             "--time-range")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ik_errors_file_must_differ_from_the_output(tmp_path, capsys):
+    out = tmp_path / "ik.mot"
+    for errors in (out, tmp_path / "." / "ik.mot"):
+        _refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors", errors,
+                          "-o", out], "-o", "--errors")
+    _refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors",
+                      tmp_path / "e.toml", "-o", out], "--errors")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["track", "nmpc"])
+def test_output_folder_that_is_a_users_file_is_refused_before_the_work(tmp_path, capsys, command):
+    mine = tmp_path / "mine.mot"
+    mine.write_text("my data\n")
+    extra = ["--loads", EXAMPLES / "squat_loads.xml", "--nodes", "3"] if command == "track" else \
+        ["--horizon", "0.1", "--period", "0.05"]
+    _refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "-o", mine], "-o", "not a folder")
+    assert mine.read_text() == "my data\n" and sorted(p.name for p in tmp_path.iterdir()) == ["mine.mot"]
+
+
+@pytest.mark.parametrize("extra, option", [
+    (["--nodes", "100000"], "--nodes"),
+    (["--horizon", "1e9"], "--horizon"),
+    (["--seed", "-1"], "--seed"),
+    (["--duration", "inf"], "--duration"),
+    (["--duration", "nan"], "--duration"),
+])
+def test_nmpc_bad_numbers_name_the_option(tmp_path, capsys, extra, option):
+    out = tmp_path / "out"
+    _refused(capsys, ["nmpc", EXAMPLES / "squat.mot", *SUBJECT, "--horizon", "0.1", "--period", "0.05", *extra,
+                      "-o", out], option)
+    assert not out.exists()
+
+
+def test_plot_refuses_its_input_folder_and_non_finite_thresholds(tmp_path, capsys):
+    trial = tmp_path / "trial"
+    assert main(["id", str(EXAMPLES / "squat.mot"), "--loads", str(EXAMPLES / "squat_loads.xml"), *SUBJECT,
+                 "-o", str(trial / "id.sto")]) == 0
+    before = sorted(p.name for p in trial.iterdir())
+    _refused(capsys, ["plot", trial, "-o", trial], "input folder")
+    assert sorted(p.name for p in trial.iterdir()) == before
+    out = tmp_path / "plots"
+    _refused(capsys, ["plot", trial / "id.sto", "--threshold", "inf", "-o", out], "--threshold")
+    _refused(capsys, ["plot", trial / "id.sto", "--min-duration", "inf", "-o", out], "--min-duration")
+    assert not out.exists()
+    shutil.rmtree(trial)
