@@ -37,9 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 
 import numpy as np
 
+from _opensim import opensim_interpreter
 from _gait_data import GAIT2354, SUBJECT, add_data_argument, data_folder, quiet_warnings, subject
 
-OPENSIM_ENV = "LBMSK_OPENSIM_PYTHON"
 
 WALK = "subject01_walk1.trc"
 STATIC = "subject01_static.trc"
@@ -79,20 +79,6 @@ def load_average() -> str:
         return " ".join(f"{x:.2f}" for x in os.getloadavg())
     except OSError:
         return "n/a"
-
-
-def opensim_python(requested: str | None) -> tuple[str | None, str]:
-    """(interpreter, how it was chosen) or (None, why not): never a hard-coded path."""
-    import importlib.util
-
-    if requested:
-        return requested, "--opensim-python"
-    if os.environ.get(OPENSIM_ENV):
-        return os.environ[OPENSIM_ENV], f"${OPENSIM_ENV}"
-    if importlib.util.find_spec("opensim") is not None:
-        return sys.executable, "this interpreter"
-    return None, (f"no interpreter with opensim: pass --opensim-python PATH or set ${OPENSIM_ENV} "
-                  "(see benchmarks/README.md)")
 
 
 def long_trial(walk, frames: int, seed: int = 0):
@@ -200,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lbmsk IK synthetic {ours['long_frames']} frames: {ours['long_ik_s']:.2f} s = "
               f"{ours['long_frames_per_s']:.0f} frames/s in process; 'lbmsk ik' command {ours['long_cli_wall_s']:.2f} s = "
               f"{ours['long_cli_frames_per_s']:.0f} frames/s")
-        python, why = (None, "--skip-opensim") if args.skip_opensim else opensim_python(args.opensim_python)
+        python, why = (None, "--skip-opensim") if args.skip_opensim else opensim_interpreter(args.opensim_python)
         if python is None:
             print(f"OpenSim not run: {why}")
             report["opensim"] = {"error": why}

@@ -28,7 +28,6 @@ for a 0.5 s window on this 2-core machine, so the default window is 0.5-1.0 s (`
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
@@ -43,11 +42,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 
 import numpy as np
 
+from _opensim import OPENSIM_PYTHON_ENV as OPENSIM_ENV, opensim_interpreter
 from _gait_data import (GAIT2392, SO_KINEMATICS, SO_LOADS, SO_MODEL, SUBJECT, add_data_argument, data_folder,
                         quiet_warnings, subject)
 from compare_opensim_so import GROUPS, POS, max_isometric_forces, pearson
 
-OPENSIM_ENV = "LBMSK_OPENSIM_PYTHON"
 MESH_INTERVAL_S = 0.02
 DEFAULT_WINDOW = (0.5, 1.0)
 
@@ -92,18 +91,6 @@ if solution.success():
     out["activations"] = {n.split("/")[2]: list(solution.getStateMat(n)) for n in wanted}
 json.dump(out, open(spec["out"], "w"))
 """
-
-
-def opensim_python(requested: str | None) -> tuple[str | None, str]:
-    """(interpreter, how it was chosen) or (None, why not)."""
-    if requested:
-        return requested, "--opensim-python"
-    if os.environ.get(OPENSIM_ENV):
-        return os.environ[OPENSIM_ENV], f"${OPENSIM_ENV}"
-    if importlib.util.find_spec("opensim") is not None:
-        return sys.executable, "this interpreter"
-    return None, (f"no interpreter with opensim: pass --opensim-python PATH or set ${OPENSIM_ENV} "
-                  "(python3 -m venv VENV && VENV/bin/pip install opensim; see benchmarks/README.md)")
 
 
 def run_moco(python: str, folder: Path, window: tuple[float, float], work: Path, timeout: float) -> dict:
@@ -220,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.skip_moco:
             python, why = None, "--skip-moco"
         else:
-            python, why = opensim_python(args.opensim_python)
+            python, why = opensim_interpreter(args.opensim_python)
         if python is None:
             print(f"MocoInverse not run: {why}")
             report["moco"] = {"error": why}

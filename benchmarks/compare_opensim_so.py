@@ -54,7 +54,7 @@ import lbmsk
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.io.storage import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
-from lbmsk.muscle.mtg import mtg_parameters
+from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import EXCITATION_TOLERANCE
 
 POS, NEG = 0, 1  # index of the "+" and "-" MTG in lbmsk's (2, n, 14) arrays
