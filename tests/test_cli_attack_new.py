@@ -79,3 +79,14 @@ def test_plot_refuses_its_input_folder_and_non_finite_thresholds(tmp_path, capsy
     _refused(capsys, ["plot", trial / "id.sto", "--min-duration", "inf", "-o", out], "--min-duration")
     assert not out.exists()
     shutil.rmtree(trial)
+
+
+def test_output_under_a_file_names_the_output_not_a_temporary_file(tmp_path):
+    from lbmsk.errors import OutputPathError
+    from lbmsk.io.atomic import atomic_write_text
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text("mine\n")
+    with pytest.raises(OutputPathError, match=r"mine\.toml/x\.toml: cannot write there"):
+        atomic_write_text(mine / "x.toml", "x")
+    assert mine.read_text() == "mine\n" and sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]

@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from lbmsk.errors import OutputPathError
+
 # mkstemp creates files with mode 0600; give outputs the mode an ordinary open() would.
 # The umask can only be read by setting it, so do that once, at import.
 _UMASK = os.umask(0o022)
@@ -34,8 +36,11 @@ def atomic_output(
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_output mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    except OSError as exc:  # name the output asked for, not its temporary file or a parent
+        raise OutputPathError(f"{target}: cannot write there ({exc.strerror or exc})") from None
     try:
         if mode == "wb":
             stream: IO[Any] = os.fdopen(fd, "wb")
