@@ -16,9 +16,11 @@ Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
    the residuals;
 2. ``static_optimization(..., solver="dynamic")`` on those torques gives activations Eq. 9 can
    realise: the initial guess of a and ȧ;
-3. the NLP is built in CasADi (SX functions of one node, mapped over the mesh in an MX graph, so
-   that CasADi differentiates one node's functions once) and solved by IPOPT with MUMPS (METIS
-   ordering: measured twice as fast as the default on this banded KKT system).
+3. the NLP is built in CasADi from SX functions of one node mapped over the mesh, with the exact
+   constraint Jacobian and Lagrangian Hessian derived once per node (:mod:`lbmsk.control.node_nlp`:
+   4x and 2.5x faster than CasADi's whole-graph derivatives at 50 nodes, the same iterates), and
+   solved by IPOPT with MUMPS (METIS ordering: measured twice as fast as the default on this banded
+   KKT system); see :data:`ACCEPTABLE` for when a stalled solve counts as converged.
 
 Arrays on the mesh: time (N+1,) s; q, qd, qdd (N+1, 20) in model coordinate order (m, rad, ...);
 per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m.
@@ -45,6 +47,15 @@ MAX_NODES = 2000
 DEFAULT_TOLERANCE = 1e-6
 DEFAULT_MAX_ITER = 1000
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+# When IPOPT stalls: "Solved_To_Acceptable_Level" once, for 10 iterations in a row, the dynamics and
+# defects hold to 1e-6, complementarity is 1e-6, the objective moves by less than 1e-7 relative and
+# the dual infeasibility is below 1e-3 (the objective is O(10-100)). Eq. 8's torque-velocity curve has
+# a kink at ω = 0 (its slope jumps when S != 1); where the optimum puts a joint at rest on it, the
+# dual infeasibility cannot be driven to 1e-6: measured on the Gait2354 walk at 100 intervals, it
+# cycled between 1.4e-4 and 2.3e-4 (ankle eversion, ω ≈ 1e-3 rad/s) for 1000 iterations while the
+# cost stayed within 3e-8. Smoothing the kink made the Hessian indefinite and IPOPT much slower.
+ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
+              "acceptable_compl_inf_tol": 1e-6, "acceptable_obj_change_tol": 1e-7}
 _M = N_JOINT_COORDINATES
 
 
@@ -71,9 +82,6 @@ class TrackingProblem:
     max_iter: int = DEFAULT_MAX_ITER
     print_level: int = 0
     notes: list[str] = dataclasses.field(default_factory=list)
-    # expand the NLP to one SX graph (faster evaluations, but its symbolic derivatives are built over
-    # the whole mesh: measured 22 s against 4 s of set-up at 15 nodes, for a 10 % faster solve)
-    expand: bool = False
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
 
@@ -221,9 +229,12 @@ def _node_wrenches(loads, t: np.ndarray, lowpass_hz: float | None) -> tuple[tupl
 
 
 def _nlp(problem: TrackingProblem):
-    """(nlp dict, lbx, ubx, lbg, ubg, x0 matrix) of the problem (the variables are the
-    (122, N+1) matrix of :data:`lbmsk.control.transcription.NODE_LAYOUT` columns, column-major)."""
+    """(NodeNLP, lbx, ubx, lbg, ubg, x0) of the problem: the variables are the (122, N+1) matrix of
+    :data:`lbmsk.control.transcription.NODE_LAYOUT` columns (column-major); the path rows per node are
+    the 20 dynamics rows then the 56 Eq. 9 rate rows, then come the trapezoidal defects
+    (:mod:`lbmsk.control.node_nlp`)."""
     from lbmsk.control import transcription as T
+    from lbmsk.control.node_nlp import node_nlp
     from lbmsk.dynamics.symbolic import require_casadi
 
     cs = require_casadi()
@@ -231,21 +242,28 @@ def _nlp(problem: TrackingProblem):
     sl = T.node_slices()
     weight = problem.body_weight_n
     b = problem.bounds
-    z = cs.MX.sym("z", T.NODE_SIZE, n1)
-    q, qd, a, qdd, adot, r = (z[sl[name], :] for name, _ in T.NODE_LAYOUT)
-    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight).map(n1)
-    a_sym, adot_sym = cs.SX.sym("a", T.N_MTG), cs.SX.sym("adot", T.N_MTG)
-    rates = cs.Function("rates", [a_sym, adot_sym], [T.rate_constraints_expr(a_sym, adot_sym, b.t_act, b.t_deact)]).map(n1)
-    integrand = T.cost_integrand_function(problem.weights, weight).map(n1)
+    z = cs.SX.sym("z", T.NODE_SIZE)
+    q, qd, a, qdd, adot, r = (z[sl[name]] for name, _ in T.NODE_LAYOUT)
+    n_w = problem.wrenches.shape[1]
+    p = cs.SX.sym("p", 2 * N_COORDINATES + n_w)  # q_ref, qd_ref, the loads' wrenches
+    q_ref, qd_ref, w = p[:N_COORDINATES], p[N_COORDINATES:2 * N_COORDINATES], p[2 * N_COORDINATES:]
+    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight)
+    path = cs.vertcat(dyn(q, qd, qdd, a, r, w), T.rate_constraints_expr(a, adot, b.t_act, b.t_deact))
+    integrand = T.cost_integrand_function(problem.weights, weight)
+    node_cost = cs.Function("node_cost", [z, p], [integrand(q, qd, a, adot, r, q_ref, qd_ref)])
+    node_path = cs.Function("node_path", [z, p], [path])
+    data = np.vstack([problem.q_ref.T, problem.qd_ref.T, problem.wrenches.T])
     duration = float(problem.time[-1] - problem.time[0])
-    quadrature = cs.DM(T.trapezoidal_weights(n1, h) / duration)
-    cost = cs.mtimes(integrand(q, qd, a, adot, r, cs.DM(problem.q_ref.T), cs.DM(problem.qd_ref.T)), quadrature)
-    dynamics = dyn(q, qd, qdd, a, r, cs.DM(problem.wrenches.T))
-    defects = T.trapezoidal_defects(cs.vertcat(q, qd, a), cs.vertcat(qd, qdd, adot), h)
-    g = cs.vertcat(cs.vec(dynamics), cs.vec(rates(a, adot)), cs.vec(defects))
-    n_dyn, n_rate, n_def = N_COORDINATES * n1, 2 * T.N_MTG * n1, T.STATE_SIZE * (n1 - 1)
-    lbg = np.concatenate([np.zeros(n_dyn), np.zeros(n_rate), np.zeros(n_def)])
-    ubg = np.concatenate([np.zeros(n_dyn), np.full(n_rate, np.inf), np.zeros(n_def)])
+    rows = lambda names: [i for k in names for i in range(sl[k].start, sl[k].stop)]  # noqa: E731
+    states, derivatives = rows(("q", "qd", "a")), rows(("qd", "qdd", "adot"))
+
+    def defects(Z):
+        return cs.vec(T.trapezoidal_defects(Z[states, :], Z[derivatives, :], h))
+
+    nlp = node_nlp(node_cost, node_path, data, T.trapezoidal_weights(n1, h) / duration, defects)
+    n_dyn, n_rate = N_COORDINATES, 2 * T.N_MTG
+    lbg = np.concatenate([np.zeros((n1, n_dyn + n_rate)).ravel(), np.zeros(nlp.n_linear)])
+    ubg = np.concatenate([np.hstack([np.zeros((n1, n_dyn)), np.full((n1, n_rate), np.inf)]).ravel(), np.zeros(nlp.n_linear)])
     lower = np.concatenate([b.q_lower, b.qd_lower, np.zeros(T.N_MTG), np.full(N_COORDINATES, -np.inf),
                             np.full(T.N_MTG, b.rate_lower), np.full(T.N_RESIDUALS, -np.inf)])
     upper = np.concatenate([b.q_upper, b.qd_upper, np.ones(T.N_MTG), np.full(N_COORDINATES, np.inf),
@@ -253,7 +271,7 @@ def _nlp(problem: TrackingProblem):
     lbx, ubx = np.tile(lower, n1), np.tile(upper, n1)
     x0 = np.vstack([problem.guess[name].T for name, _ in T.NODE_LAYOUT])
     x0 = np.clip(x0.ravel("F"), lbx, ubx)
-    return {"x": cs.vec(z), "f": cost, "g": g}, lbx, ubx, lbg, ubg, x0
+    return nlp, lbx, ubx, lbg, ubg, x0
 
 
 def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) -> TrackingResult:
@@ -268,11 +286,11 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     timing = dict(problem.timing)
     start = _time.perf_counter()
     nlp, lbx, ubx, lbg, ubg, x0 = _nlp(problem)
-    options = {"expand": bool(problem.expand), "print_time": False,
+    options = {**nlp.options, "print_time": False,
                "ipopt": {"print_level": int(problem.print_level), "sb": "yes", "linear_solver": "mumps",
                          "tol": float(problem.tolerance), "max_iter": int(problem.max_iter),
-                         "mu_strategy": "adaptive", "mumps_pivot_order": 5, **problem.ipopt_options}}
-    solver = cs.nlpsol("lbmsk_track", "ipopt", nlp, options)
+                         "mu_strategy": "adaptive", "mumps_pivot_order": 5, **ACCEPTABLE, **problem.ipopt_options}}
+    solver = cs.nlpsol("lbmsk_track", "ipopt", nlp.nlp, options)
     timing["build_s"] = _time.perf_counter() - start
     start = _time.perf_counter()
     solution = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
