@@ -11,14 +11,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from lbmsk.model.coordinates import R_R2L, SIDES
+from lbmsk.model.coordinates import SIDES, mirrored
 from lbmsk.errors import DataFileError
 from lbmsk.resources import parse_float, read_table
 from lbmsk.model.subject import Subject
 from lbmsk.model.upper_body import UpperBody, upper_body
+
+if TYPE_CHECKING:
+    import numpy as np
+
+Point = tuple[float, float, float]
 
 SEGMENTS = ("pelvis", "thigh", "leg", "foot")
 LIMB_SEGMENTS = ("thigh", "leg", "foot")
@@ -44,6 +49,26 @@ class Segment:
 
 
 @dataclasses.dataclass(frozen=True)
+class SegmentPoints:
+    """A segment's mass, length, COM and landmarks as pure Python floats, without inertia: what
+    ``lbmsk info`` prints (without loading numpy) and what :func:`anthropometry` makes arrays of."""
+
+    name: str
+    kind: str
+    side: str | None
+    mass: float  # kg
+    length: float  # m (Table 3 length definition)
+    com: Point  # m, in the segment frame
+    landmarks: dict[str, Point]  # m, in the segment frame, keyed by Table 2 name
+    provenance: dict[str, str]
+
+
+def segments_mass(segments: Iterable[Segment | SegmentPoints]) -> float:
+    """kg: the masses of ``segments`` summed in their order."""
+    return float(sum(s.mass for s in segments))
+
+
+@dataclasses.dataclass(frozen=True)
 class Anthropometry:
     """All segments of a subject, right and mirrored left limb; the upper body when the subject asks for it."""
 
@@ -54,7 +79,7 @@ class Anthropometry:
     @property
     def segments_mass(self) -> float:
         """kg, the 7 segments: 50.8 % (male) or 54.8 % (female) of body mass."""
-        return float(sum(s.mass for s in self.segments.values()))
+        return segments_mass(self.segments.values())
 
     @property
     def total_mass(self) -> float:
@@ -91,31 +116,31 @@ def _landmark_rows(kind: str) -> list[dict[str, str]]:
 
 def inertia_factor_matrix(row: dict[str, str]) -> np.ndarray:
     """The signed r^2 matrix of Eq. 2 (an imaginary factor 'ki' is -(k/100)^2)."""
+    import numpy as np
+
     r2 = {key: parse_float(row, f"r2_{key}", "anthropometry.csv") for key in ("xx", "yy", "zz", "xy", "xz", "yz")}
     return np.array(
         [[r2["xx"], r2["xy"], r2["xz"]], [r2["xy"], r2["yy"], r2["yz"]], [r2["xz"], r2["yz"], r2["zz"]]]
     )
 
 
-def _right_segment(kind: str, subject: Subject) -> Segment:
+def _right_points(kind: str, subject: Subject) -> SegmentPoints:
+    """Eqs. 1, 3 for the right segment (the pelvis as Table 2 gives it): mass, length, COM, landmarks."""
     sex = _sex_key(subject)
     row = _anthropometry_row(kind, sex)
     mass = parse_float(row, "mass_pct_body_mass", "anthropometry.csv") / 100.0 * subject.mass
     length = parse_float(row, "length_pct_height", "anthropometry.csv") / 100.0 * subject.height
-    inertia = mass * length**2 * inertia_factor_matrix(row)
-    if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
-        raise DataFileError(f"data/anthropometry.csv: {kind} ({sex}) inertia is not positive definite")
     columns = ("M_X", "M_Y", "M_Z") if subject.is_male else ("F_X", "F_Y", "F_Z")
     # Decision 6: the printed male foot COM repeats the female one; use Dumas 2007's.
     com_name = "COM_Dumas2007_recommended" if (kind == "foot" and subject.is_male) else "COM"
     com = None
-    landmarks: dict[str, np.ndarray] = {}
+    landmarks: dict[str, Point] = {}
     provenance = {"mass": row["src_mass"], "length": row["src_length"], "inertia": row["src_r"]}
     for lm in _landmark_rows(kind):
         name = lm["landmark"]
         if (kind, name) in _INCOMPLETE_LANDMARKS or name.startswith("COM") and name != com_name:
             continue
-        position = np.array([parse_float(lm, c, "landmarks.csv") for c in columns]) / 100.0 * subject.height
+        position = tuple(parse_float(lm, c, "landmarks.csv") / 100.0 * subject.height for c in columns)
         src = "/".join(lm[f"src_{c}"] for c in columns)
         if name == com_name:
             com, provenance["com"] = position, src
@@ -126,42 +151,67 @@ def _right_segment(kind: str, subject: Subject) -> Segment:
         raise DataFileError(f"data/landmarks.csv: no {com_name} row for segment '{kind}'")
     # Decision 3: the distal joint centre lies on the segment's Y axis at its Table 3 length.
     if kind in DISTAL_JOINT_CENTRE:
-        landmarks[DISTAL_JOINT_CENTRE[kind]] = np.array([0.0, -length, 0.0])
+        landmarks[DISTAL_JOINT_CENTRE[kind]] = (0.0, -length, 0.0)
         provenance[f"landmark:{DISTAL_JOINT_CENTRE[kind]}"] = "D"
-    return Segment(kind, kind, None, mass, length, com, inertia, landmarks, provenance)
+    return SegmentPoints(kind, kind, None, mass, length, com, landmarks, provenance)
 
 
-def _sided(segment: Segment, side: str) -> Segment:
-    mirror = R_R2L if side == "l" else np.eye(3)
+def _sided(segment: SegmentPoints, side: str) -> SegmentPoints:
     return dataclasses.replace(
         segment,
         name=f"{segment.kind}_{side}",
         side=side,
-        com=mirror @ segment.com,
-        inertia=mirror @ segment.inertia @ mirror,
-        landmarks={name: mirror @ p for name, p in segment.landmarks.items()},
+        com=mirrored(segment.com, side),
+        landmarks={name: mirrored(p, side) for name, p in segment.landmarks.items()},
     )
 
 
-def _pelvis(subject: Subject) -> Segment:
-    right = _right_segment("pelvis", subject)
+def _pelvis(subject: Subject) -> SegmentPoints:
+    right = _right_points("pelvis", subject)
     hjc_right = right.landmarks.pop("HJC")
     src = right.provenance.pop("landmark:HJC")
     # The pelvis carries both hip joint centres; Table 2 gives the right one (Z > 0).
     for side in SIDES:
-        right.landmarks[f"{side}_HJC"] = (R_R2L @ hjc_right) if side == "l" else hjc_right
+        right.landmarks[f"{side}_HJC"] = mirrored(hjc_right, side) if side == "l" else hjc_right
         right.provenance[f"landmark:{side}_HJC"] = src
     return right
+
+
+def segment_points(subject: Subject) -> dict[str, SegmentPoints]:
+    """The 7 segments of a subject (pelvis, then the right and the mirrored left limb) as pure Python
+    floats: masses, lengths, COMs and landmarks, without inertia and without numpy."""
+    segments = {"pelvis": _pelvis(subject)}
+    for side in SIDES:
+        for kind in LIMB_SEGMENTS:
+            segment = _sided(_right_points(kind, subject), side)
+            segments[segment.name] = segment
+    return segments
+
+
+def _inertia(points: SegmentPoints, subject: Subject) -> np.ndarray:
+    """kg*m^2 about the COM in the segment axes (Eq. 2 scaled as Eq. 3; the left limb mirrored)."""
+    import numpy as np
+
+    from lbmsk.model.coordinates import R_R2L
+
+    sex = _sex_key(subject)
+    inertia = points.mass * points.length**2 * inertia_factor_matrix(_anthropometry_row(points.kind, sex))
+    if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
+        raise DataFileError(f"data/anthropometry.csv: {points.kind} ({sex}) inertia is not positive definite")
+    if points.side is None:
+        return inertia
+    mirror = R_R2L if points.side == "l" else np.eye(3)
+    return mirror @ inertia @ mirror
 
 
 @functools.lru_cache(maxsize=64)
 def anthropometry(subject: Subject) -> Anthropometry:
     """The scaled segments of a subject (cached per subject: the tables are read once)."""
-    segments = {"pelvis": _pelvis(subject)}
-    for side in SIDES:
-        for kind in LIMB_SEGMENTS:
-            segment = _sided(_right_segment(kind, subject), side)
-            segments[segment.name] = segment
+    import numpy as np
+
+    segments = {name: Segment(p.name, p.kind, p.side, p.mass, p.length, np.array(p.com), _inertia(p, subject),
+                              {label: np.array(x) for label, x in p.landmarks.items()}, p.provenance)
+                for name, p in segment_points(subject).items()}
     anthro = Anthropometry(subject, segments)
     if not subject.upper_body:
         return anthro

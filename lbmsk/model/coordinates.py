@@ -8,8 +8,7 @@ indices coincide.
 from __future__ import annotations
 
 import dataclasses
-
-import numpy as np
+from typing import Any
 
 SIDES = ("r", "l")
 
@@ -36,8 +35,28 @@ PELVIS_DOFS: tuple[tuple[str, str, str, tuple[float, float, float]], ...] = (
     ("RY", "pelvis_rotation", "rotation", (0.0, 1.0, 0.0)),
 )
 
-# Mirror of the right limb (Eq. 1): positions p_L = R_R2L p_R, inertias I_L = R_R2L I_R R_R2L.
-R_R2L = np.diag([1.0, 1.0, -1.0])
+# Mirror of the right limb (Eq. 1): positions p_L = R_R2L p_R, inertias I_L = R_R2L I_R R_R2L, with
+# R_R2L = diag(R_R2L_DIAGONAL). The numpy matrix R_R2L is built on first use (module __getattr__), so
+# that this module, and ``lbmsk info`` through it, loads without numpy.
+R_R2L_DIAGONAL = (1.0, 1.0, -1.0)
+_SIDE_DIAGONAL = {"r": (1.0, 1.0, 1.0), "l": R_R2L_DIAGONAL}
+
+
+def mirrored(point: "tuple[float, float, float] | Any", side: str) -> tuple[float, float, float]:
+    """A right-limb point (m, 3 floats) on limb ``side`` (Eq. 1): R_R2L p for "l", p for "r", as pure
+    Python floats. The leading 0.0 + makes each component bit-identical to the matrix product
+    (``np.eye(3) @ p`` or ``R_R2L @ p``), which turns -0.0 into 0.0."""
+    return tuple(0.0 + d * float(v) for d, v in zip(_SIDE_DIAGONAL[side], point))  # type: ignore[return-value]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "R_R2L":
+        import numpy as np
+
+        matrix = np.diag(R_R2L_DIAGONAL)
+        globals()["R_R2L"] = matrix  # built once
+        return matrix
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclasses.dataclass(frozen=True)

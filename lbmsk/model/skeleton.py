@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from lbmsk.model.anthropometry import Anthropometry
 from lbmsk.model.coordinates import COORDINATES, SIDES, Coordinate
 from lbmsk.model.upper_body import COM_LANDMARK, UPPER_BODY_LINK, UpperBody, combine
 from lbmsk.resources import constants, parse_float, read_table
+
+if TYPE_CHECKING:
+    import numpy as np
 
 GROUND = "ground"
 # Pelvis DoFs have no range in Table 4; these bounds only satisfy URDF (dynamics never clip).
@@ -72,7 +74,23 @@ class Skeleton:
     fixed_bodies: tuple[FixedBody, ...] = ()
 
 
-def _ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
+# The last DoF of each joint carries the segment (coordinate -> segment link); the others end in massless links.
+SEGMENT_CARRIERS: dict[str, str] = {"pelvis_rotation": "pelvis", **{
+    f"{coordinate}_{side}": f"{segment}_{side}" for side in SIDES
+    for coordinate, segment in (("hip_rotation", "thigh"), ("knee_angle", "leg"), ("ankle_adduction", "foot"))}}
+
+
+def joint_range(ranges: dict[tuple[str, str], tuple[float, float]], coord: Coordinate) -> tuple[float, float, float]:
+    """(lower, upper, |velocity| bound) of a coordinate: Table 4 for the joints (``ranges`` from
+    :func:`joint_ranges`), the URDF-only bounds for the pelvis."""
+    if coord.joint == "pelvis":
+        bound = PELVIS_TRANSLATION_LIMIT_M if coord.translational else PELVIS_ROTATION_LIMIT_RAD
+        return -bound, bound, 100.0
+    (upper, w_pos), (lower, w_neg) = ranges[(coord.dof, "+")], ranges[(coord.dof, "-")]
+    return lower, upper, max(w_pos, w_neg)
+
+
+def joint_ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
     """(DoF, '+'/'-') -> (theta_max in rad for the sex, |omega_max| in rad/s) from Table 4."""
     column = "theta_max_M_rad" if sex == "male" else "theta_max_F_rad"
     out = {}
@@ -88,21 +106,18 @@ def _ranges(sex: str) -> dict[tuple[str, str], tuple[float, float]]:
 
 def build_skeleton(anthro: Anthropometry) -> Skeleton:
     """The kinematic tree of a subject."""
-    ranges = _ranges(anthro.subject.sex)
+    import numpy as np
+
+    ranges = joint_ranges(anthro.subject.sex)
     segments = anthro.segments
     zero3 = np.zeros(3)
     links = [Link(GROUND, 0.0, zero3, np.zeros((3, 3)))]
     joints: list[Joint] = []
-    # The last DoF of each joint carries the segment; the others end in massless links.
-    carrier = {"pelvis_rotation": "pelvis"}
-    for side in SIDES:
-        carrier.update({f"hip_rotation_{side}": f"thigh_{side}", f"knee_angle_{side}": f"leg_{side}",
-                        f"ankle_adduction_{side}": f"foot_{side}"})
     joint_parent = {"pelvis": GROUND, "hip": "pelvis", "knee": "thigh", "ankle": "leg"}
     previous_link = GROUND
     previous_joint = None
     for coord in COORDINATES:
-        child = carrier.get(coord.name, f"{coord.name}_link")
+        child = SEGMENT_CARRIERS.get(coord.name, f"{coord.name}_link")
         starts_joint = previous_joint is None or coord.joint != previous_joint.joint or coord.side != previous_joint.side
         if starts_joint:
             if coord.joint == "pelvis":
@@ -114,12 +129,7 @@ def build_skeleton(anthro: Anthropometry) -> Skeleton:
                 origin = anthro.distal_joint_centre(parent)
         else:
             parent, origin = previous_link, zero3
-        if coord.joint == "pelvis":
-            bound = PELVIS_TRANSLATION_LIMIT_M if coord.translational else PELVIS_ROTATION_LIMIT_RAD
-            lower, upper, velocity = -bound, bound, 100.0
-        else:
-            (upper, w_pos), (lower, w_neg) = ranges[(coord.dof, "+")], ranges[(coord.dof, "-")]
-            velocity = max(w_pos, w_neg)
+        lower, upper, velocity = joint_range(ranges, coord)
         joints.append(Joint(coord, parent, child, np.asarray(origin, dtype=float), lower, upper, velocity))
         if child in segments:
             seg = segments[child]
@@ -144,6 +154,8 @@ def build_skeleton(anthro: Anthropometry) -> Skeleton:
 def _weld_upper_body(links: list[Link], hat: UpperBody) -> tuple[list[Link], FixedBody]:
     """The links with the upper body merged into the pelvis, and the upper body as a fixed body
     (its frame at the LJC = the pelvis origin, so its COM is the same vector in both frames)."""
+    import numpy as np
+
     own = next(link for link in links if link.name == "pelvis")
     mass, com, inertia = combine([own.mass, hat.mass], [own.com, hat.com], [own.inertia, hat.inertia])
     merged = [Link("pelvis", mass, com, inertia) if link.name == "pelvis" else link for link in links]

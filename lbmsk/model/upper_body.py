@@ -19,13 +19,17 @@ the HAT COM, pelvis axes.
 from __future__ import annotations
 
 import dataclasses
-
-import numpy as np
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from lbmsk.errors import DataFileError
-from lbmsk.model.coordinates import R_R2L
+from lbmsk.model.coordinates import mirrored
 from lbmsk.resources import parse_float, read_table
 
+if TYPE_CHECKING:
+    import numpy as np
+
+Point = tuple[float, float, float]
 TABLE = "upper_body.csv"
 # Torso and head-neck once; arm, forearm and hand per side, each chained to its parent.
 PARTS = ("torso", "head_neck", "arm", "forearm", "hand")
@@ -57,6 +61,19 @@ class UpperBody:
     mass_scale: float  # remaining mass / sum of the Dumas 2007 masses of the parts
 
 
+@dataclasses.dataclass(frozen=True)
+class _Placed:
+    """A part in neutral standing as pure Python floats, before the common mass scaling."""
+
+    name: str  # "torso", "arm_r", ...
+    kind: str  # its PARTS row
+    side: str | None  # "r", "l", or None for torso and head-neck
+    mass: float  # kg, Dumas 2007's % of body mass
+    length: float  # m
+    origin: Point  # m, pelvis frame
+    com: Point  # m, pelvis frame
+
+
 def _row(kind: str, sex: str) -> dict[str, str]:
     for row in read_table(TABLE):
         if row["segment"] == kind and row["sex"] == sex:
@@ -64,69 +81,117 @@ def _row(kind: str, sex: str) -> dict[str, str]:
     raise DataFileError(f"data/{TABLE}: no row for segment '{kind}', sex '{sex}'")
 
 
-def _vector(row: dict[str, str], columns: tuple[str, ...]) -> np.ndarray:
-    return np.array([parse_float(row, c, TABLE) for c in columns])
+def _vector(row: dict[str, str], columns: tuple[str, ...]) -> tuple[float, ...]:
+    return tuple(parse_float(row, c, TABLE) for c in columns)
+
+
+def _add(a: Sequence[float], b: Sequence[float]) -> Point:
+    return tuple(x + y for x, y in zip(a, b))  # type: ignore[return-value]
 
 
 def _factor_matrix(row: dict[str, str]) -> np.ndarray:
     """The signed r^2 matrix of Eq. 2 (an imaginary factor 'ki' is stored as -(k/100)^2)."""
+    import numpy as np
+
     xx, yy, zz, xy, xz, yz = _vector(row, tuple(f"r2_{k}" for k in ("xx", "yy", "zz", "xy", "xz", "yz")))
     return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
-def _dumas_part(kind: str, sex: str, height: float, body_mass: float):
-    """(mass kg, length m, origin in parent frame m, COM in own frame m, inertia about COM) of a right-side part."""
+def _dumas_part(kind: str, sex: str, height: float, body_mass: float) -> tuple[float, float, Point, Point]:
+    """(mass kg, length m, origin in parent frame m, COM in own frame m) of a right-side part."""
     row = _row(kind, sex)
     length = parse_float(row, "length_mm", TABLE) / parse_float(row, "stature_mm", TABLE) * height
     mass = parse_float(row, "mass_pct_body_mass", TABLE) / 100.0 * body_mass
-    origin = _vector(row, ("origin_X_mm", "origin_Y_mm", "origin_Z_mm")) / parse_float(row, "origin_stature_mm", TABLE) * height
-    com = _vector(row, ("com_X_pct", "com_Y_pct", "com_Z_pct")) / 100.0 * length
-    inertia = mass * length**2 * _factor_matrix(row)
+    stature = parse_float(row, "origin_stature_mm", TABLE)
+    origin = tuple(v / stature * height for v in _vector(row, ("origin_X_mm", "origin_Y_mm", "origin_Z_mm")))
+    com = tuple(v / 100.0 * length for v in _vector(row, ("com_X_pct", "com_Y_pct", "com_Z_pct")))
+    return mass, length, origin, com  # type: ignore[return-value]
+
+
+def _dumas_inertia(kind: str, sex: str, mass: float, length: float) -> np.ndarray:
+    """kg*m^2 about the COM of a right-side part in its own axes (Eqs. 2-3)."""
+    import numpy as np
+
+    inertia = mass * length**2 * _factor_matrix(_row(kind, sex))
     if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
         raise DataFileError(f"data/{TABLE}: {kind} ({sex}) inertia is not positive definite")
-    return mass, length, origin, com, inertia
+    return inertia
 
 
 def point_mass_inertia(mass: float, offset: np.ndarray) -> np.ndarray:
     """kg*m^2: the parallel-axis term m (|d|^2 E - d d^T) of a mass at ``offset`` (m) from the reference point."""
+    import numpy as np
+
     d = np.asarray(offset, dtype=float)
     return mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
+
+
+def mass_centre(masses: Sequence[float], coms: Sequence[Sequence[float]]) -> tuple[float, Point]:
+    """(total mass kg, COM m) of bodies of mass ``masses`` (kg) at ``coms`` (m, one frame): sum m_i and
+    sum m_i c_i / sum m_i, in pure Python floats."""
+    total = float(sum(masses))
+    com = tuple(sum(m * float(c[k]) for m, c in zip(masses, coms)) / total for k in range(3))
+    return total, com  # type: ignore[return-value]
 
 
 def combine(masses, coms, inertias) -> tuple[float, np.ndarray, np.ndarray]:
     """(mass, COM, inertia about the COM) of rigid bodies given by mass (kg), COM (m) and inertia about
     their own COM (kg*m^2), all in one frame (parallel-axis theorem)."""
-    total = float(sum(masses))
-    com = sum(m * np.asarray(c, dtype=float) for m, c in zip(masses, coms)) / total
+    import numpy as np
+
+    masses, coms = list(masses), list(coms)
+    total, centre = mass_centre(masses, coms)
+    com = np.array(centre)
     inertia = sum(np.asarray(i, dtype=float) + point_mass_inertia(m, np.asarray(c) - com)
                   for m, c, i in zip(masses, coms, inertias))
     return total, com, inertia
 
 
-def upper_body(sex: str, height: float, body_mass: float, lower_body_mass: float) -> UpperBody:
-    """The lumped HAT of a subject (sex 'male'/'female', height m, body mass kg) whose model segments
-    weigh ``lower_body_mass`` kg."""
+def _placed_parts(sex: str, height: float, body_mass: float, lower_body_mass: float) -> tuple[float, float, list[_Placed]]:
+    """(remaining mass kg, mass scale, the eleven parts placed in neutral standing, unscaled)."""
     remaining = body_mass - lower_body_mass
     if remaining <= 0.0:
         raise DataFileError(f"data/{TABLE}: the model's segments already weigh {lower_body_mass:g} kg of {body_mass:g} kg")
     raw = {kind: _dumas_part(kind, sex, height, body_mass) for kind in PARTS}
-    placed: list[tuple[str, float, float, np.ndarray, np.ndarray, np.ndarray]] = []
-    torso_mass, torso_length, torso_origin, torso_com, torso_inertia = raw["torso"]
-    placed.append(("torso", torso_mass, torso_length, torso_origin, torso_origin + torso_com, torso_inertia))
-    m, length, origin, com, inertia = raw["head_neck"]
-    head_origin = torso_origin + origin
-    placed.append(("head_neck", m, length, head_origin, head_origin + com, inertia))
+    placed: list[_Placed] = []
+    torso_mass, torso_length, torso_origin, torso_com = raw["torso"]
+    placed.append(_Placed("torso", "torso", None, torso_mass, torso_length, torso_origin, _add(torso_origin, torso_com)))
+    m, length, origin, com = raw["head_neck"]
+    head_origin = _add(torso_origin, origin)
+    placed.append(_Placed("head_neck", "head_neck", None, m, length, head_origin, _add(head_origin, com)))
     for side in ("r", "l"):
-        mirror = R_R2L if side == "l" else np.eye(3)
         parent_origin = torso_origin
         for kind in LIMB_PARTS:
-            m, length, origin, com, inertia = raw[kind]
-            own_origin = parent_origin + mirror @ origin
-            placed.append((f"{kind}_{side}", m, length, own_origin, own_origin + mirror @ com, mirror @ inertia @ mirror))
+            m, length, origin, com = raw[kind]
+            own_origin = _add(parent_origin, mirrored(origin, side))
+            placed.append(_Placed(f"{kind}_{side}", kind, side, m, length, own_origin,
+                                  _add(own_origin, mirrored(com, side))))
             parent_origin = own_origin
-    dumas_mass = sum(p[1] for p in placed)
-    scale = remaining / dumas_mass
-    parts = tuple(Part(name, scale * m, length, origin, com, scale * inertia)
-                  for name, m, length, origin, com, inertia in placed)
+    dumas_mass = sum(p.mass for p in placed)
+    return remaining, remaining / dumas_mass, placed
+
+
+def upper_body_centre(sex: str, height: float, body_mass: float, lower_body_mass: float) -> tuple[float, Point]:
+    """(mass kg, COM m in the pelvis frame) of the lumped HAT, as :func:`upper_body` computes them, in pure
+    Python floats (``lbmsk info`` prints these without loading numpy)."""
+    remaining, scale, placed = _placed_parts(sex, height, body_mass, lower_body_mass)
+    return remaining, mass_centre([scale * p.mass for p in placed], [p.com for p in placed])[1]
+
+
+def upper_body(sex: str, height: float, body_mass: float, lower_body_mass: float) -> UpperBody:
+    """The lumped HAT of a subject (sex 'male'/'female', height m, body mass kg) whose model segments
+    weigh ``lower_body_mass`` kg."""
+    import numpy as np
+
+    from lbmsk.model.coordinates import R_R2L
+
+    remaining, scale, placed = _placed_parts(sex, height, body_mass, lower_body_mass)
+    parts = []
+    for p in placed:
+        inertia = _dumas_inertia(p.kind, sex, p.mass, p.length)
+        if p.side is not None:
+            mirror = R_R2L if p.side == "l" else np.eye(3)
+            inertia = mirror @ inertia @ mirror
+        parts.append(Part(p.name, scale * p.mass, p.length, np.array(p.origin), np.array(p.com), scale * inertia))
     _, com, inertia = combine([p.mass for p in parts], [p.com for p in parts], [p.inertia for p in parts])
-    return UpperBody(remaining, com, inertia, parts, scale)
+    return UpperBody(remaining, com, inertia, tuple(parts), scale)
