@@ -1,8 +1,9 @@
-"""All frames in one sparse QP, solved by OSQP.
+"""The frames in block-diagonal sparse QPs, solved by OSQP.
 
 Without rate limits: the per-frame problem of :mod:`.osqp_frames` (MTG torques as variables,
 reserves the shortfall beyond capacity, saturated DoFs fixed) repeated block-diagonally,
-frame-major x_k = [t+ (m), t- (m)].
+frame-major x_k = [t+ (m), t- (m)], in problems of at most :data:`FRAMES_PER_PROBLEM` frames (the
+frames are independent: one problem of all frames costs the same factorisations, in worse cache).
 
 Both forms are warm-started from the closed-form solution of the problem without co-contraction
 term and rate limits (:mod:`.exact`): one ADMM run over all frames has a single step size for
@@ -42,6 +43,18 @@ DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_
 # for bit (tests/test_qp_batched_speed.py). A speed setting with no effect on the result, so it is
 # not recorded in the solution's settings (an explicit check_termination is).
 SEPARABLE_CHECK_TERMINATION = 1
+# Also when separable: OSQP's Ruiz equilibration (10 passes over P and A, there to speed up ADMM's
+# convergence) buys nothing from the optimum; without it OSQP's setup takes half the time and the
+# polished solution moves by at most 2.2e-16 (towards the closed form: 2e-23 from it instead of
+# 2.2e-16, benchmarks/bench_qp_batched.py). It changes bits, so it is recorded in the settings.
+SEPARABLE_SETTINGS = {"scaling": 0}
+# Frames per OSQP problem without rate limits. Block-diagonal, so the KKT and polish factorisations
+# cost the same per frame at any size, but 1,000 frames (28,000 variables) stay in cache: 1.3x
+# faster than one problem of 10,000 frames, with the same bits for a separable problem
+# (benchmarks/bench_qp_batched.py); with co-contraction each problem also stops on its own residuals.
+# Problems of equal size share one OSQP solver: its update() refactorises the new numbers in the same
+# pattern (the same bits as a new setup for a separable problem), skipping the ordering and allocation.
+FRAMES_PER_PROBLEM = 1000
 RATE_LIMITED_SETTINGS = {"verbose": False}  # Clarabel's defaults (gap and feasibility tolerances 1e-8)
 
 
@@ -50,36 +63,50 @@ def _separable_start(problem: Problem) -> Solution:
     return solve_exact(relaxed)
 
 
+def constraint_matrix(n: int, m: int) -> sp.csc_matrix:
+    """A = [balance; I] of n frames, built as CSC directly: column 2mk + i (frame k; t+ of DoF i for
+    i < m, t- of DoF i - m) holds a 1 in the torque-balance row mk + (i mod m) and one in its bound
+    row nm + 2mk + i."""
+    columns = np.arange(2 * m * n)
+    frame, i = np.divmod(columns, 2 * m)
+    indices = np.column_stack([frame * m + i % m, n * m + columns]).ravel()
+    return sp.csc_matrix((np.ones(4 * m * n), indices, np.arange(0, 4 * m * n + 1, 2)), shape=(3 * m * n, 2 * m * n))
+
+
 def solve_qp_batched(problem: Problem, **settings) -> Solution:
     import osqp  # here, not at module level: `import lbmsk` stays light
 
     if problem.rate_limits is not None and problem.n_frames > 1:
         return _solve_rate_limited(problem, {**RATE_LIMITED_SETTINGS, **settings})
-    options = {**DEFAULT_SETTINGS, **settings}
+    options = {**DEFAULT_SETTINGS, **(SEPARABLE_SETTINGS if problem.separable else {}), **settings}
+    speed = {"check_termination": SEPARABLE_CHECK_TERMINATION} if problem.separable else {}
     start = time.perf_counter()
     n, m = problem.n_frames, problem.n_dofs
     p_pp, p_pn, p_nn = objective_values(problem)
-    P = objective_matrix(p_pp, p_pn, p_nn)
-    # Torque balance: frame k, DoF j -> columns 2mk + j (t+) and 2mk + m + j (t-); then the bounds.
-    k, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
-    row, base = (k * m + j).ravel(), (2 * m * k + j).ravel()
-    balance = sp.csc_matrix((np.ones(2 * n * m), (np.tile(row, 2), np.concatenate([base, base + m]))), shape=(n * m, 2 * m * n))
-    A = sp.vstack([balance, sp.identity(2 * m * n)], format="csc")
     fixed, reachable, t_lower, t_upper = fixed_and_free(problem)
-    lower = np.concatenate([reachable.ravel(), np.concatenate([t_lower[0], t_lower[1]], axis=1).ravel()])
-    upper = np.concatenate([reachable.ravel(), np.concatenate([t_upper[0], t_upper[1]], axis=1).ravel()])
     guess = _separable_start(problem).mtg_torques - fixed
     duals = separable_duals(problem, guess, p_pp, p_nn)
-    solver = osqp.OSQP()
-    with quiet_stdout():
-        speed = {"check_termination": SEPARABLE_CHECK_TERMINATION} if problem.separable else {}
-        solver.setup(P, np.zeros(2 * m * n), A, lower, upper, **{**speed, **options})
-        solver.warm_start(x=np.concatenate([guess[0], guess[1]], axis=1).ravel(),
-                          y=np.concatenate([duals[:, :m].ravel(), duals[:, m:].ravel()]))
-        result = solver.solve(raise_error=False)
-    if result.info.status_val not in SOLVED:
-        raise SolverError(f"OSQP did not solve the batched problem ({n} frames): {result.info.status}")
-    x = result.x.reshape(n, 2, m)
+    x = np.empty((n, 2, m))
+    solver, solver_frames = None, 0
+    for first in range(0, n, FRAMES_PER_PROBLEM):
+        f = slice(first, min(n, first + FRAMES_PER_PROBLEM))
+        size = f.stop - f.start
+        P = objective_matrix(p_pp[f], p_pn[f], p_nn[f])
+        lower, upper = (np.concatenate([reachable[f].ravel(), np.concatenate([t[0, f], t[1, f]], axis=1).ravel()])
+                        for t in (t_lower, t_upper))
+        with quiet_stdout():
+            if size == solver_frames:  # same sparsity (explicit zeros kept): refactorise, skip the symbolic setup
+                solver.update(Px=P.data, l=lower, u=upper)
+            else:
+                solver, solver_frames = osqp.OSQP(), size
+                solver.setup(P, np.zeros(2 * m * size), constraint_matrix(size, m), lower, upper, **{**speed, **options})
+            solver.warm_start(x=np.concatenate([guess[0, f], guess[1, f]], axis=1).ravel(),
+                              y=np.concatenate([duals[f, :m].ravel(), duals[f, m:].ravel()]))
+            result = solver.solve(raise_error=False)
+        if result.info.status_val not in SOLVED:
+            raise SolverError(f"OSQP did not solve the batched problem (frames {f.start}-{f.stop - 1} of {n}): "
+                              f"{result.info.status}")
+        x[f] = result.x.reshape(size, 2, m)
     return solution_from_torques(problem, np.stack([x[:, 0], x[:, 1]]) + fixed, "qp-batched", start, options)
 
 
