@@ -15,11 +15,13 @@ Wall and CPU time (``time.process_time``; OSQP runs on one thread, so on a machi
 other jobs the CPU time is what the solve itself costs). Target: >= 20,000 frames/s. Asserts
 nothing about timings.
 
-Measured (issue 16, 2 shared cores, see benchmarks/README.md): problems of 1,000 frames instead of
-one of 10,000 (the same bits: the factorisations cost the same per frame, in cache) and no OSQP
+Measured (issue 16, 2 shared cores, load 3.2-3.6; see benchmarks/README.md): problems of 1,000
+frames instead of one of 10,000 (the same bits: the factorisations cost the same per frame, in
+cache), one solver per problem size refactorised by OSQP.update() (the same bits), and no OSQP
 scaling when the problem is separable (the warm start is the optimum; the answer moves by at most
-2.2e-16) took OSQP's setup from ~0.27 s to ~0.09 s and polish from ~0.18 s to ~0.13 s; building
-the matrices was never the cost (0.02 s of 0.54 s).
+2.2e-16) took OSQP's setup from 0.40-0.52 s to 0.08 s; polish (0.20-0.27 s, must stay on) is now
+the largest phase; building the matrices was never the cost. 9,200-12,100 -> 20,700-27,700 frames/s
+wall, 18,700 -> 41,500 frames per CPU s.
 """
 
 from __future__ import annotations
