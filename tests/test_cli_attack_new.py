@@ -90,3 +90,43 @@ def test_output_under_a_file_names_the_output_not_a_temporary_file(tmp_path):
     with pytest.raises(OutputPathError, match=r"mine\.toml/x\.toml: cannot write there"):
         atomic_write_text(mine / "x.toml", "x")
     assert mine.read_text() == "mine\n" and sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]
+
+
+@pytest.mark.parametrize("command", ["id", "so"])
+@pytest.mark.parametrize("window", [("100", "200"), ("5", "1"), ("nan", "1")])
+def test_marker_motion_time_range_without_frames_is_refused_before_ik(tmp_path, capsys, command, window):
+    """Checked against the TRC's time column before the IK: the subject marker file (read by the IK)
+    does not even exist here."""
+    folder = shared_data("opensim_gait2354_walk1")
+    out = tmp_path / ("id.sto" if command == "id" else "so")
+    _refused(capsys, [command, folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
+                      "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--time-range", *window, "-o", out],
+             "--time-range", "no frames of", "0 to 2.5 s")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("window, option", [
+    (["--start", "nan"], "--start"),
+    (["--stop", "nan"], "--stop"),
+    (["--start", "0.1", "--stop", "inf"], "--stop"),
+    (["--time-range", "nan", "1"], "--time-range"),
+    (["--time-range", "1", "0.5"], "--time-range"),
+])
+def test_track_window_that_is_not_a_time_names_the_option(tmp_path, capsys, window, option):
+    out = tmp_path / "out"
+    _refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
+                      *window, "-o", out], option)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["track", "nmpc"])
+@pytest.mark.parametrize("text", ["", "# weights to come\n", "[weights]\n"])
+def test_weights_file_without_weights_is_refused(tmp_path, capsys, command, text):
+    weights = tmp_path / "weights.toml"
+    weights.write_text(text)
+    out = tmp_path / "out"
+    extra = ["--loads", EXAMPLES / "squat_loads.xml", "--nodes", "3", "--max-iter", "1"] if command == "track" else \
+        ["--horizon", "0.1", "--period", "0.05", "--duration", "0.05", "--max-iter", "1"]
+    _refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "--weights", weights, "-o", out],
+             "weights.toml", "holds no weights")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["weights.toml"]

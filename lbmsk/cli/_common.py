@@ -227,11 +227,23 @@ def is_marker_motion(args: argparse.Namespace) -> bool:
 
 
 def read_marker_motion_from_args(args: argparse.Namespace, model):
-    """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its ends)."""
-    from lbmsk.kinematics.ik import motion_from_marker_file
+    """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its
+    ends). A --time-range that holds none of its frames is refused before the IK (inverse dynamics
+    would refuse it only after)."""
+    from lbmsk.dynamics.inverse import window_mask
+    from lbmsk.errors import InputError
+    from lbmsk.io.markers import read_marker_file
+    from lbmsk.kinematics.ik import motion_from_markers
 
-    return motion_from_marker_file(model, args.motion, args.markers, lab_axes=args.lab_axes,
-                                   progress=progress_printer("inverse kinematics"))
+    markers = read_marker_file(args.motion, args.lab_axes)
+    time_range = getattr(args, "time_range", None)
+    if time_range and markers.n_frames:
+        try:
+            window_mask(markers.time, tuple(time_range))  # the window inverse dynamics takes after filtering
+        except InputError:
+            raise ArgumentError("--time-range", f"no frames of {args.motion} between {time_range[0]:g} and {time_range[1]:g} s "
+                                f"(it holds {markers.time[0]:g} to {markers.time[-1]:g} s)") from None
+    return motion_from_markers(model, markers, args.markers, progress=progress_printer("inverse kinematics"))
 
 
 def external_loads_from_args(args: argparse.Namespace):

@@ -5,6 +5,7 @@ residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -72,7 +73,12 @@ def register(subparsers) -> None:
 def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | None:
     if args.time_range and (args.start is not None or args.stop is not None):
         raise ArgumentError("--start/--stop", "give the window as --start/--stop or --time-range, not both")
+    for option, value in (("--start", args.start), ("--stop", args.stop), *(("--time-range", t) for t in args.time_range or ())):
+        if value is not None and not math.isfinite(value):
+            raise ArgumentError(option, f"must be a finite time in s, got {value:g}")
     if args.time_range:
+        if args.time_range[1] <= args.time_range[0]:
+            raise ArgumentError("--time-range", f"T1 {args.time_range[1]:g} s must be after T0 {args.time_range[0]:g} s")
         return tuple(args.time_range)
     if args.start is None and args.stop is None:
         return None

@@ -139,4 +139,7 @@ def weights_from_toml(path: str | Path) -> TrackingWeights:
     from lbmsk.resources import read_toml_table
 
     table = read_toml_table(path, "weights file", "weights", DataFileError)
+    if not table:  # an empty file or [weights] table: refused, not silently the defaults
+        raise DataFileError(f"{path}: holds no weights (give a [weights] table with {', '.join(SCALAR_FIELDS + TABLE_FIELDS)}; "
+                            "leave --weights out for the defaults)")
     return TrackingWeights.from_mapping(table, str(path))

@@ -248,12 +248,20 @@ def motion_from_marker_file(model: Model, marker_path: str | Path, subject_marke
                             progress: Callable[[int, int], None] | None = None):
     """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion."""
     from lbmsk.io.markers import read_marker_file
-    from lbmsk.kinematics.marker_map import read_marker_map
 
     markers = read_marker_file(marker_path, lab_axes)
     if time_range is not None:
         markers = markers.between(*time_range)
         if markers.n_frames == 0:
             raise MarkerFileError(marker_path, f"no frames between {time_range[0]:g} and {time_range[1]:g} s")
+    return motion_from_markers(model, markers, subject_markers, progress=progress)
+
+
+def motion_from_markers(model: Model, markers: MarkerTrajectories, subject_markers: str | Path, *,
+                        progress: Callable[[int, int], None] | None = None):
+    """Inverse kinematics of marker trajectories (:class:`~lbmsk.io.markers.MarkerTrajectories`)
+    with a subject marker file; the Motion."""
+    from lbmsk.kinematics.marker_map import read_marker_map
+
     marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height)
     return motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))
