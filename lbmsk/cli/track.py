@@ -134,6 +134,6 @@ def run(args: argparse.Namespace) -> int:
     if not result.success:
         raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line}")
     print("wrote " + line)
-    for note in problem.notes:
+    for note in summary["notes"]:
         print(f"  note: {note}")
     return EXIT_OK

@@ -95,8 +95,13 @@ def summary(result: Any) -> dict[str, Any]:
         "activation_range": [float(result.activations.min()), float(result.activations.max())],
         "excitation_outside_0_1_before_clipping": result.excitation_clip,
         "weights": problem.weights.to_dict(),
-        "notes": list(problem.notes),
+        "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
     }
+
+
+ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
+                   "defects hold to 1e-6 and the cost had stopped moving, but the dual infeasibility stayed above "
+                   "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")
 
 
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
