@@ -206,3 +206,16 @@ def test_weights_file(tmp_path):
     path.write_text("[weights]\nactivation = -1\n")
     with pytest.raises(DataFileError, match="activation"):
         weights_from_toml(path)
+
+
+def test_a_solve_stopped_at_the_acceptable_level_says_so(synthetic):
+    import dataclasses
+
+    from lbmsk.control.track_io import ACCEPTABLE_NOTE
+
+    *_, result = synthetic
+    assert ACCEPTABLE_NOTE not in result.summary()["notes"]  # this one met the full tolerance
+    stalled = dataclasses.replace(result, status="Solved_To_Acceptable_Level")
+    summary = stalled.summary()
+    assert summary["status"] == "converged" and summary["solver_status"] == "Solved_To_Acceptable_Level"
+    assert ACCEPTABLE_NOTE in summary["notes"]
