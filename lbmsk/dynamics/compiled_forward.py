@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk.errors import InputError, SimulationError
 from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 
 N_MTG = 28
@@ -77,6 +78,59 @@ def rk4_step(rhs, dt: float):
     return cs.Function("lbmsk_rk4_step", [x, u3], [x + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)], ["x", "u3"], ["x_next"])
 
 
+class _CFunction:
+    """A dense CasADi-generated C function called through ctypes on numpy buffers. (CasADi's own
+    Python call converts every input and output element by element: about 20 ms each way for the
+    (84, 1000) excitations and (68, 1000) states, more than the whole run.)"""
+
+    def __init__(self, library: Path, name: str, file_stem: str):
+        import ctypes
+
+        lib = ctypes.CDLL(str(library))
+        if lib[f"{file_stem}_casadi_int_size"]() != 8:
+            raise SimulationError(f"{library}: the generated C does not use 64-bit casadi_int")
+        self._int = ctypes.c_int64
+        sparsity = lib[f"{name}_sparsity_in"], lib[f"{name}_sparsity_out"]
+        for f in sparsity:
+            f.restype = ctypes.POINTER(self._int)
+        counts = [lib[f"{name}_n_in"], lib[f"{name}_n_out"]]
+        for f in counts:
+            f.restype = self._int
+        self.shapes = tuple(tuple((int(sp(i)[0]), int(sp(i)[1])) for i in range(int(n())))
+                            for sp, n in zip(sparsity, counts))
+        sizes = [self._int() for _ in range(4)]
+        lib[f"{name}_work"](*(ctypes.byref(s) for s in sizes))
+        n_arg, n_res, n_iw, n_w = (int(s.value) for s in sizes)
+        self._arg = (ctypes.c_void_p * n_arg)()
+        self._res = (ctypes.c_void_p * n_res)()
+        self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
+        self._w = np.zeros(max(n_w, 1))
+        self._eval = lib[name]
+        self._eval.restype = ctypes.c_int
+        self._lib = lib  # keep the library loaded
+        self.name = str(name)
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        """Inputs and outputs as (cols, rows) C-ordered arrays (= CasADi's column-major (rows, cols))."""
+        import ctypes
+
+        keep = []
+        for k, ((rows, cols), x) in enumerate(zip(self.shapes[0], inputs)):
+            buf = np.ascontiguousarray(x, dtype=float)
+            if buf.size != rows * cols:
+                raise InputError(f"{self.name}: input {k} has {buf.size} values, expected {rows} x {cols}")
+            keep.append(buf)
+            self._arg[k] = buf.ctypes.data
+        outputs = [np.empty((cols, rows)) for rows, cols in self.shapes[1]]
+        for k, out in enumerate(outputs):
+            self._res[k] = out.ctypes.data
+        status = self._eval(self._arg, self._res, self._iw.ctypes.data_as(ctypes.POINTER(self._int)),
+                            self._w.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), 0)
+        if status != 0:
+            raise SimulationError(f"{self.name} returned {status}")
+        return outputs
+
+
 @dataclasses.dataclass
 class CompiledExcitationRK4:
     """``run(x0, u3)`` -> states after each step (n_steps, 68); ``u3`` (n_steps, 84): the
@@ -85,11 +139,10 @@ class CompiledExcitationRK4:
     dt: float
     n_steps: int
     library: Path
-    function: Any
+    function: _CFunction
 
     def run(self, x0: np.ndarray, u3: np.ndarray) -> np.ndarray:
-        out = self.function(np.asarray(x0, dtype=float), np.asarray(u3, dtype=float).T)
-        return np.asarray(out).T
+        return self.function(np.asarray(x0, dtype=float), np.asarray(u3, dtype=float))[0]
 
     def simulate(self, time: np.ndarray, u: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(times (n_steps + 1,), states (n_steps + 1, 68)) from t = time[0], with excitations
@@ -130,8 +183,7 @@ def compiled_excitation_rk4(skeleton: Any, params: Any, dt: float, n_steps: int,
         library = folder / f"lbmsk_rk4_{key}.so"
         if not library.exists():
             compile_shared_library([source], library, flags=flags)
-    function = cs.external(run.name(), str(library))
-    return CompiledExcitationRK4(dt, n_steps, library, function)
+    return CompiledExcitationRK4(dt, n_steps, library, _CFunction(library, run.name(), source.stem))
 
 
 @dataclasses.dataclass
@@ -176,7 +228,5 @@ class StiffExcitationSolver:
                              jac=lambda t, s: np.asarray(jac(s, inputs(t))),
                              t_eval=np.linspace(0.0, t_end, int(round(t_end / output_dt)) + 1))
         if not solution.success:
-            from lbmsk.errors import SimulationError
-
             raise SimulationError(f"solve_ivp ({method}) stopped at t = {solution.t[-1]:.6g} s: {solution.message}")
         return StiffRun(solution.t, solution.y.T, int(solution.nfev), int(solution.njev), int(solution.nlu))
