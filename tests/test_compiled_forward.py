@@ -1,10 +1,13 @@
 """The symbolic articulated-body algorithm and the excitation right-hand side built on it
 (lbmsk.dynamics.symbolic_aba, compiled_forward) against Pinocchio's ``aba`` and lbmsk's own
-ForwardDynamics at random states; the AD Jacobian against finite differences; the stiff (Radau)
+ForwardDynamics at random states; the compiled RK4 run against simulate()'s RK4 (Pinocchio's ABA
+and the numpy/numba MTG kernels); the AD Jacobian against finite differences; the stiff (Radau)
 run against lbmsk's LSODA run."""
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
 import warnings
 
 import numpy as np
@@ -13,9 +16,9 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
-from lbmsk.dynamics.compiled_forward import StiffExcitationSolver, excitation_rhs  # noqa: E402
+from lbmsk.dynamics.compiled_forward import StiffExcitationSolver, compiled_excitation_rk4, excitation_rhs  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics, simulate  # noqa: E402
-from lbmsk.dynamics.integrators import Integrator  # noqa: E402
+from lbmsk.dynamics.integrators import Integrator, integrate_rk4  # noqa: E402
 from lbmsk.dynamics.symbolic_aba import aba_expr  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
@@ -33,16 +36,41 @@ def setup():
     return model, params, StiffExcitationSolver(model.skeleton, params)
 
 
+def _aba_function(skeleton):
+    q, v, tau = (cs.SX.sym(name, 20) for name in ("q", "v", "tau"))
+    return cs.Function("aba", [q, v, tau], [aba_expr(skeleton, q, v, tau)])
+
+
 def test_symbolic_aba_is_pinocchios(setup):
     model = setup[0]
-    q, v, tau = (cs.SX.sym(name, 20) for name in ("q", "v", "tau"))
-    aba = cs.Function("aba", [q, v, tau], [aba_expr(model.skeleton, q, v, tau)])
+    aba = _aba_function(model.skeleton)
+    # the same with the right foot 1 % heavier: the comparison must see it
+    links = tuple(dataclasses.replace(link, mass=link.mass * 1.01) if link.name == "foot_r" else link
+                  for link in model.skeleton.links)
+    heavier = _aba_function(dataclasses.replace(model.skeleton, links=links))
     rng = np.random.default_rng(1)
     for _ in range(5):
         x = rng.normal(size=(3, 20))
         x[0] *= 0.6
         expected = pin.aba(model.pin_model, model.pin_data, x[0], x[1], 50.0 * x[2])
         np.testing.assert_allclose(np.asarray(aba(x[0], x[1], 50.0 * x[2])).ravel(), expected, rtol=1e-9, atol=1e-8)
+        assert np.abs(np.asarray(heavier(x[0], x[1], 50.0 * x[2])).ravel() - expected).max() > 1e-4
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
+def test_compiled_rk4_run_is_simulate_rk4(setup, tmp_path):
+    model, params, _ = setup
+    dt, n = 1e-3, 40
+    time = np.linspace(0.0, n * dt, 9)
+    rng = np.random.default_rng(4)
+    u = rng.uniform(0.0, 0.6, (2, len(time), 14))  # linearly interpolated between the samples by both
+    x0 = np.concatenate([rng.normal(size=20) * 0.2, rng.normal(size=20) * 0.5, rng.uniform(0.0, 0.5, 28)])
+    run = compiled_excitation_rk4(model.skeleton, params, dt, n, cache_dir=tmp_path, flags=("-O1", "-std=c89"))
+    t, x = run.simulate(time, u, x0)
+    reference = integrate_rk4(ForwardDynamics(model, "excitation", (time, u), params), 0.0, n * dt, x0, dt)[1]
+    assert x.shape == reference.shape == (n + 1, 68)
+    np.testing.assert_allclose(x, reference, rtol=0.0, atol=1e-11)
+    assert np.abs(x[-1, :20] - x0[:20]).max() > 1e-2  # it moved
 
 
 def test_excitation_rhs_is_forward_dynamics(setup):

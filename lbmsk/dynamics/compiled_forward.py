@@ -78,6 +78,10 @@ def rk4_step(rhs, dt: float):
     return cs.Function("lbmsk_rk4_step", [x, u3], [x + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)], ["x", "u3"], ["x_next"])
 
 
+def _address(array: np.ndarray) -> int:
+    return array.__array_interface__["data"][0]  # ten times quicker than array.ctypes.data
+
+
 class _CFunction:
     """A dense CasADi-generated C function called through ctypes on numpy buffers. (CasADi's own
     Python call converts every input and output element by element: about 20 ms each way for the
@@ -107,25 +111,26 @@ class _CFunction:
         self._w = np.zeros(max(n_w, 1))
         self._eval = lib[name]
         self._eval.restype = ctypes.c_int
+        self._eval.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        self._work = (self._iw.ctypes.data, self._w.ctypes.data)
+        self._sizes = tuple(rows * cols for rows, cols in self.shapes[0])
         self._lib = lib  # keep the library loaded
         self.name = str(name)
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
-        """Inputs and outputs as (cols, rows) C-ordered arrays (= CasADi's column-major (rows, cols))."""
-        import ctypes
-
+        """Inputs and outputs as (cols, rows) C-ordered arrays (= CasADi's column-major (rows, cols)).
+        Not thread-safe: one work buffer per function."""
         keep = []
-        for k, ((rows, cols), x) in enumerate(zip(self.shapes[0], inputs)):
+        for k, (size, x) in enumerate(zip(self._sizes, inputs)):
             buf = np.ascontiguousarray(x, dtype=float)
-            if buf.size != rows * cols:
-                raise InputError(f"{self.name}: input {k} has {buf.size} values, expected {rows} x {cols}")
+            if buf.size != size:
+                raise InputError(f"{self.name}: input {k} has {buf.size} values, expected {size}")
             keep.append(buf)
-            self._arg[k] = buf.ctypes.data
+            self._arg[k] = _address(buf)
         outputs = [np.empty((cols, rows)) for rows, cols in self.shapes[1]]
         for k, out in enumerate(outputs):
-            self._res[k] = out.ctypes.data
-        status = self._eval(self._arg, self._res, self._iw.ctypes.data_as(ctypes.POINTER(self._int)),
-                            self._w.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), 0)
+            self._res[k] = _address(out)
+        status = self._eval(self._arg, self._res, *self._work, 0)
         if status != 0:
             raise SimulationError(f"{self.name} returned {status}")
         return outputs
@@ -162,28 +167,43 @@ def _cache_dir() -> Path:
     return Path(root) / "compiled_forward"
 
 
-def compiled_excitation_rk4(skeleton: Any, params: Any, dt: float, n_steps: int, *,
-                            cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] = ("-O2",)) -> CompiledExcitationRK4:
-    """Generate, compile (or reuse from the cache) and load the RK4 run of ``n_steps`` steps of
-    ``dt`` s for one subject's ``skeleton`` and MTG ``params``."""
+# -std=c89 selects CasADi's own pre-C99 ``x > y ? x : y`` for casadi_fmax (the same value: the MTG
+# ramps' second argument is the constant 0), which -fno-semantic-interposition lets gcc inline, instead
+# of 112 calls a right-hand side through the PLT to libm's fmax: about 8 % of the run.
+DEFAULT_FLAGS = ("-O2", "-std=c89", "-fno-semantic-interposition")
+# The Jacobian is 164,000 instructions: gcc -O2 takes about 5 min on it, -O1 under 1 min.
+STIFF_FLAGS = ("-O1", "-std=c89", "-fno-semantic-interposition")
+
+
+def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
+              cache_dir: str | os.PathLike[str] | None) -> tuple[Path, list[_CFunction]]:
+    """Generate C for CasADi ``functions`` into one file, compile it (or reuse the library cached
+    under the hash of the code and flags) and load each function."""
     from lbmsk.dynamics.export import compile_shared_library
     from lbmsk.dynamics.symbolic import require_casadi
 
     cs = require_casadi()
-    step = rk4_step(excitation_rhs(skeleton, params), dt)
-    run = step.mapaccum("lbmsk_rk4_run", n_steps)
-    with tempfile.TemporaryDirectory(prefix="lbmsk-rk4-") as tmp:
-        source = Path(tmp) / "lbmsk_rk4_run.c"
+    with tempfile.TemporaryDirectory(prefix="lbmsk-cc-") as tmp:
+        source = Path(tmp) / f"{stem}.c"
         generator = cs.CodeGenerator(source.name, {"with_header": False})
-        generator.add(run)
+        for f in functions:
+            generator.add(f)
         generator.generate(str(Path(tmp)) + os.sep)
-        code = source.read_bytes()
-        key = hashlib.sha256(code + " ".join(flags).encode()).hexdigest()[:20]
-        folder = Path(cache_dir) if cache_dir is not None else _cache_dir()
-        library = folder / f"lbmsk_rk4_{key}.so"
+        key = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:20]
+        library = (Path(cache_dir) if cache_dir is not None else _cache_dir()) / f"{stem}_{key}.so"
         if not library.exists():
             compile_shared_library([source], library, flags=flags)
-    return CompiledExcitationRK4(dt, n_steps, library, _CFunction(library, run.name(), source.stem))
+    return library, [_CFunction(library, f.name(), stem) for f in functions]
+
+
+def compiled_excitation_rk4(skeleton: Any, params: Any, dt: float, n_steps: int, *,
+                            cache_dir: str | os.PathLike[str] | None = None,
+                            flags: tuple[str, ...] = DEFAULT_FLAGS) -> CompiledExcitationRK4:
+    """Generate, compile (or reuse from the cache) and load the RK4 run of ``n_steps`` steps of
+    ``dt`` s for one subject's ``skeleton`` and MTG ``params``."""
+    run = rk4_step(excitation_rhs(skeleton, params), dt).mapaccum("lbmsk_rk4_run", n_steps)
+    library, (function,) = _compiled([run], "lbmsk_rk4", tuple(flags), cache_dir)
+    return CompiledExcitationRK4(dt, n_steps, library, function)
 
 
 @dataclasses.dataclass
@@ -202,15 +222,26 @@ class StiffExcitationSolver:
     Jacobian of the right-hand side by CasADi's algorithmic differentiation (a finite-difference
     Jacobian costs 68 evaluations; LSODA spends most of its time on them). For strong activations,
     where fixed-step RK4 at 1 kHz is inaccurate (benchmarks/bench_forward_stiff.py). Building the
-    functions (once per subject) takes a few seconds; ``run`` then integrates."""
+    functions (once per subject) takes a few seconds; ``run`` then integrates.
 
-    def __init__(self, skeleton: Any, params: Any):
+    ``compiled=True``: the right-hand side and its Jacobian as generated C (compiled once and
+    cached as :func:`compiled_excitation_rk4`'s run) instead of CasADi's SX virtual machine."""
+
+    def __init__(self, skeleton: Any, params: Any, *, compiled: bool = False,
+                 cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] = STIFF_FLAGS):
         from lbmsk.dynamics.symbolic import require_casadi
 
         cs = require_casadi()
         self.rhs = excitation_rhs(skeleton, params)
         x, u = cs.SX.sym("x", self.rhs.size1_in(0)), cs.SX.sym("u", N_MTG)
         self.jacobian = cs.Function("lbmsk_excitation_jacobian", [x, u], [cs.densify(cs.jacobian(self.rhs(x, u), x))])
+        if compiled:
+            _, (f, jac) = _compiled([self.rhs, self.jacobian], "lbmsk_excitation", tuple(flags), cache_dir)
+            self._f = lambda s, v: f(s, v)[0].ravel()
+            self._jac = lambda s, v: jac(s, v)[0].T  # column-major (68, 68)
+        else:
+            self._f = lambda s, v: np.asarray(self.rhs(s, v)).ravel()
+            self._jac = lambda s, v: np.asarray(self.jacobian(s, v))
 
     def run(self, excitation: Any, t_end: float, x0: np.ndarray, *, method: str = "Radau", rtol: float = 1e-6,
             atol: float = 1e-8, output_dt: float = 1e-3) -> StiffRun:
@@ -222,10 +253,9 @@ class StiffExcitationSolver:
         def inputs(t: float) -> np.ndarray:
             return constant if constant is not None else np.asarray(excitation(t), dtype=float).reshape(N_MTG)
 
-        rhs, jac = self.rhs, self.jacobian
-        solution = solve_ivp(lambda t, s: np.asarray(rhs(s, inputs(t))).ravel(), (0.0, t_end),
-                             np.asarray(x0, dtype=float), method=method, rtol=rtol, atol=atol,
-                             jac=lambda t, s: np.asarray(jac(s, inputs(t))),
+        f, jac = self._f, self._jac
+        solution = solve_ivp(lambda t, s: f(s, inputs(t)), (0.0, t_end), np.asarray(x0, dtype=float), method=method,
+                             rtol=rtol, atol=atol, jac=lambda t, s: jac(s, inputs(t)),
                              t_eval=np.linspace(0.0, t_end, int(round(t_end / output_dt)) + 1))
         if not solution.success:
             raise SimulationError(f"solve_ivp ({method}) stopped at t = {solution.t[-1]:.6g} s: {solution.message}")

@@ -192,6 +192,7 @@ def aba_expr(skeleton: Skeleton, q: Any, qd: Any, tau: Any):
         D = I_A[k][k]
         u = _sub(t_s[i], _mul(sign, p_A[k]))
         Ud[i] = [0.0 if isinstance(x, float) and x == 0.0 else x / D for x in U]
+        Ud[i][k] = sign  # U_k / D = sign D / D
         uD[i] = u / D
         lam = parents[i]
         if lam < 0:
