@@ -153,12 +153,23 @@ class CompiledExcitationRK4:
         """(times (n_steps + 1,), states (n_steps + 1, 68)) from t = time[0], with excitations
         ``u`` (2, len(time), 14) sampled at ``time`` and linearly interpolated (held at the ends)."""
         t = time[0] + self.dt * np.arange(self.n_steps + 1)
+        time = np.asarray(time, dtype=float)
         flat = np.asarray(u, dtype=float).transpose(1, 0, 2).reshape(len(time), N_MTG)
         stage = np.stack([t[:-1], t[:-1] + 0.5 * self.dt, t[1:]], axis=1).ravel()
-        values = np.stack([np.interp(stage, time, flat[:, i]) for i in range(N_MTG)], axis=1)
-        u3 = values.reshape(self.n_steps, 3 * N_MTG)
+        u3 = _interp_rows(stage, time, flat).reshape(self.n_steps, 3 * N_MTG)
         states = self.run(x0, u3)
         return t, np.vstack([np.asarray(x0, dtype=float)[None], states])
+
+
+def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """np.interp of every column of ``fp`` (len(xp), k) at ``x``, held at the ends, in one pass
+    (28 separate np.interp calls cost about 1 ms, a tenth of the compiled run)."""
+    if len(xp) == 1:
+        return np.repeat(fp[:1], len(x), axis=0)
+    j = np.clip(np.searchsorted(xp, x, side="right") - 1, 0, len(xp) - 2)
+    s = np.clip(x, xp[0], xp[-1])[:, None]
+    slopes = np.diff(fp, axis=0) / np.diff(xp)[:, None]
+    return fp[j] + (s - xp[j, None]) * slopes[j]
 
 
 def _cache_dir() -> Path:
