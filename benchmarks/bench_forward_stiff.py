@@ -3,16 +3,19 @@
 RK4 at 1 kHz (lbmsk's simulate(), Pinocchio ABA + numba kernels) against scipy's implicit Radau
 and BDF with the exact (CasADi AD) Jacobian of the right-hand side
 (lbmsk.dynamics.compiled_forward.StiffExcitationSolver; its one-off build, a few seconds, is
-reported apart), and the same Radau with scipy's
-finite-difference Jacobian (simulate(..., Integrator("Radau"))). Accuracy: max |q - q_ref| over
+reported apart) evaluated by CasADi's SX virtual machine and, with --compiled, as generated C
+(StiffExcitationSolver(compiled=True): the right-hand side and the 164,000-instruction Jacobian
+compiled once at -O1 into --cache-dir, under a minute; the first build is reported apart), and
+the same Radau with scipy's finite-difference Jacobian (simulate(..., Integrator("Radau"))). Accuracy: max |q - q_ref| over
 the run (q in rad and m), the reference being Radau with the AD Jacobian at rtol = atol = 1e-10
 (checked against LSODA at 1e-10). Scenario as bench_simulation.py's stability check: male 25 y,
 1.80 m, 80 kg, from the neutral posture at rest with a(0) = u, constant u on all 28 MTGs, free
 flight, 0.3 s.
 
-    python benchmarks/bench_forward_stiff.py [--levels 0.2 0.5 1.0] [--seconds 0.3] [--json OUT.json]
+    python benchmarks/bench_forward_stiff.py [--levels 0.2 0.5 1.0] [--seconds 0.3] [--compiled]
+        [--cache-dir DIR] [--json OUT.json]
 
-Needs casadi. Asserts nothing.
+Needs casadi (and a C compiler for --compiled). Asserts nothing.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -41,6 +45,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--levels", type=float, nargs="+", default=[0.2, 0.5, 1.0])
     parser.add_argument("--seconds", type=float, default=0.3)
+    parser.add_argument("--compiled", action="store_true", help="also Radau/BDF with the right-hand side and Jacobian in generated C")
+    parser.add_argument("--cache-dir", type=Path, help="where the compiled library is kept (default: a temporary folder)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -53,8 +59,16 @@ def main() -> int:
     start = time.perf_counter()
     stiff = StiffExcitationSolver(model.skeleton, params)
     build_s = time.perf_counter() - start
+    solvers = {"SX VM": stiff}
+    compiled_s = None
+    if args.compiled:
+        tmp = tempfile.TemporaryDirectory()
+        start = time.perf_counter()
+        solvers["C"] = StiffExcitationSolver(model.skeleton, params, compiled=True, cache_dir=args.cache_dir or tmp.name)
+        compiled_s = time.perf_counter() - start
     print(f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs); numba {'yes' if numba_available() else 'no'}; "
-          f"{T:g} s simulated; AD right-hand side and Jacobian built in {build_s:.1f} s (once per subject)")
+          f"{T:g} s simulated; AD right-hand side and Jacobian built in {build_s:.1f} s (once per subject)"
+          + ("" if compiled_s is None else f"; generated C built (or loaded from the cache) in {compiled_s:.1f} s"))
     for level in args.levels:
         u = np.full((2, 14), level)
         x0 = x_rest.copy()
@@ -69,11 +83,12 @@ def main() -> int:
             cases.append(("rk4 1 kHz (simulate)", time.perf_counter() - start, r.q, r.nfev))
         except SimulationError as exc:
             cases.append(("rk4 1 kHz (simulate)", time.perf_counter() - start, None, str(exc)[:50]))
-        for method in ("Radau", "BDF"):
-            start = time.perf_counter()
-            s = stiff.run(u, T, x0, method=method, rtol=1e-6, atol=1e-8)
-            cases.append((f"{method} rtol 1e-6 atol 1e-8, AD Jacobian", time.perf_counter() - start, s.x[:, :20],
-                          f"{s.nfev} f, {s.njev} J, {s.nlu} LU"))
+        for where, solver in solvers.items():
+            for method in ("Radau", "BDF"):
+                start = time.perf_counter()
+                s = solver.run(u, T, x0, method=method, rtol=1e-6, atol=1e-8)
+                cases.append((f"{method} rtol 1e-6 atol 1e-8, AD Jacobian, {where}", time.perf_counter() - start, s.x[:, :20],
+                              f"{s.nfev} f, {s.njev} J, {s.nlu} LU"))
         start = time.perf_counter()
         try:
             r = simulate(model, "excitation", lambda t, u=u: u, T, params=params, a0=u,
@@ -83,7 +98,7 @@ def main() -> int:
         except SimulationError as exc:
             cases.append(("Radau, finite-difference Jacobian (simulate)", time.perf_counter() - start, None, str(exc)[:50]))
         ref_q = ref.x[:, :20]
-        print(f"\nu = a(0) = {level:g}: reference Radau 1e-10 vs LSODA 1e-10 max |dq| = {np.abs(ref_q - check.q).max():.1e}")
+        print(f"\nu = a(0) = {level:g} (load {os.getloadavg()[0]:.2f}): reference Radau 1e-10 vs LSODA 1e-10 max |dq| = {np.abs(ref_q - check.q).max():.1e}")
         for label, wall, q, info in cases:
             err = None if q is None else float(np.abs(q - ref_q).max())
             rows.append({"level": level, "case": label, "wall_s": wall, "real_time_x": T / wall, "max_abs_q_error": err,

@@ -4,25 +4,29 @@ fixed-step run is one call, with no Python between steps.
 Pinocchio's ABA through its Python binding costs about 7 us a call, so any integrator that calls
 it from Python four times a step stays below about 40x real time at 1 kHz
 (benchmarks/bench_forward_compiled.py). Here the right-hand side is built once as CasADi
-expressions from the one definition of each equation -- the mass matrix and bias force of
-:mod:`lbmsk.dynamics.symbolic` (CRBA, RNEA over the same skeleton as the Pinocchio model), the MTG
-torques of :func:`lbmsk.dynamics.symbolic.mtg_torque_expr` and Eq. 9 from
-:mod:`lbmsk.muscle.equations` bound to CasADi -- with M q'' = F + Q solved by a sparse symbolic
-factorisation of M (the two legs are decoupled). One RK4 step is a CasADi function; ``mapaccum``
-chains ``n_steps`` of them; CasADi writes C for it, the system compiler builds a shared library
-(:func:`lbmsk.dynamics.export.compile_shared_library`), cached per subject, step and length.
+expressions from the one definition of each equation -- the articulated-body algorithm of
+:mod:`lbmsk.dynamics.symbolic_aba` (each joint's own frame, over the same skeleton as the
+Pinocchio model), the MTG torques of :func:`lbmsk.dynamics.symbolic.mtg_torque_expr` and Eq. 9
+from :mod:`lbmsk.muscle.equations` bound to CasADi. One RK4 step is a CasADi function;
+``mapaccum`` chains ``n_steps`` of them; CasADi writes C for it, the system compiler builds a
+shared library (:func:`lbmsk.dynamics.export.compile_shared_library`), cached per subject, step
+and length under the hash of the code and flags, and ctypes calls it on the numpy buffers.
 
-Measured (benchmarks/README.md): the same trajectory as :func:`lbmsk.dynamics.forward.simulate`'s
-RK4 to 1e-15, 2.7x faster than that path in the same run (9.7x against 3.6x real time on a
-machine loaded 13 deep; about 65x expected on an idle core), not the 100x of issue 16: the
-right-hand side is 9,391 scalar instructions, 8,083 of them the ABA in ground-frame spatial
-algebra (dense 6x6 articulated inertias; local joint frames with constant axes would cut that).
-The generated C takes about 1.5 min to compile (cached).
+Measured (benchmarks/README.md, 2 cores at load 2-3): the same trajectory as
+:func:`lbmsk.dynamics.forward.simulate`'s RK4 to 1e-13 (tests/test_compiled_forward.py: 1e-11
+over 40 steps from a random state); 1 s at 1 kHz in 8.5-9.5 ms, 105-117x real time (simulate()
+12x with numba, 2.3x with numpy kernels or without numba). The right-hand side is 5,469 CasADi
+instructions (the ABA 4,163 of them; 9,391 and 8,083 with the former ground-frame ABA); the
+libm calls (28 exp, 17 sin/cos pairs) are about a quarter of the run. Building the library, the
+first call, takes about 10 s (gcc -O2; CasADi expressions and code generation 0.5 s of that,
+repeated on each call to find the cached library).
 
 State x = [q (20), qd (20), a (28)] as in :mod:`lbmsk.dynamics.forward` ("excitation" level,
 nothing locked, no loads, passive torques on); the excitations are linearly interpolated between
 their samples at each RK4 stage time (t, t + dt/2, t + dt), as :class:`~lbmsk.dynamics.signals.Signal`
-does. Needs casadi (``lbmsk[symbolic]``) and a C compiler.
+does. :class:`StiffExcitationSolver` is scipy's Radau / BDF with the exact Jacobian, by CasADi's
+virtual machine or (``compiled=True``) as generated C. Needs casadi (``lbmsk[symbolic]``) and a C
+compiler.
 """
 
 from __future__ import annotations
