@@ -100,3 +100,35 @@ def test_stiff_run_matches_lsoda(setup):
                          integrator=Integrator(method="LSODA", rtol=1e-10, atol=1e-10, output_dt=1e-3))
     np.testing.assert_allclose(run.x[:, :20], reference.q, atol=1e-6)
     assert np.abs(reference.q[-1] - reference.q[0]).max() > 1e-3  # it moved
+
+
+def test_ros2_block_is_the_rosenbrock_method(setup):
+    """The block's Schur-reduced solves against ROS2 written out with the full 68 x 68 W (numpy),
+    with J taken at the block's first state; a fresh-J run is closer to Radau than RK4 is."""
+    from lbmsk.dynamics.compiled_rosenbrock import GAMMA, ros2_block
+
+    model, params, solver = setup
+    dt, m = 1e-3, 3
+    rng = np.random.default_rng(5)
+    x0 = np.concatenate([rng.normal(size=20) * 0.2, rng.normal(size=20) * 0.5, rng.uniform(0.0, 0.5, 28)])
+    U = rng.uniform(0.0, 1.0, (56, m))
+    x_last, X = (np.asarray(v) for v in ros2_block(solver.rhs, dt, m)(x0, U))
+    f = lambda x, u: np.asarray(solver.rhs(x, u)).ravel()  # noqa: E731
+    W = np.eye(68) - GAMMA * dt * np.asarray(solver.jacobian(x0, U[:28, 0]))
+    x, expected = x0.copy(), []
+    for k in range(m):
+        k1 = np.linalg.solve(W, f(x, U[:28, k]))
+        k2 = np.linalg.solve(W, f(x + dt * k1, U[28:, k]) - 2.0 * k1)
+        x = x + dt * (1.5 * k1 + 0.5 * k2)
+        expected.append(x)
+    np.testing.assert_allclose(X.T, np.array(expected), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(x_last.ravel(), expected[-1], rtol=1e-10, atol=1e-12)
+    # strong constant activation, 30 ms: ROS2 (fresh J) near Radau at 1e-10, RK4 further off
+    u = np.full((2, 14), 1.0)
+    start = np.concatenate([np.zeros(40), np.full(28, 1.0)])
+    n = 30
+    ros2 = ros2_block(solver.rhs, dt, 1).mapaccum("run", n)
+    q_ros2 = np.asarray(ros2(start, np.full((56, n), 1.0))[1]).T[:, :20]
+    reference = solver.run(u, n * dt, start, rtol=1e-10, atol=1e-10).x[1:, :20]
+    rk4 = integrate_rk4(ForwardDynamics(model, "excitation", lambda t: u, params), 0.0, n * dt, start, dt)[1][1:, :20]
+    assert np.abs(q_ros2 - reference).max() < 0.1 * np.abs(rk4 - reference).max()

@@ -141,28 +141,34 @@ class _CFunction:
 
 
 @dataclasses.dataclass
-class CompiledExcitationRK4:
-    """``run(x0, u3)`` -> states after each step (n_steps, 68); ``u3`` (n_steps, 84): the
-    excitations at each step's three stage times. Built by :func:`compiled_excitation_rk4`."""
+class CompiledExcitationRun:
+    """``run(x0, us)`` -> states after each step (n_steps, 68); ``us`` (n_steps, 28 k): the
+    excitations at each step's k stage times t + offset dt (RK4: offsets 0, 1/2, 1). Built by
+    :func:`compiled_excitation_rk4` (or :func:`lbmsk.dynamics.compiled_rosenbrock.compiled_excitation_ros2`)."""
 
     dt: float
     n_steps: int
     library: Path
     function: _CFunction
+    stage_offsets: tuple[float, ...] = (0.0, 0.5, 1.0)
+    output: int = 0  # which output of the function holds the states
 
-    def run(self, x0: np.ndarray, u3: np.ndarray) -> np.ndarray:
-        return self.function(np.asarray(x0, dtype=float), np.asarray(u3, dtype=float))[0]
+    def run(self, x0: np.ndarray, us: np.ndarray) -> np.ndarray:
+        return self.function(np.asarray(x0, dtype=float), np.asarray(us, dtype=float))[self.output]
 
     def simulate(self, time: np.ndarray, u: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(times (n_steps + 1,), states (n_steps + 1, 68)) from t = time[0], with excitations
         ``u`` (2, len(time), 14) sampled at ``time`` and linearly interpolated (held at the ends)."""
-        t = time[0] + self.dt * np.arange(self.n_steps + 1)
         time = np.asarray(time, dtype=float)
+        t = time[0] + self.dt * np.arange(self.n_steps + 1)
         flat = np.asarray(u, dtype=float).transpose(1, 0, 2).reshape(len(time), N_MTG)
-        stage = np.stack([t[:-1], t[:-1] + 0.5 * self.dt, t[1:]], axis=1).ravel()
-        u3 = _interp_rows(stage, time, flat).reshape(self.n_steps, 3 * N_MTG)
-        states = self.run(x0, u3)
+        stage = (t[:-1, None] + self.dt * np.asarray(self.stage_offsets)[None, :]).ravel()
+        us = _interp_rows(stage, time, flat).reshape(self.n_steps, len(self.stage_offsets) * N_MTG)
+        states = self.run(x0, us)
         return t, np.vstack([np.asarray(x0, dtype=float)[None], states])
+
+
+CompiledExcitationRK4 = CompiledExcitationRun
 
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
