@@ -6,7 +6,10 @@ and BDF with the exact (CasADi AD) Jacobian of the right-hand side
 reported apart) evaluated by CasADi's SX virtual machine and, with --compiled, as generated C
 (StiffExcitationSolver(compiled=True): the right-hand side and the 164,000-instruction Jacobian
 compiled once at -O1 into --cache-dir, under a minute; the first build is reported apart), and
-the same Radau with scipy's finite-difference Jacobian (simulate(..., Integrator("Radau"))). Accuracy: max |q - q_ref| over
+the same Radau with scipy's finite-difference Jacobian (simulate(..., Integrator("Radau"))); with
+--compiled also the fixed-step Rosenbrock method ROS2 at 1 kHz in generated C
+(lbmsk.dynamics.compiled_rosenbrock: the whole run one call; Jacobian every step, and kept for 10
+steps), best of 5 runs. Accuracy: max |q - q_ref| over
 the run (q in rad and m), the reference being Radau with the AD Jacobian at rtol = atol = 1e-10
 (checked against LSODA at 1e-10). Scenario as bench_simulation.py's stability check: male 25 y,
 1.80 m, 80 kg, from the neutral posture at rest with a(0) = u, constant u on all 28 MTGs, free
@@ -32,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.dynamics.compiled_forward import StiffExcitationSolver
+from lbmsk.dynamics.compiled_rosenbrock import compiled_excitation_ros2
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.dynamics.mtg_kernels import numba_available
@@ -66,6 +70,12 @@ def main() -> int:
         start = time.perf_counter()
         solvers["C"] = StiffExcitationSolver(model.skeleton, params, compiled=True, cache_dir=args.cache_dir or tmp.name)
         compiled_s = time.perf_counter() - start
+        n = int(round(T / dt))
+        ros2 = {}
+        for every in (1, 10):
+            start = time.perf_counter()
+            ros2[every] = compiled_excitation_ros2(model.skeleton, params, dt, n, jacobian_every=every, cache_dir=args.cache_dir or tmp.name)
+            print(f"ROS2 (J every {every} steps) built (or loaded from the cache) in {time.perf_counter() - start:.1f} s")
     print(f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs); numba {'yes' if numba_available() else 'no'}; "
           f"{T:g} s simulated; AD right-hand side and Jacobian built in {build_s:.1f} s (once per subject)"
           + ("" if compiled_s is None else f"; generated C built (or loaded from the cache) in {compiled_s:.1f} s"))
@@ -89,6 +99,14 @@ def main() -> int:
                 s = solver.run(u, T, x0, method=method, rtol=1e-6, atol=1e-8)
                 cases.append((f"{method} rtol 1e-6 atol 1e-8, AD Jacobian, {where}", time.perf_counter() - start, s.x[:, :20],
                               f"{s.nfev} f, {s.njev} J, {s.nlu} LU"))
+        for every, run in (ros2.items() if args.compiled else ()):
+            wall = np.inf
+            for _ in range(5):
+                start = time.perf_counter()
+                x = run.run(x0, np.full((run.n_steps, 56), level))
+                wall = min(wall, time.perf_counter() - start)
+            cases.append((f"ROS2 1 kHz, generated C, J every {every} step{'s' if every > 1 else ''}", wall,
+                          np.vstack([x0[None], x])[:, :20], f"{run.n_steps // every} J"))
         start = time.perf_counter()
         try:
             r = simulate(model, "excitation", lambda t, u=u: u, T, params=params, a0=u,

@@ -16,7 +16,7 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
-from lbmsk.dynamics.compiled_forward import StiffExcitationSolver, compiled_excitation_rk4, excitation_rhs  # noqa: E402
+from lbmsk.dynamics.compiled_forward import StiffExcitationSolver, compiled_excitation_rk4  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics, simulate  # noqa: E402
 from lbmsk.dynamics.integrators import Integrator, integrate_rk4  # noqa: E402
 from lbmsk.dynamics.symbolic_aba import aba_expr  # noqa: E402

@@ -133,7 +133,7 @@ class _Joint:
     def inertia_to_parent(self, m: Matrix6) -> Matrix6:
         """Xᵀ I X of a symmetric 6x6: rotate the blocks to the parent frame, then shift by r."""
         A, B, C = _blocks(m)
-        R, Rt = self.R, self.Rt
+        R = self.R
         AR = [[_dot(A[i], R[j]) for j in range(3)] for i in range(3)]  # A Rᵀ
         CR = [[_dot(C[i], R[j]) for j in range(3)] for i in range(3)]
         BR = [[_dot(B[i], R[j]) for j in range(3)] for i in range(3)]
