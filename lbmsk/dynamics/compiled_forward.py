@@ -12,20 +12,24 @@ from :mod:`lbmsk.muscle.equations` bound to CasADi. One RK4 step is a CasADi fun
 shared library (:func:`lbmsk.dynamics.export.compile_shared_library`), cached per subject, step
 and length under the hash of the code and flags, and ctypes calls it on the numpy buffers.
 
-Measured (benchmarks/README.md, 2 cores at load 2-3): the same trajectory as
+Measured (benchmarks/README.md; 2 cores shared with other jobs): the same trajectory as
 :func:`lbmsk.dynamics.forward.simulate`'s RK4 to 1e-13 (tests/test_compiled_forward.py: 1e-11
-over 40 steps from a random state); 1 s at 1 kHz in 8.5-9.5 ms, 105-117x real time (simulate()
-12x with numba, 2.3x with numpy kernels or without numba). The right-hand side is 5,469 CasADi
-instructions (the ABA 4,163 of them; 9,391 and 8,083 with the former ground-frame ABA); the
-libm calls (28 exp, 17 sin/cos pairs) are about a quarter of the run. Building the library, the
-first call, takes about 10 s (gcc -O2; CasADi expressions and code generation 0.5 s of that,
-repeated on each call to find the cached library).
+over 40 steps from a random state); 1 s at 1 kHz in 8.5-9.5 ms at load 2, 105-117x real time
+(simulate() 12x with numba, 2.3x with the numpy kernels or without numba; at load 4.5 all halve:
+57x). The right-hand side is 5,469 CasADi instructions (the ABA 4,163 of them; 9,391 and 8,083
+with the former ground-frame ABA); the libm calls (28 exp, 17 sin/cos pairs) are about a quarter
+of the run. The first call builds the library in about 10 s (gcc -O2; the CasADi expressions and
+code generation, 0.5 s, are repeated on each call to find the cached library). An RK4 step that
+calls the right-hand side as a C function (an MX step) builds in 4 s instead of 19 s but runs
+about 5 % slower, so the step is one flat SX function.
 
 State x = [q (20), qd (20), a (28)] as in :mod:`lbmsk.dynamics.forward` ("excitation" level,
 nothing locked, no loads, passive torques on); the excitations are linearly interpolated between
 their samples at each RK4 stage time (t, t + dt/2, t + dt), as :class:`~lbmsk.dynamics.signals.Signal`
 does. :class:`StiffExcitationSolver` is scipy's Radau / BDF with the exact Jacobian, by CasADi's
-virtual machine or (``compiled=True``) as generated C. Needs casadi (``lbmsk[symbolic]``) and a C
+virtual machine or (``compiled=True``) as generated C (1.4-2.2x real time at strong activations,
+scipy's Python step logic being the cost); :mod:`lbmsk.dynamics.compiled_rosenbrock` is a
+fixed-step stiff integrator entirely in C (7-39x). Needs casadi (``lbmsk[symbolic]``) and a C
 compiler.
 """
 

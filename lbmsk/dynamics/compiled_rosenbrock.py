@@ -16,7 +16,13 @@ is per MTG), so W k = r reduces to one 20 x 20 solve with N = 1 - γh B - (γh)�
 
 N⁻¹ by CasADi's QR (codegen-able) once per Jacobian. The excitations are taken at t and t + h.
 The Jacobian costs about 30 right-hand sides and is most of a step: ``jacobian_every`` = m keeps
-it for m steps (a W-method; ROS2 stays second order), measured in benchmarks/README.md. The Jacobian (164,000 instructions) makes the C slow to compile at -O2;
+it for m steps (a W-method; ROS2 stays second order).
+
+Measured (benchmarks/bench_forward_stiff.py --compiled, 0.3 s at constant u = a(0) = 0.2 / 0.5 /
+1.0, load 2.5, against Radau at 1e-10): at 1 kHz with J every step 7.3-7.5x real time, max |Δq|
+1.2e-3 / 1.8e-3 / 2.1e-3 rad; J every 10 steps 39x, 5.1e-3 / 6.5e-3 / 7.0e-3 rad; RK4 at 1 kHz
+is off by 4.5e-2 / 0.47 / 0.79 rad, scipy's Radau with this right-hand side and Jacobian in C
+(5e-8 rad) runs at 1.4-1.8x. The Jacobian (164,000 instructions) makes the C slow to compile at -O2;
 it is built at -O1 (about 1 min, cached).
 """
 
