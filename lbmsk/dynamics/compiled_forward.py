@@ -110,6 +110,8 @@ class _CFunction:
             f.restype = self._int
         self.shapes = tuple(tuple((int(sp(i)[0]), int(sp(i)[1])) for i in range(int(n())))
                             for sp, n in zip(sparsity, counts))
+        if any(sp(i)[2] != 1 for sp, n in zip(sparsity, counts) for i in range(int(n()))):  # CasADi's dense marker
+            raise SimulationError(f"{library}: {name} has a sparse input or output; only dense ones are supported")
         sizes = [self._int() for _ in range(4)]
         lib[f"{name}_work"](*(ctypes.byref(s) for s in sizes))
         n_arg, n_res, n_iw, n_w = (int(s.value) for s in sizes)
@@ -128,6 +130,8 @@ class _CFunction:
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         """Inputs and outputs as (cols, rows) C-ordered arrays (= CasADi's column-major (rows, cols)).
         Not thread-safe: one work buffer per function."""
+        if len(inputs) != len(self._sizes):
+            raise InputError(f"{self.name} takes {len(self._sizes)} inputs, got {len(inputs)}")
         keep = []
         for k, (size, x) in enumerate(zip(self._sizes, inputs)):
             buf = np.ascontiguousarray(x, dtype=float)
