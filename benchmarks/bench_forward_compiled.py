@@ -10,7 +10,10 @@ flight. The C is compiled once into --cache-dir (default: a temporary folder, so
 compiles); the first call (generate + compile) and a second call (generate + cache hit) are timed
 apart from the runs.
 
-    python benchmarks/bench_forward_compiled.py [--repeats 7] [--cache-dir DIR] [--json OUT.json]
+    python benchmarks/bench_forward_compiled.py [--repeats 7] [--cache-dir DIR] [--native] [--json OUT.json]
+
+--native adds -march=native to the C flags (same values: -std=c89 turns off FMA contraction; not
+lbmsk's default, as a cached library may be loaded on another machine).
 
 Needs casadi and a C compiler. Asserts nothing.
 """
@@ -35,7 +38,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_simulation import excitations  # noqa: E402
-from lbmsk.dynamics.compiled_forward import compiled_excitation_rk4, excitation_rhs  # noqa: E402
+from lbmsk.dynamics.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics  # noqa: E402
 from lbmsk.dynamics.integrators import integrate_rk4  # noqa: E402
 from lbmsk.dynamics.mtg_kernels import numba_available  # noqa: E402
@@ -51,17 +54,17 @@ LABELS = {"numba": "simulate path: Pinocchio ABA (Python) + numba kernels",
           "C simulate": "generated C + stage-time interpolation: simulate(t, u, x0)"}
 
 
-def measure(cache_dir: Path, repeats: int, kernels: list[str]) -> dict:
+def measure(cache_dir: Path, repeats: int, kernels: list[str], flags: tuple[str, ...]) -> dict:
     subject = Subject("male", 25, 1.80, 80.0, dominant="right")
     model, params = build_model(subject), mtg_parameters(subject)
     t, u = excitations(T)
     x0 = np.zeros(68)
     n = int(round(T / DT))
     start = time.perf_counter()
-    compiled = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir)
+    compiled = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir, flags=flags)
     first = time.perf_counter() - start
     start = time.perf_counter()
-    compiled = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir)
+    compiled = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir, flags=flags)
     cached = time.perf_counter() - start
     systems = {k: ForwardDynamics(model, "excitation", (t, u), params, kernel=k) for k in kernels}
     for system in systems.values():
@@ -88,13 +91,14 @@ def measure(cache_dir: Path, repeats: int, kernels: list[str]) -> dict:
                    "max_abs_x_diff_vs_" + kernels[0]: float(np.abs(results[name] - reference).max())}
             for name, wall in best.items()}
     return {"numba_installed": numba_available(), "load_before": load, "load_after": os.getloadavg(), "first_call_s": first,
-            "cached_call_s": cached, "library": compiled.library.name, "rows": rows}
+            "cached_call_s": cached, "library": compiled.library.name, "flags": list(flags), "rows": rows}
 
 
 def report(result: dict, title: str) -> None:
     print(f"\n{title}: numba {'installed' if result['numba_installed'] else 'NOT installed'}; load average "
           f"{result['load_before'][0]:.2f} -> {result['load_after'][0]:.2f} ({os.cpu_count()} CPUs); "
-          f"first call (generate + compile unless cached) {result['first_call_s']:.1f} s, cached call {result['cached_call_s']:.1f} s")
+          f"first call (generate + compile unless cached) {result['first_call_s']:.1f} s, cached call {result['cached_call_s']:.1f} s; "
+          f"C flags {' '.join(result['flags'])}")
     for name, row in result["rows"].items():
         diff = next(v for k, v in row.items() if k.startswith("max_abs"))
         print(f"  {LABELS[name]:60s} {1e3 * row['wall_s']:8.2f} ms  {row['real_time_x']:7.1f}x real time  max|x - first row| {diff:.1e}")
@@ -104,19 +108,22 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--cache-dir", type=Path)
+    parser.add_argument("--native", action="store_true", help="compile with -march=native as well")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--numba-hidden", action="store_true", help=argparse.SUPPRESS)  # the child run
     args = parser.parse_args()
     warnings.simplefilter("ignore")
+    flags = DEFAULT_FLAGS + (("-march=native",) if args.native else ())
     if args.numba_hidden:
-        print(json.dumps(measure(args.cache_dir, args.repeats, ["auto"])))
+        print(json.dumps(measure(args.cache_dir, args.repeats, ["auto"], flags)))
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         cache = args.cache_dir or Path(tmp)
         subject = Subject("male", 25, 1.80, 80.0, dominant="right")
         rhs = excitation_rhs(build_model(subject).skeleton, mtg_parameters(subject))
-        main_run = measure(cache, args.repeats, ["numba", "numpy"] if numba_available() else ["numpy"])
-        child = subprocess.run([sys.executable, __file__, "--numba-hidden", "--repeats", str(args.repeats), "--cache-dir", str(cache)],
+        main_run = measure(cache, args.repeats, ["numba", "numpy"] if numba_available() else ["numpy"], flags)
+        child = subprocess.run([sys.executable, __file__, "--numba-hidden", "--repeats", str(args.repeats), "--cache-dir", str(cache)]
+                               + (["--native"] if args.native else []),
                                capture_output=True, text=True, check=True)
         hidden = json.loads(child.stdout.strip().splitlines()[-1])
     print(f"1 s simulated, RK4 1 kHz, best of {args.repeats}; right-hand side: {rhs.n_instructions()} CasADi instructions")
