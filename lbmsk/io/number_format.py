@@ -2,8 +2,10 @@
 
 Python's shortest round-trip ``repr`` costs about 1 µs per number, which made writing half of a
 file-in-file-out inverse dynamics run. Here the digits of a whole (n, m) table are computed with
-exact float arithmetic on integers below 2**53, turned into ASCII through a table of four-digit
-groups and squeezed into one byte string, several times faster.
+exact float arithmetic on integers below 2**53 and turned into ASCII through a table of four-digit
+groups; each cell has a fixed slot for every byte it may need, a lookup table says which ones it
+keeps (from its sign, decimal exponent and number of significant digits), and the others are
+squeezed out in one pass: about 0.2 µs a number, 5x Python's ``repr``.
 
 Precision: :data:`DIGITS` = 15 significant digits (C's ``DBL_DIG``), rounded to nearest, trailing
 zeros dropped; positional for decimal exponents -5 <= e < 15, else ``d.ddde±XX``. Every float
@@ -22,12 +24,51 @@ DIGITS = 15  # significant digits written (DBL_DIG)
 _EXP_LIMIT = 280  # beyond this decimal exponent the scale factors 10**s leave _TEN: slow path
 _TEN = 10.0 ** np.arange(301)  # powers of ten for scaling (exact up to 10**22)
 _BLOCK = 65536  # cells formatted at a time (bounded memory for long tables)
-# ASCII of 0000..9999: four digits per gather
+# ASCII of 0000..9999: four digits per gather; and how many trailing zeros each group has (0: 4)
 _GROUPS = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode("ascii"), dtype=np.uint32)
+_TRAILING_ZEROS = np.array([len(f"{i:04d}") - len(f"{i:04d}".rstrip("0")) for i in range(10000)], dtype=np.int16)
 _ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
-# Cell layout: [sign][16 integer digits][.][4 zeros][15 fraction digits][e ± h t u][separator]
-_INT, _POINT, _LEAD, _FRAC, _EXP, _SEP = 1, 17, 18, 22, 37, 42
+# Cell layout: [sign]["0.0000"][d1 . d2 . ... d15 .][e ± h t u][separator]. Every byte a cell may
+# need has its place; which ones are kept depends only on (sign, decimal exponent class, number of
+# significant digits), so one table lookup gives each cell's mask and one compaction the text.
+_SIGN, _PREFIX, _DIGIT, _EXP, _SEP = 0, 1, 7, 37, 42
 _WIDTH = 43
+_CLASSES = 22  # decimal exponent -5..14 (positional: class e + 5), then scientific with 2 and 3 exponent digits
+_SCI2, _SCI3 = 20, 21
+
+
+def _keep_row(negative: bool, cls: int, significant: int) -> np.ndarray:
+    """Which bytes of a cell are written, for one (sign, exponent class, significant digits)."""
+    keep = np.zeros(_WIDTH, dtype=bool)
+    keep[_SIGN] = negative
+    keep[_SEP] = True
+    digit = lambda j: _DIGIT + 2 * (j - 1)  # noqa: E731 - the j-th significant digit (1-based)
+    if cls < _SCI2:
+        e = cls - 5
+        if e < 0:  # 0.000ddd: "0." and -e-1 zeros, then the digits
+            keep[_PREFIX:_PREFIX + 2 + (-e - 1)] = True
+            for j in range(1, significant + 1):
+                keep[digit(j)] = True
+        else:  # ddd.ddd: at least e + 1 digits, the point after the (e+1)-th if more follow
+            for j in range(1, max(significant, e + 1) + 1):
+                keep[digit(j)] = True
+            keep[digit(e + 1) + 1] = significant > e + 1
+    else:  # d.ddde±XX
+        for j in range(1, significant + 1):
+            keep[digit(j)] = True
+        keep[digit(1) + 1] = significant > 1
+        keep[_EXP:_EXP + 5] = True
+        keep[_EXP + 2] = cls == _SCI3
+    return keep
+
+
+# (2 signs x 22 classes x 16 digit counts, width): row (negative * 22 + class) * 16 + significant digits
+_KEEP = np.stack([_keep_row(bool(s), c, d) for s in range(2) for c in range(_CLASSES) for d in range(DIGITS + 1)])
+_TEMPLATE = np.zeros(_WIDTH, dtype=np.uint8)
+_TEMPLATE[_SIGN] = _MINUS
+_TEMPLATE[_PREFIX:_DIGIT] = np.frombuffer(b"0.0000", dtype=np.uint8)
+_TEMPLATE[_DIGIT + 1:_EXP:2] = _DOT
+_TEMPLATE[_EXP] = _E
 
 
 def _scaled_digits(magnitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -47,17 +88,18 @@ def _scaled_digits(magnitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mantissa, exponent
 
 
-def _ascii16(integers: np.ndarray) -> np.ndarray:
-    """(N, 16) ASCII digits of integers below 10**16 held exactly as float64 (leading zeros kept).
-    floor(v / 10**k) is exact here: v is an integer below 2**53 and 10**k exact."""
-    out = np.empty((integers.size, 4), dtype=np.uint32)  # four ASCII bytes per element
+def _digit_groups(integers: np.ndarray) -> np.ndarray:
+    """(N, 4) groups of four decimal digits (0..9999, most significant first) of integers below
+    10**16 held exactly as float64. floor(v / 10**k) is exact: v is an integer below 2**53, 10**k exact."""
+    groups = np.empty((integers.size, 4), dtype=np.intp)
     rest = integers
-    for group in range(4):
+    for group in range(3):
         scale = 10.0 ** (12 - 4 * group)
         top = np.floor(rest / scale)
-        out[:, group] = _GROUPS.take(top.astype(np.intp))
+        groups[:, group] = top
         rest = rest - top * scale
-    return out.view(np.uint8)
+    groups[:, 3] = rest
+    return groups
 
 
 def format_table(table: np.ndarray, separator: str = "\t", newline: str = "\n") -> bytes:
@@ -86,51 +128,37 @@ def _format_block(values: np.ndarray, sep: int, end: int) -> bytes:
     slow = (exponent > _EXP_LIMIT) | (exponent < -_EXP_LIMIT)
     mantissa[zero | slow] = 0.0
     exponent[zero | slow] = 0
+    groups = _digit_groups(mantissa)
+    # Significant digits without the trailing zeros (M has 15 digits: its 16-digit string starts with 0).
+    tz = _TRAILING_ZEROS[groups[:, 3]] + (groups[:, 3] == 0) * (
+        _TRAILING_ZEROS[groups[:, 2]] + (groups[:, 2] == 0) * (
+            _TRAILING_ZEROS[groups[:, 1]] + (groups[:, 1] == 0) * _TRAILING_ZEROS[groups[:, 0]]))
+    significant = np.maximum(DIGITS - tz, 1)  # zero: "0", one digit
     positional = (exponent >= -5) & (exponent < DIGITS)
-    small = positional & (exponent < 0)  # 0.000ddd
-    point = np.where(positional & ~small, exponent, 0)  # digits before the point: point + 1
-    # Integer part and fraction digits (as a 15-digit integer, left-aligned), both exact.
-    unit = _TEN[DIGITS - 1 - point]
-    integer = np.where(small, 0.0, np.floor(mantissa / unit))
-    fraction = np.where(small, mantissa, (mantissa - integer * unit) * _TEN[point + 1])
-    buf = np.zeros((n, _WIDTH), dtype=np.uint8)
-    buf[:, _INT:_POINT] = _ascii16(integer)
-    frac = _ascii16(fraction)[:, 1:]
-    buf[:, _FRAC:_EXP] = frac
-    # Visible bytes: integer digits (point + 1 of them), fraction digits up to the last non-zero.
-    columns16 = np.arange(16)
-    keep = np.zeros((n, _WIDTH), dtype=bool)
-    keep[:, _INT:_POINT] = columns16[None, :] >= (15 - point)[:, None]
-    nonzero = frac != _ZERO
-    last = np.where(nonzero.any(axis=1), DIGITS - np.argmax(nonzero[:, ::-1], axis=1), 0)
-    keep[:, _FRAC:_EXP] = columns16[None, :DIGITS] < last[:, None]
-    keep[:, _POINT] = last > 0
-    buf[:, _POINT] = _DOT
+    cls = np.where(positional, exponent + 5, np.where(np.abs(exponent) >= 100, _SCI3, _SCI2))
     negative = flat < 0.0  # -0.0 is not < 0: written "0"
-    buf[:, 0] = _MINUS
-    keep[:, 0] = negative
-    lead = np.flatnonzero(small)  # zeros after the point: -e-1 of them (few cells: by index)
-    if lead.size:
-        buf[lead, _LEAD:_FRAC] = _ZERO
-        keep[lead, _LEAD:_FRAC] = np.arange(4)[None, :] < (-exponent[lead] - 1)[:, None]
+    keep = _KEEP.take((negative * _CLASSES + cls) * (DIGITS + 1) + significant, axis=0)
+    buf = np.empty((n, _WIDTH), dtype=np.uint8)
+    buf[:] = _TEMPLATE
+    digits = _GROUPS.take(groups).view(np.uint8).reshape(n, 16)
+    buf[:, _DIGIT:_EXP:2] = digits[:, 1:]
     sci = np.flatnonzero(~positional)
     if sci.size:
         exp_sci = exponent[sci]
         exp_abs = np.abs(exp_sci)
-        buf[sci, _EXP] = _E
         buf[sci, _EXP + 1] = np.where(exp_sci < 0, _MINUS, _PLUS)
         buf[sci, _EXP + 2] = _ZERO + exp_abs // 100
         buf[sci, _EXP + 3] = _ZERO + (exp_abs // 10) % 10
         buf[sci, _EXP + 4] = _ZERO + exp_abs % 10
-        keep[sci, _EXP:_EXP + 5] = True
-        keep[sci, _EXP + 2] = exp_abs >= 100
     grid = buf.reshape(n_rows, n_cols, _WIDTH)
     grid[:, :-1, _SEP] = sep
     grid[:, -1, _SEP] = end
-    keep[:, _SEP] = True
     for index in np.flatnonzero(slow):  # rare: |x| beyond 1e280 or below 1e-280
         text = repr(float(flat[index])).encode("ascii")
         keep[index, :_SEP] = False
         keep[index, 1:1 + len(text)] = True
         buf[index, 1:1 + len(text)] = np.frombuffer(text, dtype=np.uint8)
-    return buf[keep].tobytes()
+    # The bytes not written become NUL and are squeezed out by bytes.translate: a single pass in C,
+    # several times faster than numpy's boolean indexing on such an irregular mask.
+    buf *= keep
+    return buf.tobytes().translate(None, b"\0")
