@@ -156,8 +156,12 @@ def _walk(model: Model, q: np.ndarray, links: set[str]):
     """Yield (joint, rotation columns (3 x (3, n)), origin (3, n)) for the joints whose child link
     is in ``links``, parents first: ground_R_joint and ground_p_joint of every frame of q (n, 20)."""
     n = q.shape[0]
-    angles = np.ascontiguousarray(q.T)
-    sines, cosines = np.sin(angles), np.cos(angles)
+    # sin and cos (the costliest step) only of the rotations on the way to the wanted links
+    rotations = sorted({joint.coordinate.index for joint in model.skeleton.joints
+                        if joint.child in links and not joint.coordinate.translational})
+    angles = np.ascontiguousarray(q[:, rotations].T)
+    sines = dict(zip(rotations, np.sin(angles)))
+    cosines = dict(zip(rotations, np.cos(angles)))
     unit = [np.repeat(np.eye(3)[:, b:b + 1], n, axis=1) for b in range(3)]
     by_link = {"ground": (unit, np.zeros((3, n)))}
     for joint in model.skeleton.joints:
@@ -223,26 +227,50 @@ EXTERNAL_CHUNK_FRAMES = 20_000
 def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.ndarray, np.ndarray]],
                     q_ext: np.ndarray) -> None:
     parent = {joint.child: joint.parent for joint in model.skeleton.joints}
-    # The wrench beyond each link: the loads on it and on every link below it, summed once.
-    force: dict[str, np.ndarray] = {}
-    moment: dict[str, np.ndarray] = {}
-    for body, load_force, load_moment in loads:
+    n = q.shape[0]
+    # The loads beyond each link (those on it and on every link below it). Few links differ in that
+    # set (both feet, one foot), so each set's summed wrench, and its moment about each distinct
+    # joint origin, is computed once and shared by the joints that see it.
+    beyond: dict[str, tuple[int, ...]] = {}
+    for i, (body, _, _) in enumerate(loads):
         link = body
         while link in parent:
-            force[link] = force.get(link, 0.0) + load_force.T
-            moment[link] = moment.get(link, 0.0) + load_moment.T
+            beyond[link] = (*beyond.get(link, ()), i)
             link = parent[link]
-    for joint, columns, position in _walk(model, q, set(force)):
-        axis = np.asarray(joint.coordinate.axis, dtype=float)
-        a = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # world axis (3, n)
-        f, n0 = force[joint.child], moment[joint.child]
+    sums: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+    moments: dict[tuple[int, tuple[int, ...]], tuple[np.ndarray, np.ndarray]] = {}
+    for joint, columns, position in _walk(model, q, set(beyond)):
+        key = beyond[joint.child]
+        if key not in sums:  # (force, moment about the ground origin), each (3, n), contiguous rows
+            force, moment = np.zeros((3, n)), np.zeros((3, n))
+            for i in key:
+                force += loads[i][1].T
+                moment += loads[i][2].T
+            sums[key] = (force, moment)
+        f, n0 = sums[key]
+        axis = joint.coordinate.axis
+        a = _world_axis(columns, axis)  # (3, n)
         if joint.coordinate.translational:
             q_ext[:, joint.coordinate.index] = a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
-        else:  # a . (n0 - p x f) = a . n0 - f . (a x p)
+            continue
+        cached = moments.get((id(position), key))
+        if cached is None or cached[0] is not position:  # moment about the joint origin: n0 - p x f
             p = position
-            a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
-            q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
-                                                - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
+            m = np.stack([n0[0] - (p[1] * f[2] - p[2] * f[1]), n0[1] - (p[2] * f[0] - p[0] * f[2]),
+                          n0[2] - (p[0] * f[1] - p[1] * f[0])])
+            moments[(id(position), key)] = cached = (position, m)
+        m = cached[1]
+        q_ext[:, joint.coordinate.index] = a[0] * m[0] + a[1] * m[1] + a[2] * m[2]
+
+
+def _world_axis(columns: list[np.ndarray], axis) -> np.ndarray:
+    """A joint's axis in ground (3, n) from its rotation columns: the column itself for a
+    coordinate axis (every lbmsk joint), else the combination."""
+    axis = np.asarray(axis, dtype=float)
+    nonzero = np.flatnonzero(axis)
+    if nonzero.size == 1 and axis[nonzero[0]] == 1.0:
+        return columns[int(nonzero[0])]
+    return sum(columns[b] * axis[b] for b in range(3) if axis[b])
 
 
 def _check_bodies(model: Model, wrenches: Sequence[ExternalWrench]) -> None:
