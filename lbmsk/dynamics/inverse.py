@@ -129,7 +129,10 @@ def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | 
                 data = lowpass(data, sample_rate(ft), lowpass_hz, order)
             except FilterError as exc:
                 raise FilterError(f"external force '{ext.name}': {exc} (--no-filter-loads skips it)") from None
-        on_time = resample(ft, data, np.clip(time, ft[0], ft[-1]))
+        if ft.shape == time.shape and np.array_equal(ft, time):
+            on_time = data  # sampled with the motion: the interpolating spline would give the samples back
+        else:
+            on_time = resample(ft, data, np.clip(time, ft[0], ft[-1]))
         wrenches.append(ExternalWrench(ext.body, on_time[:, :3], on_time[:, 3:], ext.name))
     return wrenches
 
