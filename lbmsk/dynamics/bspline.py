@@ -100,8 +100,13 @@ def derivative_at(t: np.ndarray, c: np.ndarray, k: int, nu: int, x: np.ndarray) 
         t = t[1:-1]
         k -= 1
     ell = find_intervals(t, k, x)
-    basis = basis_values(t, x, k, ell, 0)
+    basis = basis_values(t, x, k, ell, 0).T  # (k+1, len(x)), each row contiguous
+    # scipy's accumulation order (0 + term_0 + term_1 + ...), into two preallocated buffers: fresh
+    # (n, channels) temporaries per term cost more in page faults than the arithmetic.
     out = np.zeros((x.size, c.shape[1]))
+    term = np.empty_like(out)
     for a in range(k + 1):
-        out += c[ell + a - k] * basis[:, a:a + 1]
+        np.take(c, ell + (a - k), axis=0, out=term)
+        term *= basis[a][:, None]
+        out += term
     return out
