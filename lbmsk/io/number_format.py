@@ -69,6 +69,9 @@ _TEMPLATE[_SIGN] = _MINUS
 _TEMPLATE[_PREFIX:_DIGIT] = np.frombuffer(b"0.0000", dtype=np.uint8)
 _TEMPLATE[_DIGIT + 1:_EXP:2] = _DOT
 _TEMPLATE[_EXP] = _E
+# The fixed bytes of each kind of cell, NUL where it writes nothing; its digits and exponent go on top.
+_CELLS = _KEEP * _TEMPLATE
+_DIGITS_KEPT = np.ascontiguousarray(_KEEP[:, _DIGIT:_EXP:2])  # (rows, 15): which significant digits show
 
 
 def _scaled_digits(magnitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,17 +140,16 @@ def _format_block(values: np.ndarray, sep: int, end: int) -> bytes:
     positional = (exponent >= -5) & (exponent < DIGITS)
     cls = np.where(positional, exponent + 5, np.where(np.abs(exponent) >= 100, _SCI3, _SCI2))
     negative = flat < 0.0  # -0.0 is not < 0: written "0"
-    keep = _KEEP.take((negative * _CLASSES + cls) * (DIGITS + 1) + significant, axis=0)
-    buf = np.empty((n, _WIDTH), dtype=np.uint8)
-    buf[:] = _TEMPLATE
+    kind = (negative * _CLASSES + cls) * (DIGITS + 1) + significant
+    buf = _CELLS.take(kind, axis=0)
     digits = _GROUPS.take(groups).view(np.uint8).reshape(n, 16)
-    buf[:, _DIGIT:_EXP:2] = digits[:, 1:]
+    np.multiply(digits[:, 1:], _DIGITS_KEPT.take(kind, axis=0), out=buf[:, _DIGIT:_EXP:2])
     sci = np.flatnonzero(~positional)
     if sci.size:
         exp_sci = exponent[sci]
         exp_abs = np.abs(exp_sci)
         buf[sci, _EXP + 1] = np.where(exp_sci < 0, _MINUS, _PLUS)
-        buf[sci, _EXP + 2] = _ZERO + exp_abs // 100
+        buf[sci, _EXP + 2] = np.where(exp_abs >= 100, _ZERO + exp_abs // 100, 0)  # NUL: two-digit exponent
         buf[sci, _EXP + 3] = _ZERO + (exp_abs // 10) % 10
         buf[sci, _EXP + 4] = _ZERO + exp_abs % 10
     grid = buf.reshape(n_rows, n_cols, _WIDTH)
@@ -155,10 +157,8 @@ def _format_block(values: np.ndarray, sep: int, end: int) -> bytes:
     grid[:, -1, _SEP] = end
     for index in np.flatnonzero(slow):  # rare: |x| beyond 1e280 or below 1e-280
         text = repr(float(flat[index])).encode("ascii")
-        keep[index, :_SEP] = False
-        keep[index, 1:1 + len(text)] = True
+        buf[index, :_SEP] = 0
         buf[index, 1:1 + len(text)] = np.frombuffer(text, dtype=np.uint8)
-    # The bytes not written become NUL and are squeezed out by bytes.translate: a single pass in C,
+    # The bytes not written are NUL and are squeezed out by bytes.translate: a single pass in C,
     # several times faster than numpy's boolean indexing on such an irregular mask.
-    buf *= keep
     return buf.tobytes().translate(None, b"\0")
