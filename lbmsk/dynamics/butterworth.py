@@ -25,11 +25,18 @@ def butter_lowpass_sos(order: int, wn: float) -> np.ndarray:
     """Second-order sections (n_sections, 6) of a digital Butterworth low-pass of ``order`` with
     cutoff ``wn`` as a fraction of the Nyquist frequency (0 < wn < 1); scipy's
     ``butter(order, wn, btype="low", output="sos")``."""
-    wn = np.asarray(wn, dtype=np.float64)
     if not 0.0 < float(wn) < 1.0:
         raise ValueError("Digital filter critical frequencies must be 0 < Wn < 1")
     if int(order) != order or order < 1:
         raise ValueError("Filter order must be a positive integer")
+    return _designed(int(order), float(wn)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _designed(order: int, wn: float) -> np.ndarray:
+    """The design itself, once per (order, cutoff): ~2 ms that inverse dynamics would otherwise
+    repeat for the coordinates and for every external force of a trial."""
+    wn = np.asarray(wn, dtype=np.float64)
     # buttap: analog prototype poles on the unit circle
     m = np.arange(-order + 1, order, 2, dtype=np.float64)
     p = -np.exp(1j * np.pi * m / (2 * order))
