@@ -48,6 +48,39 @@ def test_text_is_short_and_stable() -> None:
     assert format_table(_parse(text)) == text
 
 
+def _reference_text(value: float) -> str:
+    """The layout number_format promises, built from Python's own digits of the value read back (15
+    digits survive decimal -> binary -> decimal, so they are the digits that were written)."""
+    if value == 0.0:
+        return "0"
+    mantissa, exponent = f"{abs(value):.{DIGITS - 1}e}".split("e")
+    e, digits = int(exponent), mantissa.replace(".", "").rstrip("0")
+    if -5 <= e < 0:
+        body = "0." + "0" * (-e - 1) + digits
+    elif 0 <= e < DIGITS:
+        body = digits.ljust(e + 1, "0") if len(digits) <= e + 1 else digits[:e + 1] + "." + digits[e + 1:]
+    else:
+        body = digits[0] + ("." + digits[1:] if len(digits) > 1 else "") + f"e{'-' if e < 0 else '+'}{abs(e):02d}"
+    return ("-" if value < 0 else "") + body
+
+
+def test_layout_of_every_kind_of_cell() -> None:
+    """Sign, point, leading "0.000", zeros that fill an integer part, trailing zeros dropped and the
+    exponent, for every decimal exponent and number of significant digits, against a formatter
+    written from the rules (on the values read back, so only the layout is compared)."""
+    rng = np.random.default_rng(16)
+    significant = rng.integers(1, DIGITS + 1, 6000)
+    mantissas = np.array([float(int(rng.integers(10 ** (d - 1), 10 ** d))) / 10 ** (d - 1) for d in significant])
+    values = mantissas * 10.0 ** rng.integers(-120, 121, mantissas.size) * rng.choice([-1.0, 1.0], mantissas.size)
+    values[:2000] = mantissas[:2000] * 10.0 ** rng.integers(-7, 17, 2000)  # the positional range and its edges
+    edges = [0.0, -0.0, 1.0, -1.0, 10.0, 100.0, 1e14, 99999999999999.9, 1e15, 123000.0, 0.1, 0.00001, 1e-6, 1e100,
+             -2.5e-100, 9.99999999999999e-6, 0.000123456789012345]
+    table = np.concatenate([values, edges]).reshape(-1, 1)
+    cells = format_table(table).decode("ascii").splitlines()
+    for cell in cells:
+        assert cell == _reference_text(float(cell)), cell
+
+
 def test_written_torques_equal_computed_ones_within_1e_9(tmp_path: Path) -> None:
     # Issue 16: fewer digits than round-trip repr must not move the torques by 1e-9 relative.
     from lbmsk.dynamics.inverse import inverse_dynamics, write_inverse_dynamics

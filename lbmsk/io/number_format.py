@@ -2,10 +2,11 @@
 
 Python's shortest round-trip ``repr`` costs about 1 µs per number, which made writing half of a
 file-in-file-out inverse dynamics run. Here the digits of a whole (n, m) table are computed with
-exact float arithmetic on integers below 2**53 and turned into ASCII through a table of four-digit
-groups; each cell has a fixed slot for every byte it may need, a lookup table says which ones it
-keeps (from its sign, decimal exponent and number of significant digits), and the others are
-squeezed out in one pass: about 0.2 µs a number, 5x Python's ``repr``.
+exact float arithmetic on integers below 2**53. Each cell has a fixed slot for every byte it may
+need; one table lookup per cell gives its fixed bytes (sign, point, "0.000", "e", from its sign,
+decimal exponent and number of significant digits), the digits are OR-ed in four at a time from a
+table of four-digit groups, and the unused (NUL) bytes are squeezed out in one pass: about 0.2 µs
+a number, 5x Python's ``repr``.
 
 Precision: :data:`DIGITS` = 15 significant digits (C's ``DBL_DIG``), rounded to nearest, trailing
 zeros dropped; positional for decimal exponents -5 <= e < 15, else ``d.ddde±XX``. Every float
@@ -24,54 +25,60 @@ DIGITS = 15  # significant digits written (DBL_DIG)
 _EXP_LIMIT = 280  # beyond this decimal exponent the scale factors 10**s leave _TEN: slow path
 _TEN = 10.0 ** np.arange(301)  # powers of ten for scaling (exact up to 10**22)
 _BLOCK = 65536  # cells formatted at a time (bounded memory for long tables)
-# ASCII of 0000..9999: four digits per gather; and how many trailing zeros each group has (0: 4)
-_GROUPS = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode("ascii"), dtype=np.uint32)
+# Four decimal digits per table lookup, as the 8 bytes of four digit/point pairs (the digit first,
+# the point slot NUL): row g as written ("0120"), row 10000 + g with trailing zeros as NUL ("012",
+# for the group that ends a number); the leading group of a 15-digit mantissa (its first digit is
+# always the 0 of a 16-digit string) also with that zero as NUL. And each group's trailing zeros.
+def _group_table(null_leading: bool) -> np.ndarray:
+    pairs = np.zeros((2, 10000, 8), dtype=np.uint8)
+    for i in range(10000):
+        text = f"{i:04d}"
+        for ending, shown in ((0, text), (1, text.rstrip("0").ljust(4, "\0"))):
+            shown = ("\0" + shown[1:]) if null_leading else shown
+            pairs[ending, i, 0::2] = np.frombuffer(shown.replace("\0", "\x00").encode("ascii"), dtype=np.uint8)
+    return pairs.reshape(20000, 8).view(np.uint64).ravel()
+
+
+_GROUPS, _LEADING_GROUPS = _group_table(False), _group_table(True)
 _TRAILING_ZEROS = np.array([len(f"{i:04d}") - len(f"{i:04d}".rstrip("0")) for i in range(10000)], dtype=np.int16)
 _ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
-# Cell layout: [sign]["0.0000"][d1 . d2 . ... d15 .][e ± h t u][separator]. Every byte a cell may
-# need has its place; which ones are kept depends only on (sign, decimal exponent class, number of
-# significant digits), so one table lookup gives each cell's mask and one compaction the text.
-_SIGN, _PREFIX, _DIGIT, _EXP, _SEP = 0, 1, 7, 37, 42
-_WIDTH = 43
+# Cell layout, 48 bytes = 6 words of 8: [sign]["0.0000"][NUL] [d0 . d1 . d2 . ... d15 .] [e ± h t u]
+# [separator][NUL NUL]; d0 is the leading zero of the 16-digit mantissa string, never shown. Every
+# byte a cell may need has its place. The fixed bytes (sign, "0.", point, "e", zeros that fill an
+# integer part) depend only on (sign, decimal exponent class, number of significant digits) and come
+# from one table lookup, NUL where nothing is written; the digits (trailing zeros NUL) are OR-ed in
+# a word (four digits) at a time; the NULs are squeezed out in one pass.
+_SIGN, _PREFIX, _DIGIT, _EXP, _SEP = 0, 1, 8, 40, 45
+_WIDTH = 48
 _CLASSES = 22  # decimal exponent -5..14 (positional: class e + 5), then scientific with 2 and 3 exponent digits
 _SCI2, _SCI3 = 20, 21
 
 
-def _keep_row(negative: bool, cls: int, significant: int) -> np.ndarray:
-    """Which bytes of a cell are written, for one (sign, exponent class, significant digits)."""
-    keep = np.zeros(_WIDTH, dtype=bool)
-    keep[_SIGN] = negative
-    keep[_SEP] = True
-    digit = lambda j: _DIGIT + 2 * (j - 1)  # noqa: E731 - the j-th significant digit (1-based)
+def _cell_row(negative: bool, cls: int, significant: int) -> np.ndarray:
+    """The fixed bytes of one kind of cell (sign, exponent class, significant digits; 0 digits: the
+    value 0), NUL elsewhere; the significant digits are not in it."""
+    row = np.zeros(_WIDTH, dtype=np.uint8)
+    row[_SIGN] = _MINUS if negative else 0
+    digit = lambda j: _DIGIT + 2 * j  # noqa: E731 - the j-th significant digit (1-based)
     if cls < _SCI2:
         e = cls - 5
         if e < 0:  # 0.000ddd: "0." and -e-1 zeros, then the digits
-            keep[_PREFIX:_PREFIX + 2 + (-e - 1)] = True
-            for j in range(1, significant + 1):
-                keep[digit(j)] = True
-        else:  # ddd.ddd: at least e + 1 digits, the point after the (e+1)-th if more follow
-            for j in range(1, max(significant, e + 1) + 1):
-                keep[digit(j)] = True
-            keep[digit(e + 1) + 1] = significant > e + 1
-    else:  # d.ddde±XX
-        for j in range(1, significant + 1):
-            keep[digit(j)] = True
-        keep[digit(1) + 1] = significant > 1
-        keep[_EXP:_EXP + 5] = True
-        keep[_EXP + 2] = cls == _SCI3
-    return keep
+            row[_PREFIX:_PREFIX + 2 + (-e - 1)] = np.frombuffer(b"0.0000"[:2 + (-e - 1)], dtype=np.uint8)
+        else:  # ddd.ddd: at least e + 1 digits (zeros past the significant ones), the point after the (e+1)-th
+            for j in range(significant + 1, e + 2):
+                row[digit(j)] = _ZERO
+            if significant > e + 1:
+                row[digit(e + 1) + 1] = _DOT
+    else:  # d.ddde±XX (the exponent's digits go on top)
+        if significant > 1:
+            row[digit(1) + 1] = _DOT
+        row[_EXP] = _E
+    return row
 
 
-# (2 signs x 22 classes x 16 digit counts, width): row (negative * 22 + class) * 16 + significant digits
-_KEEP = np.stack([_keep_row(bool(s), c, d) for s in range(2) for c in range(_CLASSES) for d in range(DIGITS + 1)])
-_TEMPLATE = np.zeros(_WIDTH, dtype=np.uint8)
-_TEMPLATE[_SIGN] = _MINUS
-_TEMPLATE[_PREFIX:_DIGIT] = np.frombuffer(b"0.0000", dtype=np.uint8)
-_TEMPLATE[_DIGIT + 1:_EXP:2] = _DOT
-_TEMPLATE[_EXP] = _E
-# The fixed bytes of each kind of cell, NUL where it writes nothing; its digits and exponent go on top.
-_CELLS = _KEEP * _TEMPLATE
-_DIGITS_KEPT = np.ascontiguousarray(_KEEP[:, _DIGIT:_EXP:2])  # (rows, 15): which significant digits show
+# (2 signs x 22 classes x 16 digit counts, 6 words): row (negative * 22 + class) * 16 + significant digits
+_CELLS = np.stack([_cell_row(bool(s), c, d) for s in range(2) for c in range(_CLASSES)
+                   for d in range(DIGITS + 1)]).view(np.uint64)
 
 
 def _scaled_digits(magnitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,17 +140,23 @@ def _format_block(values: np.ndarray, sep: int, end: int) -> bytes:
     exponent[zero | slow] = 0
     groups = _digit_groups(mantissa)
     # Significant digits without the trailing zeros (M has 15 digits: its 16-digit string starts with 0).
-    tz = _TRAILING_ZEROS[groups[:, 3]] + (groups[:, 3] == 0) * (
-        _TRAILING_ZEROS[groups[:, 2]] + (groups[:, 2] == 0) * (
-            _TRAILING_ZEROS[groups[:, 1]] + (groups[:, 1] == 0) * _TRAILING_ZEROS[groups[:, 0]]))
-    significant = np.maximum(DIGITS - tz, 1)  # zero: "0", one digit
+    g0, g1, g2, g3 = groups.T
+    tz = _TRAILING_ZEROS[g3] + (g3 == 0) * (
+        _TRAILING_ZEROS[g2] + (g2 == 0) * (_TRAILING_ZEROS[g1] + (g1 == 0) * _TRAILING_ZEROS[g0]))
+    significant = np.maximum(DIGITS - tz, 0)  # 0: the value zero
     positional = (exponent >= -5) & (exponent < DIGITS)
     cls = np.where(positional, exponent + 5, np.where(np.abs(exponent) >= 100, _SCI3, _SCI2))
     negative = flat < 0.0  # -0.0 is not < 0: written "0"
-    kind = (negative * _CLASSES + cls) * (DIGITS + 1) + significant
-    buf = _CELLS.take(kind, axis=0)
-    digits = _GROUPS.take(groups).view(np.uint8).reshape(n, 16)
-    np.multiply(digits[:, 1:], _DIGITS_KEPT.take(kind, axis=0), out=buf[:, _DIGIT:_EXP:2])
+    words = _CELLS.take((negative * _CLASSES + cls) * (DIGITS + 1) + significant, axis=0)  # (n, 6)
+    # Digits four at a time into words 1-4: a group as written unless no non-zero digit follows it.
+    ending = g3 == 0
+    words[:, 4] |= _GROUPS.take(g3 + 10000)
+    words[:, 3] |= _GROUPS.take(g2 + 10000 * ending)
+    ending &= g2 == 0
+    words[:, 2] |= _GROUPS.take(g1 + 10000 * ending)
+    ending &= g1 == 0
+    words[:, 1] |= _LEADING_GROUPS.take(g0 + 10000 * ending)
+    buf = words.view(np.uint8)  # (n, _WIDTH)
     sci = np.flatnonzero(~positional)
     if sci.size:
         exp_sci = exponent[sci]
