@@ -232,8 +232,7 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
     parent = {joint.child: joint.parent for joint in model.skeleton.joints}
     n = q.shape[0]
     # The loads beyond each link (those on it and on every link below it). Few links differ in that
-    # set (both feet, one foot), so each set's summed wrench, and its moment about each distinct
-    # joint origin, is computed once and shared by the joints that see it.
+    # set (both feet, one foot), so each set's summed wrench is computed once and shared.
     beyond: dict[str, tuple[int, ...]] = {}
     for i, (body, _, _) in enumerate(loads):
         link = body
@@ -241,7 +240,6 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
             beyond[link] = (*beyond.get(link, ()), i)
             link = parent[link]
     sums: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
-    moments: dict[tuple[int, tuple[int, ...]], tuple[np.ndarray, np.ndarray]] = {}
     for joint, columns, position in _walk(model, q, set(beyond)):
         key = beyond[joint.child]
         if key not in sums:  # (force, moment about the ground origin), each (3, n), contiguous rows
@@ -251,19 +249,14 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
                 moment += loads[i][2].T
             sums[key] = (force, moment)
         f, n0 = sums[key]
-        axis = joint.coordinate.axis
-        a = _world_axis(columns, axis)  # (3, n)
+        a = _world_axis(columns, joint.coordinate.axis)  # (3, n)
         if joint.coordinate.translational:
             q_ext[:, joint.coordinate.index] = a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
-            continue
-        cached = moments.get((id(position), key))
-        if cached is None or cached[0] is not position:  # moment about the joint origin: n0 - p x f
+        else:  # a . (n0 - p x f) = a . n0 - f . (a x p)
             p = position
-            m = np.stack([n0[0] - (p[1] * f[2] - p[2] * f[1]), n0[1] - (p[2] * f[0] - p[0] * f[2]),
-                          n0[2] - (p[0] * f[1] - p[1] * f[0])])
-            moments[(id(position), key)] = cached = (position, m)
-        m = cached[1]
-        q_ext[:, joint.coordinate.index] = a[0] * m[0] + a[1] * m[1] + a[2] * m[2]
+            a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
+            q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
+                                                - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
 
 
 def _world_axis(columns: list[np.ndarray], axis) -> np.ndarray:
