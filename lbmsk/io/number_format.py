@@ -29,18 +29,22 @@ _BLOCK = 65536  # cells formatted at a time (bounded memory for long tables)
 # the point slot NUL): row g as written ("0120"), row 10000 + g with trailing zeros as NUL ("012",
 # for the group that ends a number); the leading group of a 15-digit mantissa (its first digit is
 # always the 0 of a 16-digit string) also with that zero as NUL. And each group's trailing zeros.
+_DIGITS4 = (np.arange(10000)[:, None] // np.array([1000, 100, 10, 1])) % 10  # (10000, 4), most significant first
+_TRAILING_ZEROS = np.cumprod(_DIGITS4[:, ::-1] == 0, axis=1).sum(axis=1).astype(np.int16)  # 0000: 4
+
+
 def _group_table(null_leading: bool) -> np.ndarray:
+    """(20000,) words: rows g and 10000 + g as described above (vectorised: built at import)."""
+    chars = np.broadcast_to((48 + _DIGITS4).astype(np.uint8), (2, 10000, 4)).copy()
+    chars[1][np.arange(4)[None, :] >= 4 - _TRAILING_ZEROS[:, None]] = 0  # trailing zeros of an ending group
+    if null_leading:
+        chars[:, :, 0] = 0
     pairs = np.zeros((2, 10000, 8), dtype=np.uint8)
-    for i in range(10000):
-        text = f"{i:04d}"
-        for ending, shown in ((0, text), (1, text.rstrip("0").ljust(4, "\0"))):
-            shown = ("\0" + shown[1:]) if null_leading else shown
-            pairs[ending, i, 0::2] = np.frombuffer(shown.replace("\0", "\x00").encode("ascii"), dtype=np.uint8)
+    pairs[:, :, 0::2] = chars
     return pairs.reshape(20000, 8).view(np.uint64).ravel()
 
 
 _GROUPS, _LEADING_GROUPS = _group_table(False), _group_table(True)
-_TRAILING_ZEROS = np.array([len(f"{i:04d}") - len(f"{i:04d}".rstrip("0")) for i in range(10000)], dtype=np.int16)
 _ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
 # Cell layout, 48 bytes = 6 words of 8: [sign]["0.0000"][NUL] [d0 . d1 . d2 . ... d15 .] [e ± h t u]
 # [separator][NUL NUL]; d0 is the leading zero of the 16-digit mantissa string, never shown. Every
