@@ -27,7 +27,15 @@ Baselines, in the same run so that the ratios do not depend on the machine:
   model has 20 DoF and no torso, so the two do not compute the same thing; the comparison is of
   pipeline cost per trial). OpenSim runs in a subprocess under ``--opensim-python`` (default: this
   interpreter if it can import opensim), so lbmsk's environment does not need it. Model loading
-  (``opensim.Model(file)``) is timed apart from ``tool.run()``. Target: lbmsk >= 50x faster.
+  (``opensim.Model(file)``) is timed apart from ``tool.run()``. Targets (issue 16): the whole
+  in-process call >= 100x faster than ``tool.run()``, file in to file out (call + write) >= 80x.
+
+Where the time goes and what was done about it (issue 16; A/B against the previous version in the
+same session, benchmarks/README.md "Inverse dynamics throughput"): reading is numpy's ``loadtxt``
+C parser (about 0.1 µs a number, the floor of what numpy offers); writing is
+:mod:`lbmsk.io.number_format` (15 significant digits, unchanged bytes, ~0.2 µs a number); the RNEA
+is Pinocchio's ``rneaInParallel`` (one thread per core: on a loaded machine it has one core) plus
+the loads as J^T w in numpy; the spline is the bit-exact replica of scipy's ``make_interp_spline``.
 
 Nothing here asserts on timings; the verdicts printed against the targets are information.
 """
@@ -77,7 +85,8 @@ RATE_HZ = 1000.0
 LOWPASS_HZ = 6.0
 GRAVITY = 9.80665
 TARGET_RNEA_OVER_BARE = 1.5
-TARGET_SPEEDUP_OVER_OPENSIM = 50.0
+TARGET_SPEEDUP_OVER_OPENSIM = 100.0  # whole in-process call (issue 16)
+TARGET_FILE_SPEEDUP_OVER_OPENSIM = 80.0  # file in to file out (issue 16)
 GAIT2354_DIR = Path(os.environ.get("LBMSK_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "opensim_gait2354_walk1"
 GAIT2354_MODEL = GAIT2354_DIR / "subject01_simbody.osim"
 GAIT2354_IK = GAIT2354_DIR / "subject01_walk1_ik.mot"
@@ -415,8 +424,10 @@ def print_report(lb: dict, osim: dict | None, osim_note: str | None) -> None:
     verdict = "within target" if speedup["run_over_whole_call"] >= TARGET_SPEEDUP_OVER_OPENSIM else "BELOW TARGET"
     print(f"  OpenSim tool.run() / lbmsk whole inverse_dynamics() call: {speedup['run_over_whole_call']:.0f}x "
           f"(target >= {TARGET_SPEEDUP_OVER_OPENSIM:g}x: {verdict})")
+    verdict = ("within target" if speedup["run_over_whole_call_plus_write"] >= TARGET_FILE_SPEEDUP_OVER_OPENSIM
+               else "BELOW TARGET")
     print(f"  OpenSim tool.run() / lbmsk whole call + write (both file in, file out): "
-          f"{speedup['run_over_whole_call_plus_write']:.0f}x")
+          f"{speedup['run_over_whole_call_plus_write']:.0f}x (target >= {TARGET_FILE_SPEEDUP_OVER_OPENSIM:g}x: {verdict})")
     print(f"  OpenSim model loading + run / lbmsk model build + whole call + write: "
           f"{speedup['load_run_over_build_call_write']:.0f}x")
 
