@@ -407,8 +407,12 @@ MAX_ROTATION_RAD = 2.0 * np.pi
 def _check_physical_range(motion: Motion) -> None:
     """ArgumentError naming coordinate and frame for a value no body reaches (the arithmetic of
     inverse dynamics would overflow to NaN on it)."""
+    limits = np.array([MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
+                       for name in motion.coordinate_names])
+    if not (np.abs(motion.q) > limits).any():  # one pass over the table; the loop below words the error
+        return
     for i, name in enumerate(motion.coordinate_names):
-        limit = MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
+        limit = limits[i]
         beyond = np.flatnonzero(np.abs(motion.q[:, i]) > limit)
         if beyond.size:
             k = int(beyond[0])

@@ -639,8 +639,8 @@ def _check_table(
         seen.add(label)
     if not np.isfinite(times).all():
         raise MotionFileError(path, f"time has a NaN or infinite value at row {int(np.argmin(np.isfinite(times)))}")
-    bad = np.argwhere(~np.isfinite(values))
-    if bad.size:
+    if not np.isfinite(values).all():
+        bad = np.argwhere(~np.isfinite(values))
         raise MotionFileError(path, f"NaN or infinite value at row {int(bad[0, 0])}", column=names[int(bad[0, 1])])
     steps = np.flatnonzero(np.diff(times) <= 0.0)
     if steps.size:
