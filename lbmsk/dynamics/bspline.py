@@ -92,21 +92,43 @@ def interpolating_coefficients(x: np.ndarray, y: np.ndarray, k: int) -> tuple[np
 
 def derivative_at(t: np.ndarray, c: np.ndarray, k: int, nu: int, x: np.ndarray) -> np.ndarray:
     """The nu-th derivative of the spline (t, c, k) at x, as scipy's ``derivative(nu)(x)``."""
+    return derivatives_at(t, c, k, (nu,), x)[0]
+
+
+def derivatives_at(t: np.ndarray, c: np.ndarray, k: int, orders: tuple[int, ...], x: np.ndarray) -> list[np.ndarray]:
+    """The derivatives of the given orders (ascending) of the spline (t, c, k) at x, each as scipy's
+    ``derivative(nu)(x)``; the coefficient differences (``splder``) of one order are reused for the next."""
     c = np.concatenate([c, np.zeros((t.size - c.shape[0],) + c.shape[1:])]) if t.size > c.shape[0] else c.copy()
-    for _ in range(nu):  # splder
-        dt = (t[k + 1:-1] - t[1:-k - 1])[:, None]
-        c = (c[1:-1 - k] - c[:-2 - k]) * k / dt
-        c = np.concatenate([c, np.zeros((k,) + c.shape[1:])])
-        t = t[1:-1]
-        k -= 1
+    done, out = 0, []
+    for nu in orders:
+        for _ in range(nu - done):  # splder
+            dt = (t[k + 1:-1] - t[1:-k - 1])[:, None]
+            m = c.shape[0] - 2 - k
+            difference = np.zeros((m + k,) + c.shape[1:])  # (c[1:] - c[:-1]) * k / dt, then k zero rows
+            np.subtract(c[1:-1 - k], c[:-2 - k], out=difference[:m])
+            difference[:m] *= k
+            difference[:m] /= dt
+            c = difference
+            t = t[1:-1]
+            k -= 1
+        done = nu
+        out.append(_evaluate(t, c, k, x))
+    return out
+
+
+def _evaluate(t: np.ndarray, c: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
     ell = find_intervals(t, k, x)
     basis = basis_values(t, x, k, ell, 0).T  # (k+1, len(x)), each row contiguous
     # scipy's accumulation order (0 + term_0 + term_1 + ...), into two preallocated buffers: fresh
     # (n, channels) temporaries per term cost more in page faults than the arithmetic.
+    # The rows c[ell + a - k] are consecutive between the few points where ell does not step by one
+    # (the ends): read them as slices there, not gathered.
+    bounds = [0, *(np.flatnonzero(np.diff(ell) != 1) + 1).tolist(), x.size]
+    runs = [(r0, r1, int(ell[r0]) - k) for r0, r1 in zip(bounds[:-1], bounds[1:])]
     out = np.zeros((x.size, c.shape[1]))
     term = np.empty_like(out)
     for a in range(k + 1):
-        np.take(c, ell + (a - k), axis=0, out=term)
-        term *= basis[a][:, None]
+        for r0, r1, first in runs:
+            np.multiply(c[first + a:first + a + r1 - r0], basis[a][r0:r1, None], out=term[r0:r1])
         out += term
     return out

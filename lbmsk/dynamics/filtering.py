@@ -26,7 +26,7 @@ import sys
 
 import numpy as np
 
-from lbmsk.dynamics.bspline import derivative_at, interpolating_coefficients
+from lbmsk.dynamics.bspline import derivatives_at, interpolating_coefficients
 from lbmsk.dynamics.butterworth import butter_lowpass_sos, scipy_sosfilt_kernel, sosfiltfilt_nopad
 from lbmsk.dynamics.cubic_spline import cubic_spline_values
 from lbmsk.errors import FilterError
@@ -193,6 +193,5 @@ def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) ->
     if time.ndim != 1 or time.size != values.shape[0] or np.any(np.diff(time) <= 0):
         raise FilterError("spline_derivatives needs a strictly increasing time vector with one time per row of values")
     knots, coefficients = interpolating_coefficients(time, values.reshape(time.size, -1), degree)
-    first = derivative_at(knots, coefficients, degree, 1, time).reshape(values.shape)
-    second = derivative_at(knots, coefficients, degree, 2, time).reshape(values.shape)
-    return values.copy(), first, second
+    first, second = derivatives_at(knots, coefficients, degree, (1, 2), time)
+    return values.copy(), first.reshape(values.shape), second.reshape(values.shape)
