@@ -129,7 +129,10 @@ def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | 
                 data = lowpass(data, sample_rate(ft), lowpass_hz, order)
             except FilterError as exc:
                 raise FilterError(f"external force '{ext.name}': {exc} (--no-filter-loads skips it)") from None
-        on_time = resample(ft, data, np.clip(time, ft[0], ft[-1]))
+        if ft.shape == time.shape and np.array_equal(ft, time):
+            on_time = data  # sampled with the motion: the interpolating spline would give the samples back
+        else:
+            on_time = resample(ft, data, np.clip(time, ft[0], ft[-1]))
         wrenches.append(ExternalWrench(ext.body, on_time[:, :3], on_time[:, 3:], ext.name))
     return wrenches
 
@@ -156,8 +159,12 @@ def _walk(model: Model, q: np.ndarray, links: set[str]):
     """Yield (joint, rotation columns (3 x (3, n)), origin (3, n)) for the joints whose child link
     is in ``links``, parents first: ground_R_joint and ground_p_joint of every frame of q (n, 20)."""
     n = q.shape[0]
-    angles = np.ascontiguousarray(q.T)
-    sines, cosines = np.sin(angles), np.cos(angles)
+    # sin and cos (the costliest step) only of the rotations on the way to the wanted links
+    rotations = sorted({joint.coordinate.index for joint in model.skeleton.joints
+                        if joint.child in links and not joint.coordinate.translational})
+    angles = np.ascontiguousarray(q[:, rotations].T)
+    sines = dict(zip(rotations, np.sin(angles)))
+    cosines = dict(zip(rotations, np.cos(angles)))
     unit = [np.repeat(np.eye(3)[:, b:b + 1], n, axis=1) for b in range(3)]
     by_link = {"ground": (unit, np.zeros((3, n)))}
     for joint in model.skeleton.joints:
@@ -223,19 +230,26 @@ EXTERNAL_CHUNK_FRAMES = 20_000
 def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.ndarray, np.ndarray]],
                     q_ext: np.ndarray) -> None:
     parent = {joint.child: joint.parent for joint in model.skeleton.joints}
-    # The wrench beyond each link: the loads on it and on every link below it, summed once.
-    force: dict[str, np.ndarray] = {}
-    moment: dict[str, np.ndarray] = {}
-    for body, load_force, load_moment in loads:
+    n = q.shape[0]
+    # The loads beyond each link (those on it and on every link below it). Few links differ in that
+    # set (both feet, one foot), so each set's summed wrench is computed once and shared.
+    beyond: dict[str, tuple[int, ...]] = {}
+    for i, (body, _, _) in enumerate(loads):
         link = body
         while link in parent:
-            force[link] = force.get(link, 0.0) + load_force.T
-            moment[link] = moment.get(link, 0.0) + load_moment.T
+            beyond[link] = (*beyond.get(link, ()), i)
             link = parent[link]
-    for joint, columns, position in _walk(model, q, set(force)):
-        axis = np.asarray(joint.coordinate.axis, dtype=float)
-        a = sum(columns[b] * axis[b] for b in range(3) if axis[b])  # world axis (3, n)
-        f, n0 = force[joint.child], moment[joint.child]
+    sums: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+    for joint, columns, position in _walk(model, q, set(beyond)):
+        key = beyond[joint.child]
+        if key not in sums:  # (force, moment about the ground origin), each (3, n), contiguous rows
+            force, moment = np.zeros((3, n)), np.zeros((3, n))
+            for i in key:
+                force += loads[i][1].T
+                moment += loads[i][2].T
+            sums[key] = (force, moment)
+        f, n0 = sums[key]
+        a = _world_axis(columns, joint.coordinate.axis)  # (3, n)
         if joint.coordinate.translational:
             q_ext[:, joint.coordinate.index] = a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
         else:  # a . (n0 - p x f) = a . n0 - f . (a x p)
@@ -243,6 +257,16 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
             a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
             q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
                                                 - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
+
+
+def _world_axis(columns: list[np.ndarray], axis) -> np.ndarray:
+    """A joint's axis in ground (3, n) from its rotation columns: the column itself for a
+    coordinate axis (every lbmsk joint), else the combination."""
+    axis = np.asarray(axis, dtype=float)
+    nonzero = np.flatnonzero(axis)
+    if nonzero.size == 1 and axis[nonzero[0]] == 1.0:
+        return columns[int(nonzero[0])]
+    return sum(columns[b] * axis[b] for b in range(3) if axis[b])
 
 
 def _check_bodies(model: Model, wrenches: Sequence[ExternalWrench]) -> None:
@@ -383,8 +407,12 @@ MAX_ROTATION_RAD = 2.0 * np.pi
 def _check_physical_range(motion: Motion) -> None:
     """ArgumentError naming coordinate and frame for a value no body reaches (the arithmetic of
     inverse dynamics would overflow to NaN on it)."""
+    limits = np.array([MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
+                       for name in motion.coordinate_names])
+    if not (np.abs(motion.q) > limits).any():  # one pass over the table; the loop below words the error
+        return
     for i, name in enumerate(motion.coordinate_names):
-        limit = MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
+        limit = limits[i]
         beyond = np.flatnonzero(np.abs(motion.q[:, i]) > limit)
         if beyond.size:
             k = int(beyond[0])
