@@ -158,7 +158,7 @@ def skeleton_spec(model) -> dict:
     return {"bodies": bodies, "joints": joints, "gravity": model.skeleton.gravity.tolist()}
 
 
-def run_lbmsk(folder: Path, nodes: int) -> tuple[dict, object]:
+def run_lbmsk(folder: Path, nodes: int, compile: bool = True) -> tuple[dict, object]:
     from lbmsk.control.track import solve_tracking, tracking_problem
     from lbmsk.model.multibody import build_model
 
@@ -167,6 +167,7 @@ def run_lbmsk(folder: Path, nodes: int) -> tuple[dict, object]:
     problem = tracking_problem(model, folder / ID_KINEMATICS, folder / ID_LOADS, nodes=nodes, time_range=WINDOW,
                                lowpass=ID_LOWPASS_HZ, profile="opensim", source_model=folder / ID_MODEL)
     setup = time.perf_counter() - start
+    problem.compile = compile
     result = solve_tracking(problem)
     summary = result.summary()
     out = {"nodes": nodes, "status": result.status, "iterations": result.iterations, "setup_s": setup,
@@ -241,44 +242,65 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--opensim-python", help=f"interpreter with opensim 4.6 (default ${OPENSIM_ENV}; none: skip Moco)")
     parser.add_argument("--moco-timeout", type=float, default=3600.0, help="s per MocoTrack solve")
     parser.add_argument("--json", type=Path, help="write the numbers here")
+    parser.add_argument("--no-compile", action="store_true", help="lbmsk without compiling its per-node derivatives to C")
     args = parser.parse_args(argv)
     quiet_warnings()
     folder = data_folder(args, GAIT2354)
     python = args.opensim_python or os.environ.get(OPENSIM_ENV)
     report = {"machine": f"{platform.node()} {os.cpu_count()} cores", "load_before": os.getloadavg(), "runs": []}
     print(f"lbmsk track on {GAIT2354}, {WINDOW[0]}-{WINDOW[1]} s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    for n in args.nodes:
-        lb, result = run_lbmsk(folder, n)
-        lb["so_dynamic_activation_r"] = so_correlation(folder, result)
-        r = np.array(list(lb["so_dynamic_activation_r"].values()))
-        print(f"  lbmsk {n} intervals: {lb['status']}, {lb['iterations']} iterations; set-up (ID + dynamic SO) {lb['setup_s']:.1f} s, "
-              f"NLP build {lb['build_s']:.1f} s, IPOPT {lb['solve_s']:.1f} s, total {lb['total_s']:.1f} s")
-        print("    tracking RMS (deg; m): " + ", ".join(f"{k} {v:.2f}" for k, v in lb["tracking_rms"].items()))
-        print("    residual RMS (N, N*m; % BW): " + ", ".join(f"{k} {v[0]:.1f} ({v[1]:.2f} %)" for k, v in lb["residual_rms"].items()))
-        print(f"    activations vs so --solver dynamic: Pearson r median {np.median(r):.2f} over {r.size} MTGs "
-              f"(min {r.min():.2f}, max {r.max():.2f})")
-        entry = {"lbmsk": lb}
-        if python:
-            with tempfile.TemporaryDirectory(prefix="bench_track_") as work:
-                moco = run_moco(python, folder, result, n, Path(work), args.moco_timeout)
-            entry["moco"] = moco
-            if "error" in moco:
-                print(f"  Moco {n} intervals: {moco['error']}")
-            else:
-                ratio = moco["solve_s"] / lb["solve_s"]
-                entry["ratio_solve"] = ratio
-                entry["ratio_total"] = (moco["setup_s"] + moco["solve_s"]) / lb["total_s"]
-                print(f"  Moco {n} intervals: {moco['status']}, {moco['iterations']} iterations; set-up {moco['setup_s']:.1f} s, "
-                      f"solve {moco['solve_s']:.1f} s -> lbmsk IPOPT is {ratio:.1f}x faster (total {entry['ratio_total']:.1f}x)")
-        else:
-            print(f"  Moco skipped: no OpenSim interpreter (--opensim-python or ${OPENSIM_ENV})")
-        report["runs"].append(entry)
-        if args.json:  # after every run: a long Moco solve that is stopped leaves the earlier numbers
-            args.json.write_text(json.dumps(report, indent=2))
+    if not args.no_compile:  # what a user's first run of a subject pays: generating and compiling the C
+        with tempfile.TemporaryDirectory(prefix="bench_track_cache_") as cache:
+            os.environ["LBMSK_CACHE_DIR"] = cache
+            first, _ = run_lbmsk(folder, args.nodes[0])
+            report["first_run_with_compile"] = first
+            print(f"  lbmsk {args.nodes[0]} intervals, first run (compiles the per-node derivatives to C): NLP build "
+                  f"{first['build_s']:.1f} s, IPOPT {first['solve_s']:.1f} s, total {first['total_s']:.1f} s; the runs below reuse "
+                  "the compiled library, as every later run of the subject does")
+            for n in args.nodes:
+                lb, result = run_lbmsk(folder, n)
+                entry = run_entry(folder, n, lb, result, python, args)
+                report["runs"].append(entry)
+                if args.json:  # after every run: a long Moco solve that is stopped leaves the earlier numbers
+                    args.json.write_text(json.dumps(report, indent=2))
+    else:
+        for n in args.nodes:
+            lb, result = run_lbmsk(folder, n, compile=False)
+            report["runs"].append(run_entry(folder, n, lb, result, python, args))
+            if args.json:
+                args.json.write_text(json.dumps(report, indent=2))
     report["load_after"] = os.getloadavg()
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 0
+
+
+def run_entry(folder: Path, n: int, lb: dict, result, python: str | None, args: argparse.Namespace) -> dict:
+    """Print lbmsk's run at ``n`` intervals, run Moco on the same problem and return both."""
+    lb["so_dynamic_activation_r"] = so_correlation(folder, result)
+    r = np.array(list(lb["so_dynamic_activation_r"].values()))
+    print(f"  lbmsk {n} intervals: {lb['status']}, {lb['iterations']} iterations; set-up (ID + dynamic SO) {lb['setup_s']:.1f} s, "
+          f"NLP build {lb['build_s']:.1f} s, IPOPT {lb['solve_s']:.1f} s, total {lb['total_s']:.1f} s")
+    print("    tracking RMS (deg; m): " + ", ".join(f"{k} {v:.2f}" for k, v in lb["tracking_rms"].items()))
+    print("    residual RMS (N, N*m; % BW): " + ", ".join(f"{k} {v[0]:.1f} ({v[1]:.2f} %)" for k, v in lb["residual_rms"].items()))
+    print(f"    activations vs so --solver dynamic: Pearson r median {np.median(r):.2f} over {r.size} MTGs "
+          f"(min {r.min():.2f}, max {r.max():.2f})")
+    entry = {"lbmsk": lb}
+    if python:
+        with tempfile.TemporaryDirectory(prefix="bench_track_") as work:
+            moco = run_moco(python, folder, result, n, Path(work), args.moco_timeout)
+        entry["moco"] = moco
+        if "error" in moco:
+            print(f"  Moco {n} intervals: {moco['error']}")
+        else:
+            ratio = moco["solve_s"] / lb["solve_s"]
+            entry["ratio_solve"] = ratio
+            entry["ratio_total"] = (moco["setup_s"] + moco["solve_s"]) / lb["total_s"]
+            print(f"  Moco {n} intervals: {moco['status']}, {moco['iterations']} iterations; set-up {moco['setup_s']:.1f} s, "
+                  f"solve {moco['solve_s']:.1f} s -> lbmsk IPOPT is {ratio:.1f}x faster (total {entry['ratio_total']:.1f}x)")
+    else:
+        print(f"  Moco skipped: no OpenSim interpreter (--opensim-python or ${OPENSIM_ENV})")
+    return entry
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ def _compare(problem, x, lam_f, lam_g):
     assert np.abs(np.tril(H_ref, -1)).max() > 0  # the lower triangle exists: the triangle test can fail
 
 
-def _toy(n: int = 5):
+def _toy(n: int = 5, **options):
     z, p = cs.SX.sym("z", 3), cs.SX.sym("p", 2)
     cost = cs.Function("L", [z, p], [(z[0] - p[0]) ** 2 + cs.sin(z[1]) * z[2] + p[1] * z[2] ** 4])
     path = cs.Function("C", [z, p], [cs.vertcat(cs.exp(z[0] * z[1]) - p[1], z[2] ** 3 * z[0] + cs.cos(z[1]))])
@@ -44,7 +44,7 @@ def _toy(n: int = 5):
     def linear(Z):
         return cs.vec(Z[0, 1:] - Z[0, :-1] - 0.1 * (Z[1, 1:] + Z[1, :-1]))
 
-    return node_nlp(cost, path, data, rng.uniform(0.5, 1.5, n), linear), rng
+    return node_nlp(cost, path, data, rng.uniform(0.5, 1.5, n), linear, **options), rng
 
 
 def test_toy_problem_derivatives_equal_casadis_whole_graph_derivatives():
@@ -95,3 +95,26 @@ def test_bad_arguments_name_the_argument():
         node_nlp(cost, path, np.zeros((2, 4)), np.ones(4), lambda Z: Z[0, 1:] - Z[0, :-1])
     with pytest.raises(ArgumentError, match="cost_weights"):
         node_nlp(cost, path, np.zeros((1, 4)), np.ones(3), lambda Z: Z[0, 1:] - Z[0, :-1])
+
+
+def test_compiled_derivatives_equal_the_virtual_machines_and_are_cached(tmp_path):
+    from lbmsk.dynamics.export import find_compiler
+    from lbmsk.errors import InputError
+
+    try:
+        find_compiler()
+    except InputError as exc:
+        pytest.skip(f"no C compiler: {exc}")
+    reference, rng = _toy()
+    compiled, _ = _toy(compile=True, cache_dir=tmp_path)
+    libraries = sorted(tmp_path.glob("*.so"))
+    assert [lib.name.split("_")[1] for lib in libraries] == ["node", "node"] and len(libraries) == 2
+    x, lam_g = rng.normal(size=15), rng.normal(size=14)
+    for key, args in (("jac_g", (x, np.zeros(0))), ("hess_lag", (x, np.zeros(0), 0.8, lam_g))):
+        ours, theirs = compiled.options[key](*args), reference.options[key](*args)
+        ours, theirs = (list(v) if isinstance(v, (tuple, list)) else [v] for v in (ours, theirs))
+        for a, b in zip(ours, theirs):
+            np.testing.assert_allclose(np.asarray(cs.densify(a)), np.asarray(cs.densify(b)), rtol=1e-13, atol=1e-13)
+    stamps = [lib.stat().st_mtime_ns for lib in libraries]
+    _toy(compile=True, cache_dir=tmp_path)
+    assert [lib.stat().st_mtime_ns for lib in sorted(tmp_path.glob("*.so"))] == stamps  # reused, not rebuilt

@@ -64,6 +64,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-iter", type=int, default=1000, metavar="N", help="IPOPT iterations (default 1000)")
     p.add_argument("--tolerance", type=float, default=1e-6, metavar="TOL", help="IPOPT tolerance (default 1e-6)")
     p.add_argument("--verbose", action="store_true", help="print IPOPT's iteration log")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the NLP's per-node derivatives to C first (needs a C compiler; about a minute the first "
+                        "time for a subject, then cached in $LBMSK_CACHE_DIR or ~/.cache/lbmsk/nlp)")
     p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the tables and summary.json (earlier lbmsk outputs there are replaced)")
@@ -122,6 +125,9 @@ def run(args: argparse.Namespace) -> int:
                                filter_loads=not args.no_filter_loads, params=params, weights=weights,
                                tolerance=args.tolerance, max_iter=args.max_iter, progress=say)
     problem.print_level = 5 if args.verbose else 0
+    problem.compile = bool(args.compile)
+    if args.compile:
+        say("compiling the per-node derivatives to C (cached after the first run)")
     say(f"IPOPT on {problem.nodes} intervals ({problem.time[0]:g} to {problem.time[-1]:g} s)")
     result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",

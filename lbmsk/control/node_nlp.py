@@ -23,6 +23,7 @@ Rows of g: vec(C) (m per node, node after node), then the rows of D. Columns: ve
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -41,12 +42,16 @@ class NodeNLP:
 
 
 def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_weights: np.ndarray,
-             linear_constraints: Callable[[Any], Any], *, parallel: bool = False) -> NodeNLP:
+             linear_constraints: Callable[[Any], Any], *, parallel: bool = False, compile: bool = False,
+             cache_dir: str | os.PathLike[str] | None = None) -> NodeNLP:
     """The NLP of the module doc. ``node_cost`` and ``node_constraints`` are CasADi SX Functions
     ``(z (nz,), p (np,)) -> L`` (scalar) and ``-> C`` (m,); ``node_data`` (np, n) the p_k as columns;
     ``cost_weights`` (n,) the c_k; ``linear_constraints(Z)`` the rows D vec(Z) of the MX matrix Z
     (nz, n), which must be linear in Z (its Jacobian is evaluated once, at Z = 0). ``parallel``
-    evaluates the nodes on two threads."""
+    evaluates the nodes on two threads. ``compile`` generates C for the node's constraints, Jacobian
+    and Hessian and compiles it with the system compiler at -O1 (:data:`COMPILE_FLAGS`), cached in
+    ``cache_dir`` (default :func:`lbmsk.dynamics.export.cache_dir` ``("nlp")``) under the hash of the
+    code: the same values, 3x faster to evaluate than CasADi's virtual machine."""
     from lbmsk.dynamics.symbolic import require_casadi
     from lbmsk.errors import ArgumentError
 
@@ -63,6 +68,9 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     jacobian = cs.Function("node_jac", [z, p], [cs.jacobian(path, z)])
     lagrangian = weight * node_cost(z, p) + cs.dot(lam, path)
     hessian = cs.Function("node_hess", [z, p, weight, lam], [cs.triu(cs.hessian(lagrangian, z)[0])])
+    if compile:
+        # (g itself stays in the virtual machine: CasADi differentiates it for the final multipliers)
+        jacobian, hessian = _compiled([jacobian, hessian], cache_dir)
 
     mapping = ("thread", 2) if parallel else ("serial",)
     x = cs.MX.sym("x", nz * n)
@@ -81,3 +89,23 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     hess_lag = cs.Function("hess_lag", [x, cs.MX.sym("p", 0), lam_f, lam_g], [cs.diagcat(*blocks)],
                            ["x", "p", "lam_f", "lam_g"], ["hess"])
     return NodeNLP({"x": x, "f": f, "g": g}, {"jac_g": jac_g, "hess_lag": hess_lag}, m, n_linear)
+
+
+# -O1: the node Hessian is about 190,000 instructions, which gcc -O2 takes minutes over; -O1 compiles
+# it in about a minute and evaluates it 3x faster than CasADi's virtual machine (-O2: 10x, 2.5 min).
+COMPILE_FLAGS = ("-O1", "-std=c89", "-fno-semantic-interposition")
+
+
+def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) -> list[Any]:
+    """``functions`` compiled to C (one library each, built two at a time) and loaded as CasADi
+    external functions, the same signatures."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from lbmsk.dynamics.export import cache_dir as default_cache_dir, cached_library
+    from lbmsk.dynamics.symbolic import require_casadi
+
+    cs = require_casadi()
+    folder = cache_dir if cache_dir is not None else default_cache_dir("nlp")
+    with ThreadPoolExecutor(max_workers=2) as pool:  # the compiler runs as a subprocess: two at once
+        libraries = list(pool.map(lambda f: cached_library([f], f"lbmsk_{f.name()}", COMPILE_FLAGS, folder), functions))
+    return [cs.external(f.name(), str(library)) for f, library in zip(functions, libraries)]

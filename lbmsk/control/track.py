@@ -54,6 +54,10 @@ CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 # dual infeasibility cannot be driven to 1e-6: measured on the Gait2354 walk at 100 intervals, it
 # cycled between 1.4e-4 and 2.3e-4 (ankle eversion, ω ≈ 1e-3 rad/s) for 1000 iterations while the
 # cost stayed within 3e-8. Smoothing the kink made the Hessian indefinite and IPOPT much slower.
+# Monotone barrier updates: on the Gait2354 walk with compiled derivatives, 31 iterations and 3.9 s at 50
+# intervals and 39 and 14.3 s at 100, against 24 and 5.6 s and 48 and 20.4 s with the adaptive strategy
+# (its quality-function oracle solves the KKT system several times per iteration; the probing and LOQO
+# oracles took 62 iterations at 50 and did not converge at 100).
 ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
               "acceptable_compl_inf_tol": 1e-6, "acceptable_obj_change_tol": 1e-7}
 _M = N_JOINT_COORDINATES
@@ -82,6 +86,10 @@ class TrackingProblem:
     max_iter: int = DEFAULT_MAX_ITER
     print_level: int = 0
     notes: list[str] = dataclasses.field(default_factory=list)
+    # generate and compile C for the node functions (lbmsk.control.node_nlp; cached), and evaluate
+    # the nodes on two threads
+    compile: bool = False
+    parallel: bool = True
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
 
@@ -260,7 +268,8 @@ def _nlp(problem: TrackingProblem):
     def defects(Z):
         return cs.vec(T.trapezoidal_defects(Z[states, :], Z[derivatives, :], h))
 
-    nlp = node_nlp(node_cost, node_path, data, T.trapezoidal_weights(n1, h) / duration, defects)
+    nlp = node_nlp(node_cost, node_path, data, T.trapezoidal_weights(n1, h) / duration, defects,
+                   parallel=problem.parallel, compile=problem.compile)
     n_dyn, n_rate = N_COORDINATES, 2 * T.N_MTG
     lbg = np.concatenate([np.zeros((n1, n_dyn + n_rate)).ravel(), np.zeros(nlp.n_linear)])
     ubg = np.concatenate([np.hstack([np.zeros((n1, n_dyn)), np.full((n1, n_rate), np.inf)]).ravel(), np.zeros(nlp.n_linear)])
@@ -289,7 +298,7 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     options = {**nlp.options, "print_time": False,
                "ipopt": {"print_level": int(problem.print_level), "sb": "yes", "linear_solver": "mumps",
                          "tol": float(problem.tolerance), "max_iter": int(problem.max_iter),
-                         "mu_strategy": "adaptive", "mumps_pivot_order": 5, **ACCEPTABLE, **problem.ipopt_options}}
+                         "mu_strategy": "monotone", "mumps_pivot_order": 5, **ACCEPTABLE, **problem.ipopt_options}}
     solver = cs.nlpsol("lbmsk_track", "ipopt", nlp.nlp, options)
     timing["build_s"] = _time.perf_counter() - start
     start = _time.perf_counter()

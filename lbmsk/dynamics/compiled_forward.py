@@ -36,9 +36,7 @@ compiler.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -190,12 +188,6 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return fp[j] + (s - xp[j, None]) * slopes[j]
 
 
-def _cache_dir() -> Path:
-    root = os.environ.get("LBMSK_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
-                                                             os.path.join(Path.home(), ".cache"), "lbmsk")
-    return Path(root) / "compiled_forward"
-
-
 # -std=c89 selects CasADi's own pre-C99 ``x > y ? x : y`` for casadi_fmax (the same value: the MTG
 # ramps' second argument is the constant 0), which -fno-semantic-interposition lets gcc inline, instead
 # of 112 calls a right-hand side through the PLT to libm's fmax: about 8 % of the run.
@@ -208,20 +200,9 @@ def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
               cache_dir: str | os.PathLike[str] | None) -> tuple[Path, list[_CFunction]]:
     """Generate C for CasADi ``functions`` into one file, compile it (or reuse the library cached
     under the hash of the code and flags) and load each function."""
-    from lbmsk.dynamics.export import compile_shared_library
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.dynamics.export import cache_dir as default_cache_dir, cached_library
 
-    cs = require_casadi()
-    with tempfile.TemporaryDirectory(prefix="lbmsk-cc-") as tmp:
-        source = Path(tmp) / f"{stem}.c"
-        generator = cs.CodeGenerator(source.name, {"with_header": False})
-        for f in functions:
-            generator.add(f)
-        generator.generate(str(Path(tmp)) + os.sep)
-        key = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:20]
-        library = (Path(cache_dir) if cache_dir is not None else _cache_dir()) / f"{stem}_{key}.so"
-        if not library.exists():
-            compile_shared_library([source], library, flags=flags)
+    library = cached_library(functions, stem, flags, cache_dir if cache_dir is not None else default_cache_dir("compiled_forward"))
     return library, [_CFunction(library, f.name(), stem) for f in functions]
 
 

@@ -89,6 +89,32 @@ def compile_shared_library(sources: Sequence[str | os.PathLike[str]], output: st
     return output
 
 
+def cache_dir(kind: str) -> Path:
+    """Where compiled libraries of ``kind`` are kept: $LBMSK_CACHE_DIR, else $XDG_CACHE_HOME/lbmsk or
+    ~/.cache/lbmsk, then ``kind``. Libraries are named by the hash of their code and flags, so a
+    cached one is reused only for the same functions (same subject, same model)."""
+    root = os.environ.get("LBMSK_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                             os.path.join(Path.home(), ".cache"), "lbmsk")
+    return Path(root) / kind
+
+
+def cached_library(functions: Sequence[Any], stem: str, flags: Sequence[str], folder: str | os.PathLike[str]) -> Path:
+    """Generate C for CasADi ``functions`` into one file and compile it into ``folder`` as
+    ``<stem>_<hash of code and flags>.so``, or return that library if it is already there."""
+    cs = require_casadi()
+    with tempfile.TemporaryDirectory(prefix="lbmsk-cc-") as tmp:
+        source = Path(tmp) / f"{stem}.c"
+        generator = cs.CodeGenerator(source.name, {"with_header": False})
+        for f in functions:
+            generator.add(f)
+        generator.generate(str(Path(tmp)) + os.sep)
+        key = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:20]
+        library = Path(folder) / f"{stem}_{key}.so"
+        if not library.exists():
+            compile_shared_library([source], library, flags=tuple(flags))
+    return library
+
+
 # --------------------------------------------------------------------------------------------
 # Header and manifest
 # --------------------------------------------------------------------------------------------
