@@ -46,7 +46,11 @@ examples:
   # an OpenSim gait trial (IK result + ExternalLoads), 1.2 s at 50 nodes, own weights
   lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
       --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
-      --start 0.4 --stop 1.6 --nodes 50 --weights weights.toml -o walk_track"""
+      --start 0.4 --stop 1.6 --nodes 50 --weights weights.toml -o walk_track
+  # the same at 100 nodes with the derivatives compiled to C (cached for the next run)
+  lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
+      --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
+      --start 0.4 --stop 1.6 --nodes 100 --compile -o walk_track_100"""
 
 
 def register(subparsers) -> None:
