@@ -134,7 +134,6 @@ def format_table(table: np.ndarray, separator: str = "\t", newline: str = "\n") 
 def _format_block(values: np.ndarray, sep: int, end: int) -> bytes:
     n_rows, n_cols = values.shape
     flat = values.ravel()
-    n = flat.size
     magnitude = np.abs(flat)
     zero = magnitude == 0.0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
