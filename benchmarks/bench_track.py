@@ -20,15 +20,21 @@ assumed); without one the Moco side is skipped with the reason.
 
     python benchmarks/bench_track.py [--nodes 50 100] [--opensim-python VENV/bin/python] [--json out.json]
 
-Measured (2 cores shared with other jobs, load average 9-12 throughout, so every wall time is
-inflated several-fold; the ratio is from the same run): 50 intervals -- lbmsk 24 IPOPT iterations
-(exact Hessian), set-up 4.3 s, NLP build 7.2 s, IPOPT 95.3 s; MocoTrack (torque-driven, Moco's
-default limited-memory Hessian, tolerances 1e-4) 85 iterations, 810 s: lbmsk's IPOPT 8.5x faster,
-7.7x end to end (target 10x: not reached on this machine). lbmsk's tracking RMS <= 1.71 deg
-(ankle_angle_r), residual force RMS <= 5.5 N (0.78 % body weight), pelvis_tilt moment RMS 23.3 N*m;
-activations against so --solver dynamic: median Pearson r 0.88 over the 28 MTGs. 100 intervals --
-lbmsk did NOT converge: IPOPT stopped at max_iter 1000 (1715 s; its last iterate tracks as well:
-RMS <= 1.67 deg), so the 100-interval Moco run was not made within the time available.
+Measured 2026-12-16 20:19-20:26 UTC, no other job (load average 0.4-1.7 on 2 cores), lbmsk with
+``--compile`` (the per-node derivatives in C, cached; the first run of a subject compiles them:
+36 s of its 41 s at 50 intervals), same run as Moco (torque-driven, limited-memory Hessian,
+tolerances 1e-4):
+
+    intervals  lbmsk: status, iterations, IPOPT s, total s   Moco: iterations, solve s   ratio IPOPT (total)
+    50         Solve_Succeeded, 31, 4.2, 6.0                 96, 94.3                    22.6x (15.8x)
+    100        Solved_To_Acceptable_Level, 39, 9.0, 11.0     68, 190.3                   21.2x (17.5x)
+
+Without ``--compile`` (``--no-compile``, 2 min later, load 0.4-1.1): 50 intervals 7.6 s of IPOPT,
+9.2 s total (10.4x Moco's total above); 100 intervals 14.2 and 15.2 s (12.6x). lbmsk's tracking RMS
+<= 1.71 deg (ankle_angle_r), residual force RMS <= 5.6 N (0.79 % body weight), pelvis_tilt moment
+RMS 23.4 N*m; activations against so --solver dynamic: median Pearson r 0.88 over the 28 MTGs.
+At 100 intervals IPOPT stops at its acceptable level (lbmsk.control.track.ACCEPTABLE): the optimum
+puts an ankle at rest on Eq. 8's kink at zero velocity, where the dual infeasibility cycles at 2e-4.
 """
 
 from __future__ import annotations
