@@ -130,3 +130,11 @@ def test_weights_file_without_weights_is_refused(tmp_path, capsys, command, text
     _refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "--weights", weights, "-o", out],
              "weights.toml", "holds no weights")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["weights.toml"]
+
+
+def test_track_compile_without_a_c_compiler_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    out = tmp_path / "out"
+    _refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
+                      "--compile", "-o", out], "--compile", "no C compiler")
+    assert list(tmp_path.iterdir()) == []

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -105,6 +106,16 @@ def run(args: argparse.Namespace) -> int:
 
     window = _window(args)
     check_output_folder(args.output)
+    if args.compile:  # before any work: the compiler is needed only at the NLP build
+        from lbmsk.dynamics.export import find_compiler
+        from lbmsk.errors import InputError
+
+        try:
+            find_compiler()
+        except InputError:
+            wanted = os.environ.get("CC") or "cc, gcc or clang"
+            raise ArgumentError("--compile", f"no C compiler found ({wanted} not on PATH): install one, set $CC, "
+                                "or run without --compile") from None
     if not MIN_NODES <= args.nodes <= MAX_NODES:
         raise ArgumentError("--nodes", f"must be from {MIN_NODES} to {MAX_NODES}, got {args.nodes}")
     if args.max_iter < 1 or not args.tolerance > 0.0:
