@@ -184,8 +184,11 @@ def test_outputs_equal_the_single_commands(trial_set, reference, monkeypatch, tm
 
 def _launch(args, **kwargs) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": PACKAGE_PARENT + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # Ctrl-C as on a terminal: a job started in the background by a shell without job control (e.g.
+    # `(pytest &)`) inherits SIGINT ignored, and Python then never raises KeyboardInterrupt.
     return subprocess.Popen([sys.executable, "-m", "lbmsk", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True, **kwargs)
+                            text=True, env=env, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kwargs)
 
 
 def _wait_for_markers(out: Path, count: int, process: subprocess.Popen, timeout: float = 60.0) -> None:
