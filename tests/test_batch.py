@@ -244,9 +244,7 @@ def test_kill_then_resume_finishes_without_redoing_work(trial_set, reference, tm
 def test_ctrl_c_stops_cleanly(trial_set, tmp_path):
     _, manifest = trial_set
     out = tmp_path / "out"
-    # The dynamic SO solver, seconds a trial: with the default one a trial takes milliseconds, and once
-    # (CI, 2 cores shared by 4 processes) the whole batch finished between the third marker and the signal.
-    process = _launch(["batch", str(manifest), "-o", str(out), "--steps", "id,so", "--solver", "dynamic", "--workers", "2"])
+    process = _launch(["batch", str(manifest), "-o", str(out), "--steps", "id,so", "--workers", "2"])
     _wait_for_markers(out, 3, process)
     os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C on the terminal sends
     _, stderr = process.communicate(timeout=60)
