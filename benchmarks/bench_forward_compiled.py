@@ -12,8 +12,10 @@ apart from the runs.
 
     python benchmarks/bench_forward_compiled.py [--repeats 7] [--cache-dir DIR] [--native] [--json OUT.json]
 
---native adds -march=native to the C flags (same values: -std=c89 turns off FMA contraction; not
-lbmsk's default, as a cached library may be loaded on another machine).
+The C is built with lbmsk's default flags (``DEFAULT_FLAGS`` and this machine's instruction-set
+level, ``-march=x86-64-v3`` where the CPU has it: lbmsk.dynamics.cpu_level); the row "portable"
+is the same run built without the level, as the baseline of that choice. --native builds the
+main row with -march=native instead of the level (same values: -std=c89 turns off FMA contraction).
 
 Needs casadi and a C compiler. Asserts nothing.
 """
@@ -38,7 +40,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_simulation import excitations  # noqa: E402
-from lbmsk.dynamics.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs  # noqa: E402
+from lbmsk.dynamics.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs, with_host_level  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics  # noqa: E402
 from lbmsk.dynamics.integrators import integrate_rk4  # noqa: E402
 from lbmsk.dynamics.mtg_kernels import numba_available  # noqa: E402
@@ -51,6 +53,7 @@ LABELS = {"numba": "simulate path: Pinocchio ABA (Python) + numba kernels",
           "numpy": "simulate path, numpy kernels",
           "auto": "simulate path, kernel 'auto' (numba hidden -> numpy)",
           "C run": "generated C, one call: run(x0, u3)",
+          "C run portable": "generated C, portable flags (no -march)",
           "C simulate": "generated C + stage-time interpolation: simulate(t, u, x0)"}
 
 
@@ -66,6 +69,7 @@ def measure(cache_dir: Path, repeats: int, kernels: list[str], flags: tuple[str,
     start = time.perf_counter()
     compiled = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir, flags=flags)
     cached = time.perf_counter() - start
+    portable = compiled_excitation_rk4(model.skeleton, params, DT, n, cache_dir=cache_dir, flags=DEFAULT_FLAGS)
     systems = {k: ForwardDynamics(model, "excitation", (t, u), params, kernel=k) for k in kernels}
     for system in systems.values():
         integrate_rk4(system, 0.0, 0.01, x0, DT)  # warm-up (numba cache load)
@@ -86,6 +90,9 @@ def measure(cache_dir: Path, repeats: int, kernels: list[str], flags: tuple[str,
         start = time.perf_counter()
         results["C run"] = np.vstack([x0[None], compiled.run(x0, u3)])
         best["C run"] = min(best.get("C run", np.inf), time.perf_counter() - start)
+        start = time.perf_counter()
+        results["C run portable"] = np.vstack([x0[None], portable.run(x0, u3)])
+        best["C run portable"] = min(best.get("C run portable", np.inf), time.perf_counter() - start)
     reference = results[kernels[0]]
     rows = {name: {"wall_s": wall, "real_time_x": T / wall,
                    "max_abs_x_diff_vs_" + kernels[0]: float(np.abs(results[name] - reference).max())}
@@ -113,7 +120,7 @@ def main() -> int:
     parser.add_argument("--numba-hidden", action="store_true", help=argparse.SUPPRESS)  # the child run
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    flags = DEFAULT_FLAGS + (("-march=native",) if args.native else ())
+    flags = DEFAULT_FLAGS + ("-march=native",) if args.native else with_host_level(None, DEFAULT_FLAGS)
     if args.numba_hidden:
         print(json.dumps(measure(args.cache_dir, args.repeats, ["auto"], flags)))
         return 0

@@ -196,6 +196,22 @@ DEFAULT_FLAGS = ("-O2", "-std=c89", "-fno-semantic-interposition")
 STIFF_FLAGS = ("-O1", "-std=c89", "-fno-semantic-interposition")
 
 
+def with_host_level(flags: tuple[str, ...] | None, base: tuple[str, ...]) -> tuple[str, ...]:
+    """``flags`` if given, else ``base`` and this machine's instruction-set level
+    (:func:`lbmsk.dynamics.cpu_level.host_level_flags`: the same values, about 12 % faster)."""
+    if flags is not None:
+        return tuple(flags)
+    from lbmsk.dynamics.cpu_level import host_level_flags
+    from lbmsk.dynamics.export import find_compiler
+    from lbmsk.errors import InputError
+
+    try:
+        compiler = tuple(find_compiler())
+    except InputError:  # no compiler: only a library cached with the base flags can serve
+        return tuple(base)
+    return tuple(base) + host_level_flags(compiler)
+
+
 def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
               cache_dir: str | os.PathLike[str] | None) -> tuple[Path, list[_CFunction]]:
     """Generate C for CasADi ``functions`` into one file, compile it (or reuse the library cached
@@ -208,11 +224,12 @@ def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
 
 def compiled_excitation_rk4(skeleton: Any, params: Any, dt: float, n_steps: int, *,
                             cache_dir: str | os.PathLike[str] | None = None,
-                            flags: tuple[str, ...] = DEFAULT_FLAGS) -> CompiledExcitationRK4:
+                            flags: tuple[str, ...] | None = None) -> CompiledExcitationRK4:
     """Generate, compile (or reuse from the cache) and load the RK4 run of ``n_steps`` steps of
-    ``dt`` s for one subject's ``skeleton`` and MTG ``params``."""
+    ``dt`` s for one subject's ``skeleton`` and MTG ``params``. ``flags``: the C compiler's, by
+    default :data:`DEFAULT_FLAGS` and this machine's instruction-set level (:func:`with_host_level`)."""
     run = rk4_step(excitation_rhs(skeleton, params), dt).mapaccum("lbmsk_rk4_run", n_steps)
-    library, (function,) = _compiled([run], "lbmsk_rk4", tuple(flags), cache_dir)
+    library, (function,) = _compiled([run], "lbmsk_rk4", with_host_level(flags, DEFAULT_FLAGS), cache_dir)
     return CompiledExcitationRK4(dt, n_steps, library, function)
 
 
@@ -238,7 +255,7 @@ class StiffExcitationSolver:
     cached as :func:`compiled_excitation_rk4`'s run) instead of CasADi's SX virtual machine."""
 
     def __init__(self, skeleton: Any, params: Any, *, compiled: bool = False,
-                 cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] = STIFF_FLAGS):
+                 cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] | None = None):
         from lbmsk.dynamics.symbolic import require_casadi
 
         cs = require_casadi()
@@ -246,7 +263,7 @@ class StiffExcitationSolver:
         x, u = cs.SX.sym("x", self.rhs.size1_in(0)), cs.SX.sym("u", N_MTG)
         self.jacobian = cs.Function("lbmsk_excitation_jacobian", [x, u], [cs.densify(cs.jacobian(self.rhs(x, u), x))])
         if compiled:
-            _, (f, jac) = _compiled([self.rhs, self.jacobian], "lbmsk_excitation", tuple(flags), cache_dir)
+            _, (f, jac) = _compiled([self.rhs, self.jacobian], "lbmsk_excitation", with_host_level(flags, STIFF_FLAGS), cache_dir)
             self._f = lambda s, v: f(s, v)[0].ravel()
             self._jac = lambda s, v: jac(s, v)[0].T  # column-major (68, 68)
         else:

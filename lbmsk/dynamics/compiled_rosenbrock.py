@@ -31,7 +31,8 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from lbmsk.dynamics.compiled_forward import STIFF_FLAGS, CompiledExcitationRun, N_MTG, _compiled, excitation_rhs
+from lbmsk.dynamics.compiled_forward import (STIFF_FLAGS, CompiledExcitationRun, N_MTG, _compiled, excitation_rhs,
+                                             with_host_level)
 from lbmsk.model.coordinates import N_COORDINATES
 
 GAMMA = 1.0 + 2.0 ** -0.5
@@ -73,7 +74,7 @@ def ros2_block(rhs: Any, dt: float, steps: int):
 
 def compiled_excitation_ros2(skeleton: Any, params: Any, dt: float, n_steps: int, *, jacobian_every: int = 1,
                              cache_dir: str | os.PathLike[str] | None = None,
-                             flags: tuple[str, ...] = STIFF_FLAGS) -> CompiledExcitationRun:
+                             flags: tuple[str, ...] | None = None) -> CompiledExcitationRun:
     """Generate, compile (or reuse from the cache) and load the ROS2 run of ``n_steps`` steps of
     ``dt`` s, the Jacobian evaluated every ``jacobian_every`` steps (which must divide
     ``n_steps``); ``run(x0, u2)`` with u2 (n_steps, 56) = the excitations at t and t + dt of each
@@ -84,5 +85,5 @@ def compiled_excitation_ros2(skeleton: Any, params: Any, dt: float, n_steps: int
         raise InputError(f"jacobian_every ({jacobian_every}) must be a positive divisor of n_steps ({n_steps})")
     block = ros2_block(excitation_rhs(skeleton, params), dt, jacobian_every)
     run = block.mapaccum("lbmsk_ros2_run", n_steps // jacobian_every)
-    library, (function,) = _compiled([run], "lbmsk_ros2", tuple(flags), cache_dir)
+    library, (function,) = _compiled([run], "lbmsk_ros2", with_host_level(flags, STIFF_FLAGS), cache_dir)
     return CompiledExcitationRun(dt, n_steps, library, function, stage_offsets=(0.0, 1.0), output=1)
