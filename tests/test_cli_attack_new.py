@@ -105,6 +105,24 @@ def test_marker_motion_time_range_without_frames_is_refused_before_ik(tmp_path, 
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("window, option, said", [
+    (["--start", "100", "--stop", "200"], "--start/--stop", "no frames of"),
+    (["--start", "3"], "--start/--stop", "no frames of"),
+    (["--stop", "-1"], "--start/--stop", "no frames of"),
+    (["--start", "2.5"], "--start/--stop", "1 frame (at least 2 needed)"),
+    (["--time-range", "100", "200"], "--time-range", "no frames of"),
+])
+def test_track_marker_motion_window_without_frames_is_refused_before_ik(tmp_path, capsys, window, option, said):
+    """As for id/so: checked against the TRC's time column before the IK (the subject marker file the
+    IK would read does not exist); a tracking window needs two frames."""
+    folder = shared_data("opensim_gait2354_walk1")
+    out = tmp_path / "out"
+    _refused(capsys, ["track", folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
+                      "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--nodes", "3", *window, "-o", out],
+             option, said, "0 to 2.5 s")
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("window, option", [
     (["--start", "nan"], "--start"),
     (["--stop", "nan"], "--stop"),

@@ -198,10 +198,13 @@ def motion_inputs(args: argparse.Namespace) -> Inputs:
             ("subject markers", getattr(args, "markers", None))]
 
 
-def read_motion_from_args(args: argparse.Namespace, model):
-    """The motion named on the command line, mapped onto the model's coordinates."""
+def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float | None, float | None] | None = None,
+                          window_option: str = "--time-range", min_frames: int = 1):
+    """The motion named on the command line, mapped onto the model's coordinates. ``window`` (s,
+    default --time-range), named ``window_option`` in errors, must hold ``min_frames`` frames of a
+    marker motion: checked before its inverse kinematics."""
     if is_marker_motion(args):
-        return read_marker_motion_from_args(args, model)
+        return read_marker_motion_from_args(args, model, window, window_option, min_frames)
     from lbmsk.io.motion import motion_from_storage
     from lbmsk.io.storage import read_storage
 
@@ -226,23 +229,30 @@ def is_marker_motion(args: argparse.Namespace) -> bool:
     return True
 
 
-def read_marker_motion_from_args(args: argparse.Namespace, model):
+def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[float | None, float | None] | None = None,
+                                 window_option: str = "--time-range", min_frames: int = 1):
     """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its
-    ends). A --time-range that holds none of its frames is refused before the IK (inverse dynamics
-    would refuse it only after)."""
+    ends). A ``window`` (default --time-range) that holds fewer than ``min_frames`` of its frames is
+    refused before the IK, naming ``window_option`` (inverse dynamics would refuse it only after)."""
     from lbmsk.dynamics.inverse import window_mask
     from lbmsk.errors import InputError
     from lbmsk.io.markers import read_marker_file
     from lbmsk.kinematics.ik import motion_from_markers
 
     markers = read_marker_file(args.motion, args.lab_axes)
-    time_range = getattr(args, "time_range", None)
-    if time_range and markers.n_frames:
+    time_range = window if window is not None else getattr(args, "time_range", None)
+    if time_range and any(t is not None for t in time_range) and markers.n_frames:
         try:
-            window_mask(markers.time, tuple(time_range))  # the window inverse dynamics takes after filtering
+            kept = int(window_mask(markers.time, tuple(time_range)).sum())  # the window inverse dynamics takes after filtering
         except InputError:
-            raise ArgumentError("--time-range", f"no frames of {args.motion} between {time_range[0]:g} and {time_range[1]:g} s "
-                                f"(it holds {markers.time[0]:g} to {markers.time[-1]:g} s)") from None
+            kept = 0
+        if kept < min_frames:
+            ends = " and ".join(f"{t:g}" for t in time_range if t is not None)
+            where = (f"between {ends} s" if None not in time_range else
+                     f"{'from' if time_range[0] is not None else 'up to'} {ends} s")
+            held = "no frames" if kept == 0 else f"{kept} frame{'s' if kept != 1 else ''} (at least {min_frames} needed)"
+            raise ArgumentError(window_option, f"{held} of {args.motion} {where} "
+                                f"(it holds {markers.time[0]:g} to {markers.time[-1]:g} s)")
     return motion_from_markers(model, markers, args.markers, progress=progress_printer("inverse kinematics"))
 
 

@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         subject = Subject.from_mapping({**subject.to_dict(), "upper_body": False}, source="command line")
     model = build_model(subject)
     params = mtg_parameters_from_args(args, subject)
-    motion = read_motion_from_args(args, model)
+    motion = read_motion_from_args(args, model, window, "--time-range" if args.time_range else "--start/--stop", min_frames=2)
     loads = external_loads_from_args(args)
     say = (lambda message: print(f"lbmsk track: {message}", file=sys.stderr, flush=True))
     problem = tracking_problem(model, motion, loads, nodes=args.nodes, time_range=window, lowpass=args.lowpass,
