@@ -37,6 +37,10 @@ C parser (about 0.1 µs a number, the floor of what numpy offers); writing is
 is Pinocchio's ``rneaInParallel`` (one thread per core: on a loaded machine it has one core) plus
 the loads as J^T w in numpy; the spline is the bit-exact replica of scipy's ``make_interp_spline``.
 
+The allocator is tuned as the ``lbmsk`` command tunes its own process (:mod:`lbmsk.allocator`:
+numpy's freed temporaries are reused instead of faulting in fresh pages); ``--default-allocator``
+measures with glibc's defaults, as a program that calls lbmsk without tuning gets.
+
 Nothing here asserts on timings; the verdicts printed against the targets are information.
 """
 
@@ -91,6 +95,7 @@ GAIT2354_DIR = Path(os.environ.get("LBMSK_SHARED_DATA", Path(__file__).resolve()
 GAIT2354_MODEL = GAIT2354_DIR / "subject01_simbody.osim"
 GAIT2354_IK = GAIT2354_DIR / "subject01_walk1_ik.mot"
 GAIT2354_MASS_KG = 72.6
+ALLOCATOR = "glibc's default (--default-allocator)"
 BENCH_SUBJECT = {"sex": "male", "age": 25, "height": 1.80, "mass": 80.0, "dominant": "right"}
 
 
@@ -388,7 +393,7 @@ def print_report(lb: dict, osim: dict | None, osim_note: str | None) -> None:
     print(f"lbmsk {LBMSK_VERSION} inverse dynamics: {n} frames at {lb['rate_hz']:g} Hz ({n / lb['rate_hz']:g} s), "
           f"{lb['dof']} DoF, GRF under both feet; best of {lb['repeats']}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"Pinocchio {pin.__version__}, NumPy {np.__version__}")
+          f"Pinocchio {pin.__version__}, NumPy {np.__version__}; allocator: {ALLOCATOR}")
     print(f"  {'stage':<46} {'best [ms]':>10} {'µs/frame':>9}  share of stages")
     for key, label in STAGE_LABELS.items():
         row(label, lb["stages_s"][key], f"{100 * lb['stages_s'][key] / lb['stages_sum_s']:5.1f} %")
@@ -441,9 +446,16 @@ def main(argv: list[str] | None = None) -> dict:
                         help="interpreter that can import opensim (default: $LBMSK_OPENSIM_PYTHON, else this one if it can)")
     parser.add_argument("--opensim-repeats", type=int, default=None, help="repeats for OpenSim (default: --repeats)")
     parser.add_argument("--json", metavar="OUT", type=Path, help="also write the numbers as JSON")
+    parser.add_argument("--default-allocator", action="store_true",
+                        help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes its process)")
     args = parser.parse_args(argv)
     if args.frames < 100:
         parser.error("--frames must be at least 100")
+    global ALLOCATOR
+    if not args.default_allocator:
+        from lbmsk.allocator import tune_allocator
+
+        ALLOCATOR = "tuned as the lbmsk command tunes it (lbmsk.allocator)" if tune_allocator() else "default (no glibc)"
 
     with tempfile.TemporaryDirectory(prefix="lbmsk_bench_id_") as tmp:
         folder = Path(tmp)
@@ -465,7 +477,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     report = {"lbmsk": lb, "opensim": osim, "opensim_note": note,
               "machine": {"machine": platform.machine(), "cores": os.cpu_count(), "python": platform.python_version(),
-                          "pinocchio": pin.__version__, "numpy": np.__version__, "lbmsk": LBMSK_VERSION}}
+                          "pinocchio": pin.__version__, "numpy": np.__version__, "lbmsk": LBMSK_VERSION},
+              "allocator": ALLOCATOR}
     if args.json:
         args.json.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")

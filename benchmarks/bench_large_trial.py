@@ -10,7 +10,9 @@ of gait-like amplitude, on a treadmill: the pelvis stays near the origin), groun
 each foot), then ``inverse_dynamics(model, motion, forces, lowpass=6.0)`` and
 ``static_optimization(params, time, q, qd, tau, solver=...)`` in process (file reading and writing
 are bench_id.py's subject). Reported per length: seconds per stage, microseconds per frame, peak
-RSS; and the ratio of the largest to the smallest run's time per frame (1.0 = linear). The target
+RSS; and the ratio of the largest to the smallest run's time per frame (1.0 = linear). Each child
+tunes glibc's allocator as the ``lbmsk`` command does (:mod:`lbmsk.allocator`) unless
+``--default-allocator`` is given. The target
 is 1,000,000 frames (17 min at 1 kHz) within 4 GiB. Asserts nothing.
 """
 
@@ -38,7 +40,10 @@ from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
 
-n, solver = int(sys.argv[1]), sys.argv[2]
+n, solver, tune = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+if tune:  # as the lbmsk command does at start
+    from lbmsk.allocator import tune_allocator
+    tune_allocator()
 rate = 1000.0
 subject = Subject("male", 25, 1.80, 75.0)
 model = build_model(subject)
@@ -88,12 +93,15 @@ def main() -> int:
     parser.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     parser.add_argument("--solver", default="exact")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--default-allocator", action="store_true",
+                        help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes it, lbmsk.allocator)")
     args = parser.parse_args()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     runs = []
     for n in args.frames:
         load = os.getloadavg()[0]
-        done = subprocess.run([sys.executable, "-c", CHILD, str(n), args.solver], capture_output=True, text=True, env=env)
+        done = subprocess.run([sys.executable, "-c", CHILD, str(n), args.solver,
+                               "0" if args.default_allocator else "1"], capture_output=True, text=True, env=env)
         if done.returncode != 0:
             print(done.stderr[-3000:], file=sys.stderr)
             return 1
@@ -103,7 +111,8 @@ def main() -> int:
         total = run["id_s"] + run["so_s"]
         print(f"{n:>9,} frames: ID {run['id_s']:7.2f} s, SO ({args.solver}) {run['so_s']:7.2f} s, "
               f"{1e6 * total / n:6.1f} us/frame, peak RSS {run['peak_rss_kib'] / 2**20:.2f} GiB "
-              f"(after ID {run['peak_rss_after_id_kib'] / 2**20:.2f}); load {load:.1f}", flush=True)
+              f"(after ID {run['peak_rss_after_id_kib'] / 2**20:.2f}); load {load:.1f}"
+              f"{'' if not args.default_allocator else '; default allocator'}", flush=True)
     if len(runs) > 1:
         per_frame = [(r["id_s"] + r["so_s"]) / r["frames"] for r in runs]
         print(f"time per frame, largest / smallest run: {per_frame[-1] / per_frame[0]:.2f} (1.0 = linear)")

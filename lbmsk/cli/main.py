@@ -71,6 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
     args = parser.parse_args(argv)
+    from lbmsk.allocator import tune_allocator
+
+    tune_allocator()  # this process is lbmsk's: keep numpy's freed temporaries for reuse
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
