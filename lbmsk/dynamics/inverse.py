@@ -155,13 +155,18 @@ def _rotated(columns: list[np.ndarray], axis: np.ndarray, sin: np.ndarray, cos: 
     return [sum(columns[a] * local[a, b] for a in range(3)) for b in range(3)]
 
 
-def _walk(model: Model, q: np.ndarray, links: set[str]):
+def _walk(model: Model, q: np.ndarray, links: set[str], rotate_leaves: bool = True):
     """Yield (joint, rotation columns (3 x (3, n)), origin (3, n)) for the joints whose child link
-    is in ``links``, parents first: ground_R_joint and ground_p_joint of every frame of q (n, 20)."""
+    is in ``links``, parents first: ground_R_joint and ground_p_joint of every frame of q (n, 20).
+    ``rotate_leaves=False``: a joint with no child link in ``links`` yields its parent's rotation,
+    which maps the joint's axis as its own does (a rotation leaves its axis fixed), unrotated."""
     n = q.shape[0]
+    has_child = {joint.parent for joint in model.skeleton.joints if joint.child in links}
+    rotated = [joint for joint in model.skeleton.joints if joint.child in links and not joint.coordinate.translational
+               and (rotate_leaves or joint.child in has_child)]
     # sin and cos (the costliest step) only of the rotations on the way to the wanted links
-    rotations = sorted({joint.coordinate.index for joint in model.skeleton.joints
-                        if joint.child in links and not joint.coordinate.translational})
+    rotations = sorted({joint.coordinate.index for joint in rotated})
+    rotated_children = {joint.child for joint in rotated}
     angles = np.ascontiguousarray(q[:, rotations].T)
     sines = dict(zip(rotations, np.sin(angles)))
     cosines = dict(zip(rotations, np.cos(angles)))
@@ -177,7 +182,7 @@ def _walk(model: Model, q: np.ndarray, links: set[str]):
         axis = np.asarray(coord.axis, dtype=float)
         if coord.translational:
             position = position + sum(columns[b] * axis[b] for b in range(3) if axis[b]) * q[:, coord.index]
-        else:
+        elif joint.child in rotated_children:
             columns = _rotated(columns, axis, sines[coord.index], cosines[coord.index])
         by_link[joint.child] = (columns, position)
         yield joint, columns, position
@@ -240,7 +245,10 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
             beyond[link] = (*beyond.get(link, ()), i)
             link = parent[link]
     sums: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
-    for joint, columns, position in _walk(model, q, set(beyond)):
+    # n0 - p x f, the moment about a joint's origin, is shared by the joints at one origin (hip,
+    # ankle: an origin array is reused by _walk until an offset moves it; by_link keeps it alive).
+    moments: dict[tuple[int, tuple[int, ...]], tuple[np.ndarray, ...]] = {}
+    for joint, columns, position in _walk(model, q, set(beyond), rotate_leaves=False):
         key = beyond[joint.child]
         if key not in sums:  # (force, moment about the ground origin), each (3, n), contiguous rows
             force, moment = np.zeros((3, n)), np.zeros((3, n))
@@ -252,11 +260,13 @@ def _external_block(model: Model, q: np.ndarray, loads: Sequence[tuple[str, np.n
         a = _world_axis(columns, joint.coordinate.axis)  # (3, n)
         if joint.coordinate.translational:
             q_ext[:, joint.coordinate.index] = a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
-        else:  # a . (n0 - p x f) = a . n0 - f . (a x p)
+            continue
+        m = moments.get((id(position), key))
+        if m is None:  # n0 - p x f
             p = position
-            a_cross_p = (a[1] * p[2] - a[2] * p[1], a[2] * p[0] - a[0] * p[2], a[0] * p[1] - a[1] * p[0])
-            q_ext[:, joint.coordinate.index] = (a[0] * n0[0] + a[1] * n0[1] + a[2] * n0[2]
-                                                - f[0] * a_cross_p[0] - f[1] * a_cross_p[1] - f[2] * a_cross_p[2])
+            m = moments[(id(position), key)] = (n0[0] - (p[1] * f[2] - p[2] * f[1]), n0[1] - (p[2] * f[0] - p[0] * f[2]),
+                                                n0[2] - (p[0] * f[1] - p[1] * f[0]))
+        q_ext[:, joint.coordinate.index] = a[0] * m[0] + a[1] * m[1] + a[2] * m[2]
 
 
 def _world_axis(columns: list[np.ndarray], axis) -> np.ndarray:
