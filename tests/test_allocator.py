@@ -42,11 +42,14 @@ def test_tuned_allocator_reuses_freed_memory():
 
 
 @pytest.mark.skipif(not GLIBC, reason="glibc only")
-def test_the_lbmsk_command_tunes_its_process(monkeypatch, capsys):
+def test_the_lbmsk_command_tunes_its_process(tmp_path, capsys):
     from lbmsk.allocator import tune_allocator
     from lbmsk.cli.main import main
 
     tune_allocator.cache_clear()
     assert main(["info", "--sex", "male", "--age", "30", "--height", "1.8", "--mass", "80"]) == 0
+    assert tune_allocator.cache_info().currsize == 0  # info does no array work: not worth importing ctypes
+    assert main(["strength", "--sex", "male", "--age", "30", "--height", "1.8", "--mass", "80",
+                 "-o", str(tmp_path / "strength")]) == 0
     assert tune_allocator.cache_info().currsize == 1  # called (and cached) by the command
     assert tune_allocator() is True

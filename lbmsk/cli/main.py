@@ -23,6 +23,9 @@ COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.calibrate", "l
                    "lbmsk.cli.so", "lbmsk.cli.strength", "lbmsk.cli.simulate", "lbmsk.cli.track", "lbmsk.cli.nmpc",
                    "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot", "lbmsk.cli.export_equations")
 
+# Commands with no array work, for which the allocator is not worth tuning (importing ctypes costs ~5 ms).
+LIGHT_COMMANDS = frozenset({"info", "urdf"})
+
 EPILOG = """exit codes:
   0    success
   1    the work ran but part of it failed (a batch with failed trials), or an internal error
@@ -71,9 +74,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
     args = parser.parse_args(argv)
-    from lbmsk.allocator import tune_allocator
+    if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse
+        from lbmsk.allocator import tune_allocator
 
-    tune_allocator()  # this process is lbmsk's: keep numpy's freed temporaries for reuse
+        tune_allocator()
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
