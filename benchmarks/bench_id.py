@@ -33,7 +33,7 @@ Baselines, in the same run so that the ratios do not depend on the machine:
 Where the time goes and what was done about it (issue 16; A/B against the previous version in the
 same session: benchmarks/README.md, "Issue 16 throughput work"): reading is numpy's ``loadtxt``
 C parser (about 0.1 µs a number, the floor of what numpy offers); writing is
-:mod:`lbmsk.io.number_format` (15 significant digits, unchanged bytes, ~0.2 µs a number); the RNEA
+:mod:`lbmsk.io.number_format` (15 significant digits, unchanged bytes, ~0.12 µs a number); the RNEA
 is Pinocchio's ``rneaInParallel`` (one thread per core: on a loaded machine it has one core) plus
 the loads as J^T w in numpy; the spline is the bit-exact replica of scipy's ``make_interp_spline``.
 

@@ -47,9 +47,10 @@ def test_random_bit_patterns_every_exponent_sign_and_subnormals() -> None:
     rng = np.random.default_rng(_RNG_SEED)
     values = rng.integers(0, 2**64, 3_000_000, dtype=np.uint64).view(np.float64)
     values = values[np.isfinite(values)]
-    subnormal = (rng.integers(0, 2**52, 20_000, dtype=np.uint64) | (rng.integers(0, 2, 20_000, dtype=np.uint64) << np.uint64(63)))
-    values = np.concatenate([values, subnormal.view(np.float64), [5e-324, -5e-324, 2.2250738585072014e-308,
-                                                                   np.nextafter(2.2250738585072014e-308, 0), 1.7976931348623157e308]])
+    subnormal = _signed(rng, rng.integers(0, 2**52, 20_000, dtype=np.uint64).view(np.float64))
+    smallest_normal = 2.2250738585072014e-308
+    extremes = [5e-324, -5e-324, smallest_normal, np.nextafter(smallest_normal, 0), 1.7976931348623157e308]
+    values = np.concatenate([values, subnormal, extremes])
     assert np.ptp(np.frexp(values)[1]) > 2000  # every binary exponent
     _assert_same(values, 7)
 
@@ -105,8 +106,8 @@ def test_edges_of_the_fast_path_and_table_shapes() -> None:
     rng = np.random.default_rng(_RNG_SEED + 4)
     edges = _neighbours(np.array([1e280, 9.99999999999999e280, 9.999999999999995e280, 1e281, 1e-280, 9.999999999999995e-281,
                                   1e-281, 1e-5, 9.999999999999995e-6, 1e15, 999999999999999.5, 1e-6, 1e100, 1e-100]), 30)
-    values = np.concatenate([edges, -edges, rng.standard_normal(50_000) * 10.0 ** rng.integers(-290, 290, 50_000)])
-    for n_cols in (1, 2, 13, 20_000):  # one row wider than a block; block and row boundaries everywhere
+    values = np.concatenate([edges, -edges, rng.standard_normal(150_000) * 10.0 ** rng.integers(-290, 290, 150_000)])
+    for n_cols in (1, 2, 13, 70_000):  # rows wider than a block (65,536 cells); block and row boundaries everywhere
         _assert_same(values, n_cols)
     _assert_same(values, 4, ";", "\r")
     for shape in ((0, 3), (4, 0), (1, 1)):

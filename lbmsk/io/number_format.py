@@ -16,9 +16,10 @@ text in its slot. Word 0 and the ASCII mask of words 1-2 ("0" where a digit show
 point, NUL for dropped trailing zeros) are one row of a small table, chosen by (lead, sign,
 exponent class, position of N's last non-zero digit); the digit values come from a table of
 four-digit groups; ``bytes.translate`` squeezes the NULs out in one pass (a third of the time:
-fewer bytes and runs per cell than a slot for every possible byte). About 0.1 µs a number, twice
-the speed of the previous 48-byte layout and 10x Python's ``repr`` (benchmarks/README.md,
-"Writer A/B (issue 16)").
+fewer bytes and runs per cell than a slot for every possible byte). The decimal exponent comes
+from the binary one (np.log10 only next to powers of ten). About 0.12 µs a number: a 10,000 x 21
+table in 24 ms, 2.0x the previous 48-byte layout (49 ms, same bytes for every finite float) and 8x
+Python's ``repr`` (benchmarks/README.md, "Writer A/B (issue 16)").
 
 Precision: :data:`DIGITS` = 15 significant digits (C's ``DBL_DIG``), rounded to nearest, trailing
 zeros dropped; positional for decimal exponents -5 <= e < 15, else ``d.ddde±XX``. Every float
