@@ -14,8 +14,9 @@ and length under the hash of the code and flags, and ctypes calls it on the nump
 
 Measured (benchmarks/README.md; 2 cores shared with other jobs): the same trajectory as
 :func:`lbmsk.dynamics.forward.simulate`'s RK4 to 1e-13 (tests/test_compiled_forward.py: 1e-11
-over 40 steps from a random state); 1 s at 1 kHz in 8.5-11 ms at load 1.5-2.1, 91-117x real
-time depending on the run (simulate() 12x with numba, 2.2x with the numpy kernels or without
+over 40 steps from a random state); 1 s at 1 kHz in 7.6-9.2 ms with the default flags
+(``-march=x86-64-v3`` where the CPU has it, :mod:`lbmsk.dynamics.cpu_level`), 108-132x real
+time depending on the machine's state (portable flags 8.5-10.1 ms, 99-118x) (simulate() 12x with numba, 2.2x with the numpy kernels or without
 numba; at load 4.5 all halve: 57x). The right-hand side is 5,469 CasADi instructions (the ABA 4,163 of them; 9,391 and 8,083
 with the former ground-frame ABA); the libm calls (28 exp, 17 sin/cos pairs) are about a quarter
 of the run. The first call builds the library in about 10 s (gcc -O2; the CasADi expressions and
