@@ -56,7 +56,7 @@ from lbmsk.examples import (
     balancing_ground_reactions,
     squat_coordinates,
 )
-from lbmsk.dynamics.filtering import spline_derivatives
+from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.model.multibody import build_model
 from lbmsk.io.storage import write_storage
 

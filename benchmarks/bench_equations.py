@@ -9,7 +9,7 @@ function it prints µs per evaluation (best of R repeats over N random states, `
 * the CasADi ``Function`` called from Python once per state (numeric DM in and out), and the same
   function ``.map(N)`` over all states in one call (the per-call overhead amortised);
 * the generated C, compiled here with ``cc -O2``: called through ctypes once per state
-  (preallocated buffers, :meth:`lbmsk.dynamics.export.CompiledFunction.call_into`), and in a C loop over
+  (preallocated buffers, :meth:`lbmsk.codegen.export.CompiledFunction.call_into`), and in a C loop over
   the same states (a small harness timed with ``clock_gettime``: the cost of the code itself).
 
 Needs casadi (``pip install 'lbmsk[symbolic]'``) and a C compiler. Asserts nothing about timings.
@@ -37,11 +37,11 @@ import pinocchio as pin
 
 from lbmsk import Subject
 from lbmsk._version import __version__
-from lbmsk.dynamics.export import C_BASENAME, CompiledEquations, export_equations, find_compiler
+from lbmsk.codegen.export import C_BASENAME, CompiledEquations, export_equations, find_compiler
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
-from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
+from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 
 HARNESS = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The excitation-driven model under RK4 at 1 kHz, alternating, best of --repeats: lbmsk's
 simulate() path (Pinocchio's ABA through Python + the numba MTG kernels; and with the numpy
-kernels), and the whole run as one call of generated C (lbmsk.dynamics.compiled_forward: the
+kernels), and the whole run as one call of generated C (lbmsk.codegen.compiled_forward: the
 local-frame symbolic ABA + Eq. 12 + Eq. 9 from the one definitions, RK4 and the step loop in C).
 Then the same in a child interpreter with numba hidden (as if not installed: simulate()'s "auto"
 kernel falls back to numpy; the C path does not use numba). Scenario as bench_simulation.py: male
@@ -13,7 +13,7 @@ apart from the runs.
     python benchmarks/bench_forward_compiled.py [--repeats 7] [--cache-dir DIR] [--native] [--json OUT.json]
 
 The C is built with lbmsk's default flags (``DEFAULT_FLAGS`` and this machine's instruction-set
-level, ``-march=x86-64-v3`` where the CPU has it: lbmsk.dynamics.cpu_level); the row "portable"
+level, ``-march=x86-64-v3`` where the CPU has it: lbmsk.codegen.cpu_level); the row "portable"
 is the same run built without the level, as the baseline of that choice. --native builds the
 main row with -march=native instead of the level (same values: -std=c89 turns off FMA contraction).
 
@@ -40,10 +40,10 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_simulation import excitations  # noqa: E402
-from lbmsk.dynamics.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs, with_host_level  # noqa: E402
+from lbmsk.codegen.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs, with_host_level  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics  # noqa: E402
 from lbmsk.dynamics.integrators import integrate_rk4  # noqa: E402
-from lbmsk.dynamics.mtg_kernels import numba_available  # noqa: E402
+from lbmsk.muscle.mtg_kernels import numba_available  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402

@@ -2,13 +2,13 @@
 """Forward simulation of the excitation-driven model at strong constant activations: fixed-step
 RK4 at 1 kHz (lbmsk's simulate(), Pinocchio ABA + numba kernels) against scipy's implicit Radau
 and BDF with the exact (CasADi AD) Jacobian of the right-hand side
-(lbmsk.dynamics.compiled_forward.StiffExcitationSolver; its one-off build, a few seconds, is
+(lbmsk.codegen.compiled_forward.StiffExcitationSolver; its one-off build, a few seconds, is
 reported apart) evaluated by CasADi's SX virtual machine and, with --compiled, as generated C
 (StiffExcitationSolver(compiled=True): the right-hand side and the 164,000-instruction Jacobian
 compiled once at -O1 into --cache-dir, under a minute; the first build is reported apart), and
 the same Radau with scipy's finite-difference Jacobian (simulate(..., Integrator("Radau"))); with
 --compiled also the fixed-step Rosenbrock method ROS2 at 1 kHz in generated C
-(lbmsk.dynamics.compiled_rosenbrock: the whole run one call; Jacobian every step, and kept for 10
+(lbmsk.codegen.compiled_rosenbrock: the whole run one call; Jacobian every step, and kept for 10
 steps), best of 5 runs. Accuracy: max |q - q_ref| over
 the run (q in rad and m), the reference being Radau with the AD Jacobian at rtol = atol = 1e-10
 (checked against LSODA at 1e-10). Scenario as bench_simulation.py's stability check: male 25 y,
@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lbmsk.dynamics.compiled_forward import StiffExcitationSolver
-from lbmsk.dynamics.compiled_rosenbrock import compiled_excitation_ros2
+from lbmsk.codegen.compiled_forward import StiffExcitationSolver
+from lbmsk.codegen.compiled_rosenbrock import compiled_excitation_ros2
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
-from lbmsk.dynamics.mtg_kernels import numba_available
+from lbmsk.muscle.mtg_kernels import numba_available
 from lbmsk.errors import SimulationError
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject

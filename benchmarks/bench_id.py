@@ -37,7 +37,7 @@ C parser (about 0.1 µs a number, the floor of what numpy offers); writing is
 is Pinocchio's ``rneaInParallel`` (one thread per core: on a loaded machine it has one core) plus
 the loads as J^T w in numpy; the spline is the bit-exact replica of scipy's ``make_interp_spline``.
 
-The allocator is tuned as the ``lbmsk`` command tunes its own process (:mod:`lbmsk.allocator`:
+The allocator is tuned as the ``lbmsk`` command tunes its own process (:mod:`lbmsk.cli.allocator`:
 numpy's freed temporaries are reused instead of faulting in fresh pages); ``--default-allocator``
 measures with glibc's defaults, as a program that calls lbmsk without tuning gets.
 
@@ -72,7 +72,7 @@ from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.examples import FORCE_XML, LOADS_XML
 from lbmsk.io.external_loads import read_external_loads
-from lbmsk.dynamics.filtering import lowpass, sample_rate, spline_derivatives
+from lbmsk.signal.filtering import lowpass, sample_rate, spline_derivatives
 from lbmsk.dynamics.inverse import (
     DEFAULT_FILTER_ORDER,
     InverseDynamicsResult,
@@ -120,7 +120,7 @@ def opensim_precision(values: np.ndarray) -> np.ndarray:
 
 
 def synthetic_coordinates(time_s: np.ndarray) -> np.ndarray:
-    """q (n, 20) in SI units: the sinusoids of tests/test_inverse_dynamics.py ``_analytic_motion``."""
+    """q (n, 20) in SI units: the sinusoids of tests/unit/dynamics/test_inverse_dynamics.py ``_analytic_motion``."""
     rng = np.random.default_rng(11)
     amp = rng.uniform(0.1, 0.5, 20)
     amp[:3] = [0.3, 0.05, 0.1]
@@ -453,9 +453,9 @@ def main(argv: list[str] | None = None) -> dict:
         parser.error("--frames must be at least 100")
     global ALLOCATOR
     if not args.default_allocator:
-        from lbmsk.allocator import tune_allocator
+        from lbmsk.cli.allocator import tune_allocator
 
-        ALLOCATOR = "tuned as the lbmsk command tunes it (lbmsk.allocator)" if tune_allocator() else "default (no glibc)"
+        ALLOCATOR = "tuned as the lbmsk command tunes it (lbmsk.cli.allocator)" if tune_allocator() else "default (no glibc)"
 
     with tempfile.TemporaryDirectory(prefix="lbmsk_bench_id_") as tmp:
         folder = Path(tmp)

@@ -83,7 +83,7 @@ def load_average() -> str:
 
 def long_trial(walk, frames: int, seed: int = 0):
     """``frames`` frames at the walk's rate: the walk's window forward, back, forward, ... + 1 mm noise."""
-    from lbmsk.io.markers import MarkerTrajectories
+    from lbmsk.model.markers import MarkerTrajectories
 
     window = walk.between(*WINDOW)
     order = np.concatenate([np.arange(window.n_frames), np.arange(window.n_frames - 2, 0, -1)])

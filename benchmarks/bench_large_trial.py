@@ -11,7 +11,7 @@ each foot), then ``inverse_dynamics(model, motion, forces, lowpass=6.0)`` and
 ``static_optimization(params, time, q, qd, tau, solver=...)`` in process (file reading and writing
 are bench_id.py's subject). Reported per length: seconds per stage, microseconds per frame, peak
 RSS; and the ratio of the largest to the smallest run's time per frame (1.0 = linear). Each child
-tunes glibc's allocator as the ``lbmsk`` command does (:mod:`lbmsk.allocator`) unless
+tunes glibc's allocator as the ``lbmsk`` command does (:mod:`lbmsk.cli.allocator`) unless
 ``--default-allocator`` is given. The target
 is 1,000,000 frames (17 min at 1 kHz) within 4 GiB. Asserts nothing.
 """
@@ -34,15 +34,15 @@ warnings.simplefilter("ignore")
 from lbmsk.model.subject import Subject
 from lbmsk.model.multibody import build_model
 from lbmsk.model.coordinates import COORDINATE_NAMES
-from lbmsk.io.motion import Motion
-from lbmsk.io.external_loads import ExternalForce
+from lbmsk.model.motion import Motion
+from lbmsk.model.loads import ExternalForce
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
 
 n, solver, tune = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
 if tune:  # as the lbmsk command does at start
-    from lbmsk.allocator import tune_allocator
+    from lbmsk.cli.allocator import tune_allocator
     tune_allocator()
 rate = 1000.0
 subject = Subject("male", 25, 1.80, 75.0)
@@ -94,7 +94,7 @@ def main() -> int:
     parser.add_argument("--solver", default="exact")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--default-allocator", action="store_true",
-                        help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes it, lbmsk.allocator)")
+                        help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes it, lbmsk.cli.allocator)")
     args = parser.parse_args()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     runs = []

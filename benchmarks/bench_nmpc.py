@@ -1,7 +1,7 @@
 """Solve time per NMPC control step (lbmsk.control.nmpc) for horizons of 10, 20 and 40 nodes at a
 10 ms control period; target: real-time factor >= 1 at 20 nodes (every step within the period).
 
-Scenario (as tests/test_nmpc.py): a male subject (25 y, 1.80 m, 80 kg), pelvis fixed, the right hip
+Scenario (as tests/unit/control/test_nmpc.py): a male subject (25 y, 1.80 m, 80 kg), pelvis fixed, the right hip
 flexion, knee and ankle free (the other joints held); the reference is lbmsk's own forward
 simulation of known excitations over 0.4 s (a 58° hip flexion with a 100° knee flexion at the
 default amplitudes); node spacing h = 10 ms = the period, so the horizons are 0.1, 0.2 and 0.4 s.

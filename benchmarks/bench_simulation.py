@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from lbmsk import Subject
 from lbmsk.dynamics.forward import ForwardDynamics, simulate
 from lbmsk.dynamics.integrators import integrate_rk4, Integrator
-from lbmsk.dynamics.mtg_kernels import numba_available
+from lbmsk.muscle.mtg_kernels import numba_available
 from lbmsk.errors import SimulationError
 from lbmsk._version import __version__
 from lbmsk.model.multibody import build_model

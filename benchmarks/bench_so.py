@@ -96,7 +96,7 @@ GAIT_ACTUATORS = "gait2392_SO_weak_Residual_Actuators.xml"
 GAIT_REFERENCE_ACTIVATION = "opensim_so_activation.sto"
 README_OPENSIM_MS_PER_FRAME = 93.0  # the data folder's README: about 14 s for 151 frames
 BENCH_SUBJECT = {"sex": "male", "age": 25, "height": 1.80, "mass": 80.0, "dominant": "right"}
-GAIT_SUBJECT = {"sex": "male", "age": 25, "height": 1.75, "mass": 72.6}  # subject01 (as tests/test_static_optimization.py)
+GAIT_SUBJECT = {"sex": "male", "age": 25, "height": 1.75, "mass": 72.6}  # subject01 (as tests/unit/optimisation/test_static_optimization.py)
 
 
 def best_of(fn: Callable[[], object], repeats: int) -> tuple[float, list[float], object]:

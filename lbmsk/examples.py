@@ -9,7 +9,7 @@ kinematics. The ground reactions are the ones that balance the model's whole-bod
 (Pinocchio's centroidal momentum rate), split equally between the feet, with the centre of pressure
 placed so that the sagittal moment balances too. With these constants the centre of pressure stays
 between the heel (CAL) and the metatarsal heads at every frame, every angle stays inside Table 4's
-range of motion and static optimisation needs no reserve (tests/test_upper_body.py checks all
+range of motion and static optimisation needs no reserve (tests/unit/model/test_upper_body.py checks all
 three). Inverse dynamics on these files leaves pelvis residuals close to zero: the example doubles
 as a consistency check of the whole pipeline.
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from lbmsk.dynamics.filtering import spline_derivatives
+from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.model.subject import Subject
 

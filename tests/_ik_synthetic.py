@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lbmsk.io.markers import MarkerTrajectories
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.marker_map import MarkerMap, MarkerSpec
 
 LANDMARKS = {"thigh": ("LFE", "MFE"), "leg": ("LM", "SPH"), "foot": ("CAL", "MHI", "MHV", "TTII")}

@@ -1,5 +1,5 @@
 """The previous implementation of lbmsk.io.number_format.format_table (48-byte cells, a point slot
-after every digit), verbatim but for this docstring: the reference that tests/test_number_format.py
+after every digit), verbatim but for this docstring: the reference that tests/unit/io/test_number_format.py
 compares the current one with, byte for byte. Not used by lbmsk."""
 
 from __future__ import annotations

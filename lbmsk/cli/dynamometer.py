@@ -1,5 +1,5 @@
 """``lbmsk dynamometer SUBJECT [--dof KFE ...] -o DIR`` runs the isometric and isokinetic sweeps of
-:mod:`lbmsk.dynamics.dynamometer` and writes its CSV, PNG and summary files.
+:mod:`lbmsk.experiments.dynamometer` and writes its CSV, PNG and summary files.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.dynamics.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer, write_dynamometer_report
+    from lbmsk.experiments.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer, write_dynamometer_report
     from lbmsk.model.multibody import build_model
 
     if args.angles < 1 or args.velocities < 1:

@@ -31,15 +31,15 @@ def register(subparsers) -> None:
 
 
 def output_names() -> list[str]:
-    from lbmsk.dynamics.export import C_BASENAME, LIBRARY_NAME
-    from lbmsk.dynamics.symbolic import FUNCTION_SPECS
+    from lbmsk.codegen.export import C_BASENAME, LIBRARY_NAME
+    from lbmsk.codegen.symbolic import FUNCTION_SPECS
 
     return [f"{spec.name}.casadi" for spec in FUNCTION_SPECS] + [f"{C_BASENAME}.{ext}" for ext in ("c", "h", "json")] + [LIBRARY_NAME]
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.dynamics.export import export_equations
-    from lbmsk.dynamics.symbolic import require_casadi, symbolic_model
+    from lbmsk.codegen.export import export_equations
+    from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 
     require_casadi()  # the one-line "install lbmsk[symbolic]" error before any other work
     check_outputs(directory_outputs(args.output, output_names()), [*subject_inputs(args), ("mtg-params", args.mtg_params)],

@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse
-        from lbmsk.allocator import tune_allocator
+        from lbmsk.cli.allocator import tune_allocator
 
         tune_allocator()
     try:

@@ -29,7 +29,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.muscle.strength import write_strength_report
+    from lbmsk.experiments.strength import write_strength_report
 
     check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)],
                   replace_own_only=False)

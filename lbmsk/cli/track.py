@@ -100,14 +100,14 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.control.track_io import all_output_names, write_tracking
     from lbmsk.control.weights import TrackingWeights, weights_from_toml
     from lbmsk.dynamics.inverse import provenance_header
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.model.multibody import build_model
     from lbmsk.model.subject import Subject
 
     window = _window(args)
     check_output_folder(args.output)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
-        from lbmsk.dynamics.export import find_compiler
+        from lbmsk.codegen.export import find_compiler
         from lbmsk.errors import InputError
 
         try:

@@ -50,9 +50,9 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     (nz, n), which must be linear in Z (its Jacobian is evaluated once, at Z = 0). ``parallel``
     evaluates the nodes on two threads. ``compile`` generates C for the node's constraints, Jacobian
     and Hessian and compiles it with the system compiler at -O1 (:data:`COMPILE_FLAGS`), cached in
-    ``cache_dir`` (default :func:`lbmsk.dynamics.export.cache_dir` ``("nlp")``) under the hash of the
+    ``cache_dir`` (default :func:`lbmsk.codegen.export.cache_dir` ``("nlp")``) under the hash of the
     code: the same values, 3x faster to evaluate than CasADi's virtual machine."""
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.errors import ArgumentError
 
     cs = require_casadi()
@@ -101,8 +101,8 @@ def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) ->
     external functions, the same signatures."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from lbmsk.dynamics.export import cache_dir as default_cache_dir, cached_library
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.export import cache_dir as default_cache_dir, cached_library
+    from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
     folder = cache_dir if cache_dir is not None else default_cache_dir("nlp")

@@ -243,7 +243,7 @@ def _nlp(problem: TrackingProblem):
     (:mod:`lbmsk.control.node_nlp`)."""
     from lbmsk.control import transcription as T
     from lbmsk.control.node_nlp import node_nlp
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
     n1, h = problem.time.size, float(problem.time[1] - problem.time[0])
@@ -288,7 +288,7 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     ``success`` False when it did not converge (``raise_on_failure``: raise :class:`SolverError`
     instead, the result attached as ``error.result``)."""
     from lbmsk.control import transcription as T
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.muscle.activation import excitation_from_activation
 
     cs = require_casadi()

@@ -1,7 +1,7 @@
 """The CasADi pieces of a direct-collocation transcription of Eqs. 10-15 (states q, q̇, a).
 
 Everything here is built from the model's one symbolic description -- the RNEA of
-:func:`lbmsk.dynamics.symbolic.rnea_expr` and Eq. 12 from :func:`lbmsk.dynamics.symbolic.mtg_torque_expr`
+:func:`lbmsk.codegen.symbolic.rnea_expr` and Eq. 12 from :func:`lbmsk.codegen.symbolic.mtg_torque_expr`
 (:mod:`lbmsk.muscle.equations` bound to CasADi) -- never a second copy of the MTG equations.
 
 Per node (one column of the decision matrix, :data:`NODE_LAYOUT`): q (20), q̇ (20), a (28), q̈ (20),
@@ -84,7 +84,7 @@ def external_generalized_forces_expr(skeleton: Any, q: Any, bodies: Sequence[str
     (6 len(bodies), 1) column, per body force then moment about the ground origin, in ground.
     Q_i = S_i(q) · (f, n0) summed over the bodies beyond joint i, S_i = (o_i × a_i, a_i) for a
     rotation and (a_i, 0) for a translation (ground frame at the origin, as the RNEA)."""
-    from lbmsk.dynamics.symbolic import _elements, _kinematics, require_casadi
+    from lbmsk.codegen.symbolic import _elements, _kinematics, require_casadi
 
     cs = require_casadi()
     kin = _kinematics(skeleton, _elements(q, N_COORDINATES, "q"))
@@ -108,7 +108,7 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     (N and N·m over ``scale``, e.g. the body weight in N). ``a`` (28,) as ``a.reshape(2, 14)``;
     ``r`` (6,) pelvis residual forces (N, along ground X, Y, Z) and moments (N·m, about the pelvis
     axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads)."""
-    from lbmsk.dynamics.symbolic import mtg_torque_expr, require_casadi, rnea_expr
+    from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi, rnea_expr
 
     cs = require_casadi()
     q, qd, qdd = (cs.SX.sym(name, N_COORDINATES) for name in ("q", "qd", "qdd"))
@@ -127,7 +127,7 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
 def mtg_torque_function(params: Any):
     """CasADi Function ``mtg(q, qd, a) -> (tau (14,), per_mtg (28,))``: Eq. 12's joint torques (N·m,
     passive included) and the 28 active MTG torques a C (N·m, "+" MTGs first)."""
-    from lbmsk.dynamics.symbolic import mtg_torque_expr, require_casadi
+    from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi
 
     cs = require_casadi()
     m = N_JOINT_COORDINATES
@@ -143,7 +143,7 @@ def mtg_torque_function(params: Any):
 def rate_constraints_expr(a: Any, adot: Any, t_act: float, t_deact: float):
     """Eq. 9 as two path constraints >= 0 (56 rows, times t_act so O(1)): ȧ - f(0, a) and
     f(1, a) - ȧ, i.e. an excitation in [0, 1] exists that gives this ȧ (module doc)."""
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
     fall, rise = activation_rate_limits(a, t_act, t_deact)
@@ -154,7 +154,7 @@ def cost_integrand_function(weights: Any, body_weight_n: float):
     """CasADi Function ``eq15(q, qd, a, adot, r, q_ref, qd_ref) -> L``: Eq. 15's integrand with
     the scales of :mod:`lbmsk.control.weights` (the cost is (1/T) ∫ L dt)."""
     from lbmsk.control.weights import ACTIVATION_RATE_SCALE_S, coordinate_scales, residual_scales, velocity_scales
-    from lbmsk.dynamics.symbolic import require_casadi
+    from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
     q, qd, q_ref, qd_ref = (cs.SX.sym(name, N_COORDINATES) for name in ("q", "qd", "q_ref", "qd_ref"))

@@ -52,7 +52,7 @@ Speed
 -----
 The MTG torques and activation rates are evaluated by the equations of :mod:`lbmsk.muscle.equations`
 compiled by numba when numba is installed (``kernel="auto"``), otherwise by the same equations on
-numpy arrays (:mod:`lbmsk.dynamics.mtg_kernels`). See ``benchmarks/bench_simulation.py``.
+numpy arrays (:mod:`lbmsk.muscle.mtg_kernels`). See ``benchmarks/bench_simulation.py``.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.dynamics.integrators import Integrator, integrate_rk4, integrate_solve_ivp
-from lbmsk.dynamics.mtg_kernels import MTGEvaluator, numba_available, simulation_kernels
+from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available, simulation_kernels
 from lbmsk.dynamics.prescribed_loads import as_loads
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, as_signal, check_level, input_width
 from lbmsk.dynamics.simulation_io import SimulationResult, activation_columns

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lbmsk.conventions import INTEGRATION_METHODS
-from lbmsk.dynamics.mtg_kernels import numba_available, simulation_kernels
+from lbmsk.muscle.mtg_kernels import numba_available, simulation_kernels
 from lbmsk.errors import InputError, SimulationError
 from lbmsk.model.coordinates import N_COORDINATES
 

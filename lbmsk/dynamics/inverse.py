@@ -1,6 +1,6 @@
 """Inverse dynamics: motion (+ ground reaction forces) -> generalized forces, frame by frame.
 
-Pipeline: low-pass the coordinates (zero-lag Butterworth, :mod:`lbmsk.dynamics.filtering`), differentiate
+Pipeline: low-pass the coordinates (zero-lag Butterworth, :mod:`lbmsk.signal.filtering`), differentiate
 them with quintic splines, resample and filter the external loads, then run Pinocchio's RNEA at
 every frame with the loads passed through its external-force argument (spatial forces in the
 joint frames).
@@ -21,9 +21,9 @@ import pinocchio as pin
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
-from lbmsk.dynamics.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
+from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
 from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError
-from lbmsk.io.motion import Motion
+from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
 
@@ -102,7 +102,7 @@ class InverseDynamicsResult:
 
 def wrenches_from_external_forces(forces, time: np.ndarray, lowpass_hz: float | None,
                                   order: int = DEFAULT_FILTER_ORDER) -> list[ExternalWrench]:
-    """Express each :class:`lbmsk.io.external_loads.ExternalForce` as a wrench about the ground
+    """Express each :class:`lbmsk.model.loads.ExternalForce` as a wrench about the ground
     origin, low-pass it at its own sample rate (``lowpass_hz`` None or 0: no filter), and resample
     it onto ``time``. Filtering force and moment, rather than the centre of pressure, keeps the
     wrench well defined when the foot is unloaded (the COP is meaningless there)."""
@@ -381,7 +381,7 @@ class Kinematics:
 
 
 def uniform_motion(motion: Motion) -> Motion:
-    """The motion on a uniform time base (:func:`lbmsk.dynamics.filtering.uniform_time_base`): a time
+    """The motion on a uniform time base (:func:`lbmsk.signal.filtering.uniform_time_base`): a time
     column rounded to its printed precision becomes its exact grid; real jitter is resampled onto the
     uniform grid (cubic spline); exact times are kept as they are. A note says what was done."""
     base = uniform_time_base(motion.time)
@@ -451,7 +451,7 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
     ``motion``: a :class:`Motion`, a :class:`lbmsk.io.storage.Storage` or a path (.mot/.sto/.csv;
     ``mapping_options`` as :func:`lbmsk.io.motion.motion_from_storage`: profile, missing, in_degrees,
     source_hip_offset, source_model). ``external_loads``: None, an ExternalLoads XML path, or a
-    list of :class:`lbmsk.io.external_loads.ExternalForce` / :class:`ExternalWrench`. ``lowpass``: Hz
+    list of :class:`lbmsk.model.loads.ExternalForce` / :class:`ExternalWrench`. ``lowpass``: Hz
     for the coordinates (None or 0: no filter); the loads are filtered at the same cutoff unless
     ``filter_loads`` is False. ``time_range``: (t0, t1) in s, applied after filtering the whole record.
     """
@@ -488,7 +488,7 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
         from lbmsk.io.external_loads import read_external_loads
 
         external_loads = read_external_loads(external_loads)
-    from lbmsk.io.external_loads import ExternalForce
+    from lbmsk.model.loads import ExternalForce
 
     try:
         loads = list(external_loads)

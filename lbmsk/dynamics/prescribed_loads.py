@@ -35,7 +35,7 @@ class PrescribedLoads:
     @classmethod
     def from_external_forces(cls, forces: Sequence[Any], time: np.ndarray | None = None,
                              lowpass_hz: float | None = None) -> PrescribedLoads:
-        """From :class:`lbmsk.io.external_loads.ExternalForce` objects (an ExternalLoads file's),
+        """From :class:`lbmsk.model.loads.ExternalForce` objects (an ExternalLoads file's),
         resampled onto ``time`` (default: the first force's own times); ``lowpass_hz`` as in ID."""
         from lbmsk.dynamics.inverse import wrenches_from_external_forces
 

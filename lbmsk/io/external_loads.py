@@ -11,7 +11,6 @@ and ``foot_*`` -> ``foot_*``; ``tibia_*`` -> ``leg_*``; ``femur_*`` -> ``thigh_*
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import re
 import warnings
@@ -23,6 +22,7 @@ import numpy as np
 
 from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning
 from lbmsk.io.storage import Storage, read_storage
+from lbmsk.model.loads import ExternalForce
 
 __all__ = [
     "ExternalForce",
@@ -57,28 +57,6 @@ KNOWN_GRF_NAMINGS: tuple[dict[str, tuple[str, str, str]], ...] = (
     {"foot_r": ("ground_force_r_v", "ground_force_r_p", "ground_torque_r_"),
      "foot_l": ("ground_force_l_v", "ground_force_l_p", "ground_torque_l_")},
 )
-
-
-@dataclasses.dataclass(eq=False)
-class ExternalForce:
-    """One external load on a body of the lbmsk model, sampled at the data file's times.
-
-    ``time`` in s, shape (n,). ``force`` in N, shape (n, 3), in ground. ``point`` (m, (n, 3), in
-    ground) is None when the load has no point identifier (OpenSim then applies it at the body's
-    origin). ``torque`` (N*m, (n, 3), in ground; the free moment for a force plate) is None when
-    the load has no torque identifier. The identifiers are the column-name prefixes the data came
-    from (columns ``<identifier>x``, ``y``, ``z``).
-    """
-
-    name: str
-    body: str
-    time: np.ndarray
-    force: np.ndarray
-    point: np.ndarray | None
-    torque: np.ndarray | None
-    force_identifier: str | None
-    point_identifier: str | None
-    torque_identifier: str | None
 
 
 def model_body(name: str) -> str | None:

@@ -16,19 +16,22 @@ profile adds what OpenSim gait models (Gait2354, Gait2392, Rajagopal) need:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES
+from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
 from lbmsk.errors import ArgumentError, CoordinateMappingError, MotionFileError, PlausibilityWarning
-from lbmsk.model.multibody import Model
+from lbmsk.model.motion import Motion
+
+if TYPE_CHECKING:
+    from lbmsk.model.multibody import Model
 
 PROFILES = ("none", "opensim")
 GAIT2392_HIP_OFFSET_M = np.array([-0.0707, -0.0661, 0.0835])  # right hip in Gait2392's pelvis frame
@@ -36,53 +39,6 @@ _OPENSIM_IGNORED = re.compile(
     r"^(mtp_angle_[rl]|subtalar_angle_[rl]_.*|lumbar_.*|.*_beta(_[rl])?|arm_(flex|add|rot)_[rl]|elbow_flex_[rl]|"
     r"pro_sup_[rl]|wrist_(flex|dev)_[rl]|knee_angle_[rl]_beta)$"
 )
-
-
-def _numbers(value, argument: str) -> np.ndarray:
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ArgumentError(argument, f"must be an array of numbers, got {type(value).__name__}") from None
-
-
-@dataclasses.dataclass
-class Motion:
-    """q(t) in model order: ``time`` (s, (n,)), ``q`` ((n, 20); m for pelvis_t*, rad otherwise)."""
-
-    time: np.ndarray
-    q: np.ndarray
-    source: Path | None = None
-    notes: list[str] = dataclasses.field(default_factory=list)  # what the mapping did, for headers and logs
-    coordinate_names: tuple[str, ...] = COORDINATE_NAMES
-    # Coordinates the file does not determine (the mapping set them to 0, e.g. ankle_adduction_r/_l
-    # under the opensim profile): their joint torque is a constraint torque, not muscle work.
-    unmeasured: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        self.time = _numbers(self.time, "motion time")
-        self.q = _numbers(self.q, "motion q")
-        if self.time.ndim != 1 or self.time.size < 1:
-            raise ArgumentError("motion time", f"must be a non-empty 1-D array (s), got shape {self.time.shape}")
-        if self.q.shape != (self.time.size, N_COORDINATES):
-            raise ArgumentError("motion q", f"has shape {self.q.shape}, expected ({self.time.size}, {N_COORDINATES})")
-        bad = np.flatnonzero(~np.isfinite(self.time))
-        if bad.size:
-            raise ArgumentError("motion time", f"{self.time[bad[0]]} at frame {bad[0]} (times must be finite)")
-        back = np.flatnonzero(np.diff(self.time) <= 0.0)
-        if back.size:
-            k = int(back[0]) + 1
-            raise ArgumentError("motion time", f"{float(self.time[k])!r} s at frame {k} is not after {float(self.time[k - 1])!r} s "
-                                "(time must increase strictly)")
-        bad_q = np.argwhere(~np.isfinite(self.q))
-        if bad_q.size:
-            frame, column = (int(i) for i in bad_q[0])
-            raise ArgumentError("motion q", f"{self.q[frame, column]} for {self.coordinate_names[column]} at frame {frame} "
-                                f"(t = {self.time[frame]:g} s): values must be finite")
-
-    @property
-    def n_frames(self) -> int:
-        return self.time.size
-
 
 
 def hip_offset_from_osim(path: str | Path) -> np.ndarray:

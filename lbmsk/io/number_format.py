@@ -24,7 +24,7 @@ Python's ``repr`` (benchmarks/README.md, "Writer A/B (issue 16)").
 Precision: :data:`DIGITS` = 15 significant digits (C's ``DBL_DIG``), rounded to nearest, trailing
 zeros dropped; positional for decimal exponents -5 <= e < 15, else ``d.ddde±XX``. Every float
 reads back within 1e-14 relative of what was written (half a unit of the 15th digit, 5e-15, plus
-one float rounding when scaling; tests/test_tables.py checks it), and 15 digits is the most that
+one float rounding when scaling; tests/unit/io/test_tables.py checks it), and 15 digits is the most that
 every decimal survives decimal -> binary -> decimal, so a table read and written again keeps its
 text. ``-0.0`` is written ``0``. Values whose exponent is outside [-280, 280] (where the scaling
 below could over- or underflow), subnormals, NaN and infinities are formatted by Python one by

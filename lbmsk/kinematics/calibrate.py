@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.errors import MarkerFileError, PlausibilityWarning
-from lbmsk.io.markers import MarkerTrajectories
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.ik import coordinate_bounds, kinematics_for_map, measured_for_map, pelvis_start
 from lbmsk.kinematics.marker_map import MarkerMap, MarkerSpec
 from lbmsk.kinematics.solver import fit_frame

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import MarkerFileError
-from lbmsk.io.markers import MarkerTrajectories
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap
 from lbmsk.kinematics.solver import fit_frame
@@ -230,9 +230,9 @@ def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, 
 
 
 def motion_from_ik(result: InverseKinematicsResult):
-    """The IK result as a :class:`lbmsk.io.motion.Motion`; MarkerFileError naming the first frames
+    """The IK result as a :class:`lbmsk.model.motion.Motion`; MarkerFileError naming the first frames
     whose segments lacked markers (a gap is not invented)."""
-    from lbmsk.io.motion import Motion
+    from lbmsk.model.motion import Motion
 
     if result.gaps:
         raise MarkerFileError(result.source or "marker data", f"too few markers to place a segment: "
@@ -259,7 +259,7 @@ def motion_from_marker_file(model: Model, marker_path: str | Path, subject_marke
 
 def motion_from_markers(model: Model, markers: MarkerTrajectories, subject_markers: str | Path, *,
                         progress: Callable[[int, int], None] | None = None):
-    """Inverse kinematics of marker trajectories (:class:`~lbmsk.io.markers.MarkerTrajectories`)
+    """Inverse kinematics of marker trajectories (:class:`~lbmsk.model.markers.MarkerTrajectories`)
     with a subject marker file; the Motion."""
     from lbmsk.kinematics.marker_map import read_marker_map
 

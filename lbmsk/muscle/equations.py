@@ -10,7 +10,7 @@ stand here those are numpy's ufuncs, so the functions evaluate vectorised over f
 re-creates every equation with other primitives (``types.FunctionType(f.__code__, globals)``):
 
 * :func:`casadi_primitives` -- ``casadi.fmax``, ``casadi.exp``, ``casadi.if_else``: the functions
-  then build SX/MX expressions (:mod:`lbmsk.dynamics.symbolic`, :mod:`lbmsk.dynamics.export`);
+  then build SX/MX expressions (:mod:`lbmsk.codegen.symbolic`, :mod:`lbmsk.codegen.export`);
 * :mod:`lbmsk.muscle.compiled` binds scalar helpers and compiles the rebound functions with
   numba (the per-frame kernels of forward simulation and the vectorised torques when numba is
   installed).

@@ -40,7 +40,7 @@ DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_
 # When the problem is separable the warm start is its optimum: OSQP's default of checking for
 # termination every 25 iterations would run 25 ADMM iterations (half the solve) where one
 # suffices; checking every iteration stops after the first with the same polished solution, bit
-# for bit (tests/test_qp_batched_speed.py). A speed setting with no effect on the result, so it is
+# for bit (tests/unit/optimisation/test_qp_batched_speed.py). A speed setting with no effect on the result, so it is
 # not recorded in the solution's settings (an explicit check_termination is).
 SEPARABLE_CHECK_TERMINATION = 1
 # Also when separable: OSQP's Ruiz equilibration (10 passes over P and A, there to speed up ADMM's

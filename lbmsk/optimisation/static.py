@@ -35,7 +35,7 @@ from lbmsk._version import __version__
 from lbmsk.conventions import generalized_force_label
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
 from lbmsk.errors import ArgumentError, InputError, ResourceLimitError
-from lbmsk.dynamics.filtering import lowpass, sample_rate
+from lbmsk.signal.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
 from lbmsk.muscle.torques import mtg_terms
@@ -408,7 +408,7 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     stored inverse-dynamics result (``lbmsk so --torques``): q and qd from the motion filtered at
     ``lowpass_hz`` (as inverse dynamics filters them), the window ``time_range`` taken after
     filtering, and the torques (a path or a Storage) interpolated at the kept frames
-    (:func:`generalized_forces_from_storage`). ``motion``: a :class:`lbmsk.io.motion.Motion`."""
+    (:func:`generalized_forces_from_storage`). ``motion``: a :class:`lbmsk.model.motion.Motion`."""
     from lbmsk.dynamics.inverse import kinematics, window_mask
     from lbmsk.io.storage import Storage, read_storage
 

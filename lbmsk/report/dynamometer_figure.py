@@ -22,11 +22,11 @@ _TITLES = {"isometric": "Maximum isometric torque (virtual dynamometer, full act
 
 def dynamometer_figure(report, test: str, sweeps: Sequence, title: str = ""):
     """The matplotlib Figure of one test's sweeps (``report``: a
-    :class:`lbmsk.dynamics.dynamometer.DynamometerReport`); one axes per DoF tested."""
+    :class:`lbmsk.experiments.dynamometer.DynamometerReport`); one axes per DoF tested."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from lbmsk.dynamics.dynamometer import direct_curve
+    from lbmsk.experiments.dynamometer import direct_curve
 
     dofs = [dof for dof in DOF_CODES if any(BY_NAME[s.coordinate].dof == dof for s in sweeps)]
     rows, columns = grid_shape(len(dofs))
