@@ -1,45 +1,20 @@
-"""lbmsk's errors: one-line messages that name what was wrong (file, line, column, field or argument),
-each class with the exit code the command line returns for it.
-
-Exit codes (the ``lbmsk`` command):
-
-====  ========================================================================================
-0     success
-1     the work ran but part of it failed (a batch with failed trials)
-2     bad input: a file, field, option or argument that cannot be used (:class:`InputError`),
-      including an output that would replace a user's data (:class:`OutputPathError`)
-3     an optimisation solver failed or did not converge (:class:`SolverError`)
-4     a simulation diverged or left the model's range (:class:`SimulationError`)
-5     not enough memory, or a request that would need more than the documented limits
-      (:class:`ResourceLimitError`, and Python's MemoryError)
-130   interrupted (Ctrl-C, SIGTERM)
-====  ========================================================================================
+"""lbmsk's errors and warnings: one-line messages that name what was wrong (file, line, column,
+field or argument). The library raises these; the command line maps each class to its exit code
+(:mod:`lbmsk.cli.exit_codes`).
 """
 
 from __future__ import annotations
-
-EXIT_OK = 0
-EXIT_PARTIAL_FAILURE = 1
-EXIT_BAD_INPUT = 2
-EXIT_SOLVER_FAILED = 3
-EXIT_SIMULATION_FAILED = 4
-EXIT_RESOURCES = 5
-EXIT_INTERRUPTED = 130
 
 
 class LbmskError(Exception):
     """Base class of every error lbmsk raises; its message is one line. Raise a subclass."""
 
-    exit_code = EXIT_BAD_INPUT
 
-
-# -- bad input (exit 2) ------------------------------------------------------------------------
+# -- bad input ------------------------------------------------------------------------
 
 
 class InputError(LbmskError, ValueError):
     """Input that cannot be used: a file, field, option or argument. Base of the bad-input errors."""
-
-    exit_code = EXIT_BAD_INPUT
 
 
 class ArgumentError(InputError, TypeError):
@@ -112,19 +87,13 @@ class OutputPathError(InputError):
 class SolverError(LbmskError, RuntimeError):
     """An optimisation solver that failed or returned an inaccurate solution."""
 
-    exit_code = EXIT_SOLVER_FAILED
-
 
 class SimulationError(LbmskError, RuntimeError):
     """A simulation that could not proceed: a non-finite state, a step or time budget exhausted."""
 
-    exit_code = EXIT_SIMULATION_FAILED
-
 
 class ResourceLimitError(LbmskError, MemoryError):
     """A request that would need more memory or time than lbmsk allows (the message says what to change)."""
-
-    exit_code = EXIT_RESOURCES
 
 
 # -- warnings ---------------------------------------------------------------------------------
@@ -158,5 +127,3 @@ class PlausibilityWarning(UserWarning):
 
 class WorkerError(LbmskError, RuntimeError):
     """Batch worker processes that die as soon as they start, so that the trials cannot run."""
-
-    exit_code = EXIT_PARTIAL_FAILURE

@@ -14,7 +14,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
-from lbmsk.errors import EXIT_BAD_INPUT, EXIT_OK, ArgumentError, SubjectError
+from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_OK
+from lbmsk.errors import ArgumentError, SubjectError
 
 __all__ = ["EXIT_OK", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
            "add_subject_arguments", "check_outputs",

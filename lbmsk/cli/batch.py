@@ -17,7 +17,8 @@ from pathlib import Path
 
 from lbmsk.conventions import SO_SOLVERS
 from lbmsk.cli._common import add_examples, add_renamed_option, add_subject_arguments
-from lbmsk.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE, ArgumentError
+from lbmsk.cli.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE
+from lbmsk.errors import ArgumentError
 
 _MANIFEST_SUFFIXES = (".csv", ".toml")
 _SHOWN_FAILURES = 5

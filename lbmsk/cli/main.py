@@ -16,7 +16,8 @@ from collections.abc import Sequence
 
 from lbmsk._version import __version__
 from lbmsk.cli._common import Parser
-from lbmsk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE, EXIT_RESOURCES, LbmskError
+from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE, EXIT_RESOURCES, exit_code_for
+from lbmsk.errors import LbmskError
 
 # Command modules, in the order of ``lbmsk --help``.
 COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.calibrate", "lbmsk.cli.ik", "lbmsk.cli.id",
@@ -83,8 +84,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lbmsk: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except LbmskError as exc:  # the class says the exit code (ResourceLimitError: 5, SolverError: 3, ...)
-        return _error(error_message(exc), exc.exit_code)
+    except LbmskError as exc:  # the class decides the exit code (ResourceLimitError: 5, SolverError: 3, ...)
+        return _error(error_message(exc), exit_code_for(exc))
     except MemoryError:
         return _error("out of memory", EXIT_RESOURCES)
     except OSError as exc:  # a file that cannot be read or written

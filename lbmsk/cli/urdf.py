@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lbmsk.errors import EXIT_PARTIAL_FAILURE
+from lbmsk.cli.exit_codes import EXIT_PARTIAL_FAILURE
 
 from lbmsk.cli._common import (EXIT_OK, add_examples, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
                                subject_inputs)

@@ -160,7 +160,7 @@ def test_help_documents_exit_codes():
 
 def test_cli_modules_import_no_other_command():
     """main builds the parser (and tunes the process's allocator); command modules share only
-    lbmsk.cli._common (no cycles)."""
+    lbmsk.cli._common and the exit codes (no cycles)."""
     folder = Path(lbmsk.__file__).parent / "cli"
     for path in folder.glob("*.py"):
         tree = ast.parse(path.read_text())
@@ -170,11 +170,11 @@ def test_cli_modules_import_no_other_command():
         if path.name == "__init__.py":
             assert cli == {"lbmsk.cli.main"}
         elif path.name == "main.py":
-            assert cli == {"lbmsk.cli._common", "lbmsk.cli.allocator"}
-        elif path.name == "allocator.py":
+            assert cli == {"lbmsk.cli._common", "lbmsk.cli.allocator", "lbmsk.cli.exit_codes"}
+        elif path.name in ("allocator.py", "exit_codes.py"):
             assert cli == set()
         else:
-            assert cli <= {"lbmsk.cli._common"}, (path.name, cli)
+            assert cli <= {"lbmsk.cli._common", "lbmsk.cli.exit_codes"}, (path.name, cli)
 
 
 # ----------------------------------------------------------------------------------------- batch

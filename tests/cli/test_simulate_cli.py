@@ -11,7 +11,7 @@ import pytest
 
 from conftest import REPO
 from lbmsk.cli.main import main
-from lbmsk.errors import EXIT_SIMULATION_FAILED
+from lbmsk.cli.exit_codes import EXIT_SIMULATION_FAILED
 from lbmsk.io.storage import read_storage, write_storage
 
 EXAMPLES = REPO / "data" / "examples"

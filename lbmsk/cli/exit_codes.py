@@ -1,0 +1,56 @@
+"""The ``lbmsk`` command's exit codes, and which library error maps to which.
+
+The library raises :mod:`lbmsk.errors` classes that say what went wrong; only the command line
+turns them into numbers, here.
+
+====  ========================================================================================
+0     success
+1     the work ran but part of it failed (a batch with failed trials, a bug)
+2     bad input: a file, field, option or argument that cannot be used (:class:`InputError`),
+      including an output that would replace a user's data (:class:`OutputPathError`)
+3     an optimisation solver failed or did not converge (:class:`SolverError`)
+4     a simulation diverged or left the model's range (:class:`SimulationError`)
+5     not enough memory, or a request that would need more than the documented limits
+      (:class:`ResourceLimitError`, and Python's MemoryError)
+130   interrupted (Ctrl-C, SIGTERM)
+====  ========================================================================================
+"""
+
+from __future__ import annotations
+
+from lbmsk.errors import LbmskError, ResourceLimitError, SimulationError, SolverError, WorkerError
+
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_PARTIAL_FAILURE",
+    "EXIT_RESOURCES",
+    "EXIT_SIMULATION_FAILED",
+    "EXIT_SOLVER_FAILED",
+    "exit_code_for",
+]
+
+EXIT_OK = 0
+EXIT_PARTIAL_FAILURE = 1
+EXIT_BAD_INPUT = 2
+EXIT_SOLVER_FAILED = 3
+EXIT_SIMULATION_FAILED = 4
+EXIT_RESOURCES = 5
+EXIT_INTERRUPTED = 130
+
+# Most specific first: ResourceLimitError is also a MemoryError, WorkerError a RuntimeError.
+_BY_CLASS: tuple[tuple[type[LbmskError], int], ...] = (
+    (ResourceLimitError, EXIT_RESOURCES),
+    (SolverError, EXIT_SOLVER_FAILED),
+    (SimulationError, EXIT_SIMULATION_FAILED),
+    (WorkerError, EXIT_PARTIAL_FAILURE),
+)
+
+
+def exit_code_for(error: LbmskError) -> int:
+    """The exit code of a library error: its class's row above; any other lbmsk error is bad input (2)."""
+    for cls, code in _BY_CLASS:
+        if isinstance(error, cls):
+            return code
+    return EXIT_BAD_INPUT
