@@ -17,7 +17,7 @@ interpretation is lbmsk's:
 - **Times**: frame k of the points is at ``(first_frame + k) / POINT rate`` s (ezc3d's 0-based first
   frame), analog sample j at ``first_frame / POINT rate + j / ANALOG rate``, so both share one clock.
 - **Lab -> ground**: an explicit ``ground_R_lab`` (an axis spec such as ``'y,z,x'``, see
-  :func:`lbmsk.io.markers.ground_R_lab`, or a 3x3 rotation) or, when None, the file's POINT:X_SCREEN
+  :func:`lbmsk.io.lab_axes.ground_R_lab`, or a 3x3 rotation) or, when None, the file's POINT:X_SCREEN
   and Y_SCREEN: Y_SCREEN (the axis drawn upwards) is ground Y, X_SCREEN ground X, Z their cross product.
   That convention is used only when it is unambiguous and consistent with the data (markers above the
   floor, plate normals vertical); otherwise a :class:`~lbmsk.errors.MarkerFileError` asks for the axes.
@@ -33,8 +33,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lbmsk.errors import ArgumentError, ExternalLoadsWarning, InputError, MarkerFileError
-from lbmsk.io.external_loads import ExternalForce, model_body
+from lbmsk.errors import (
+    ArgumentError,
+    ExternalLoadsWarning,
+    InputError,
+    MarkerFileError,
+)
+from lbmsk.io.body_names import model_body
 from lbmsk.io.force_plates import (
     DEFAULT_COP_THRESHOLD_N,
     PlateLoads,
@@ -43,8 +48,9 @@ from lbmsk.io.force_plates import (
     plate_frame,
     plate_loads,
 )
-from lbmsk.io.markers import MarkerTrajectories
-from lbmsk.io.markers import ground_R_lab as rotation_from_spec
+from lbmsk.io.lab_axes import ground_R_lab as rotation_from_spec
+from lbmsk.model.loads import ExternalForce
+from lbmsk.model.markers import MarkerTrajectories
 
 __all__ = ["parse_plate_map", "read_c3d_force_plates", "read_c3d_markers", "read_c3d_plates"]
 

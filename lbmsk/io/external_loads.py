@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning
+from lbmsk.io.body_names import model_body
 from lbmsk.io.storage import Storage, read_storage
 from lbmsk.model.loads import ExternalForce
 
@@ -35,18 +36,6 @@ __all__ = [
     "read_external_loads",
 ]
 
-# OpenSim body stem -> lbmsk body stem (the side suffix _r/_l is kept).
-BODY_STEMS: dict[str, str] = {
-    "calcn": "foot",
-    "talus": "foot",
-    "toes": "foot",
-    "foot": "foot",
-    "tibia": "leg",
-    "leg": "leg",
-    "femur": "thigh",
-    "thigh": "thigh",
-}
-
 # The common OpenSim GRF column namings: body -> (force, point, torque) identifiers.
 # In OpenSim's examples the unprefixed ground_force_* is the right foot and 1_ground_force_* the left.
 KNOWN_GRF_NAMINGS: tuple[dict[str, tuple[str, str, str]], ...] = (
@@ -57,17 +46,6 @@ KNOWN_GRF_NAMINGS: tuple[dict[str, tuple[str, str, str]], ...] = (
     {"foot_r": ("ground_force_r_v", "ground_force_r_p", "ground_torque_r_"),
      "foot_l": ("ground_force_l_v", "ground_force_l_p", "ground_torque_l_")},
 )
-
-
-def model_body(name: str) -> str | None:
-    """lbmsk body for an OpenSim (or lbmsk) body name, e.g. ``calcn_r`` -> ``foot_r``; None if none."""
-    name = name.strip()
-    if name == "pelvis":
-        return "pelvis"
-    stem, sep, side = name.rpartition("_")
-    if sep and side in ("r", "l") and stem in BODY_STEMS:
-        return f"{BODY_STEMS[stem]}_{side}"
-    return None
 
 
 def _body_or_error(where: object, owner: str, name: str) -> str:

@@ -10,39 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from lbmsk.conventions import LAB_AXES_HELP
-from lbmsk.errors import ArgumentError
+from lbmsk.io.lab_axes import ground_R_lab
 from lbmsk.model.markers import MarkerTrajectories
-
-
-def ground_R_lab(spec: str, argument: str = "lab_axes") -> np.ndarray:
-    """Rotation matrix taking lab-frame vectors to lbmsk's ground from an axis spec such as 'y,z,x'.
-
-    Row i of the result is the lab axis that ground axis i (X, Y, Z) is: ``ground_v = R @ lab_v``.
-    The spec must name a proper rotation (a right-handed permutation of the lab axes with signs);
-    a reflection is refused because it would mirror the subject (left limb becomes right).
-    """
-    parts = [p.strip().lower() for p in spec.split(",")]
-    if len(parts) != 3:
-        raise ArgumentError(argument, f"'{spec}': expected three comma-separated axes, {LAB_AXES_HELP}")
-    rows = []
-    for part in parts:
-        sign = -1.0 if part.startswith("-") else 1.0
-        axis = part.lstrip("+-")
-        if axis not in ("x", "y", "z"):
-            raise ArgumentError(argument, f"'{spec}': '{part}' is not one of x, y, z, -x, -y, -z")
-        row = np.zeros(3)
-        row["xyz".index(axis)] = sign
-        rows.append(row)
-    rotation = np.array(rows)
-    if sorted(int(np.argmax(np.abs(r))) for r in rows) != [0, 1, 2]:
-        raise ArgumentError(argument, f"'{spec}': each lab axis must appear once")
-    if np.linalg.det(rotation) < 0:
-        raise ArgumentError(argument, f"'{spec}' is a reflection (it would mirror left and right); flip one axis")
-    return rotation
-
 
 MARKER_SUFFIXES = (".trc", ".c3d")
 
@@ -53,7 +22,7 @@ def is_marker_file(path: str | Path) -> bool:
 
 
 def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTrajectories:
-    """Read a .trc or .c3d marker file by its suffix. ``lab_axes`` (see :data:`LAB_AXES_HELP`) names
+    """Read a .trc or .c3d marker file by its suffix. ``lab_axes`` (see :data:`lbmsk.conventions.LAB_AXES_HELP`) names
     the lab frame: TRC defaults to Y up ('x,y,z', OpenSim's convention); C3D to what
     :mod:`lbmsk.io.c3d` reads from its header (an explicit spec wins)."""
     from lbmsk.errors import MarkerFileError

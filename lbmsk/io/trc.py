@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import MarkerFileError
-from lbmsk.io.markers import MarkerTrajectories, ground_R_lab
+from lbmsk.io.lab_axes import ground_R_lab
+from lbmsk.model.markers import MarkerTrajectories
 
 TRC_DEFAULT_LAB_AXES = "x,y,z"  # OpenSim's convention: the TRC lab frame is already Y up
 UNIT_TO_M = {"mm": 1e-3, "millimeters": 1e-3, "cm": 1e-2, "centimeters": 1e-2, "m": 1.0, "meters": 1.0}
