@@ -58,7 +58,7 @@ from lbmsk.examples import (
 )
 from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.model.multibody import build_model
-from lbmsk.io.storage import write_storage
+from lbmsk.io.storage_writer import write_storage
 
 FORCE_RATE_FACTOR = 5
 

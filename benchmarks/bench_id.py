@@ -83,7 +83,8 @@ from lbmsk.dynamics.inverse import (
 )
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.io.motion import motion_from_storage
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 
 RATE_HZ = 1000.0
 LOWPASS_HZ = 6.0

@@ -348,7 +348,7 @@ def bench_opensim(folder: Path, repeats: int, python: str) -> dict:
 def compare_with_reference(path: Path) -> dict | str:
     """Max |difference| of this run's activations from the shipped OpenSim output (same setup)."""
     from lbmsk.errors import LbmskError
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     try:
         ours, ref = read_storage(path, in_degrees=False), read_storage(GAIT_DIR / GAIT_REFERENCE_ACTIVATION, in_degrees=False)

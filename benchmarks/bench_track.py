@@ -206,7 +206,7 @@ def so_correlation(folder: Path, result) -> dict:
 
 
 def run_moco(python: str, folder: Path, result, intervals: int, work: Path, timeout: float) -> dict:
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
     from lbmsk.model.coordinates import COORDINATE_NAMES
 
     model = result.problem.model

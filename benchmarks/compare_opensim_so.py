@@ -52,7 +52,7 @@ from _gait_data import (GAIT2354, GAIT2392, ID_KINEMATICS, ID_LOADS, ID_LOWPASS_
                         data_folder, quiet_warnings, subject)
 import lbmsk
 from lbmsk._version import __version__ as LBMSK_VERSION
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import EXCITATION_TOLERANCE

@@ -125,7 +125,7 @@ FORCE_XML = """\t\t\t<ExternalForce name="{name}">
 def write_squat_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
     """Write subject.toml, squat.mot (degrees), squat_grf.mot and squat_loads.xml into ``out_dir``."""
     from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     out = Path(out_dir)
     model = build_model(subject)

@@ -36,7 +36,7 @@ except ImportError:  # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lbmsk.errors import LbmskError
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 
 SUFFIXES = (".mot", ".sto", ".trc")
 

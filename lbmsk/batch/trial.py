@@ -228,7 +228,7 @@ def _inverse_dynamics(trial: Trial, model):
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.io.external_loads import external_loads_from_files
     from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if trial.units is None else trial.units == "deg"
     if trial.markers is not None:  # a marker file: inverse kinematics first (as lbmsk id --markers)

@@ -206,7 +206,7 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     if is_marker_motion(args):
         return read_marker_motion_from_args(args, model, window, window_option, min_frames)
     from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if args.units is None else args.units == "deg"
     return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from lbmsk.dynamics.inverse import provenance_header
     from lbmsk.io.output_paths import loads_inputs
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.coordinates import locked_coordinates
     from lbmsk.model.multibody import build_model
 

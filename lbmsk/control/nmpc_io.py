@@ -32,7 +32,8 @@ def read_reference(path: str | Path, model, coordinates: Sequence[str], units: s
     (InputError naming the file and the missing columns); absent others are 0 (held)."""
     from lbmsk.control.nmpc import Reference, check_reference_columns
     from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import normalise_label, read_storage
+    from lbmsk.io.storage import normalise_label
+    from lbmsk.io.storage_reader import read_storage
 
     storage = read_storage(path)
     check_reference_columns([normalise_label(c) for c in storage.column_names], coordinates, path)
@@ -50,7 +51,7 @@ def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = N
     from lbmsk._version import __version__
     from lbmsk.dynamics.simulation_io import _interleave, activation_columns
     from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     out = Path(out_dir)
     items = {"lbmsk_version": __version__, "controller": "NMPC, Eq. 15 under Eq. 16 (lbmsk.control.nmpc)",

@@ -109,7 +109,7 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
     other set (converged / not converged) that an earlier run left are removed. Returns the paths."""
     from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")

@@ -456,7 +456,8 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
     ``filter_loads`` is False. ``time_range``: (t0, t1) in s, applied after filtering the whole record.
     """
     from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import Storage, read_storage
+    from lbmsk.io.storage import Storage
+    from lbmsk.io.storage_reader import read_storage
 
     if not isinstance(model, Model):
         raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
@@ -523,9 +524,9 @@ def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (
 
 def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, header: dict[str, object] | None = None) -> Path:
     """Write generalized forces as Storage v1 (.sto/.mot) or CSV (.csv) + JSON sidecar, atomically,
-    with a provenance header (:func:`lbmsk.io.storage.write_storage`); columns
+    with a provenance header (:func:`lbmsk.io.storage_writer.write_storage`); columns
     ``<coordinate>_force`` (N) / ``<coordinate>_moment`` (N*m), 15 significant digits."""
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     items = dict(header or {})
     items["lowpass_hz"] = float(result.lowpass_hz) if result.lowpass_hz else "none"

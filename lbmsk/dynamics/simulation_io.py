@@ -108,7 +108,7 @@ def write_simulation(result: SimulationResult, path: str | Path, header: Mapping
     deg and deg/s). The file reads back with ``lbmsk id`` as a motion (the extra columns are
     ignored and reported)."""
     from lbmsk._version import __version__
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     scale = np.array([1.0 if c.translational or not in_degrees else 180.0 / math.pi for c in COORDINATES])
     blocks = [result.q * scale, result.qd * scale]

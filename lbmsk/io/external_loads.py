@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning
-from lbmsk.io.storage import Storage, read_storage
+from lbmsk.io.storage import Storage
+from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.loads import ExternalForce
 
 __all__ = [

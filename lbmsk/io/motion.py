@@ -209,6 +209,6 @@ def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_rig
 
 def read_motion(path: str | Path, model: Model, **options) -> Motion:
     """Read a motion file (.mot, .sto, .csv) and map it (options as :func:`motion_from_storage`)."""
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     return motion_from_storage(read_storage(path), model, **options)

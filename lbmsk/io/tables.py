@@ -13,7 +13,7 @@ writes ``=`` inside a value as ``:`` (``rtol:1e-06``); the CSV sidecar keeps the
 
 Public helpers for commands:
 
-* :func:`lbmsk.io.storage.write_storage` -- a time-series table as ``.sto``/``.mot`` (safe header)
+* :func:`lbmsk.io.storage_writer.write_storage` -- a time-series table as ``.sto``/``.mot`` (safe header)
   or ``.csv`` (+ sidecar), chosen by the suffix;
 * :func:`write_csv` -- any other table (text and number columns) as CSV, with an optional sidecar;
 * :func:`sidecar_path`, :func:`write_sidecar`, :func:`read_sidecar`, :func:`sto_header_value`.

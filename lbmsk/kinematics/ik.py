@@ -213,7 +213,7 @@ def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, 
     """The coordinates as an OpenSim motion file (angles in degrees, translations in m, lbmsk's
     coordinate names: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
     max error and each marker's distance (m)."""
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     values = result.q.copy()
     rotational = np.array([not c.translational for c in COORDINATES])

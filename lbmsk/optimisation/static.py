@@ -319,7 +319,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
     each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
     out of ``summary.json`` (byte-identical files for identical inputs)."""
     from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
     from lbmsk.io.tables import sidecar_path
 
     if fmt not in ("sto", "csv"):
@@ -410,7 +410,8 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     filtering, and the torques (a path or a Storage) interpolated at the kept frames
     (:func:`generalized_forces_from_storage`). ``motion``: a :class:`lbmsk.model.motion.Motion`."""
     from lbmsk.dynamics.inverse import kinematics, window_mask
-    from lbmsk.io.storage import Storage, read_storage
+    from lbmsk.io.storage import Storage
+    from lbmsk.io.storage_reader import read_storage
 
     kin = kinematics(motion, lowpass_hz)
     t, q, qd = kin.time, kin.q, kin.qd

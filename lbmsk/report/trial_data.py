@@ -103,7 +103,7 @@ def joint_moments(storage) -> Series:
 
 def activations_table(path: Path) -> Series:
     from lbmsk.conventions import mtg_labels
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     storage = read_storage(path)
     labels = [label for label in mtg_labels([c.name for c in JOINTS]) if label in storage.column_names]
@@ -128,7 +128,7 @@ def joint_powers(moments: Series, motion_path: Path, profile: str, lowpass_hz: f
     and differentiated as inverse dynamics does (:func:`lbmsk.dynamics.inverse.kinematics`)."""
     from lbmsk.dynamics.inverse import kinematics
     from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.multibody import build_model
     from lbmsk.model.subject import Subject
 
@@ -158,7 +158,7 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
                threshold_n: float = DEFAULT_THRESHOLD_N, min_duration_s: float = DEFAULT_MIN_DURATION_S) -> TrialData:
     """Read one trial's series; raises lbmsk's input errors naming the file for anything unusable."""
     from lbmsk.io.external_loads import external_loads_from_files
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     trial = TrialData(name)
     items: dict[str, str] = {}

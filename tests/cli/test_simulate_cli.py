@@ -12,7 +12,8 @@ import pytest
 from conftest import REPO
 from lbmsk.cli.main import main
 from lbmsk.errors import EXIT_SIMULATION_FAILED
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 
 EXAMPLES = REPO / "data" / "examples"
 SUBJECT = ["--subject", str(EXAMPLES / "subject.toml")]

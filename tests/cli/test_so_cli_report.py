@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lbmsk.cli.main import main
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 from lbmsk.optimisation.static import EXCITATION_TOLERANCE
 
 from conftest import REPO

@@ -95,7 +95,7 @@ def test_absurd_weight_is_an_argument_error(params):
 
 
 def test_angles_beyond_any_reach_are_an_error(model, tmp_path):
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     time = np.arange(10) / 100.0
     q = np.zeros((10, N))
@@ -113,7 +113,7 @@ def test_angles_beyond_any_reach_are_an_error(model, tmp_path):
 
 def test_angles_outside_the_range_of_motion_warn(model, tmp_path):
     from lbmsk.errors import PlausibilityWarning
-    from lbmsk.io.storage import write_storage
+    from lbmsk.io.storage_writer import write_storage
 
     time = np.arange(10) / 100.0
     q = np.zeros((10, N))

@@ -31,7 +31,7 @@ from lbmsk.batch.trial import TrialTask, run_trial
 from lbmsk.cli.main import main
 from lbmsk.errors import LbmskError, ManifestError, OutputPathError
 from lbmsk.examples import write_squat_example
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 
 SO_FILES = {"id.sto", "activations.sto", "mtg_torques.sto", "passive_torques.sto", "reserves.sto",
             "excitations.sto", "residuals.sto", "constraint_torques.sto", "summary.json", MARKER_NAME}

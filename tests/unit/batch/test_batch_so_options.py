@@ -17,7 +17,7 @@ from lbmsk.batch.markers import fingerprint
 from lbmsk.batch.trial import TrialTask, subject_of
 from lbmsk.cli.main import main
 from lbmsk.errors import DeprecatedNameWarning
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 
 EXAMPLES = REPO / "data" / "examples"
 MOTION = str(EXAMPLES / "squat.mot")

@@ -15,7 +15,7 @@ pytest.importorskip("casadi")
 from lbmsk.cli.main import main  # noqa: E402
 from lbmsk.control.nmpc import NMPCProblem, Reference, solve_nmpc  # noqa: E402
 from lbmsk.control.plant import Plant, Push, _PushTorque, scaled_strength  # noqa: E402
-from lbmsk.io.storage import write_storage  # noqa: E402
+from lbmsk.io.storage_writer import write_storage  # noqa: E402
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
@@ -185,7 +185,7 @@ def test_cli_writes_the_outputs(reference_file, tmp_path, capsys):
     assert set(summary["rms_error_deg"]) == set(FREE) and summary["steps"] == 10
     assert max(summary["rms_error_deg"].values()) < 1.0
     assert summary["real_time_factor"]["median"] > 0.0
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     steps = read_storage(out / "steps.csv")
     assert steps.time.size == 10 and (steps.column("solve_s") > 0).all()

@@ -142,7 +142,7 @@ def test_walk_converges_within_bounds():
 
 
 def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     out = tmp_path / "track"
     code = main(["track", *SQUAT, "--start", "0.5", "--stop", "0.6", "--nodes", "4", "--max-iter", "2", "-o", str(out)])
@@ -162,7 +162,8 @@ def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
 
 
 def _motion_without(tmp_path, dropped: str):
-    from lbmsk.io.storage import read_storage, write_storage
+    from lbmsk.io.storage_reader import read_storage
+    from lbmsk.io.storage_writer import write_storage
 
     motion = read_storage(EXAMPLE / "squat.mot")
     keep = [i for i, name in enumerate(motion.column_names) if name != dropped]

@@ -13,7 +13,8 @@ from lbmsk.model.coordinates import COORDINATES
 from lbmsk.dynamics.inverse import inverse_dynamics, joint_placements, rnea_frames
 from lbmsk.model.multibody import build_model
 from lbmsk.model.motion import Motion
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 
 from conftest import REPO, shared_data
 
@@ -193,7 +194,7 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
         assert filecmp.cmp(tmp_path / name, REPO / "data" / "examples" / name, shallow=False), name
     # The tables to 1e-9 of each column's scale, not byte for byte: the last digit of a shortest round-trip float
     # moves with the Pinocchio/numpy build.
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     for name in ("squat.mot", "squat_grf.mot"):
         fresh, bundled = read_storage(tmp_path / name), read_storage(REPO / "data" / "examples" / name)

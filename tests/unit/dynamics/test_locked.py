@@ -14,7 +14,8 @@ from lbmsk import Subject
 from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.errors import LbmskError
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters

@@ -28,7 +28,8 @@ from lbmsk.errors import LbmskError, SimulationError
 from lbmsk.dynamics.inverse import ExternalWrench, inverse_dynamics, rnea_frames
 from lbmsk.model.multibody import build_model
 from lbmsk.io.motion import motion_from_storage
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque, passive_torque

@@ -233,7 +233,8 @@ def _motion(tmp_path: Path) -> Path:
 
 
 def test_id_takes_the_c3d_plates_like_a_grf_file(c3d_file, tmp_path):
-    from lbmsk.io.storage import read_storage, write_storage
+    from lbmsk.io.storage_reader import read_storage
+    from lbmsk.io.storage_writer import write_storage
 
     columns, data = [], []
     for k, prefix in enumerate(("", "1_")):

@@ -16,7 +16,9 @@ from lbmsk.io.external_loads import (
     parse_grf_map,
     read_external_loads,
 )
-from lbmsk.io.storage import Storage, read_storage, write_storage
+from lbmsk.io.storage import Storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 
 from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"

@@ -15,10 +15,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lbmsk.io import storage as motion_io
+from lbmsk.io import storage_writer as motion_io
 from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.errors import ColumnNotFoundError, LbmskError, MotionFileError
-from lbmsk.io.storage import Storage, file_sha256, normalise_label, read_storage, write_storage
+from lbmsk.io.storage import Storage, file_sha256, normalise_label
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 
 from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"

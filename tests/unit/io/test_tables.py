@@ -14,7 +14,8 @@ import pytest
 from lbmsk.errors import OutputPathError
 from lbmsk.io.number_format import DIGITS, format_table
 from lbmsk.io.output_paths import check_outputs_not_inputs, check_replaceable, written_by_lbmsk
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.tables import sidecar_path, sto_header_value, write_csv
 
 pd = pytest.importorskip("pandas", reason="pandas (test extra) checks that every CSV loads with read_csv(path)")

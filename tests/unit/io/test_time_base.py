@@ -15,7 +15,7 @@ from lbmsk.signal.filtering import printed_decimals, uniform_time_base
 from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.examples import EXAMPLE_SUBJECT, SQUAT_DURATION_S, balancing_ground_reactions, squat_coordinates
 from lbmsk.model.loads import ExternalForce
-from lbmsk.io.storage import write_storage
+from lbmsk.io.storage_writer import write_storage
 
 HIP = "hip_flexion_r"
 

@@ -12,7 +12,7 @@ from _ik_synthetic import markers_at, random_trajectory, synthetic_map
 from conftest import shared_data
 from lbmsk.cli.main import main
 from lbmsk.model.markers import MarkerTrajectories
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.trc import write_trc
 from lbmsk.kinematics.ik import inverse_kinematics
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics

@@ -158,7 +158,7 @@ def test_example_subject_carries_the_upper_body(example):
 
 
 def test_example_grf_carry_the_whole_body_with_the_cop_under_the_foot(example):
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     subject, model, identified = example
     grf = read_storage(EXAMPLE / "squat_grf.mot")

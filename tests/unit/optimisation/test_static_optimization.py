@@ -14,7 +14,7 @@ from lbmsk import Subject
 from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.model.multibody import build_model
-from lbmsk.io.storage import read_storage
+from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
 from lbmsk.muscle.activation import activation_rate, excitation_from_activation
 from lbmsk.muscle.parameters import mtg_parameters

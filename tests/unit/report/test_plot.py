@@ -15,7 +15,8 @@ import pytest
 from conftest import REPO, shared_data
 from lbmsk.cli.main import main
 from lbmsk.errors import ArgumentError
-from lbmsk.io.storage import read_storage, write_storage
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
 from lbmsk.report import cycles as C
 from lbmsk.report.figures import grid_shape
 from lbmsk.report.trial_data import body_mass_from_metadata, load_trial
