@@ -160,3 +160,13 @@ class WorkerError(LbmskError, RuntimeError):
     """Batch worker processes that die as soon as they start, so that the trials cannot run."""
 
     exit_code = EXIT_PARTIAL_FAILURE
+
+
+def refuse_path(value: object, argument: str, function: str, reader: str) -> None:
+    """ArgumentError when a computation is given a file path: computations take objects, and the
+    files are read by :mod:`lbmsk.io` (``reader``: the function to read this one with)."""
+    import os
+
+    if isinstance(value, (str, bytes, os.PathLike)):
+        raise ArgumentError(argument, f"{function}() takes objects, not a path ({os.fsdecode(value)}): "
+                            f"read the file with {reader} and pass the result")

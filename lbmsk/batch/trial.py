@@ -110,7 +110,7 @@ def subject_of(trial: Trial):
 
 def output_names(task: TrialTask) -> list[str]:
     """The files the trial writes into its folder (besides the marker)."""
-    from lbmsk.optimisation.static import OUTPUT_STEMS
+    from lbmsk.outputs.static_optimisation import OUTPUT_STEMS
 
     stems = [ID_STEM] + (list(OUTPUT_STEMS) if "so" in task.steps else [])
     names = [f"{stem}.{task.fmt}" for stem in stems]
@@ -155,7 +155,8 @@ def run_trial(task: TrialTask) -> TrialResult:
 def _run_trial(task: TrialTask) -> TrialResult:
     import numpy as np
 
-    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
+    from lbmsk.outputs.provenance import provenance_header
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.model.multibody import build_model
 
@@ -203,9 +204,8 @@ def _run_trial(task: TrialTask) -> TrialResult:
         header = {**provenance_header(model, inputs, profile=trial.profile), **relative_inputs}
         write_inverse_dynamics(id_result, stage / f"{ID_STEM}.{task.fmt}", header)
         if so_result is not None:
-            from lbmsk.optimisation.static import write_static_optimization
-
             from lbmsk.optimisation.static import UNMEASURED_REASON, locked_note
+            from lbmsk.outputs.static_optimisation import write_static_optimization
 
             so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"),
                          **relative_inputs}

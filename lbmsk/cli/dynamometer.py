@@ -40,8 +40,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.experiments.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer, write_dynamometer_report
+    from lbmsk.experiments.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer
     from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.dynamometer import write_dynamometer_report
+    from lbmsk.report.dynamometer_figure import dynamometer_pngs
 
     if args.angles < 1 or args.velocities < 1:
         raise ArgumentError("--angles and --velocities", "must be >= 1")
@@ -61,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     report = run_dynamometer(model, params, coordinates, directions=directions, tests=tests, n_angles=args.angles,
                              n_velocities=args.velocities, servo=servo,
                              progress=progress_printer("dynamometer", "sweeps", percent=False))
-    paths = write_dynamometer_report(report, args.output, subject.describe())
+    paths = write_dynamometer_report(report, args.output, dynamometer_pngs(report, subject.describe()))
     summary = report.summary()
     print(f"wrote {len(paths)} files to {args.output}: {len(report.sweeps)} sweeps of {', '.join(coordinates)}; "
           f"max deviation from the direct MTG evaluation {summary['worst_error_pct']:.3g} % of the sweep's peak")

@@ -35,7 +35,8 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from lbmsk.dynamics.inverse import provenance_header, write_inverse_dynamics
+    from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
+    from lbmsk.outputs.provenance import provenance_header
     from lbmsk.model.multibody import build_model
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)

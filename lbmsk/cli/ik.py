@@ -42,10 +42,11 @@ def errors_path(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.outputs.provenance import provenance_header
     from lbmsk.io.output_paths import check_distinct_outputs
     from lbmsk.io.markers import read_marker_file
-    from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik, write_inverse_kinematics
+    from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik
+    from lbmsk.outputs.inverse_kinematics import write_inverse_kinematics
     from lbmsk.kinematics.marker_map import read_marker_map
     from lbmsk.model.multibody import build_model
 

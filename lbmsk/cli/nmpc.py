@@ -127,10 +127,11 @@ def _coordinates(spec: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from lbmsk.control.nmpc import MAX_NODES, NMPCProblem, solve_nmpc
-    from lbmsk.control.nmpc_io import OUTPUT_NAMES, read_reference, write_nmpc
+    from lbmsk.control.nmpc import MAX_NODES, NMPCProblem, Reference, solve_nmpc
     from lbmsk.control.weights import weights_from_toml
+    from lbmsk.io.motion import read_reference_motion
     from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.nmpc import OUTPUT_NAMES, write_nmpc
 
     for name in ("horizon", "period"):
         value = getattr(args, name)
@@ -160,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
     params = mtg_parameters_from_args(args, subject)
     if push is not None and push.body not in model.body_joint:
         raise ArgumentError("--push", f"unknown body '{push.body}' (bodies: {', '.join(model.body_joint)})")
-    reference = read_reference(args.reference, model, coordinates, args.units)
+    motion = read_reference_motion(args.reference, model, coordinates, args.units)
+    reference = Reference(motion.time, motion.q)
     problem = NMPCProblem(model, params, reference, horizon=args.horizon, period=args.period, nodes=nodes,
                           coordinates=coordinates, duration=args.duration, weights=weights,
                           plant_strength=args.plant_strength, push=push, noise_sd=noise, seed=args.seed,

@@ -89,16 +89,13 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.dynamics.integrators import Integrator
     from lbmsk.dynamics.prescribed_loads import PrescribedLoads
     from lbmsk.dynamics.range_of_motion import range_of_motion_exits, warn_range_exits
-    from lbmsk.dynamics.simulation_io import (
-        initial_state_from_storage,
-        inputs_from_storage,
-        write_simulation,
-    )
-    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.dynamics.simulation_inputs import initial_state_from_storage, inputs_from_storage
     from lbmsk.io.output_paths import loads_inputs
     from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.coordinates import locked_coordinates
     from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.provenance import provenance_header
+    from lbmsk.outputs.simulation import write_simulation
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
     if args.initial_time is not None and args.initial is None:

@@ -58,7 +58,7 @@ def register(subparsers) -> None:
 
 
 def output_files(out_dir: Path, fmt: str) -> list[Path]:
-    from lbmsk.optimisation.static import OUTPUT_STEMS
+    from lbmsk.outputs.static_optimisation import OUTPUT_STEMS
 
     return directory_outputs(out_dir, [f"{stem}.{fmt}" for stem in OUTPUT_STEMS] + ["summary.json"])
 
@@ -72,10 +72,11 @@ def _load_weights(path: Path | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.multibody import build_model
-    from lbmsk.optimisation.static import (inputs_from_stored_torques, locked_note, static_optimization,
-                                           write_static_optimization)
+    from lbmsk.optimisation.static import inputs_from_stored_torques, locked_note, static_optimization
+    from lbmsk.outputs.provenance import provenance_header
+    from lbmsk.outputs.static_optimisation import write_static_optimization
 
     if args.cocontraction and args.solver == "exact":
         raise ArgumentError("--cocontraction", "needs --solver qp or qp-batched")
@@ -93,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     if args.torques is not None:
         motion = read_motion_from_args(args, model)
-        t, q, qd, tau = inputs_from_stored_torques(motion, args.torques, args.lowpass, args.time_range, profile=args.profile)
+        torques = read_storage(args.torques)
+        t, q, qd, tau = inputs_from_stored_torques(motion, torques, args.lowpass, args.time_range, profile=args.profile)
         inputs = [*loads_provenance(args), ("torques", args.torques)]
         unmeasured = motion.unmeasured
     else:

@@ -29,11 +29,13 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.experiments.strength import write_strength_report
+    from lbmsk.experiments.strength import strength_curves
+    from lbmsk.outputs.strength import write_strength_report
 
     check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)],
                   replace_own_only=False)
     subject = subject_from_args(args)
-    paths = write_strength_report(subject, args.output, params=mtg_parameters_from_args(args, subject))
+    curves = strength_curves(subject, params=mtg_parameters_from_args(args, subject))
+    paths = write_strength_report(curves, subject, args.output)
     print(f"wrote {len(paths)} files to {args.output}: {', '.join(p.name for p in paths)}")
     return EXIT_OK

@@ -97,9 +97,9 @@ def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | Non
 
 def run(args: argparse.Namespace) -> int:
     from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
-    from lbmsk.control.track_io import all_output_names, write_tracking
     from lbmsk.control.weights import TrackingWeights, weights_from_toml
-    from lbmsk.dynamics.inverse import provenance_header
+    from lbmsk.outputs.provenance import provenance_header
+    from lbmsk.outputs.tracking import all_output_names, write_tracking
     from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.model.multibody import build_model
     from lbmsk.model.subject import Subject

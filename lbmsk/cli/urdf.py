@@ -27,7 +27,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lbmsk.model.multibody import build_model
-    from lbmsk.model.urdf import write_urdf
+    from lbmsk.outputs.urdf import write_urdf
 
     check_outputs([args.output], subject_inputs(args))
     check_output_suffix(args.output, (".urdf",))

@@ -296,11 +296,3 @@ def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     q_ref_all, _ = ref.at(times)
     return NMPCResult(times, Q, QD, A, U, q_ref_all, free, problem.period, problem.horizon, N, solve_s, eval_s, qp_s,
                       iterations, status, success, violation, setup_s, cpu_s)
-
-
-def check_reference_columns(columns: Sequence[str], coordinates: Sequence[str], source: object) -> None:
-    """InputError naming the file when a tracked coordinate has no column in the reference."""
-    missing = [c for c in coordinates if c not in columns]
-    if missing:
-        raise InputError(f"{source}: the reference has no column for {', '.join(missing)} (tracked coordinates "
-                         f"need one each; columns: {', '.join(columns) or 'none'})")

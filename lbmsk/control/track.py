@@ -38,7 +38,7 @@ import numpy as np
 from lbmsk.control.bounds import Bounds, bounds as eq16_bounds
 from lbmsk.control.weights import TrackingWeights
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
-from lbmsk.errors import ArgumentError, SolverError
+from lbmsk.errors import ArgumentError, SolverError, refuse_path
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 
 DEFAULT_NODES = 50
@@ -145,8 +145,8 @@ class TrackingResult:
         return {name: float(rms[i] if i < 3 else np.degrees(rms[i])) for i, name in enumerate(COORDINATE_NAMES)}
 
     def summary(self) -> dict[str, Any]:
-        """What summary.json holds (see :mod:`lbmsk.control.track_io`)."""
-        from lbmsk.control.track_io import summary
+        """What summary.json holds (see :mod:`lbmsk.control.track_summary`; written by :mod:`lbmsk.outputs.tracking`)."""
+        from lbmsk.control.track_summary import summary
 
         return summary(self)
 
@@ -160,11 +160,10 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                      time_range: tuple[float | None, float | None] | None = None,
                      lowpass: float | None = DEFAULT_LOWPASS_HZ, filter_loads: bool = True, params: Any = None,
                      weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
-                     max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
-                     **mapping_options) -> TrackingProblem:
+                     max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None) -> TrackingProblem:
     """The tracking problem of a trial: ``motion`` and ``external_loads`` as
-    :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion, Storage or path; None,
-    an ExternalLoads XML path or ExternalForce/ExternalWrench list), ``time_range`` (t0, t1) s the
+    :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion; None or a list of
+    ExternalForce/ExternalWrench, read from files by :mod:`lbmsk.io`), ``time_range`` (t0, t1) s the
     window, ``nodes`` the mesh intervals N over it; ``params`` MTG parameters (default: the
     model's subject's). Runs inverse dynamics and dynamic static optimisation for the reference
     and the initial guess (module doc)."""
@@ -181,13 +180,10 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     start = _time.perf_counter()
     say("inverse dynamics")
     # The loads are kept as read (ExternalForce) so that they can be resampled onto the mesh below.
-    if isinstance(external_loads, (str, bytes)) or hasattr(external_loads, "__fspath__"):
-        from lbmsk.io.external_loads import read_external_loads
-
-        external_loads = read_external_loads(external_loads)
+    refuse_path(motion, "motion", "tracking_problem", "lbmsk.io.motion.read_motion(path, model)")
+    refuse_path(external_loads, "external_loads", "tracking_problem", "lbmsk.io.external_loads.read_external_loads(path)")
     loads = None if external_loads is None else list(external_loads)
-    ident = inverse_dynamics(model, motion, loads, lowpass, filter_loads=filter_loads, time_range=time_range,
-                             **mapping_options)
+    ident = inverse_dynamics(model, motion, loads, lowpass, filter_loads=filter_loads, time_range=time_range)
     if ident.time.size < 2:
         raise ArgumentError("time_range", f"keeps {ident.time.size} frame(s) of the motion: tracking needs at least two")
     timing = {"inverse_dynamics_s": _time.perf_counter() - start}

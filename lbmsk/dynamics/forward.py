@@ -45,8 +45,8 @@ Modules
 -------
 Inputs over time: :mod:`lbmsk.dynamics.signals`; prescribed loads: :mod:`lbmsk.dynamics.prescribed_loads`;
 integrators (:class:`~lbmsk.dynamics.integrators.Integrator`): :mod:`lbmsk.dynamics.integrators`;
-results and files (:func:`~lbmsk.dynamics.simulation_io.write_simulation`, inputs and initial states
-from Storage files): :mod:`lbmsk.dynamics.simulation_io`; energies: :mod:`lbmsk.dynamics.energy`.
+inputs and initial states from Storage tables: :mod:`lbmsk.dynamics.simulation_inputs`; the result
+(:class:`SimulationResult`) is written by :mod:`lbmsk.outputs.simulation`; energies: :mod:`lbmsk.dynamics.energy`.
 
 Speed
 -----
@@ -57,6 +57,7 @@ numpy arrays (:mod:`lbmsk.muscle.mtg_kernels`). See ``benchmarks/bench_simulatio
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from collections.abc import Callable, Sequence
@@ -69,15 +70,65 @@ from lbmsk.dynamics.integrators import Integrator, integrate_rk4, integrate_solv
 from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available, simulation_kernels
 from lbmsk.dynamics.prescribed_loads import as_loads
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, as_signal, check_level, input_width
-from lbmsk.dynamics.simulation_io import SimulationResult, activation_columns
+from lbmsk.dynamics.simulation_inputs import activation_columns
 from lbmsk.errors import InputError, SimulationError
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, N_COORDINATES, PELVIS_NAMES
+from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, PELVIS_NAMES
 from lbmsk.model.multibody import Model
 from lbmsk.muscle.parameters import MTGParameters, mtg_parameters
 
 _NQ = N_COORDINATES  # 20
 _JOINTS = slice(6, _NQ)
 PELVIS = PELVIS_NAMES  # ``locked=PELVIS`` holds the pelvis (limb movements without a contact model)
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """A forward simulation sampled at ``time`` (s, (n,)).
+
+    ``q``, ``qd``, ``qdd`` (n, 20): m, m/s, m/s² for ``pelvis_t*`` and rad, rad/s, rad/s² otherwise;
+    ``generalized_forces`` (n, 20): the actuators' forces (N) and torques (N·m) that acted (joint
+    torques incl. passive, the input τ, plus any extra torque; external loads not included);
+    ``a`` (2, n, 14): activations (the input at the activation level, the state at the excitation
+    level; None below); ``u`` (2, n, 14): the excitations (excitation level only)."""
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    generalized_forces: np.ndarray
+    a: np.ndarray | None
+    u: np.ndarray | None
+    level: str
+    integrator: Integrator
+    locked: tuple[str, ...] = ()
+    passive: bool = True
+    nfev: int = 0
+    wall_time_s: float = 0.0
+    kernel: str = "none"
+    notes: list[str] = dataclasses.field(default_factory=list)
+    coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+
+    @property
+    def n_frames(self) -> int:
+        return self.time.size
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over wall-clock time."""
+        span = float(self.time[-1] - self.time[0])
+        return span / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def column(self, name: str) -> np.ndarray:
+        """q of a coordinate, its ``_speed``, or an activation ``<coordinate>_pos``/``_neg``."""
+        if name in BY_NAME:
+            return self.q[:, BY_NAME[name].index]
+        if name.endswith(SPEED_SUFFIX) and name.removesuffix(SPEED_SUFFIX) in BY_NAME:
+            return self.qd[:, BY_NAME[name.removesuffix(SPEED_SUFFIX)].index]
+        for row, suffix in enumerate(MTG_SUFFIXES):
+            if name.endswith(suffix) and name.removesuffix(suffix) in JOINT_NAMES and self.a is not None:
+                return self.a[row, :, JOINT_NAMES.index(name.removesuffix(suffix))]
+        raise KeyError(name)
 
 
 class ForwardDynamics:

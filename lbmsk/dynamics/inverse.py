@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -22,9 +21,11 @@ import pinocchio as pin
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
 from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
-from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError
+from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, refuse_path
+from lbmsk.model.loads import ExternalForce
 from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
+
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
 
 
@@ -442,34 +443,28 @@ def _lowpass_argument(lowpass_hz, argument: str = "lowpass") -> float | None:
     return value
 
 
-def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float | None = DEFAULT_LOWPASS_HZ, *,
-                     filter_loads: bool = True, time_range: tuple[float | None, float | None] | None = None,
-                     filter_order: int = DEFAULT_FILTER_ORDER, progress: ProgressCallback | None = None,
-                     **mapping_options) -> InverseDynamicsResult:
+def inverse_dynamics(model: Model, motion: Motion,
+                     external_loads: Sequence[ExternalForce | ExternalWrench] | None = None,
+                     lowpass: float | None = DEFAULT_LOWPASS_HZ, *, filter_loads: bool = True,
+                     time_range: tuple[float | None, float | None] | None = None,
+                     filter_order: int = DEFAULT_FILTER_ORDER, progress: ProgressCallback | None = None) -> InverseDynamicsResult:
     """Joint torques of a motion.
 
-    ``motion``: a :class:`Motion`, a :class:`lbmsk.io.storage.Storage` or a path (.mot/.sto/.csv;
-    ``mapping_options`` as :func:`lbmsk.io.motion.motion_from_storage`: profile, missing, in_degrees,
-    source_hip_offset, source_model). ``external_loads``: None, an ExternalLoads XML path, or a
-    list of :class:`lbmsk.model.loads.ExternalForce` / :class:`ExternalWrench`. ``lowpass``: Hz
-    for the coordinates (None or 0: no filter); the loads are filtered at the same cutoff unless
-    ``filter_loads`` is False. ``time_range``: (t0, t1) in s, applied after filtering the whole record.
+    ``motion``: a :class:`Motion` (from a file: :func:`lbmsk.io.motion.read_motion`).
+    ``external_loads``: None or a sequence of :class:`lbmsk.model.loads.ExternalForce` /
+    :class:`ExternalWrench` (from files: :func:`lbmsk.io.external_loads.read_external_loads` or
+    :func:`~lbmsk.io.external_loads.external_loads_from_files`). ``lowpass``: Hz for the coordinates
+    (None or 0: no filter); the loads are filtered at the same cutoff unless ``filter_loads`` is
+    False. ``time_range``: (t0, t1) in s, applied after filtering the whole record. Files are not
+    read here: a path is an ArgumentError naming the function that reads it.
     """
-    from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import Storage
-    from lbmsk.io.storage_reader import read_storage
-
     if not isinstance(model, Model):
         raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
     lowpass = _lowpass_argument(lowpass)
-    if isinstance(motion, (str, Path)):
-        motion = read_storage(motion)
-    if isinstance(motion, Storage):
-        motion = motion_from_storage(motion, model, **mapping_options)
-    elif not isinstance(motion, Motion):
-        raise ArgumentError("motion", f"must be a Motion, a Storage or a path, got {type(motion).__name__}")
-    elif mapping_options:
-        raise ArgumentError("mapping options", f"{sorted(mapping_options)} apply to motion files, not to a Motion")
+    refuse_path(motion, "motion", "inverse_dynamics", "lbmsk.io.motion.read_motion(path, model)")
+    if not isinstance(motion, Motion):
+        raise ArgumentError("motion", f"must be a Motion (lbmsk.io.motion.read_motion or motion_from_storage), "
+                            f"got {type(motion).__name__}")
     _check_physical_range(motion)
     kin = kinematics(motion, lowpass, filter_order)
     time, q, qd, qdd = kin.time, kin.q, kin.qd, kin.qdd
@@ -485,17 +480,13 @@ def inverse_dynamics(model: Model, motion, external_loads=None, lowpass: float |
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:
     if external_loads is None:
         return []
-    if isinstance(external_loads, (str, Path)):
-        from lbmsk.io.external_loads import read_external_loads
-
-        external_loads = read_external_loads(external_loads)
-    from lbmsk.model.loads import ExternalForce
-
+    refuse_path(external_loads, "external_loads", "inverse_dynamics",
+                "lbmsk.io.external_loads.read_external_loads(path) (or external_loads_from_files)")
     try:
         loads = list(external_loads)
     except TypeError:
-        raise ArgumentError("external_loads", "must be None, an ExternalLoads XML path or a list of ExternalForce / "
-                            f"ExternalWrench, got {type(external_loads).__name__}") from None
+        raise ArgumentError("external_loads", "must be None or a list of ExternalForce / ExternalWrench, "
+                            f"got {type(external_loads).__name__}") from None
     for i, load in enumerate(loads):
         if not isinstance(load, (ExternalWrench, ExternalForce)):
             raise ArgumentError(f"external_loads[{i}]", f"must be an ExternalForce or ExternalWrench, got {type(load).__name__}")
@@ -505,36 +496,3 @@ def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order:
     ready = [w for w in loads if isinstance(w, ExternalWrench)]
     raw = [f for f in loads if not isinstance(f, ExternalWrench)]
     return ready + wrenches_from_external_forces(raw, time, lowpass_hz, order)
-
-
-def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (), **items) -> dict[str, object]:
-    """Header items recording how a result was made: lbmsk version, subject, inputs and their SHA-256."""
-    from lbmsk._version import __version__
-    from lbmsk.io.storage import file_sha256
-
-    header = {"lbmsk_version": __version__, "subject": model.subject.describe()}
-    for role, path in inputs:
-        header[f"{role}_file"] = str(path)
-        header[f"{role}_sha256"] = file_sha256(path)
-    # Numbers stay numbers (JSON sidecars and summaries write them as such; .sto headers as text).
-    header.update({key: value if isinstance(value, (bool, int, float)) else str(value)
-                   for key, value in items.items() if value is not None})
-    return header
-
-
-def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, header: dict[str, object] | None = None) -> Path:
-    """Write generalized forces as Storage v1 (.sto/.mot) or CSV (.csv) + JSON sidecar, atomically,
-    with a provenance header (:func:`lbmsk.io.storage_writer.write_storage`); columns
-    ``<coordinate>_force`` (N) / ``<coordinate>_moment`` (N*m), 15 significant digits."""
-    from lbmsk.io.storage_writer import write_storage
-
-    items = dict(header or {})
-    items["lowpass_hz"] = float(result.lowpass_hz) if result.lowpass_hz else "none"
-    if result.time.size > 1:
-        items["sample_rate_hz"] = float(f"{sample_rate(result.time):.6g}")
-    items["units"] = "forces in N, moments in N*m, time in s"
-    for i, note in enumerate(result.notes, 1):
-        items[f"note_{i}"] = note
-    write_storage(path, result.time, result.labels, result.generalized_forces,
-                  name="Inverse Dynamics Generalized Forces", in_degrees=False, header=items)
-    return Path(path)

@@ -4,13 +4,12 @@ forces enter only as loads given over time, as in inverse dynamics)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lbmsk.dynamics.signals import Signal
-from lbmsk.errors import InputError
+from lbmsk.errors import InputError, refuse_path
 
 
 class PrescribedLoads:
@@ -18,7 +17,8 @@ class PrescribedLoads:
     (N·m), both in ground, ``(n, 3)`` on ``time`` (s, (n,)); linearly interpolated, held outside.
 
     Build from :class:`lbmsk.dynamics.inverse.ExternalWrench` lists (their own time base) with
-    ``PrescribedLoads(time, wrenches)``, or from ExternalLoads data with :meth:`from_external_forces`."""
+    ``PrescribedLoads(time, wrenches)``, or from ExternalLoads data (:class:`lbmsk.model.loads.ExternalForce`) with
+    :meth:`from_external_forces`."""
 
     def __init__(self, time: np.ndarray, wrenches: Sequence[Any]):
         self.time = np.asarray(time, dtype=float)
@@ -45,23 +45,16 @@ class PrescribedLoads:
         base = np.asarray(forces[0].time if time is None else time, dtype=float)
         return cls(base, wrenches_from_external_forces(forces, base, lowpass_hz))
 
-    @classmethod
-    def from_file(cls, path: str | Path, lowpass_hz: float | None = None) -> PrescribedLoads:
-        """From an OpenSim ExternalLoads XML file (and the data file it names)."""
-        from lbmsk.io.external_loads import read_external_loads
-
-        return cls.from_external_forces(read_external_loads(path), lowpass_hz=lowpass_hz)
-
     @property
     def span(self) -> tuple[float, float]:
         return float(self.time[0]), float(self.time[-1])
 
 
 def as_loads(loads: Any) -> PrescribedLoads | None:
-    """``loads`` as PrescribedLoads: None, PrescribedLoads, an ExternalLoads XML path or ExternalForce list."""
+    """``loads`` as PrescribedLoads: None, PrescribedLoads or an ExternalForce list (an ExternalLoads
+    file is read by :func:`lbmsk.io.external_loads.read_external_loads`; a path is an ArgumentError)."""
     if loads is None or isinstance(loads, PrescribedLoads):
         return loads
-    if isinstance(loads, (str, Path)):
-        return PrescribedLoads.from_file(loads)
+    refuse_path(loads, "loads", "simulate", "lbmsk.io.external_loads.read_external_loads(path)")
     return PrescribedLoads.from_external_forces(loads)
 

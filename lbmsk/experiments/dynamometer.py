@@ -29,24 +29,22 @@ Protocols (:class:`Protocol`):
 Errors (``error_pct``) are 100 (T - direct) / max |direct| over the sweep (the sweep's peak: a
 pointwise relative error is meaningless where the curve crosses 0 near the ROM ends).
 
-Files (:func:`write_dynamometer_report`): ``isometric.csv``, ``isokinetic.csv`` (long format,
-columns :data:`COLUMNS`), ``isometric.png`` / ``isokinetic.png`` (simulated points over the direct
-curves, one panel per DoF tested, as the paper's Figs. 8-11: :mod:`lbmsk.report.dynamometer_figure`)
-and ``summary.json`` (max error per sweep); a test that was not run has no files.
+Files (:func:`lbmsk.outputs.dynamometer.write_dynamometer_report`): ``isometric.csv``, ``isokinetic.csv``
+(long format, columns :data:`COLUMNS`), ``isometric.png`` / ``isokinetic.png`` (simulated points over
+the direct curves, one panel per DoF tested, as the paper's Figs. 8-11: drawn by
+:mod:`lbmsk.report.dynamometer_figure`) and ``summary.json`` (max error per sweep); a test that was
+not run has no files.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from lbmsk.io.atomic import atomic_output, atomic_write_text
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
 from lbmsk.errors import InputError
 from lbmsk.model.multibody import Model
@@ -360,50 +358,6 @@ def run_dynamometer(model: Model, params: MTGParameters | None = None, coordinat
     return DynamometerReport(params, sweeps, servo, protocol, hold_q)
 
 
-# --------------------------------------------------------------------------------------------
-# Files
-# --------------------------------------------------------------------------------------------
-
-
-def _table(sweeps: Sequence[Sweep]) -> str:
-    lines = [",".join(COLUMNS)]
-    for s in sweeps:
-        c = BY_NAME[s.coordinate]
-        for i in range(s.angle.size):
-            cells = [s.coordinate, c.dof, c.side, s.direction]
-            cells += [format(float(v), ".10g") for v in (
-                s.angle_ref[i], s.angle[i], math.degrees(s.angle[i]), s.velocity_ref[i], s.velocity[i], s.measured[i],
-                s.direct[i], s.direct_active[i], s.passive[i], s.error_pct[i])]
-            lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
-
-
-def write_dynamometer_report(report: DynamometerReport, out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write the files of the tests that were run (``<test>.csv``, ``<test>.png``, of
-    :data:`FILES`) and ``summary.json`` into ``out_dir`` (created if needed), each atomically;
-    returns the paths. A test that was not run gets no file (no header-only table)."""
-    from lbmsk.report.figures import png_bytes
-    from lbmsk.report.dynamometer_figure import dynamometer_figure
-
-    out = Path(out_dir)
-    paths = []
-    run = [test for test in TESTS if any(s.test == test for s in report.sweeps)]
-    for test in run:
-        path = out / f"{test}.csv"
-        atomic_write_text(path, _table([s for s in report.sweeps if s.test == test]))
-        paths.append(path)
-    for test in run:
-        path = out / f"{test}.png"
-        fig = dynamometer_figure(report, test, [s for s in report.sweeps if s.test == test], title)
-        with atomic_output(path, "wb") as stream:
-            stream.write(png_bytes(fig))
-        paths.append(path)
-    path = out / "summary.json"
-    atomic_write_text(path, json.dumps(report.summary(), indent=2) + "\n")
-    paths.append(path)
-    return paths
-
-
 def direct_curve(report: DynamometerReport, sweep: Sweep, n: int = 181) -> tuple[np.ndarray, np.ndarray]:
     """The direct MTG torque (active + passive, N·m) the sweep is compared with, on a fine grid:
     isometric over the ROM at ω = 0 (x in rad, the strength report's total_Nm), isokinetic over
@@ -420,5 +374,4 @@ def direct_curve(report: DynamometerReport, sweep: Sweep, n: int = 181) -> tuple
 
 
 __all__ = ["COLUMNS", "FILES", "TESTS", "DynamometerReport", "Protocol", "Servo", "Sweep", "direct_curve", "isokinetic_sweep",
-           "isokinetic_trial", "isometric_sweep", "isometric_trial", "resolve_coordinates", "run_dynamometer",
-           "write_dynamometer_report"]
+           "isokinetic_trial", "isometric_sweep", "isometric_trial", "resolve_coordinates", "run_dynamometer"]

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
-from lbmsk.errors import ArgumentError, CoordinateMappingError, MotionFileError, PlausibilityWarning
+from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
 from lbmsk.model.motion import Motion
 
 if TYPE_CHECKING:
@@ -212,3 +212,23 @@ def read_motion(path: str | Path, model: Model, **options) -> Motion:
     from lbmsk.io.storage_reader import read_storage
 
     return motion_from_storage(read_storage(path), model, **options)
+
+
+def check_reference_columns(columns: Sequence[str], coordinates: Sequence[str], source: object) -> None:
+    """InputError naming the file when a tracked coordinate has no column in the reference."""
+    missing = [c for c in coordinates if c not in columns]
+    if missing:
+        raise InputError(f"{source}: the reference has no column for {', '.join(missing)} (tracked coordinates "
+                         f"need one each; columns: {', '.join(columns) or 'none'})")
+
+
+def read_reference_motion(path: str | Path, model: Model, coordinates: Sequence[str], units: str | None = None) -> Motion:
+    """The reference motion of a tracking controller from a motion file (.mot/.sto/.csv; angles in
+    the unit its header states, or ``units`` "deg"/"rad"). Every tracked coordinate needs a column
+    (InputError naming the file and the missing columns); absent others are 0 (held)."""
+    from lbmsk.io.storage import normalise_label
+    from lbmsk.io.storage_reader import read_storage
+
+    storage = read_storage(path)
+    check_reference_columns([normalise_label(c) for c in storage.column_names], coordinates, path)
+    return motion_from_storage(storage, model, missing="zero", in_degrees=None if units is None else units == "deg")

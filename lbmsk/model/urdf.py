@@ -28,7 +28,6 @@ Loading it elsewhere, unmodified:
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 import jinja2
 import numpy as np
@@ -143,15 +142,6 @@ def urdf_string(model: Model) -> str:
         placeholder_mass=_num(PLACEHOLDER_MASS),
         placeholder_inertia=_num(PLACEHOLDER_INERTIA),
     )
-
-
-def write_urdf(model: Model, path: str | Path) -> Path:
-    """Write the URDF of a model atomically; returns the path."""
-    from lbmsk.io.atomic import atomic_write_text
-
-    path = Path(path)
-    atomic_write_text(path, urdf_string(model))
-    return path
 
 
 def pinocchio_model_from_urdf_string(text: str):

@@ -21,20 +21,15 @@ arrays (n, 14) in :data:`lbmsk.model.coordinates.JOINT_NAMES` order; torques in 
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
-import shutil
-import tempfile
 import time as _time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 
 from lbmsk._version import __version__
-from lbmsk.conventions import generalized_force_label
 from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
-from lbmsk.errors import ArgumentError, InputError, ResourceLimitError
+from lbmsk.errors import ArgumentError, ResourceLimitError, refuse_path
 from lbmsk.signal.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
@@ -309,114 +304,27 @@ def _check_rate_limited_memory(n_frames: int) -> None:
                                  "(--time-range) or drop --rate-limits")
 
 
-OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals",
-                "constraint_torques")
-
-
-def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
-                              header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
-    """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json`` into ``out_dir``,
-    each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
-    out of ``summary.json`` (byte-identical files for identical inputs)."""
-    from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage_writer import write_storage
-    from lbmsk.io.tables import sidecar_path
-
-    if fmt not in ("sto", "csv"):
-        raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
-    out = Path(out_dir)
-    items = dict(header or {})
-    tables = {
-        "activations": (mtg_columns(), _interleave(result.activations), "activations (0-1)"),
-        "mtg_torques": (mtg_columns(), _interleave(result.mtg_torques), "MTG torques in N*m"),
-        "passive_torques": (list(JOINT_NAMES), result.passive_torques, "passive torques (Eq. 5) in N*m"),
-        "reserves": ([f"{name}_reserve" for name in JOINT_NAMES], result.reserves, "reserve torques in N*m"),
-        "excitations": (mtg_columns(), _interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
-        "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
-                      result.residuals, "pelvis residuals: forces in N, moments in N*m"),
-        "constraint_torques": ([generalized_force_label(name, False) for name in JOINT_NAMES], result.constraint_torques,
-                               "constraint torques of locked coordinates (ID minus passive) in N*m, 0 elsewhere"),
-    }
-    if result.locked and "locked" not in items:
-        items["locked"] = locked_note(result.locked)
-    # Write the whole set into a temporary folder beside the target, then move each file in: a
-    # failure anywhere leaves the target as it was (no partial set of results).
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        staged = []
-        for stem in OUTPUT_STEMS:
-            labels, data, what = tables[stem]
-            path = staging / f"{stem}.{fmt}"
-            write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
-                          header={**items, "contents": what, "solver": result.solution.solver})
-            if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
-                staged.append(sidecar_path(path))
-            staged.append(path)
-        summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
-        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
-        staged.append(staging / "summary.json")
-        out.mkdir(parents=True, exist_ok=True)
-        blocked = [str(out / path.name) for path in staged if (out / path.name).is_dir()]
-        if blocked:  # checked before moving anything, so that the set is replaced whole or not at all
-            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
-        for path in staged:
-            os.replace(path, out / path.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return [out / path.name for path in staged]
-
-
-def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "none") -> np.ndarray:
-    """(n, 20) generalized forces at ``time`` from a stored inverse-dynamics result (columns
-    ``<coordinate>_moment`` / ``<coordinate>_force``), linearly interpolated. The 14 joint columns
-    are required; absent pelvis columns are zero (no residuals known). With ``profile="opensim"``
-    an OpenSim gait-model result maps as its motion does: ankle_eversion = -subtalar_angle (so its
-    moment is minus the subtalar moment), ankle_adduction (no counterpart) 0."""
-    from lbmsk.model.coordinates import COORDINATES
-    from lbmsk.errors import MotionFileError
-
-    columns = {name: i for i, name in enumerate(storage.column_names)}
-    out = np.zeros((time.size, len(COORDINATES)))
-    missing = []
-    for c in COORDINATES:
-        label, sign = (f"{c.name}_force" if c.translational else f"{c.name}_moment"), 1.0
-        if label not in columns and profile == "opensim" and c.joint == "ankle":
-            if c.dof == "AEI" and f"subtalar_angle_{c.side}_moment" in columns:
-                label, sign = f"subtalar_angle_{c.side}_moment", -1.0
-            elif c.dof == "AAA":
-                continue
-        if label not in columns:
-            if c.joint != "pelvis":
-                missing.append(label)
-            continue
-        out[:, c.index] = sign * np.interp(time, storage.time, storage.data[:, columns[label]])
-    if missing:
-        raise MotionFileError(storage.path, f"missing joint torque column(s) {', '.join(missing)}"
-                                            + ("" if profile == "opensim" else " (--profile opensim maps OpenSim results)"))
-    slack = 0.5 * float(np.min(np.diff(storage.time))) if storage.time.size > 1 else 1e-9  # files print times rounded
-    if time[0] < storage.time[0] - slack or time[-1] > storage.time[-1] + slack:
-        raise MotionFileError(storage.path, f"covers {storage.time[0]:g} to {storage.time[-1]:g} s, the motion "
-                                            f"{time[0]:g} to {time[-1]:g} s (use --time-range)")
-    return out
-
-
 def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
                                time_range: tuple[float | None, float | None] | None = None,
                                profile: str = "none") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(time in s, q, qd, generalized forces) for :func:`static_optimization` from a motion and a
     stored inverse-dynamics result (``lbmsk so --torques``): q and qd from the motion filtered at
     ``lowpass_hz`` (as inverse dynamics filters them), the window ``time_range`` taken after
-    filtering, and the torques (a path or a Storage) interpolated at the kept frames
-    (:func:`generalized_forces_from_storage`). ``motion``: a :class:`lbmsk.model.motion.Motion`."""
+    filtering, and the torques (a :class:`lbmsk.io.storage.Storage`, read by
+    :func:`lbmsk.io.storage_reader.read_storage`) interpolated at the kept frames
+    (:func:`lbmsk.io.generalized_forces.generalized_forces_from_storage`). ``motion``: a
+    :class:`lbmsk.model.motion.Motion`."""
     from lbmsk.dynamics.inverse import kinematics, window_mask
+    from lbmsk.io.generalized_forces import generalized_forces_from_storage
     from lbmsk.io.storage import Storage
-    from lbmsk.io.storage_reader import read_storage
 
+    refuse_path(motion, "motion", "inputs_from_stored_torques", "lbmsk.io.motion.read_motion(path, model)")
+    refuse_path(torques, "torques", "inputs_from_stored_torques", "lbmsk.io.storage_reader.read_storage(path)")
+    if not isinstance(torques, Storage):
+        raise ArgumentError("torques", f"must be a Storage (lbmsk.io.storage_reader.read_storage), got {type(torques).__name__}")
     kin = kinematics(motion, lowpass_hz)
     t, q, qd = kin.time, kin.q, kin.qd
     if time_range:
         keep = window_mask(t, tuple(time_range))
         t, q, qd = t[keep], q[keep], qd[keep]
-    storage = torques if isinstance(torques, Storage) else read_storage(torques)
-    return t, q, qd, generalized_forces_from_storage(storage, t, profile=profile)
+    return t, q, qd, generalized_forces_from_storage(torques, t, profile=profile)

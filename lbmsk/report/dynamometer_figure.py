@@ -12,7 +12,7 @@ import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME
 from lbmsk.muscle.parameters import DOF_CODES
-from lbmsk.report.figures import grid_shape
+from lbmsk.report.figures import grid_shape, png_bytes
 from lbmsk.report.panels import DOF_TITLES
 
 _COLOURS = {"+": "tab:blue", "-": "tab:red"}
@@ -62,4 +62,17 @@ def dynamometer_figure(report, test: str, sweeps: Sequence, title: str = ""):
     return fig
 
 
-__all__ = ["dynamometer_figure"]
+def dynamometer_pngs(report, title: str = "") -> dict[str, bytes]:
+    """PNG bytes of :func:`dynamometer_figure` for each test the report ran, by test name (what
+    :func:`lbmsk.outputs.dynamometer.write_dynamometer_report` writes as ``<test>.png``)."""
+    from lbmsk.experiments.dynamometer import TESTS
+
+    figures = {}
+    for test in TESTS:
+        sweeps = [s for s in report.sweeps if s.test == test]
+        if sweeps:
+            figures[test] = png_bytes(dynamometer_figure(report, test, sweeps, title))
+    return figures
+
+
+__all__ = ["dynamometer_figure", "dynamometer_pngs"]

@@ -91,9 +91,9 @@ def body_mass_from_metadata(items: Mapping[str, str]) -> float | None:
 
 def joint_moments(storage) -> Series:
     """The 14 joint moments (N*m) of an ID table, lbmsk's or OpenSim's (``subtalar_angle`` -> minus
-    ``ankle_eversion``: the opensim mapping of :func:`lbmsk.optimisation.static.generalized_forces_from_storage`);
+    ``ankle_eversion``: the opensim mapping of :func:`lbmsk.io.generalized_forces.generalized_forces_from_storage`);
     a coordinate the table lacks (OpenSim's ankle_adduction) is left out."""
-    from lbmsk.optimisation.static import generalized_forces_from_storage
+    from lbmsk.io.generalized_forces import generalized_forces_from_storage
 
     forces = generalized_forces_from_storage(storage, storage.time, profile="opensim")
     names = set(storage.column_names)
@@ -123,22 +123,30 @@ def _recorded(items: Mapping[str, str], key: str, where: Path) -> Path | None:
     return None
 
 
-def joint_powers(moments: Series, motion_path: Path, profile: str, lowpass_hz: float | None) -> Series:
-    """Moment x angular velocity (W) of each joint coordinate; the velocity from the motion filtered
-    and differentiated as inverse dynamics does (:func:`lbmsk.dynamics.inverse.kinematics`)."""
-    from lbmsk.dynamics.inverse import kinematics
-    from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage_reader import read_storage
+def read_joint_angles(motion_path: Path, profile: str):
+    """The motion of a file mapped onto lbmsk's coordinates (unmapped ones 0), for its joint angles
+    only: any subject maps them, so a stock one is used."""
+    from lbmsk.io.motion import read_motion
     from lbmsk.model.multibody import build_model
     from lbmsk.model.subject import Subject
 
     with warnings.catch_warnings():  # only joint angles are used: any subject maps them
         warnings.simplefilter("ignore")
         model = build_model(Subject("male", 25.0, 1.80, 78.0))
-        motion = motion_from_storage(read_storage(motion_path), model, profile=profile, missing="zero")
+        return read_motion(motion_path, model, profile=profile, missing="zero")
+
+
+def joint_powers(moments: Series, motion, lowpass_hz: float | None) -> Series:
+    """Moment x angular velocity (W) of each joint coordinate; the velocity from the motion (a
+    :class:`lbmsk.model.motion.Motion`, e.g. :func:`read_joint_angles`) filtered and differentiated as
+    inverse dynamics does (:func:`lbmsk.dynamics.inverse.kinematics`)."""
+    from lbmsk.dynamics.inverse import kinematics
+    from lbmsk.errors import refuse_path
+
+    refuse_path(motion, "motion", "joint_powers", "lbmsk.report.trial_data.read_joint_angles(path, profile)")
     kin = kinematics(motion, lowpass_hz)
     if not covers(kin.time, float(moments.time[0]), float(moments.time[-1])):
-        raise MotionFileError(motion_path, f"covers {kin.time[0]:g} to {kin.time[-1]:g} s, the moments "
+        raise MotionFileError(motion.source or "motion", f"covers {kin.time[0]:g} to {kin.time[-1]:g} s, the moments "
                                            f"{moments.time[0]:g} to {moments.time[-1]:g} s")
     index = {c.name: c.index for c in JOINTS}
     speed = np.stack([np.interp(moments.time, kin.time, kin.qd[:, index[k]]) for k in moments.labels], axis=1)
@@ -188,7 +196,8 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
         if motion is None and "motion_file" in items and trial.moments is not None:
             trial.notes.append(f"motion {items['motion_file']} (from the header) not found: no powers (give --motion)")
     if motion is not None and trial.moments is not None:
-        trial.powers = joint_powers(trial.moments, motion, items.get("profile", "none"), _lowpass(items))
+        angles = read_joint_angles(motion, items.get("profile", "none"))
+        trial.powers = joint_powers(trial.moments, angles, _lowpass(items))
         trial.inputs.append(("motion", motion))
     if loads is None and grf is None and use_recorded and where is not None:
         loads = _recorded(items, "loads_file", where)
@@ -210,4 +219,4 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
 
 
 __all__ = ["JOINTS", "Series", "TrialData", "activations_table", "body_mass_from_metadata", "joint_moments",
-           "joint_powers", "load_trial", "metadata"]
+           "joint_powers", "load_trial", "metadata", "read_joint_angles"]

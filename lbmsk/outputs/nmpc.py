@@ -1,5 +1,6 @@
-"""Files of an NMPC run: the reference read from a motion file, and the outputs written into one
-folder (:data:`OUTPUT_NAMES`), every table with lbmsk's provenance header.
+"""Writing an NMPC run (:class:`lbmsk.control.nmpc.NMPCResult`): the outputs written into one
+folder (:data:`OUTPUT_NAMES`), every table with lbmsk's provenance header (the reference is read
+by :func:`lbmsk.io.motion.read_reference_motion`).
 
 * ``trajectory.sto``: the plant's closed-loop q, q̇ and activations at the control instants;
 * ``controls.sto``: the excitations applied over each period (``<coordinate>_pos``/``_neg``);
@@ -16,29 +17,19 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+from lbmsk._version import __version__
+from lbmsk.dynamics.simulation_inputs import activation_columns
+from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES
+from lbmsk.outputs.simulation import _interleave
 
 OUTPUT_NAMES = ("trajectory.sto", "controls.sto", "reference.sto", "steps.csv", "summary.json")
-
-
-def read_reference(path: str | Path, model, coordinates: Sequence[str], units: str | None = None):
-    """The :class:`lbmsk.control.nmpc.Reference` of a motion file (.mot/.sto/.csv; angles in the
-    unit its header states, or ``units`` "deg"/"rad"). Every tracked coordinate needs a column
-    (InputError naming the file and the missing columns); absent others are 0 (held)."""
-    from lbmsk.control.nmpc import Reference, check_reference_columns
-    from lbmsk.io.motion import motion_from_storage
-    from lbmsk.io.storage import normalise_label
-    from lbmsk.io.storage_reader import read_storage
-
-    storage = read_storage(path)
-    check_reference_columns([normalise_label(c) for c in storage.column_names], coordinates, path)
-    motion = motion_from_storage(storage, model, missing="zero", in_degrees=None if units is None else units == "deg")
-    return Reference(motion.time, motion.q)
 
 
 def _degrees_scale() -> np.ndarray:
@@ -48,11 +39,6 @@ def _degrees_scale() -> np.ndarray:
 def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = None,
                inputs: Mapping[str, object] | None = None) -> list[Path]:
     """Write :data:`OUTPUT_NAMES` into ``out_dir`` (atomic files); returns their paths."""
-    from lbmsk._version import __version__
-    from lbmsk.dynamics.simulation_io import _interleave, activation_columns
-    from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage_writer import write_storage
-
     out = Path(out_dir)
     items = {"lbmsk_version": __version__, "controller": "NMPC, Eq. 15 under Eq. 16 (lbmsk.control.nmpc)",
              "period_s": f"{result.period:g}", "horizon_s": f"{result.horizon:g}", "nodes": str(result.nodes),

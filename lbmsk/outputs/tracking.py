@@ -26,10 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk._version import __version__
+from lbmsk.control.track_summary import summary
 from lbmsk.conventions import generalized_force_label, mtg_labels
 from lbmsk.errors import InputError
-from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
+from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES, JOINT_NAMES
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
                 "residuals")
@@ -99,18 +101,10 @@ def summary(result: Any) -> dict[str, Any]:
     }
 
 
-ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
-                   "defects hold to 1e-6 and the cost had stopped moving, but the dual infeasibility stayed above "
-                   "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")
-
-
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
     """Write the tables and summary.json (module doc) into ``out_dir``: staged in a temporary
     folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
     other set (converged / not converged) that an earlier run left are removed. Returns the paths."""
-    from lbmsk.io.atomic import atomic_write_text
-    from lbmsk.io.storage_writer import write_storage
-
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)

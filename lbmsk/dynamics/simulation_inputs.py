@@ -1,83 +1,22 @@
-"""Forward-simulation results and files: :class:`SimulationResult`, the output columns, writing a
-motion (:func:`write_simulation`), and reading inputs and initial states from Storage files.
-
-:func:`write_simulation` writes a motion as Storage v1 (``.sto``/``.mot``) or CSV: time, then the
-20 coordinates (named as the model's, so ``lbmsk id`` reads the file as a motion), the 20
-``<coordinate>_speed`` columns and, at the activation and excitation levels, the 28 activations
-``<coordinate>_pos`` / ``<coordinate>_neg``. Angles are written in **radians** with
-``inDegrees=no`` by default (lossless: floats are written in shortest round-trip form);
-``in_degrees=True`` writes rotational coordinates in degrees and their speeds in deg/s with
-``inDegrees=yes``, as OpenSim motions usually are. Translations stay in m and m/s, activations in
-0-1.
-"""
+"""Inputs of a forward simulation from time-series tables (a :class:`lbmsk.io.storage.Storage`, read by
+:func:`lbmsk.io.storage_reader.read_storage`): a level's input signal (:func:`inputs_from_storage`,
+columns of :func:`input_columns`) and an initial state (:func:`initial_state_from_storage`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX, generalized_force_label, mtg_labels
-from lbmsk.dynamics.integrators import Integrator
+from lbmsk.conventions import SPEED_SUFFIX, generalized_force_label, mtg_labels
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, Signal, check_level
-from lbmsk.errors import MotionFileError
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, JOINT_NAMES, N_COORDINATES
+from lbmsk.errors import MotionFileError, refuse_path
+from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES, N_COORDINATES
 from lbmsk.model.multibody import Model
 
 _NQ = N_COORDINATES  # 20
-
-
-@dataclasses.dataclass
-class SimulationResult:
-    """A forward simulation sampled at ``time`` (s, (n,)).
-
-    ``q``, ``qd``, ``qdd`` (n, 20): m, m/s, m/s² for ``pelvis_t*`` and rad, rad/s, rad/s² otherwise;
-    ``generalized_forces`` (n, 20): the actuators' forces (N) and torques (N·m) that acted (joint
-    torques incl. passive, the input τ, plus any extra torque; external loads not included);
-    ``a`` (2, n, 14): activations (the input at the activation level, the state at the excitation
-    level; None below); ``u`` (2, n, 14): the excitations (excitation level only)."""
-
-    time: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    generalized_forces: np.ndarray
-    a: np.ndarray | None
-    u: np.ndarray | None
-    level: str
-    integrator: Integrator
-    locked: tuple[str, ...] = ()
-    passive: bool = True
-    nfev: int = 0
-    wall_time_s: float = 0.0
-    kernel: str = "none"
-    notes: list[str] = dataclasses.field(default_factory=list)
-    coordinate_names: tuple[str, ...] = COORDINATE_NAMES
-
-    @property
-    def n_frames(self) -> int:
-        return self.time.size
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated time over wall-clock time."""
-        span = float(self.time[-1] - self.time[0])
-        return span / self.wall_time_s if self.wall_time_s > 0 else math.inf
-
-    def column(self, name: str) -> np.ndarray:
-        """q of a coordinate, its ``_speed``, or an activation ``<coordinate>_pos``/``_neg``."""
-        if name in BY_NAME:
-            return self.q[:, BY_NAME[name].index]
-        if name.endswith(SPEED_SUFFIX) and name.removesuffix(SPEED_SUFFIX) in BY_NAME:
-            return self.qd[:, BY_NAME[name.removesuffix(SPEED_SUFFIX)].index]
-        for row, suffix in enumerate(MTG_SUFFIXES):
-            if name.endswith(suffix) and name.removesuffix(suffix) in JOINT_NAMES and self.a is not None:
-                return self.a[row, :, JOINT_NAMES.index(name.removesuffix(suffix))]
-        raise KeyError(name)
 
 
 def activation_columns() -> list[str]:
@@ -85,49 +24,9 @@ def activation_columns() -> list[str]:
     return mtg_labels(JOINT_NAMES)
 
 
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in :func:`activation_columns` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
-
-
 def _deinterleave(table: np.ndarray) -> np.ndarray:
     """(n, 28) in activation_columns order -> (2, n, 14)."""
     return table.reshape(table.shape[0], N_JOINTS, 2).transpose(2, 0, 1).copy()
-
-
-def simulation_columns(with_activations: bool) -> list[str]:
-    """Output column labels: the 20 coordinates, ``<coordinate>_speed`` and, optionally, the 28 activations."""
-    columns = list(COORDINATE_NAMES) + [name + SPEED_SUFFIX for name in COORDINATE_NAMES]
-    return columns + (activation_columns() if with_activations else [])
-
-
-def write_simulation(result: SimulationResult, path: str | Path, header: Mapping[str, str] | None = None,
-                     in_degrees: bool = False) -> Path:
-    """Write the motion (q, qd and a) atomically as Storage v1 (.sto/.mot) or CSV (.csv): columns
-    of :func:`simulation_columns`; radians (``inDegrees=no``) unless ``in_degrees`` (rotations in
-    deg and deg/s). The file reads back with ``lbmsk id`` as a motion (the extra columns are
-    ignored and reported)."""
-    from lbmsk._version import __version__
-    from lbmsk.io.storage_writer import write_storage
-
-    scale = np.array([1.0 if c.translational or not in_degrees else 180.0 / math.pi for c in COORDINATES])
-    blocks = [result.q * scale, result.qd * scale]
-    if result.a is not None:
-        blocks.append(_interleave(result.a))
-    items = {"lbmsk_version": __version__, "level": result.level, "integrator": result.integrator.describe(),
-             "passive_torques": "on" if result.passive and result.level != "torque" else "off",
-             "contact_model": "none (external loads are prescribed inputs only)"}
-    if result.locked:
-        items["locked"] = " ".join(result.locked)
-    items.update({str(k): str(v) for k, v in (header or {}).items()})
-    unit = "deg and deg/s" if in_degrees else "rad and rad/s"
-    items["units"] = f"time in s; pelvis_t* in m and m/s; rotations in {unit}; activations 0-1"
-    for i, note in enumerate(result.notes, 1):
-        items[f"note_{i}"] = note
-    write_storage(path, result.time, simulation_columns(result.a is not None), np.hstack(blocks),
-                  name="lbmsk forward simulation", in_degrees=in_degrees, header=items)
-    return Path(path)
-
 
 
 def input_columns(level: str) -> tuple[list[str], list[str]]:
@@ -150,6 +49,7 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
     :func:`input_columns`; other columns are ignored). Activations/excitations outside [0, 1] are
     an error naming the column and time, or clipped with ``clip`` (reported). Returns
     (signal, notes)."""
+    refuse_path(storage, "storage", "inputs_from_storage", "lbmsk.io.storage_reader.read_storage(path)")
     level = check_level(level)
     required, optional = input_columns(level)
     columns = {name: i for i, name in enumerate(storage.column_names)}
@@ -205,6 +105,7 @@ def initial_state_from_storage(storage: Any, model: Model, time: float | None = 
     file is in degrees), ``<coordinate>_pos/_neg`` give a0 (None unless all 28 are present)."""
     from lbmsk.io.motion import motion_from_storage
 
+    refuse_path(storage, "storage", "initial_state_from_storage", "lbmsk.io.storage_reader.read_storage(path)")
     degrees = storage.in_degrees if in_degrees is None else in_degrees
     motion = motion_from_storage(storage, model, in_degrees=degrees)
     t = float(storage.time[0] if time is None else time)

@@ -1,0 +1,73 @@
+"""Writing a static-optimisation result (:class:`lbmsk.optimisation.static.StaticOptimizationResult`):
+seven tables (Storage v1 ``.sto`` or CSV + JSON sidecar) and ``summary.json`` in one folder,
+replaced as a set."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+from lbmsk.conventions import generalized_force_label
+from lbmsk.errors import InputError
+from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.storage_writer import write_storage
+from lbmsk.io.tables import sidecar_path
+from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
+from lbmsk.optimisation.static import StaticOptimizationResult, _interleave, locked_note, mtg_columns
+
+OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals",
+                "constraint_torques")
+
+
+def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
+                              header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
+    """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json`` into ``out_dir``,
+    each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
+    out of ``summary.json`` (byte-identical files for identical inputs)."""
+    if fmt not in ("sto", "csv"):
+        raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
+    out = Path(out_dir)
+    items = dict(header or {})
+    tables = {
+        "activations": (mtg_columns(), _interleave(result.activations), "activations (0-1)"),
+        "mtg_torques": (mtg_columns(), _interleave(result.mtg_torques), "MTG torques in N*m"),
+        "passive_torques": (list(JOINT_NAMES), result.passive_torques, "passive torques (Eq. 5) in N*m"),
+        "reserves": ([f"{name}_reserve" for name in JOINT_NAMES], result.reserves, "reserve torques in N*m"),
+        "excitations": (mtg_columns(), _interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
+        "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
+                      result.residuals, "pelvis residuals: forces in N, moments in N*m"),
+        "constraint_torques": ([generalized_force_label(name, False) for name in JOINT_NAMES], result.constraint_torques,
+                               "constraint torques of locked coordinates (ID minus passive) in N*m, 0 elsewhere"),
+    }
+    if result.locked and "locked" not in items:
+        items["locked"] = locked_note(result.locked)
+    # Write the whole set into a temporary folder beside the target, then move each file in: a
+    # failure anywhere leaves the target as it was (no partial set of results).
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        staged = []
+        for stem in OUTPUT_STEMS:
+            labels, data, what = tables[stem]
+            path = staging / f"{stem}.{fmt}"
+            write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
+                          header={**items, "contents": what, "solver": result.solution.solver})
+            if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
+                staged.append(sidecar_path(path))
+            staged.append(path)
+        summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
+        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
+        staged.append(staging / "summary.json")
+        out.mkdir(parents=True, exist_ok=True)
+        blocked = [str(out / path.name) for path in staged if (out / path.name).is_dir()]
+        if blocked:  # checked before moving anything, so that the set is replaced whole or not at all
+            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
+        for path in staged:
+            os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [out / path.name for path in staged]
