@@ -4,13 +4,21 @@
 Frames are ISB (X anterior, Y superior, Z right), units SI and radians throughout.
 
     import lbmsk
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
+    from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
+
     model = lbmsk.build_model(lbmsk.Subject("male", 24, 1.80, 78.0))
-    result = lbmsk.inverse_dynamics(model, "trial.mot", "loads.xml", lowpass=6.0)
+    motion = read_motion("trial.mot", model)          # files are read by lbmsk.io ...
+    loads = read_external_loads("loads.xml")
+    result = lbmsk.inverse_dynamics(model, motion, loads, lowpass=6.0)   # ... computations take objects
+    write_inverse_dynamics(result, "trial_id.sto")    # ... and lbmsk.outputs writes the results
 
 The pipeline's packages: :mod:`lbmsk.model` (subject, skeleton, Pinocchio model, URDF),
-:mod:`lbmsk.io` (files), :mod:`lbmsk.muscle` (the MTGs, Eqs. 5-9 and 12), :mod:`lbmsk.dynamics`
-(inverse and forward dynamics, symbolic equations), :mod:`lbmsk.optimisation` (static
-optimisation), :mod:`lbmsk.batch` and :mod:`lbmsk.cli`.
+:mod:`lbmsk.io` (file formats: reading inputs, the Storage and CSV writers), :mod:`lbmsk.muscle`
+(the MTGs, Eqs. 5-9 and 12), :mod:`lbmsk.dynamics` (inverse and forward dynamics),
+:mod:`lbmsk.optimisation` (static optimisation), :mod:`lbmsk.outputs` (one writer per kind of
+result), :mod:`lbmsk.batch` and :mod:`lbmsk.cli`.
 """
 
 from lbmsk._version import __version__
