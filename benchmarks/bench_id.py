@@ -12,7 +12,7 @@ What is measured (wall clock, ``time.perf_counter``, best of ``--repeats``):
   spline (quintic-spline velocities and accelerations), loads (wrenches about the ground origin,
   filtered and resampled), RNEA (Pinocchio, external wrenches through ``fext``) and write (the
   generalized forces as a .sto).
-- The whole ``inverse_dynamics(model, motion_path, xml_path, 6.0)`` call (files in, result in
+- The whole ``inverse_dynamics(model, read_motion(motion_path, model), read_external_loads(xml_path), 6.0)`` call (files in, result in
   memory; the model is built once beforehand, its build time is reported apart), and that call
   followed by ``write_inverse_dynamics`` (files in, file out).
 
@@ -79,10 +79,11 @@ from lbmsk.dynamics.inverse import (
     inverse_dynamics,
     rnea_frames,
     wrenches_from_external_forces,
-    write_inverse_dynamics,
 )
 from lbmsk.model.multibody import Model, build_model
-from lbmsk.io.motion import motion_from_storage
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import motion_from_storage, read_motion
+from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
 
@@ -239,7 +240,7 @@ def stage_write(result: InverseDynamicsResult, out_path: Path) -> Path:
 
 
 def whole_call(model: Model, motion_path: Path, xml_path: Path) -> InverseDynamicsResult:
-    return inverse_dynamics(model, motion_path, xml_path, LOWPASS_HZ)
+    return inverse_dynamics(model, read_motion(motion_path, model), read_external_loads(xml_path), LOWPASS_HZ)
 
 
 def bare_rnea_loop(model: Model, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray) -> np.ndarray:

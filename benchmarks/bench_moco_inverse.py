@@ -136,6 +136,8 @@ def run_lbmsk_cli(folder: Path, window: tuple[float, float], work: Path) -> dict
 
 def run_lbmsk_in_process(folder: Path, window: tuple[float, float]):
     import lbmsk
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
     from lbmsk.muscle.mtg import mtg_parameters
 
     sub = subject()

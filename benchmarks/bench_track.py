@@ -166,12 +166,15 @@ def skeleton_spec(model) -> dict:
 
 def run_lbmsk(folder: Path, nodes: int, compile: bool = True) -> tuple[dict, object]:
     from lbmsk.control.track import solve_tracking, tracking_problem
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
     from lbmsk.model.multibody import build_model
 
     model = build_model(subject(upper_body=True))
     start = time.perf_counter()
-    problem = tracking_problem(model, folder / ID_KINEMATICS, folder / ID_LOADS, nodes=nodes, time_range=WINDOW,
-                               lowpass=ID_LOWPASS_HZ, profile="opensim", source_model=folder / ID_MODEL)
+    motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
+    problem = tracking_problem(model, motion, read_external_loads(folder / ID_LOADS), nodes=nodes, time_range=WINDOW,
+                               lowpass=ID_LOWPASS_HZ)
     setup = time.perf_counter() - start
     problem.compile = compile
     result = solve_tracking(problem)
@@ -187,13 +190,15 @@ def so_correlation(folder: Path, result) -> dict:
     """Pearson r of track's activations with so --solver dynamic's (same window and subject) per
     MTG, at the nodes, over the MTGs that either activates above 0.02."""
     from lbmsk.dynamics.inverse import inverse_dynamics
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
     from lbmsk.model.coordinates import JOINT_NAMES
     from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.optimisation.static import static_optimization
 
     model = result.problem.model
-    ident = inverse_dynamics(model, folder / ID_KINEMATICS, folder / ID_LOADS, ID_LOWPASS_HZ, time_range=WINDOW,
-                             profile="opensim", source_model=folder / ID_MODEL)
+    motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
+    ident = inverse_dynamics(model, motion, read_external_loads(folder / ID_LOADS), ID_LOWPASS_HZ, time_range=WINDOW)
     so = static_optimization(mtg_parameters(model.subject), ident.time, ident.q, ident.qd, ident.generalized_forces, solver="dynamic")
     out = {}
     for d, sign in enumerate(("pos", "neg")):

@@ -51,6 +51,8 @@ from _gait_data import (GAIT2354, GAIT2392, ID_KINEMATICS, ID_LOADS, ID_LOWPASS_
                         SO_ACTIVATIONS, SO_FORCES, SO_KINEMATICS, SO_LOADS, SO_MODEL, SUBJECT, add_data_argument,
                         data_folder, quiet_warnings, subject)
 import lbmsk
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
@@ -135,8 +137,9 @@ def run_so_comparison(folder: Path, lowpass: float | None, repeats: int) -> dict
     sub = subject()
     model = lbmsk.build_model(sub)
     params = mtg_parameters(sub)
-    id_s, result = best_time(lambda: lbmsk.inverse_dynamics(model, folder / SO_KINEMATICS, folder / SO_LOADS, lowpass,
-                                                             profile="opensim", source_model=folder / SO_MODEL), repeats)
+    id_s, result = best_time(lambda: lbmsk.inverse_dynamics(
+        model, read_motion(folder / SO_KINEMATICS, model, profile="opensim", source_model=folder / SO_MODEL),
+        read_external_loads(folder / SO_LOADS), lowpass), repeats)
     runs, times = {}, {}
     for solver in SOLVERS:
         n = repeats if solver == "exact" else 1  # dynamic: about 2 s a call
@@ -191,8 +194,8 @@ def run_residuals_2392(folder: Path, lowpass: float | None) -> dict:
     out = {}
     for upper in (False, True):
         model = lbmsk.build_model(subject(upper))
-        result = lbmsk.inverse_dynamics(model, folder / SO_KINEMATICS, folder / SO_LOADS, lowpass,
-                                        profile="opensim", source_model=folder / SO_MODEL)
+        motion = read_motion(folder / SO_KINEMATICS, model, profile="opensim", source_model=folder / SO_MODEL)
+        result = lbmsk.inverse_dynamics(model, motion, read_external_loads(folder / SO_LOADS), lowpass)
         out["lbmsk, upper body" if upper else "lbmsk, no upper body"] = residual_stats(result.generalized_forces[:, :6])
     out["OpenSim SO residual actuators"] = so_residual_reference(folder)
     return out
@@ -206,8 +209,9 @@ def run_residuals_2354(folder: Path) -> tuple[dict, dict]:
     stats, correlations = {}, {}
     for upper in (False, True):
         model = lbmsk.build_model(subject(upper))
-        result = lbmsk.inverse_dynamics(model, folder / ID_KINEMATICS, folder / ID_LOADS, ID_LOWPASS_HZ, time_range=ID_TIME_RANGE,
-                                        profile="opensim", source_model=folder / ID_MODEL)
+        motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
+        result = lbmsk.inverse_dynamics(model, motion, read_external_loads(folder / ID_LOADS), ID_LOWPASS_HZ,
+                                        time_range=ID_TIME_RANGE)
         label = "lbmsk, upper body" if upper else "lbmsk, no upper body"
         residuals = result.generalized_forces[:, :6]
         stats[label] = residual_stats(residuals)

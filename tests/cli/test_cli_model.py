@@ -6,6 +6,8 @@ import sys
 import pytest
 
 from lbmsk.cli.main import main
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 SUBJECT_FLAGS = ["--sex", "female", "--age", "22", "--height", "1.65", "--mass", "60"]
 
@@ -96,7 +98,8 @@ def test_top_level_library_api(tmp_path):
 
     example = REPO / "data" / "examples"
     model = lbmsk.build_model(lbmsk.Subject.from_toml(example / "subject.toml"))
-    result = lbmsk.inverse_dynamics(model, example / "squat.mot", example / "squat_loads.xml", lowpass=6.0)
+    result = lbmsk.inverse_dynamics(model, read_motion(example / "squat.mot", model),
+                                    read_external_loads(example / "squat_loads.xml"), lowpass=6.0)
     assert result.generalized_forces.shape == (201, 20) and result.names[9] == "knee_angle_r"
     from lbmsk.muscle.parameters import mtg_parameters
 

@@ -16,6 +16,7 @@ from lbmsk.dynamics.inverse import ExternalWrench
 from lbmsk.errors import ArgumentError, LbmskError, MotionFileError
 from lbmsk.model.motion import Motion
 from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.io.motion import read_motion
 
 N = 20
 
@@ -103,12 +104,12 @@ def test_angles_beyond_any_reach_are_an_error(model, tmp_path):
     path = tmp_path / "wild.mot"
     write_storage(path, time, model.coordinate_names, q, name="wild", in_degrees=True)
     with pytest.raises(MotionFileError, match=r"wild.mot, column 'knee_angle_r': knee_angle_r = 1e\+06 deg at frame 5"):
-        lbmsk.inverse_dynamics(model, path, lowpass=0)
+        lbmsk.inverse_dynamics(model, read_motion(path, model), lowpass=0)
     # degrees labelled as radians: a 60 deg knee flexion read as 60 rad
     q[5, model.q_index["knee_angle_r"]] = -60.0
     write_storage(path, time, model.coordinate_names, q, name="wild", in_degrees=False)
     with pytest.raises(MotionFileError, match="degrees labelled as radians"):
-        lbmsk.inverse_dynamics(model, path, lowpass=0)
+        lbmsk.inverse_dynamics(model, read_motion(path, model), lowpass=0)
 
 
 def test_angles_outside_the_range_of_motion_warn(model, tmp_path):
@@ -121,12 +122,12 @@ def test_angles_outside_the_range_of_motion_warn(model, tmp_path):
     path = tmp_path / "hyper.mot"
     write_storage(path, time, model.coordinate_names, q, name="hyper", in_degrees=True)
     with pytest.warns(PlausibilityWarning, match=r"knee_angle_l = 60.0 deg at frame 3 .*\(2 frames in all\)"):
-        lbmsk.inverse_dynamics(model, path, lowpass=0)
+        lbmsk.inverse_dynamics(model, read_motion(path, model), lowpass=0)
     q[3:5, model.q_index["knee_angle_l"]] = 20.0  # within the 30 deg margin: no word
     write_storage(path, time, model.coordinate_names, q, name="hyper", in_degrees=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error", PlausibilityWarning)
-        lbmsk.inverse_dynamics(model, path, lowpass=0)
+        lbmsk.inverse_dynamics(model, read_motion(path, model), lowpass=0)
 
 
 _floats = st.floats(allow_nan=True, allow_infinity=True, width=64)

@@ -28,6 +28,8 @@ from lbmsk.errors import DataFileError  # noqa: E402
 from lbmsk.model.coordinates import COORDINATE_NAMES  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 EXAMPLE = REPO / "data" / "examples"
 SQUAT = [str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), "--subject", str(EXAMPLE / "subject.toml")]
@@ -71,7 +73,8 @@ def synthetic():
 
     subject = Subject.from_toml(EXAMPLE / "subject.toml")
     model, params = build_model(subject), mtg_parameters(subject)
-    q0 = inverse_dynamics(model, EXAMPLE / "squat.mot", EXAMPLE / "squat_loads.xml", lowpass=6.0).q[20]
+    q0 = inverse_dynamics(model, read_motion(EXAMPLE / "squat.mot", model), read_external_loads(EXAMPLE / "squat_loads.xml"),
+                          lowpass=6.0).q[20]
     hold = static_optimization(params, np.array([0.0, 1.0]), np.stack([q0, q0]), np.zeros((2, 20)), np.zeros((2, 20))).activations[:, 0]
     t = np.linspace(0.0, DURATION, 41)
     u = np.repeat(hold[:, None, :], t.size, axis=1)
@@ -125,8 +128,10 @@ def test_walk_converges_within_bounds():
         warnings.simplefilter("ignore")
         subject = Subject("male", 25, 1.75, 72.6, upper_body=True)
         model = build_model(subject)
-        problem = tracking_problem(model, folder / "subject01_walk1_ik.mot", folder / "subject01_walk1_grf.xml", nodes=20,
-                                   time_range=(0.6, 1.2), profile="opensim", source_model=folder / "subject01_simbody.osim")
+        motion = read_motion(folder / "subject01_walk1_ik.mot", model, profile="opensim",
+                             source_model=folder / "subject01_simbody.osim")
+        problem = tracking_problem(model, motion, read_external_loads(folder / "subject01_walk1_grf.xml"), nodes=20,
+                                   time_range=(0.6, 1.2))
     result = solve_tracking(problem)
     assert result.success, result.status
     b = problem.bounds
@@ -212,7 +217,7 @@ def test_weights_file(tmp_path):
 def test_a_solve_stopped_at_the_acceptable_level_says_so(synthetic):
     import dataclasses
 
-    from lbmsk.control.track_io import ACCEPTABLE_NOTE
+    from lbmsk.control.track_summary import ACCEPTABLE_NOTE
 
     *_, result = synthetic
     assert ACCEPTABLE_NOTE not in result.summary()["notes"]  # this one met the full tolerance

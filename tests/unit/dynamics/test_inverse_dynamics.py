@@ -15,6 +15,8 @@ from lbmsk.model.multibody import build_model
 from lbmsk.model.motion import Motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 from conftest import REPO, shared_data
 
@@ -204,9 +206,10 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
         assert np.all(np.abs(fresh.data - bundled.data) <= 1e-9 * scale + 1e-9), name
     example = build_model(__import__("lbmsk").Subject.from_toml(tmp_path / "subject.toml"))
     weight = example.total_mass * 9.80665
-    exact = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=0)
+    motion, loads = read_motion(tmp_path / "squat.mot", example), read_external_loads(tmp_path / "squat_loads.xml")
+    exact = inverse_dynamics(example, motion, loads, lowpass=0)
     assert np.abs(exact.pelvis_residuals[:, :3]).max() < 2e-3 * weight
-    filtered = inverse_dynamics(example, tmp_path / "squat.mot", tmp_path / "squat_loads.xml", lowpass=6)
+    filtered = inverse_dynamics(example, motion, loads, lowpass=6)
     # the squat starts and ends at rest: with the curvature-preserving padding even the end frames balance
     assert np.abs(filtered.pelvis_residuals[:, :3]).max() < 0.005 * weight
     # knees carry the squat: a large extension moment at the bottom

@@ -20,6 +20,8 @@ from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 from conftest import REPO, shared_data
 
@@ -31,7 +33,8 @@ AAA = ("ankle_adduction_r", "ankle_adduction_l")
 def squat():
     subject = Subject.from_toml(EXAMPLE / "subject.toml")
     model = build_model(subject)
-    identified = inverse_dynamics(model, EXAMPLE / "squat.mot", EXAMPLE / "squat_loads.xml", lowpass=6.0)
+    identified = inverse_dynamics(model, read_motion(EXAMPLE / "squat.mot", model),
+                                  read_external_loads(EXAMPLE / "squat_loads.xml"), lowpass=6.0)
     return mtg_parameters(subject), identified
 
 
@@ -79,9 +82,9 @@ def test_real_gait2392_locked_ankle_adduction():
         warnings.simplefilter("ignore")
         subject = Subject("male", 25, 1.75, 72.6)
     model = build_model(subject)
-    identified = inverse_dynamics(model, folder / "subject01_walk1_Kinematics.sto", folder / "foot_floor_loads.xml",
-                                  lowpass=6.0, profile="opensim",
-                                  source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+    motion = read_motion(folder / "subject01_walk1_Kinematics.sto", model, profile="opensim",
+                         source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+    identified = inverse_dynamics(model, motion, read_external_loads(folder / "foot_floor_loads.xml"), lowpass=6.0)
     assert identified.unmeasured == AAA
     result = static_optimization(mtg_parameters(subject), identified.time, identified.q, identified.qd,
                                  identified.generalized_forces, locked=identified.unmeasured)

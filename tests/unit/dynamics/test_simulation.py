@@ -14,14 +14,8 @@ from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available
 from lbmsk.dynamics.prescribed_loads import PrescribedLoads
-from lbmsk.dynamics.simulation_io import (
-    activation_columns,
-    initial_state_from_storage,
-    input_columns,
-    inputs_from_storage,
-    simulation_columns,
-    write_simulation,
-)
+from lbmsk.dynamics.simulation_inputs import activation_columns, initial_state_from_storage, input_columns, inputs_from_storage
+from lbmsk.outputs.simulation import simulation_columns, write_simulation
 from lbmsk.cli.main import main
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
 from lbmsk.errors import LbmskError, SimulationError
@@ -33,6 +27,7 @@ from lbmsk.io.storage_writer import write_storage
 from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque, passive_torque
+from lbmsk.io.motion import read_motion
 
 G = 9.80665
 TIGHT = Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)
@@ -178,7 +173,7 @@ def test_round_trip_through_inverse_dynamics(model, tmp_path):
     assert np.abs(exact - given).max() / np.abs(given).max() < 1e-9
     # Through the file and lbmsk's inverse dynamics (spline derivatives, no filter).
     path = write_simulation(result, tmp_path / "sim.sto")
-    recovered = inverse_dynamics(model, path, lowpass=0).generalized_forces
+    recovered = inverse_dynamics(model, read_motion(path, model), lowpass=0).generalized_forces
     error = np.abs(recovered - given).max() / np.abs(given).max()
     assert error < 1e-4, error
 

@@ -81,7 +81,10 @@ def test_gravity_is_corrected_for_in_a_flexed_posture(model, params):
 
 
 def test_report_files(report, tmp_path):
-    paths = D.write_dynamometer_report(report, tmp_path / "dyn", "test subject")
+    from lbmsk.outputs.dynamometer import write_dynamometer_report
+    from lbmsk.report.dynamometer_figure import dynamometer_pngs
+
+    paths = write_dynamometer_report(report, tmp_path / "dyn", dynamometer_pngs(report, "test subject"))
     assert [p.name for p in paths] == list(D.FILES)
     lines = (tmp_path / "dyn" / "isometric.csv").read_text().splitlines()
     assert lines[0].split(",") == list(D.COLUMNS)

@@ -22,8 +22,8 @@ from lbmsk.experiments.strength import (
     ISOMETRIC_COLUMNS,
     PEAK_COLUMNS,
     strength_curves,
-    write_strength_report,
 )
+from lbmsk.outputs.strength import write_strength_report
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_written_columns_are_the_documented_ones(subject, tmp_path):
 
     documented = _documented_columns(module.__doc__)
     assert set(documented) == {"peak_torques.csv", "isometric.csv", "isokinetic.csv"}
-    write_strength_report(subject, tmp_path, n_points=3)
+    write_strength_report(strength_curves(subject, n_points=3), subject, tmp_path)
     for name, columns in documented.items():
         written, _ = read_csv(tmp_path / name)
         assert tuple(written) == columns, name
@@ -74,7 +74,7 @@ def test_written_columns_are_the_documented_ones(subject, tmp_path):
 
 def test_write_strength_report_writes_all_files(subject, tmp_path):
     out = tmp_path / "new" / "dir"
-    paths = write_strength_report(subject, out, n_points=25)
+    paths = write_strength_report(strength_curves(subject, n_points=25), subject, out)
     assert [p.name for p in paths] == list(FILES)
     for path in paths:
         assert path.is_file() and path.stat().st_size > 0
@@ -151,19 +151,19 @@ def test_strength_curves_tables(subject):
 
 def test_report_with_user_parameters(subject, tmp_path):
     params = mtg_parameters(subject, {"tau0": {"knee_angle_r:+": 300.0}})
-    write_strength_report(subject, tmp_path, params=params, n_points=5)
+    write_strength_report(strength_curves(subject, n_points=5, params=params), subject, tmp_path)
     _, rows = read_csv(tmp_path / "peak_torques.csv")
     row = next(r for r in rows if r["coordinate"] == "knee_angle_r" and r["direction"] == "+")
     assert float(row["tau0_Nm"]) == 300.0 and row["provenance"] == "user"
 
 
 def test_report_failure_leaves_no_temporary_files(subject, tmp_path, monkeypatch):
-    import lbmsk.experiments.strength as module
+    import lbmsk.outputs.strength as module
 
     def broken(*args, **kwargs):
         raise RuntimeError("plotting failed")
 
     monkeypatch.setattr(module, "_plot", broken)
     with pytest.raises(RuntimeError):
-        write_strength_report(subject, tmp_path, n_points=7)
+        write_strength_report(strength_curves(subject, n_points=7), subject, tmp_path)
     assert sorted(os.listdir(tmp_path)) == ["isokinetic.csv", "isometric.csv", "peak_torques.csv"]

@@ -84,12 +84,16 @@ def test_layout_of_every_kind_of_cell() -> None:
 
 def test_written_torques_equal_computed_ones_within_1e_9(tmp_path: Path) -> None:
     # Issue 16: fewer digits than round-trip repr must not move the torques by 1e-9 relative.
-    from lbmsk.dynamics.inverse import inverse_dynamics, write_inverse_dynamics
+    from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.examples import EXAMPLE_SUBJECT, write_squat_example
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
     from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
 
+    model = build_model(EXAMPLE_SUBJECT)
     _, motion, _, loads = write_squat_example(tmp_path / "squat")
-    result = inverse_dynamics(build_model(EXAMPLE_SUBJECT), motion, loads, 6.0)
+    result = inverse_dynamics(model, read_motion(motion, model), read_external_loads(loads), 6.0)
     for suffix in (".sto", ".csv"):
         stored = read_storage(write_inverse_dynamics(result, tmp_path / f"id{suffix}"))
         scale = np.maximum(np.max(np.abs(result.generalized_forces), axis=0), 1e-300)  # a column may be all 0
@@ -169,7 +173,7 @@ def test_sto_header_lines_hold_at_most_one_equals_sign(tmp_path: Path) -> None:
 def test_simulation_header_survives_opensim_parser(tmp_path: Path) -> None:
     from lbmsk.dynamics.forward import simulate
     from lbmsk.dynamics.integrators import Integrator
-    from lbmsk.dynamics.simulation_io import write_simulation
+    from lbmsk.outputs.simulation import write_simulation
     from lbmsk.examples import EXAMPLE_SUBJECT
     from lbmsk.model.multibody import build_model
     from lbmsk.muscle.parameters import mtg_parameters
@@ -195,25 +199,31 @@ def test_every_csv_lbmsk_writes_loads_with_pandas(tmp_path: Path) -> None:
     from lbmsk.batch.summary import BatchSummary, write_summary
     from lbmsk.batch.trial import TrialResult
     from lbmsk.experiments import dynamometer as D
-    from lbmsk.dynamics.inverse import inverse_dynamics, write_inverse_dynamics
+    from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.examples import EXAMPLE_SUBJECT, write_squat_example
+    from lbmsk.experiments.strength import strength_curves
+    from lbmsk.io.external_loads import read_external_loads
+    from lbmsk.io.motion import read_motion
     from lbmsk.model.multibody import build_model
     from lbmsk.muscle.parameters import mtg_parameters
-    from lbmsk.experiments.strength import write_strength_report
-    from lbmsk.optimisation.static import static_optimization, write_static_optimization
+    from lbmsk.optimisation.static import static_optimization
+    from lbmsk.outputs.dynamometer import write_dynamometer_report
+    from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
+    from lbmsk.outputs.static_optimisation import write_static_optimization
+    from lbmsk.outputs.strength import write_strength_report
 
     model, params = build_model(EXAMPLE_SUBJECT), mtg_parameters(EXAMPLE_SUBJECT)
     _, motion, _, loads = write_squat_example(tmp_path / "squat")
-    result = inverse_dynamics(model, motion, loads, 6.0)
+    result = inverse_dynamics(model, read_motion(motion, model), read_external_loads(loads), 6.0)
     write_inverse_dynamics(result, tmp_path / "id.csv")
     keep = slice(0, 12)
     so = static_optimization(params, result.time[keep], result.q[keep], result.qd[keep], result.generalized_forces[keep])
     written = write_static_optimization(so, tmp_path / "so", "csv")
     activations = (tmp_path / "so" / "activations.csv").read_text()
     assert "-0," not in activations and "-0\n" not in activations and ",-0.0" not in activations
-    write_strength_report(EXAMPLE_SUBJECT, tmp_path / "strength")
+    write_strength_report(strength_curves(EXAMPLE_SUBJECT), EXAMPLE_SUBJECT, tmp_path / "strength")
     report = D.run_dynamometer(model, params, ["knee_angle_r"], n_angles=2, n_velocities=2)
-    D.write_dynamometer_report(report, tmp_path / "dyn")
+    write_dynamometer_report(report, tmp_path / "dyn")
     write_summary(BatchSummary([TrialResult("t01", "ok", frames=10, seconds=0.5, max_pelvis_residual_N=1.0),
                                 TrialResult("t02", "failed", error="t02.mot, line 3: bad, really")],
                                tmp_path / "batch" / "summary.csv", 1.0))

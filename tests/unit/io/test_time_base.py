@@ -16,6 +16,7 @@ from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.examples import EXAMPLE_SUBJECT, SQUAT_DURATION_S, balancing_ground_reactions, squat_coordinates
 from lbmsk.model.loads import ExternalForce
 from lbmsk.io.storage_writer import write_storage
+from lbmsk.io.motion import read_motion
 
 HIP = "hip_flexion_r"
 
@@ -42,7 +43,7 @@ def _errors(model, loads, tmp_path, time, name):
     q_file[:, rotations] = np.degrees(q_file[:, rotations])
     path = tmp_path / f"{name}.mot"
     write_storage(path, time, model.coordinate_names, q_file, name=name, in_degrees=True)
-    result = inverse_dynamics(model, path, loads, lowpass=6.0)
+    result = inverse_dynamics(model, read_motion(path, model), loads, lowpass=6.0)
     truth = inverse_dynamics(model, _exact_motion(model, result.time), loads, lowpass=0)
     keep = (result.time > 0.1) & (result.time < SQUAT_DURATION_S - 0.1)  # as the README advises
     residual = np.abs(result.pelvis_residuals[keep, :3]).max()

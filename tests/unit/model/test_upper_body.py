@@ -11,8 +11,11 @@ import yourdfpy
 import lbmsk
 from lbmsk import Subject
 from lbmsk.model.multibody import build_model
-from lbmsk.model.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string, write_urdf
+from lbmsk.model.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
+from lbmsk.outputs.urdf import write_urdf
 from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 from conftest import REPO
 
@@ -148,7 +151,8 @@ def test_without_the_flag_nothing_of_the_upper_body(pair, male):
 def example():
     subject = Subject.from_toml(EXAMPLE / "subject.toml")
     model = build_model(subject)
-    identified = lbmsk.inverse_dynamics(model, EXAMPLE / "squat.mot", EXAMPLE / "squat_loads.xml", lowpass=6.0)
+    identified = lbmsk.inverse_dynamics(model, read_motion(EXAMPLE / "squat.mot", model),
+                                        read_external_loads(EXAMPLE / "squat_loads.xml"), lowpass=6.0)
     return subject, model, identified
 
 

@@ -22,7 +22,8 @@ import pytest
 from conftest import REPO
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
-from lbmsk.model.urdf import PLACEHOLDER_MASS, urdf_string, write_urdf
+from lbmsk.model.urdf import PLACEHOLDER_MASS, urdf_string
+from lbmsk.outputs.urdf import write_urdf
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco not installed (it is in the test extra)")
 

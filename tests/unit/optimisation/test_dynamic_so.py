@@ -23,6 +23,8 @@ from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation import Problem, solve
 from lbmsk.optimisation.static import static_optimization
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 from conftest import REPO, shared_data
 
@@ -148,8 +150,9 @@ def gait():
         warnings.simplefilter("ignore")
         subject = Subject("male", 25, 1.80, 72.6)
         model = lbmsk.build_model(subject)
-        result = lbmsk.inverse_dynamics(model, folder / "subject01_walk1_Kinematics.sto", folder / "foot_floor_loads.xml",
-                                        profile="opensim", source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+        motion = read_motion(folder / "subject01_walk1_Kinematics.sto", model, profile="opensim",
+                             source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+        result = lbmsk.inverse_dynamics(model, motion, read_external_loads(folder / "foot_floor_loads.xml"))
     params = mtg_parameters(subject)
     args = (params, result.time, result.q, result.qd, result.generalized_forces)
     return params, static_optimization(*args), static_optimization(*args, solver="dynamic")

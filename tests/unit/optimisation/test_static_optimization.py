@@ -21,6 +21,8 @@ from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, solve
 from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 
 from conftest import REPO, shared_data
 
@@ -153,7 +155,8 @@ def test_excitations_reproduce_activations(params):
 
 
 def _example_id(model):
-    return inverse_dynamics(model, EXAMPLE / "squat.mot", EXAMPLE / "squat_loads.xml", lowpass=6.0)
+    return inverse_dynamics(model, read_motion(EXAMPLE / "squat.mot", model), read_external_loads(EXAMPLE / "squat_loads.xml"),
+                            lowpass=6.0)
 
 
 # -- one frame computed by hand ------------------------------------------------------------------
@@ -298,9 +301,9 @@ def test_real_gait2392_static_optimization(tmp_path):
         warnings.simplefilter("ignore")
         subject = Subject("male", 25, 1.75, 72.6)
     model = build_model(subject)
-    identified = inverse_dynamics(model, folder / "subject01_walk1_Kinematics.sto", folder / "foot_floor_loads.xml",
-                                  lowpass=6.0, profile="opensim",
-                                  source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+    motion = read_motion(folder / "subject01_walk1_Kinematics.sto", model, profile="opensim",
+                         source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
+    identified = inverse_dynamics(model, motion, read_external_loads(folder / "foot_floor_loads.xml"), lowpass=6.0)
     params = mtg_parameters(subject)
     args = (params, identified.time, identified.q, identified.qd, identified.generalized_forces)
     exact = static_optimization(*args)
