@@ -54,8 +54,3 @@ def summary(result: Any) -> dict[str, Any]:
         "weights": problem.weights.to_dict(),
         "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
     }
-
-
-ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
-                   "defects hold to 1e-6 and the cost had stopped moving, but the dual infeasibility stayed above "
-                   "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")

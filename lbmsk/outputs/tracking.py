@@ -62,45 +62,6 @@ def _interleave(per_mtg: np.ndarray) -> np.ndarray:
     return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
 
 
-def _rms(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.mean(x ** 2, axis=0))
-
-
-def summary(result: Any) -> dict[str, Any]:
-    """The summary.json contents of a :class:`lbmsk.control.track.TrackingResult`."""
-    problem = result.problem
-    bw = problem.body_weight_n
-    res = result.residuals
-    rms, peak = _rms(res), np.abs(res).max(axis=0)
-    residual = {name: {"rms": float(rms[i]), "peak": float(peak[i]), "unit": "N" if i < 3 else "N*m",
-                       "rms_percent_body_weight": float(100.0 * rms[i] / bw), "peak_percent_body_weight": float(100.0 * peak[i] / bw)}
-                for i, name in enumerate(PELVIS_NAMES)}
-    tracking = result.tracking_rms()
-    stats = {k: v for k, v in result.timing.items() if k != "ipopt_stats"}
-    return {
-        "lbmsk_version": __version__,
-        "status": "converged" if result.success else "not converged",
-        "solver": "ipopt (mumps)",
-        "solver_status": result.status,
-        "iterations": result.iterations,
-        "cost": result.cost,
-        "wall_time_s": result.wall_time_s,
-        "timing_s": stats,
-        "nodes": problem.nodes,
-        "time_range_s": [float(result.time[0]), float(result.time[-1])],
-        "transcription": "trapezoidal collocation, implicit dynamics, activation rates as controls (Eq. 9 exact)",
-        "body_weight_N": bw,
-        "tracking_rms": {"unit": "deg (rotations), m (pelvis translations)", **tracking},
-        "tracking_rms_max_deg": max(v for k, v in tracking.items() if k not in PELVIS_NAMES[:3]),
-        "residuals": residual,
-        "max_residual_force_percent_body_weight": float(100.0 * np.abs(res[:, :3]).max() / bw),
-        "activation_range": [float(result.activations.min()), float(result.activations.max())],
-        "excitation_outside_0_1_before_clipping": result.excitation_clip,
-        "weights": problem.weights.to_dict(),
-        "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
-    }
-
-
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
     """Write the tables and summary.json (module doc) into ``out_dir``: staged in a temporary
     folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
