@@ -72,6 +72,8 @@ from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters, MTGParameters
 from lbmsk.muscle.torques import capacities, passive_torque
@@ -348,7 +350,7 @@ def bench_opensim(folder: Path, repeats: int, python: str) -> dict:
 def compare_with_reference(path: Path) -> dict | str:
     """Max |difference| of this run's activations from the shipped OpenSim output (same setup)."""
     from lbmsk.errors import LbmskError
-    from lbmsk.io.storage import read_storage
+    from lbmsk.io.storage_reader import read_storage
 
     try:
         ours, ref = read_storage(path, in_degrees=False), read_storage(GAIT_DIR / GAIT_REFERENCE_ACTIVATION, in_degrees=False)

@@ -5,6 +5,8 @@ field or argument). The library raises these; the command line maps each class t
 
 from __future__ import annotations
 
+import os
+
 
 class LbmskError(Exception):
     """Base class of every error lbmsk raises; its message is one line. Raise a subclass."""
@@ -127,3 +129,11 @@ class PlausibilityWarning(UserWarning):
 
 class WorkerError(LbmskError, RuntimeError):
     """Batch worker processes that die as soon as they start, so that the trials cannot run."""
+
+
+def refuse_path(value: object, argument: str, function: str, reader: str) -> None:
+    """ArgumentError when a computation is given a file path: computations take objects, and the
+    files are read by :mod:`lbmsk.io` (``reader``: the function to read this one with)."""
+    if isinstance(value, (str, bytes, os.PathLike)):
+        raise ArgumentError(argument, f"{function}() takes objects, not a path ({os.fsdecode(value)}): "
+                            f"read the file with {reader} and pass the result")
