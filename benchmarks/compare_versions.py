@@ -63,7 +63,7 @@ TINY = 1e-300
 SIDES = ("baseline", "candidate")
 
 # Wall-clock values: JSON keys whose whole value is ignored, CSV columns ignored, stdout patterns masked.
-TIMING_KEYS = frozenset({"timing_s", "wall_time_s", "cpu_seconds", "elapsed_s"})
+TIMING_KEYS = frozenset({"timing_s", "wall_time_s", "cpu_seconds", "elapsed_s", "setup_s"})
 TIMING_COLUMNS = frozenset({"seconds"})
 WALL_CLOCK_PATTERNS = (
     # lbmsk simulate: "..., 8186 evaluations, 0.79 s (0.253x real time)"
@@ -188,6 +188,24 @@ def command_list(data: Path | None, inputs_dir: Path) -> tuple[list[Command], li
         csv.writer(stream, lineterminator="\n").writerows(rows)
     add("batch_manifest", ["batch", str(manifest), "--steps", "id,so", "--workers", "2", "-o", "@OUT@/batch"],
         f"batch of a {len(rows) - 1}-trial CSV manifest, id,so, 2 worker processes")
+
+    # -- the time-coupled SO, tracking, NMPC and the report
+    add("so_squat_dynamic", ["so", *squat, *loads, *subj, "--solver", "dynamic", "-o", "@OUT@/so"],
+        "SO, bundled squat, --solver dynamic (Eq. 9 coupled)")
+    add("track_squat", ["track", *squat, *loads, *subj, "--start", "0.5", "--stop", "0.7", "--nodes", "10",
+                        "-o", "@OUT@/track"], "tracking dynamic optimisation, squat 0.5-0.7 s, 10 intervals")
+    add("nmpc_squat", ["nmpc", *squat, *subj, "--coordinates", "knee_angle_r", "--horizon", "0.1", "--period", "0.02",
+                       "--duration", "0.2", "-o", "@OUT@/nmpc"], "closed-loop NMPC, right knee of the squat, 0.2 s")
+    add("plot_squat", ["plot", "@IN@/id_squat/squat_id.sto", "--so", "@IN@/so_squat_exact/so", "-o", "@OUT@/plots"],
+        "joint moments and activations (PNG and report.html present; the HTML compared as text)")
+    if walk and (walk / "subject01_static.trc").is_file():
+        add("calibrate_walk1", ["calibrate", str(walk / "subject01_static.trc"), *subject01, "--markers", "gait2354",
+                                "-o", "@OUT@/subject_markers.toml"], "static calibration of the gait2354 markers")
+        add("ik_walk1", ["ik", str(walk / "subject01_walk1.trc"), *subject01, "--markers",
+                         "@RUN@/calibrate_walk1/subject_markers.toml", "--time-range", "0.6", "0.9", "-o", "@OUT@/walk_ik.mot"],
+            "inverse kinematics of the walk's markers, 0.6-0.9 s, with the side's own calibration")
+    else:
+        notes.append("opensim_gait2354_walk1 absent: calibrate_walk1 and ik_walk1 left out")
 
     # -- code generation
     add("export_equations", ["export-equations", *subj, "-o", "@OUT@/equations"], "CasADi functions, C code and header")
