@@ -370,7 +370,7 @@ def bias_force_expr(skeleton: Skeleton, q: Any, qd: Any):
 
 
 def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any):
-    """Eq. 12 joint torques (N·m), a (14, 1) SX: :mod:`lbmsk.muscle.equations` bound to CasADi
+    """Eq. 12 joint torques (N·m), a (14, 1) SX: :func:`lbmsk.muscle.equations.mtg_joint_torque` bound to CasADi
     (``fmax`` for the ramp and the concentric/eccentric switch), one scalar expression per joint
     with the parameter set's constants as numbers."""
     cs = require_casadi()
@@ -380,16 +380,9 @@ def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any)
     m = N_JOINT_COORDINATES
     th, om = _elements(theta, m, "theta"), _elements(omega, m, "omega")
     act = (_elements(a_pos, m, "a_pos"), _elements(a_neg, m, "a_neg"))
-    cm, cj = (np.asarray(c, dtype=float) for c in params.coefficients)
-    out = []
-    for j in range(m):
-        mtg = [eq.mtg_torque(act[d][j], eq.capacity(eq.torque_angle(th[j], *(float(v) for v in cm[1:4, d, j])),
-                                                   eq.torque_velocity(om[j], *(float(v) for v in cm[4:8, d, j])),
-                                                   float(cm[0, d, j])))
-               for d in range(2)]
-        passive = eq.passive_torque(th[j], om[j], *(float(v) for v in cj[:, j]))
-        out.append(eq.joint_torque(mtg[0], mtg[1], passive))
-    return cs.vertcat(*out)
+    # The constants as Python floats (object arrays indexed [row, d, j] / [row, j] as the equation reads them).
+    cm, cj = (np.array(np.asarray(c, dtype=float).tolist(), dtype=object) for c in params.coefficients)
+    return cs.vertcat(*(eq.mtg_joint_torque(th[j], om[j], act[0][j], act[1][j], cm, cj, j)[3] for j in range(m)))
 
 
 # --------------------------------------------------------------------------------------------

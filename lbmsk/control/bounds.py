@@ -90,8 +90,7 @@ def bounds(model: Any, params: Any, reference_q: np.ndarray | None = None) -> Bo
 def activation_rate_limits(a: Any, t_act: float, t_deact: float) -> tuple[Any, Any]:
     """(f(0, a), f(1, a)) of Eq. 9 in 1/s: the fastest fall (excitation 0) and the fastest rise
     (excitation 1) at activation ``a`` (numbers, numpy arrays or CasADi symbols): u in [0, 1]
-    if and only if f(0, a) <= ȧ <= f(1, a)."""
+    if and only if f(0, a) <= ȧ <= f(1, a). Written once: :func:`lbmsk.muscle.equations.activation_rate_limits`."""
     from lbmsk.muscle import equations as E
 
-    f = E.activation_factor(a)
-    return E.activation_fall(0.0 - a, f, t_deact), E.activation_rise(1.0 - a, f, t_act)
+    return E.activation_rate_limits(a, t_act, t_deact)

@@ -48,7 +48,8 @@ def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = N
                inputs: Mapping[str, object] | None = None) -> list[Path]:
     """Write :data:`OUTPUT_NAMES` into ``out_dir`` (atomic files); returns their paths."""
     from lbmsk._version import __version__
-    from lbmsk.dynamics.simulation_io import _interleave, activation_columns
+    from lbmsk.muscle.labels import interleave as _interleave
+    from lbmsk.muscle.labels import mtg_columns as activation_columns
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.io.storage import write_storage
 

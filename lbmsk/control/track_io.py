@@ -27,9 +27,11 @@ from typing import Any
 import numpy as np
 
 from lbmsk._version import __version__
-from lbmsk.conventions import generalized_force_label, mtg_labels
+from lbmsk.conventions import generalized_force_label
 from lbmsk.errors import InputError
 from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
+from lbmsk.muscle.labels import interleave as _interleave
+from lbmsk.muscle.labels import mtg_columns
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
                 "residuals")
@@ -53,11 +55,6 @@ def _degrees(q: np.ndarray) -> np.ndarray:
     rotations = [not c.translational for c in COORDINATES]
     out[:, rotations] = np.degrees(out[:, rotations])
     return out
-
-
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in ``<coordinate>_pos, <coordinate>_neg`` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
 
 
 def _rms(x: np.ndarray) -> np.ndarray:
@@ -121,10 +118,10 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     tables = {
         "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
         "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
-        "activations": (mtg_labels(JOINT_NAMES), _interleave(result.activations), False, "MTG activations (0-1)"),
-        "excitations": (mtg_labels(JOINT_NAMES), _interleave(result.excitations), False,
+        "activations": (mtg_columns(), _interleave(result.activations), False, "MTG activations (0-1)"),
+        "excitations": (mtg_columns(), _interleave(result.excitations), False,
                         "MTG excitations (0-1), Eq. 9 inverted at the nodes"),
-        "mtg_torques": (mtg_labels(JOINT_NAMES), _interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
+        "mtg_torques": (mtg_columns(), _interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }

@@ -35,7 +35,7 @@ import pinocchio as pin
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
 from lbmsk.muscle import equations as E
 from lbmsk.muscle.parameters import MTGParameters
-from lbmsk.muscle.torques import joint_array, per_mtg
+from lbmsk.muscle.torques import eq12_terms, joint_array, per_mtg
 
 class RNEADerivatives(NamedTuple):
     """Partial derivatives of inverse dynamics τ(q, q̇, q̈), each (20, 20), lbmsk coordinate order."""
@@ -223,23 +223,28 @@ def passive_torque_derivative(params: MTGParameters, theta: Any, omega: Any) -> 
 
 
 def mtg_torque_derivatives(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> MTGDerivatives:
-    """Eq. 12 joint torque (as :func:`lbmsk.muscle.torques.joint_torque`) and its derivatives with
-    respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad), ω (rad/s) are (..., 14)."""
+    """Eq. 12 joint torque (:func:`lbmsk.muscle.equations.mtg_joint_torque`, the one composition) and
+    the derivative of Eq. 12 with respect to θ, ω and a± at frames (...): a_pos, a_neg, θ (rad),
+    ω (rad/s) are (..., 14)."""
     theta = joint_array(theta, "theta")
     omega = joint_array(omega, "omega")
     shape = np.broadcast_shapes(theta.shape, omega.shape, np.shape(a_pos), np.shape(a_neg))
     theta, omega = np.broadcast_to(theta, shape), np.broadcast_to(omega, shape)
     a_pos, a_neg = np.broadcast_to(np.asarray(a_pos, float), shape), np.broadcast_to(np.asarray(a_neg, float), shape)
-    tau0 = per_mtg(params.coefficients.per_mtg[0], len(shape))
-    t_th, dt_th = torque_angle_derivative(params, theta)
-    t_om, dt_om = torque_velocity_derivative(params, omega)
-    passive, dp_dth, dp_dom = passive_torque_derivative(params, theta, omega)
-    capacity = E.capacity(t_th, t_om, tau0)
-    # Eq. 12 is linear in a± and in C±, so each derivative is Eq. 12 of the factor's derivative:
-    # ∂τ/∂θ = Σ± a± (τω± ∂τθ±/∂θ τ0±) + ∂τp/∂θ, and likewise for ω.
+    # Eq. 12 itself: τ, C±, τθ±, τω±, τp from the composition.
+    pos, neg, passive, torque = eq12_terms(params.coefficients, theta, omega, (a_pos, a_neg))
+    t_th, t_om, capacity = (np.stack([pos[i], neg[i]]) for i in range(3))
+    # The derivative of Eq. 12: each equation's own derivative (lbmsk.muscle.equations), combined
+    # by the product rule. Eq. 12 is linear in a± and in each factor of C±, so
+    # ∂τ/∂θ = Σ± a± (τω± ∂τθ±/∂θ τ0±) + ∂τp/∂θ, ∂τ/∂ω = Σ± a± (τθ± ∂τω±/∂ω τ0±) + ∂τp/∂ω, ∂τ/∂a± = C±.
+    tau0 = per_mtg(params.coefficients.tau0, len(shape))
+    dt_th = E.torque_angle_derivative(theta, *(per_mtg(c, theta.ndim) for c in params.coefficients.angle))
+    dt_om = E.torque_velocity_derivative(omega, *(per_mtg(v, omega.ndim) for v in params.coefficients.velocity))
+    low_gain, low_offset, high_gain, high_offset, damping = params.coefficients.passive
+    dp_dth = np.broadcast_to(E.passive_torque_dtheta(theta, low_gain, low_offset, high_gain, high_offset), shape)
+    dp_dom = np.broadcast_to(-damping, shape).copy()
     dcap_dtheta = E.capacity(dt_th, t_om, tau0)
     dcap_domega = E.capacity(t_th, dt_om, tau0)
-    torque = E.joint_torque(E.mtg_torque(a_pos, capacity[0]), E.mtg_torque(a_neg, capacity[1]), passive)
-    dtau_dtheta = E.joint_torque(E.mtg_torque(a_pos, dcap_dtheta[0]), E.mtg_torque(a_neg, dcap_dtheta[1]), dp_dth)
-    dtau_domega = E.joint_torque(E.mtg_torque(a_pos, dcap_domega[0]), E.mtg_torque(a_neg, dcap_domega[1]), dp_dom)
+    dtau_dtheta = a_pos * dcap_dtheta[0] + a_neg * dcap_dtheta[1] + dp_dth
+    dtau_domega = a_pos * dcap_domega[0] + a_neg * dcap_domega[1] + dp_dom
     return MTGDerivatives(torque, dtau_dtheta, dtau_domega, capacity, t_th, dt_th, t_om, dt_om, passive, dp_dth, dp_dom)

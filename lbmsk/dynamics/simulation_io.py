@@ -21,12 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX, generalized_force_label, mtg_labels
+from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX, generalized_force_label
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, Signal, check_level
 from lbmsk.errors import MotionFileError
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, JOINT_NAMES, N_COORDINATES
 from lbmsk.model.multibody import Model
+from lbmsk.muscle.labels import deinterleave as _deinterleave
+from lbmsk.muscle.labels import interleave as _interleave
+from lbmsk.muscle.labels import mtg_columns as activation_columns
 
 _NQ = N_COORDINATES  # 20
 
@@ -78,21 +81,6 @@ class SimulationResult:
             if name.endswith(suffix) and name.removesuffix(suffix) in JOINT_NAMES and self.a is not None:
                 return self.a[row, :, JOINT_NAMES.index(name.removesuffix(suffix))]
         raise KeyError(name)
-
-
-def activation_columns() -> list[str]:
-    """``<coordinate>_pos``, ``<coordinate>_neg`` per joint coordinate (static optimisation's order)."""
-    return mtg_labels(JOINT_NAMES)
-
-
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in :func:`activation_columns` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
-
-
-def _deinterleave(table: np.ndarray) -> np.ndarray:
-    """(n, 28) in activation_columns order -> (2, n, 14)."""
-    return table.reshape(table.shape[0], N_JOINTS, 2).transpose(2, 0, 1).copy()
 
 
 def simulation_columns(with_activations: bool) -> list[str]:
@@ -224,5 +212,5 @@ def initial_state_from_storage(storage: Any, model: Model, time: float | None = 
             qd0[c.index] = scale * at(storage.data[:, columns[label]])
     a0 = None
     if all(name in columns for name in activation_columns()):
-        a0 = np.array([at(storage.data[:, columns[name]]) for name in activation_columns()]).reshape(N_JOINTS, 2).T.copy()
+        a0 = _deinterleave(np.array([[at(storage.data[:, columns[name]]) for name in activation_columns()]]))[:, 0]
     return q0, qd0, a0

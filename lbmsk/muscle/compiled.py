@@ -9,9 +9,13 @@ module's globals (``_eq_*``, rebound before compiling). Calls through module glo
 kernels cacheable on disk (a kernel calling another through a closure variable is recompiled in
 every process).
 
+Every loop evaluates Eq. 12 by the one composition, :func:`lbmsk.muscle.equations.mtg_joint_torque`
+(compiled; numba inlines it into the loops, so returning all its terms costs nothing).
+
 The packed constants (:attr:`lbmsk.muscle.parameters.MTGParameters.coefficients`): ``cm``
 (8, 2, m) per MTG -- τ0, p1, p2, p3, x_scale, Γ, z_scale, R -- and ``cj`` (5, m) per joint --
-low_gain, low_offset, high_gain, high_offset, c. Activations ``act`` (2 m,) = a.reshape(2 m).
+low_gain, low_offset, high_gain, high_offset, c, their rows named in
+:mod:`lbmsk.muscle.equations` (``TAU0``, ``ANGLE_P1``, ...). Activations ``act`` (2 m,) = a.reshape(2 m).
 
 numba's on-disk cache is keyed on each kernel's own source file: after editing equations.py
 during development, delete the ``*.nbi``/``*.nbc`` files under lbmsk/ (an installed release is
@@ -47,29 +51,18 @@ def _where(condition, x, y):  # pragma: no cover - compiled
 
 
 # The compiled equations, set by kernels() before the loops are compiled.
-_eq_capacity = _eq_mtg_torque = _eq_passive_torque = _eq_joint_torque = _eq_activation_rate = None
-_eq_torque_angle = _eq_torque_velocity = None
+_eq_mtg_joint_torque = _eq_activation_rate = None
 
 
 # -- loops ------------------------------------------------------------------------------------
 
 
-def _k_mtg_torque_one(th, om, a, cm, d, j):  # pragma: no cover - compiled
-    # a C of MTG (d, j) at θ, ω: Eqs. 7, 8 and Eq. 12's product, as (a τω) τθ τ0 (0.1's rounding).
-    return _eq_capacity(_eq_torque_angle(th, cm[1, d, j], cm[2, d, j], cm[3, d, j]),
-                        _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j], a), cm[0, d, j])
-
-
 def _k_mtg_torque(theta, omega, act, cm, cj, passive, out):  # pragma: no cover - compiled
     # Eq. 12 joint torques of one frame (θ, ω (m,)) into out (m,); τp (Eq. 5) when ``passive``.
+    # C = (a τω) τθ τ0 (activation_first), as lbmsk 0.1's kernel rounded.
     m = theta.size
     for j in range(m):
-        th = theta[j]
-        om = omega[j]
-        m_pos = _k_mtg_torque_one(th, om, act[j], cm, 0, j)
-        m_neg = _k_mtg_torque_one(th, om, act[m + j], cm, 1, j)
-        tau_p = _eq_passive_torque(th, om, cj[0, j], cj[1, j], cj[2, j], cj[3, j], cj[4, j]) if passive else 0.0
-        out[j] = _eq_joint_torque(m_pos, m_neg, tau_p)
+        out[j] = _eq_mtg_joint_torque(theta[j], omega[j], act[j], act[m + j], cm, cj, j, passive, True)[3]
 
 
 def _k_activation_rate(u, a, t_act, t_deact, out):  # pragma: no cover - compiled
@@ -85,29 +78,24 @@ def _k_excitation_terms(theta, omega, a, u, cm, cj, t_act, t_deact, passive, tau
 
 def _k_terms_frames(theta, omega, act, cm, cj, tau_theta, tau_omega, cap, mtg, passive, joint):  # pragma: no cover
     # mtg_terms over frames: θ, ω (n, m); act (2, n, m) or (0, 0, 0) for none; per-MTG outputs
-    # (2, n, m), joint outputs (n, m). The same equations as _k_mtg_torque, all terms kept.
+    # (2, n, m), joint outputs (n, m). Eq. 12 as _k_mtg_torque evaluates it, all terms kept.
     n, m = theta.shape
     with_act = act.shape[0] == 2
     for k in range(n):
         for j in range(m):
-            th = theta[k, j]
-            om = omega[k, j]
-            for d in range(2):
-                tt = _eq_torque_angle(th, cm[1, d, j], cm[2, d, j], cm[3, d, j])
-                to = _eq_torque_velocity(om, cm[4, d, j], cm[5, d, j], cm[6, d, j], cm[7, d, j])
-                c = _eq_capacity(tt, to, cm[0, d, j])
-                tau_theta[d, k, j] = tt
-                tau_omega[d, k, j] = to
-                cap[d, k, j] = c
-                if with_act:
-                    mtg[d, k, j] = _eq_mtg_torque(act[d, k, j], c)
-            p = _eq_passive_torque(th, om, cj[0, j], cj[1, j], cj[2, j], cj[3, j], cj[4, j])
+            a_pos = act[0, k, j] if with_act else 0.0
+            a_neg = act[1, k, j] if with_act else 0.0
+            pos, neg, p, tau = _eq_mtg_joint_torque(theta[k, j], omega[k, j], a_pos, a_neg, cm, cj, j, True, False)
+            tau_theta[0, k, j], tau_omega[0, k, j], cap[0, k, j] = pos[0], pos[1], pos[2]
+            tau_theta[1, k, j], tau_omega[1, k, j], cap[1, k, j] = neg[0], neg[1], neg[2]
             passive[k, j] = p
             if with_act:
-                joint[k, j] = _eq_joint_torque(mtg[0, k, j], mtg[1, k, j], p)
+                mtg[0, k, j] = pos[3]
+                mtg[1, k, j] = neg[3]
+                joint[k, j] = tau
 
 
-_KERNEL_NAMES = ("_k_mtg_torque_one", "_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "_k_terms_frames")
+_KERNEL_NAMES = ("_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "_k_terms_frames")
 
 
 @functools.cache
@@ -128,8 +116,7 @@ def kernels() -> types.SimpleNamespace:
 
     eq = equations()
     module = globals()
-    for name in ("capacity", "mtg_torque", "passive_torque", "joint_torque", "activation_rate", "torque_angle",
-                 "torque_velocity"):
+    for name in ("mtg_joint_torque", "activation_rate"):
         module[f"_eq_{name}"] = getattr(eq, name)
     # Callees first, so that each caller finds the compiled version under its global name.
     for name in _KERNEL_NAMES:

@@ -17,11 +17,17 @@ re-creates every equation with other primitives (``types.FunctionType(f.__code__
 
 An equation that calls another calls it through the same globals, so one :func:`bind` rebinds
 the whole set. Keep to that vocabulary here: no ``np.`` inside an equation, no ``if`` on values
-(write ``where``), no ``and``/``or`` on values (nest ``where``), Python floats for constants.
+(write ``where``), no ``and``/``or`` on values (nest ``where``), Python floats for constants. A
+conditional expression on a *static option* (a bool fixed by the caller, such as
+``with_passive``) is allowed: it selects what is computed, not a branch of an equation.
+
+Packed constants are read by the named rows of the layout below (:data:`TAU0`,
+:data:`ANGLE_P1` ... :data:`PASSIVE_DAMPING`), never by bare indices; numba freezes these
+module-level integers into the compiled kernels as constants.
 
 The equations (the intended forms of the parameter reconstruction's equations.md)::
 
-    Eq. 4/12  τ = a+ C+ + a- C- + τp,              C± = τω±(ω) τθ±(θ) τ0±
+    Eq. 4/12  τ = a+ C+ + a- C- + τp,              C± = τω±(ω) τθ±(θ) τ0±   (mtg_joint_torque)
     Eq. 5     τp = k1 exp(-k2 (θ - θmax-)) - k3 exp(k4 (θ - θmax+)) - c ω
     Eq. 7     τθ = max(0, p1 + p2 θ + p3 θ²)
     Eq. 8     v = +ω ("+") or -ω ("-"), the MTG's own shortening velocity, |ωmax| of its row:
@@ -29,6 +35,7 @@ The equations (the intended forms of the parameter reconstruction's equations.md
                  = (|ωmax| - v) / (|ωmax| + Γ v)                       0 <= v < |ωmax|
                  = ((1-R)|ωmax| + S v R (Γ+1)) / ((1-R)|ωmax| + S v (Γ+1))   v < 0
     Eq. 9     da/dt = (u - a) / (t_act (0.5 + 1.5 a))   if u >= a,  (u - a)(0.5 + 1.5 a) / t_deact  else
+              (activation_rate; its bounds for u in [0, 1]: activation_rate_limits)
 
 (Eq. 6, the peak torque τ0, is per subject, not per frame: :mod:`lbmsk.muscle.parameters`.)
 
@@ -61,6 +68,23 @@ import numpy as np
 maximum = np.maximum
 exp = np.exp
 where = np.where
+
+
+# --------------------------------------------------------------------------------------------
+# Layout of the packed constants (lbmsk.muscle.parameters.Coefficients), defined once
+# --------------------------------------------------------------------------------------------
+
+# Rows of ``per_mtg`` (8, 2, 14), indexed [row, direction, joint] (direction 0: the "+" MTG).
+TAU0 = 0  # τ0 (N·m, signed), the peak torque of Eq. 6
+ANGLE_P1, ANGLE_P2, ANGLE_P3 = 1, 2, 3  # p1, p2, p3 of Eq. 7 (θ in rad)
+VELOCITY_X_SCALE, VELOCITY_GAMMA, VELOCITY_Z_SCALE, VELOCITY_R = 4, 5, 6, 7  # Eq. 8 (velocity_scales())
+N_PER_MTG = 8
+ANGLE = slice(ANGLE_P1, ANGLE_P3 + 1)  # the arguments of torque_angle() after θ
+VELOCITY = slice(VELOCITY_X_SCALE, VELOCITY_R + 1)  # the arguments of torque_velocity() after ω
+# Rows of ``per_joint`` (5, 14), indexed [row, joint]: Eq. 5 (passive_exponents()) and c.
+PASSIVE_LOW_GAIN, PASSIVE_LOW_OFFSET, PASSIVE_HIGH_GAIN, PASSIVE_HIGH_OFFSET, PASSIVE_DAMPING = 0, 1, 2, 3, 4
+N_PER_JOINT = 5
+PASSIVE = slice(PASSIVE_LOW_GAIN, PASSIVE_DAMPING + 1)  # the arguments of passive_torque() after θ, ω
 
 
 # --------------------------------------------------------------------------------------------
@@ -158,19 +182,50 @@ def passive_energy(theta, low_gain, low_offset, high_gain, high_offset):
 
 
 def capacity(tau_theta, tau_omega, tau0):
-    """C = τω τθ τ0 in N·m, the MTG torque at full activation (signed as τ0)."""
+    """C = τω τθ τ0 in N·m, the MTG torque at full activation (signed as τ0): a factor of Eq. 12."""
     return tau_omega * tau_theta * tau0
 
 
 def mtg_torque(a, c):
-    """a C in N·m, one MTG's torque at activation a (Eq. 12's terms)."""
+    """a C in N·m, one MTG's torque at activation a (a term of Eq. 12)."""
     return a * c
 
 
 def joint_torque(mtg_pos, mtg_neg, passive):
-    """Eq. 12: a+ C+ + a- C- + τp in N·m from the two MTG torques (pass passive = 0.0 for the
-    active part alone)."""
+    """a+ C+ + a- C- + τp in N·m from the two MTG torques and τp: Eq. 12's sum (pass passive = 0.0
+    for the active part alone). :func:`mtg_joint_torque` is Eq. 12 composed from θ, ω and a±."""
     return mtg_pos + mtg_neg + passive
+
+
+def mtg_part(theta, omega, a, cm, d, j, activation_first=False):
+    """One MTG's part of Eq. 12 -- (τθ, τω, C, a C) with C = τω(ω) τθ(θ) τ0 (Eqs. 7, 8) -- for MTG
+    (d, j) of the packed ``cm`` (rows as :data:`TAU0` ... :data:`VELOCITY_R`, read as
+    ``cm[row, d, j]``: numpy passes ``cm`` broadcast to the frames and j = Ellipsis).
+
+    ``activation_first`` (a static option) multiplies a into τω first, C = (a τω) τθ τ0, as lbmsk
+    0.1's per-frame kernel rounded (the τω and C returned then include a); otherwise a (τω τθ τ0)."""
+    tau_theta = torque_angle(theta, cm[ANGLE_P1, d, j], cm[ANGLE_P2, d, j], cm[ANGLE_P3, d, j])
+    tau_omega = torque_velocity(omega, cm[VELOCITY_X_SCALE, d, j], cm[VELOCITY_GAMMA, d, j], cm[VELOCITY_Z_SCALE, d, j],
+                                cm[VELOCITY_R, d, j], a if activation_first else 1.0)
+    c = capacity(tau_theta, tau_omega, cm[TAU0, d, j])
+    return tau_theta, tau_omega, c, (c if activation_first else mtg_torque(a, c))
+
+
+def mtg_joint_torque(theta, omega, a_pos, a_neg, cm, cj, j, with_passive=True, activation_first=False):
+    """Eq. 12, the MTG joint torque, composed once for every backend:
+
+        τ = a+ C+ + a- C- + τp,   C± = τω±(ω) τθ±(θ) τ0±   (Eqs. 7, 8; τp of Eq. 5)
+
+    at joint(s) j: θ (rad), ω (rad/s), activations a± in [0, 1]; ``cm``/``cj`` the packed
+    constants (:data:`TAU0` ..., :data:`PASSIVE_LOW_GAIN` ...) read as ``cm[row, d, j]`` and
+    ``cj[row, j]``. Returns ``(pos, neg, passive, torque)``: ``pos``/``neg`` the (τθ, τω, C, a C) of
+    :func:`mtg_part` for the "+" and "-" MTG, ``passive`` τp (0.0 when not ``with_passive``, a
+    static option) and ``torque`` τ in N·m."""
+    pos = mtg_part(theta, omega, a_pos, cm, 0, j, activation_first)
+    neg = mtg_part(theta, omega, a_neg, cm, 1, j, activation_first)
+    passive = passive_torque(theta, omega, cj[PASSIVE_LOW_GAIN, j], cj[PASSIVE_LOW_OFFSET, j], cj[PASSIVE_HIGH_GAIN, j],
+                             cj[PASSIVE_HIGH_OFFSET, j], cj[PASSIVE_DAMPING, j]) if with_passive else 0.0
+    return pos, neg, passive, joint_torque(pos[3], neg[3], passive)
 
 
 # --------------------------------------------------------------------------------------------
@@ -201,6 +256,15 @@ def activation_rate(u, a, t_act, t_deact):
     return where(d >= 0.0, activation_rise(d, f, t_act), activation_fall(d, f, t_deact))
 
 
+def activation_rate_limits(a, t_act, t_deact):
+    """Eq. 9's rate limits at activation a, (f(0, a), f(1, a)) in 1/s: the fastest fall
+    (excitation 0, falling branch) and the fastest rise (excitation 1, rising branch), so that
+    u in [0, 1] if and only if f(0, a) <= da/dt <= f(1, a) (a in [0, 1]; a may be real or complex
+    numpy, or CasADi symbols): -(0.5 + 1.5 a) a / t_deact and (1 - a) / (t_act (0.5 + 1.5 a))."""
+    f = activation_factor(a)
+    return activation_fall(0.0 - a, f, t_deact), activation_rise(1.0 - a, f, t_act)
+
+
 def excitation_from_activation(a, a_dot, t_act, t_deact):
     """The excitation u giving da/dt = a_dot at activation a under Eq. 9 (its exact inverse):
     u = a + ȧ t_act (0.5 + 1.5 a) where ȧ >= 0, else a + ȧ t_deact / (0.5 + 1.5 a)."""
@@ -213,8 +277,9 @@ def excitation_from_activation(a, a_dot, t_act, t_deact):
 # --------------------------------------------------------------------------------------------
 
 EQUATIONS = ("torque_angle", "torque_angle_derivative", "torque_velocity", "torque_velocity_derivative",
-             "passive_torque", "passive_torque_dtheta", "passive_energy", "capacity", "mtg_torque", "joint_torque", "activation_factor",
-             "activation_rise", "activation_fall", "activation_rate", "excitation_from_activation")
+             "passive_torque", "passive_torque_dtheta", "passive_energy", "capacity", "mtg_torque", "joint_torque",
+             "mtg_part", "mtg_joint_torque", "activation_factor", "activation_rise", "activation_fall", "activation_rate",
+             "activation_rate_limits", "excitation_from_activation")
 PRIMITIVES = ("maximum", "exp", "where")
 
 

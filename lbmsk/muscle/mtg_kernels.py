@@ -131,9 +131,6 @@ class MTGEvaluator:
         if self.kernel == "numba":
             k = simulation_kernels()
             self._mtg, self._rate, self._fused = k.mtg_torque, k.activation_rate, k.excitation_terms
-        else:  # the constants as the equations take them, for one frame of (14,) joints
-            c = params.coefficients
-            self._angle, self._velocity, self._tau0, self._passive = c.angle, c.velocity, c.per_mtg[0], c.passive
 
     def torque(self, theta: np.ndarray, omega: np.ndarray, act: np.ndarray | None, passive: bool, out: np.ndarray) -> None:
         """Writes the 14 joint torques (N·m) into ``out``; ``act`` (28,) or None for passive only."""
@@ -141,10 +138,8 @@ class MTGEvaluator:
         if self.kernel == "numba":
             self._mtg(theta, omega, act, self._cm, self._cj, passive, out)
             return
-        # As lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
-        cap = E.capacity(E.torque_angle(theta, *self._angle), E.torque_velocity(omega, *self._velocity), self._tau0)
-        mtg = E.mtg_torque(act.reshape(2, N_JOINTS), cap)
-        out[:] = E.joint_torque(mtg[0], mtg[1], E.passive_torque(theta, omega, *self._passive) if passive else 0.0)
+        # Eq. 12 as lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
+        out[:] = E.mtg_joint_torque(theta, omega, act[:N_JOINTS], act[N_JOINTS:], self._cm, self._cj, Ellipsis, passive)[3]
 
     def torque_and_rate(self, theta: np.ndarray, omega: np.ndarray, a: np.ndarray, u: np.ndarray, passive: bool,
                         tau: np.ndarray, rate: np.ndarray) -> None:

@@ -190,26 +190,32 @@ class Coefficients(NamedTuple):
 
     ``per_mtg`` (8, 2, 14): τ0 (N·m), p1, p2, p3 (Eq. 7), x_scale, Γ, z_scale, R (Eq. 8, scales in
     s/rad); ``per_joint`` (5, 14): low_gain, low_offset, high_gain, high_offset (Eq. 5's
-    exponents) and c (N·m·s/rad). Both C-contiguous and read-only (the compiled kernels take them
-    as they are)."""
+    exponents) and c (N·m·s/rad). The rows are named once, in :mod:`lbmsk.muscle.equations`
+    (``E.TAU0``, ``E.ANGLE``, ``E.VELOCITY``, ``E.PASSIVE``, ...). Both C-contiguous and
+    read-only (the compiled kernels take them as they are)."""
 
     per_mtg: np.ndarray
     per_joint: np.ndarray
 
     @property
+    def tau0(self) -> np.ndarray:
+        """τ0± (2, 14), N·m, signed: the peak torques."""
+        return self.per_mtg[E.TAU0]
+
+    @property
     def angle(self) -> tuple[np.ndarray, ...]:
         """(p1, p2, p3), the arguments of equations.torque_angle after θ."""
-        return self.per_mtg[1], self.per_mtg[2], self.per_mtg[3]
+        return tuple(self.per_mtg[E.ANGLE])
 
     @property
     def velocity(self) -> tuple[np.ndarray, ...]:
         """(x_scale, Γ, z_scale, R), the arguments of equations.torque_velocity after ω."""
-        return self.per_mtg[4], self.per_mtg[5], self.per_mtg[6], self.per_mtg[7]
+        return tuple(self.per_mtg[E.VELOCITY])
 
     @property
     def passive(self) -> tuple[np.ndarray, ...]:
         """(low_gain, low_offset, high_gain, high_offset, c), the arguments of equations.passive_torque after θ, ω."""
-        return tuple(self.per_joint)
+        return tuple(self.per_joint[E.PASSIVE])
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -259,10 +265,16 @@ class MTGParameters:
     def coefficients(self) -> Coefficients:
         """The per-frame equations' constants (:class:`Coefficients`), computed once."""
         x_scale, z_scale = E.velocity_scales(SIGN[:, None], self.omega_max, self.gamma, self.slope_s, self.asymptote_r)
-        per_mtg = np.stack([self.tau0, self.poly[..., 0], self.poly[..., 1], self.poly[..., 2], x_scale, self.gamma,
-                            z_scale, self.asymptote_r])
-        per_joint = np.stack([*E.passive_exponents(self.k1, self.k2, self.k3, self.k4, self.theta_min, self.theta_max),
-                              self.damping])
+        per_mtg = np.empty((E.N_PER_MTG, 2, N_JOINTS))
+        per_mtg[E.TAU0] = self.tau0
+        per_mtg[E.ANGLE_P1], per_mtg[E.ANGLE_P2], per_mtg[E.ANGLE_P3] = np.moveaxis(self.poly, -1, 0)
+        per_mtg[E.VELOCITY_X_SCALE], per_mtg[E.VELOCITY_GAMMA] = x_scale, self.gamma
+        per_mtg[E.VELOCITY_Z_SCALE], per_mtg[E.VELOCITY_R] = z_scale, self.asymptote_r
+        per_joint = np.empty((E.N_PER_JOINT, N_JOINTS))
+        (per_joint[E.PASSIVE_LOW_GAIN], per_joint[E.PASSIVE_LOW_OFFSET], per_joint[E.PASSIVE_HIGH_GAIN],
+         per_joint[E.PASSIVE_HIGH_OFFSET]) = E.passive_exponents(self.k1, self.k2, self.k3, self.k4, self.theta_min,
+                                                                  self.theta_max)
+        per_joint[E.PASSIVE_DAMPING] = self.damping
         for array in (per_mtg, per_joint):
             array.flags.writeable = False
         return Coefficients(per_mtg, per_joint)

@@ -2,7 +2,8 @@
 
 Shapes as in :mod:`lbmsk.muscle.parameters`: θ (rad), ω (rad/s) and activations (..., 14) joint
 arrays, per-MTG results (2, ..., 14) with index 0 the "+" MTG. Every value comes from
-:mod:`lbmsk.muscle.equations` (Eqs. 5, 7, 8, 12); this module only broadcasts the constants of
+:mod:`lbmsk.muscle.equations` (Eqs. 5, 7, 8; Eq. 12 is its :func:`~lbmsk.muscle.equations.mtg_joint_torque`
+on both paths); this module only broadcasts the constants of
 :attr:`~lbmsk.muscle.parameters.MTGParameters.coefficients` against the frames.
 
 Speed: :func:`mtg_terms` and :func:`capacities` run the equations compiled by numba, one loop over
@@ -82,10 +83,11 @@ def capacities(params: MTGParameters, theta: Any, omega: Any, kernel: str = "aut
 
 
 def joint_torque(params: MTGParameters, a_pos: Any, a_neg: Any, theta: Any, omega: Any) -> np.ndarray:
-    """Eq. 4/12 joint torque a+ C+ + a- C- + τp in N·m, all arrays (..., 14) (activations in [0, 1])."""
-    cap = capacities(params, theta, omega)
-    return E.joint_torque(E.mtg_torque(np.asarray(a_pos, float), cap[0]), E.mtg_torque(np.asarray(a_neg, float), cap[1]),
-                          passive_torque(params, theta, omega))
+    """Eq. 4/12 joint torque a+ C+ + a- C- + τp in N·m, all arrays (..., 14) (activations in [0, 1]):
+    :func:`lbmsk.muscle.equations.mtg_joint_torque` on numpy arrays."""
+    theta, omega, a_pos, a_neg = np.broadcast_arrays(joint_array(theta, "theta"), joint_array(omega, "omega"),
+                                                     np.asarray(a_pos, float), np.asarray(a_neg, float))
+    return eq12_terms(params.coefficients, theta, omega, (a_pos, a_neg))[3]
 
 
 class MTGTerms(NamedTuple):
@@ -144,31 +146,36 @@ def mtg_terms(params: MTGParameters, theta: Any, omega: Any, activations: Any = 
                                c.per_mtg, c.per_joint, frames_by_mtg(out.tau_theta), frames_by_mtg(out.tau_omega),
                                frames_by_mtg(out.capacity), frames_by_mtg(out.mtg_torque), flat(out.passive), flat(out.joint_torque))
     else:
-        ndim = theta.ndim
-        out.tau_theta[...] = E.torque_angle(theta, *(per_mtg(p, ndim) for p in c.angle))
-        out.tau_omega[...] = E.torque_velocity(omega, *(per_mtg(p, ndim) for p in c.velocity))
-        out.capacity[...] = E.capacity(out.tau_theta, out.tau_omega, per_mtg(c.per_mtg[0], ndim))
-        out.passive[...] = E.passive_torque(theta, omega, *c.passive)
+        pos, neg, passive, torque = eq12_terms(c, theta, omega, act)
+        for d, terms in enumerate((pos, neg)):
+            out.tau_theta[d], out.tau_omega[d], out.capacity[d] = terms[0], terms[1], terms[2]
+            if act is not None:
+                out.mtg_torque[d] = terms[3]
+        out.passive[...] = passive
         if act is not None:
-            out.mtg_torque[...] = E.mtg_torque(act, out.capacity)
-            out.joint_torque[...] = E.joint_torque(out.mtg_torque[0], out.mtg_torque[1], out.passive)
+            out.joint_torque[...] = torque
     if act is None:
         return MTGTerms(out.tau_theta, out.tau_omega, out.capacity, out.passive, None, None)
     return MTGTerms(out.tau_theta, out.tau_omega, out.capacity, out.passive, out.mtg_torque, out.joint_torque)
 
 
+def eq12_terms(c: Any, theta: np.ndarray, omega: np.ndarray, act: Any) -> tuple:
+    """:func:`lbmsk.muscle.equations.mtg_joint_torque` (Eq. 12) on numpy arrays over frames (..., 14):
+    the packed constants broadcast against the frames (j = Ellipsis); activations (a+, a-), each
+    (..., 14), or None (then the a C and τ returned are those of a = 0, unused)."""
+    cm = c.per_mtg.reshape(c.per_mtg.shape[:2] + (1,) * (theta.ndim - 1) + (N_JOINTS,))
+    a_pos, a_neg = (0.0, 0.0) if act is None else (act[0], act[1])
+    return E.mtg_joint_torque(theta, omega, a_pos, a_neg, cm, c.per_joint, Ellipsis)
+
+
 def _fresh_terms(params: MTGParameters, theta: np.ndarray, omega: np.ndarray, activations: Any) -> MTGTerms:
-    """:func:`mtg_terms` on the numpy path into new arrays (the same equations, no buffer copies)."""
-    c, ndim = params.coefficients, theta.ndim
-    tau_theta = E.torque_angle(theta, *(per_mtg(p, ndim) for p in c.angle))
-    tau_omega = E.torque_velocity(omega, *(per_mtg(p, ndim) for p in c.velocity))
-    capacity = E.capacity(tau_theta, tau_omega, per_mtg(c.per_mtg[0], ndim))
-    passive = E.passive_torque(theta, omega, *c.passive)
-    if activations is None:
+    """:func:`mtg_terms` on the numpy path into new arrays (the same equation, Eq. 12)."""
+    act = None if activations is None else np.broadcast_to(np.asarray(activations, dtype=float), (2,) + theta.shape)
+    pos, neg, passive, torque = eq12_terms(params.coefficients, theta, omega, act)
+    tau_theta, tau_omega, capacity = (np.stack([pos[i], neg[i]]) for i in range(3))
+    if act is None:
         return MTGTerms(tau_theta, tau_omega, capacity, passive, None, None)
-    act = np.broadcast_to(np.asarray(activations, dtype=float), capacity.shape)
-    mtg = E.mtg_torque(act, capacity)
-    return MTGTerms(tau_theta, tau_omega, capacity, passive, mtg, E.joint_torque(mtg[0], mtg[1], passive))
+    return MTGTerms(tau_theta, tau_omega, capacity, passive, np.stack([pos[3], neg[3]]), torque)
 
 
 def optimum_angle(params: MTGParameters) -> np.ndarray:

@@ -72,11 +72,11 @@ def _rate_bounds(a, t_act: float, t_deact: float):
     """(fastest fall f(0, a), fastest rise f(1, a)) of Eq. 9 at activation ``a``, 1/s: the two
     branches of :func:`lbmsk.muscle.equations.activation_rate` (u = 0 is always on the falling
     branch, u = 1 on the rising one, for a in [0, 1]). Plain arithmetic, so ``a`` may be numpy
-    (real, or complex for the complex-step derivatives) or CasADi symbols."""
+    (real, or complex for the complex-step derivatives) or CasADi symbols. Written once:
+    :func:`lbmsk.muscle.equations.activation_rate_limits`."""
     from lbmsk.muscle import equations as E
 
-    f = E.activation_factor(a)
-    return E.activation_fall(0.0 - a, f, t_deact), E.activation_rise(1.0 - a, f, t_act)
+    return E.activation_rate_limits(a, t_act, t_deact)
 
 
 def rate_function(t_act: float, t_deact: float):

@@ -37,6 +37,8 @@ from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
 from lbmsk.errors import ArgumentError, InputError, ResourceLimitError
 from lbmsk.signal.filtering import lowpass, sample_rate
 from lbmsk.muscle.activation import excitation_from_activation
+from lbmsk.muscle.labels import interleave as _interleave
+from lbmsk.muscle.labels import mtg_columns
 from lbmsk.muscle.parameters import MTGParameters
 from lbmsk.muscle.torques import mtg_terms
 from lbmsk.optimisation import Problem, RateLimits, Solution, solve
@@ -117,16 +119,6 @@ class StaticOptimizationResult:
             return None
         i, k, j = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
         return {"mtg": f"{JOINT_NAMES[j]}_{('pos', 'neg')[i]}", "value": float(u[i, k, j]), "time_s": float(self.time[k])}
-
-
-def mtg_columns() -> list[str]:
-    """Column labels of per-MTG outputs: ``<coordinate>_pos``, ``<coordinate>_neg`` per joint coordinate."""
-    return [f"{name}_{d}" for name in JOINT_NAMES for d in ("pos", "neg")]
-
-
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in :func:`mtg_columns` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
 
 
 def activation_rates(time: np.ndarray, activations: np.ndarray, lowpass_hz: float | None = None) -> tuple[np.ndarray, np.ndarray]:
