@@ -66,14 +66,15 @@ def _k_free_state_terms(x, t, times, table, inputs, coef, tau, out):  # pragma: 
     # ``inputs`` are the activations (activation level) or the excitations (excitation level),
     # interpolated here from ``table`` when ``times`` is not empty. ``coef`` packs the constants
     # (numba's dispatch costs about 0.07 us per argument): t_act, t_deact, passive, excitation,
-    # then the per-MTG (8, 2, 14) and per-joint (5, 14) coefficients raveled.
+    # then the per-MTG (8, 2, 14) and per-joint (5, 14) coefficients raveled (rows named in equations.py).
     if times.size:
         _k_lerp_table(times, table, t, inputs)
     n = tau.size
     m = n - 6
     t_act, t_deact, passive, excitation = coef[0], coef[1], coef[2] != 0.0, coef[3] != 0.0
-    cm = coef[4: 4 + 16 * m].reshape((8, 2, m))
-    cj = coef[4 + 16 * m: 4 + 21 * m].reshape((5, m))
+    n_cm = 2 * E.N_PER_MTG * m  # the layout of lbmsk.muscle.equations (TAU0, ..., PASSIVE_DAMPING)
+    cm = coef[4: 4 + n_cm].reshape((E.N_PER_MTG, 2, m))
+    cj = coef[4 + n_cm: 4 + n_cm + E.N_PER_JOINT * m].reshape((E.N_PER_JOINT, m))
     for i in range(6):
         tau[i] = 0.0
     act = x[2 * n:] if excitation else inputs
