@@ -106,7 +106,17 @@ def equations() -> types.SimpleNamespace:
     from lbmsk.muscle import equations as E
 
     jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-    return E.bind({"maximum": jit(_maximum), "exp": math.exp, "where": jit(_where)}, wrap=jit)
+    # Eq. 12's composition takes the packed arrays: inlined (Numba IR) into each loop, so that no
+    # call passes arrays (their reference counts) or returns its tuple of terms per joint.
+    inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+    def wrap(f):
+        return inline(f) if f.__name__ in _INLINED else jit(f)
+
+    return E.bind({"maximum": jit(_maximum), "exp": math.exp, "where": jit(_where)}, wrap=wrap)
+
+
+_INLINED = ("mtg_part", "mtg_joint_torque")
 
 
 @functools.cache
