@@ -33,7 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lbmsk.control.plant import Plant, Push
-from lbmsk.errors import ArgumentError, InputError, SolverError
+from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 
 FAILURE_MODES = ("continue", "raise")

@@ -66,15 +66,21 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX
 from lbmsk.dynamics.integrators import Integrator, integrate_rk4, integrate_solve_ivp
-from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available, simulation_kernels
 from lbmsk.dynamics.prescribed_loads import as_loads
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, as_signal, check_level, input_width
-from lbmsk.dynamics.simulation_inputs import activation_columns
 from lbmsk.errors import InputError, SimulationError
-from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, PELVIS_NAMES
+from lbmsk.model.coordinates import (
+    BY_NAME,
+    COORDINATE_NAMES,
+    JOINT_NAMES,
+    N_COORDINATES,
+    PELVIS_NAMES,
+)
 from lbmsk.model.multibody import Model
+from lbmsk.muscle.labels import mtg_columns
+from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available, simulation_kernels
 from lbmsk.muscle.parameters import MTGParameters, mtg_parameters
 
 _NQ = N_COORDINATES  # 20
@@ -375,7 +381,7 @@ class ForwardDynamics:
 
     def _non_finite(self, t: float, x: np.ndarray, out: np.ndarray):
         names = [COORDINATE_NAMES[i] for i in self.free]
-        labels = names + [f"{n}_speed" for n in names] + (activation_columns() if self.has_activation_state else [])
+        labels = names + [f"{n}_speed" for n in names] + (mtg_columns() if self.has_activation_state else [])
         bad_x = np.flatnonzero(~np.isfinite(x))
         if bad_x.size:
             raise SimulationError(f"the state became non-finite at t = {t:.6g} s ({labels[bad_x[0]]} = {x[bad_x[0]]}): "
@@ -484,12 +490,12 @@ def _check_unit_interval(system: ForwardDynamics) -> None:
         values = system.signal.values
         if values.min() < 0.0 or values.max() > 1.0:
             row, col = np.unravel_index(np.argmax(np.maximum(values - 1.0, -values)), values.shape)
-            raise InputError(f"{system.level} {activation_columns()[_file_index(col)]} = {values[row, col]:g} at "
+            raise InputError(f"{system.level} {mtg_columns()[_file_index(col)]} = {values[row, col]:g} at "
                              f"t = {system.signal.time[row]:g} s is outside [0, 1]")
 
 
 def _file_index(col: int) -> int:
-    """Index in activation_columns() of entry ``col`` of a (2, 14)-raveled activation vector."""
+    """Index in mtg_columns() of entry ``col`` of a (2, 14)-raveled activation vector."""
     row, joint = divmod(col, N_JOINTS)
     return 2 * joint + row
 

@@ -10,23 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.conventions import SPEED_SUFFIX, generalized_force_label, mtg_labels
-from lbmsk.dynamics.signals import N_JOINTS, N_MTG, Signal, check_level
+from lbmsk.conventions import SPEED_SUFFIX, generalized_force_label
+from lbmsk.dynamics.signals import N_MTG, Signal, check_level
 from lbmsk.errors import MotionFileError, refuse_path
-from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES, N_COORDINATES
+from lbmsk.model.coordinates import COORDINATES, N_COORDINATES
 from lbmsk.model.multibody import Model
+from lbmsk.muscle.labels import deinterleave, mtg_columns
 
 _NQ = N_COORDINATES  # 20
 
 
-def activation_columns() -> list[str]:
-    """``<coordinate>_pos``, ``<coordinate>_neg`` per joint coordinate (static optimisation's order)."""
-    return mtg_labels(JOINT_NAMES)
-
-
-def _deinterleave(table: np.ndarray) -> np.ndarray:
-    """(n, 28) in activation_columns order -> (2, n, 14)."""
-    return table.reshape(table.shape[0], N_JOINTS, 2).transpose(2, 0, 1).copy()
 
 
 def input_columns(level: str) -> tuple[list[str], list[str]]:
@@ -41,7 +34,7 @@ def input_columns(level: str) -> tuple[list[str], list[str]]:
     if level in ("torque", "active"):
         labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES]
         return labels[6:], labels[:6]
-    return activation_columns(), []
+    return mtg_columns(), []
 
 
 def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[Signal, list[str]]:
@@ -53,7 +46,7 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
     level = check_level(level)
     required, optional = input_columns(level)
     columns = {name: i for i, name in enumerate(storage.column_names)}
-    if level == "active" and not any(name in columns for name in required) and all(c in columns for c in activation_columns()):
+    if level == "active" and not any(name in columns for name in required) and all(c in columns for c in mtg_columns()):
         return _active_from_mtg_torques(storage, columns)
     missing = [name for name in required if name not in columns]
     if missing:
@@ -78,15 +71,15 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
                                   "[0, 1] (use --clip to clip)", column=required[col])
         notes.append(f"{int(outside.sum())} {level} value(s) outside [0, 1] clipped")
         table = np.clip(table, 0.0, 1.0)
-    per_mtg = _deinterleave(table)  # (2, n, 14)
+    per_mtg = deinterleave(table)  # (2, n, 14)
     return Signal(storage.time, per_mtg.transpose(1, 0, 2).reshape(n, N_MTG)), notes
 
 
 def _active_from_mtg_torques(storage: Any, columns: Mapping[str, int]) -> tuple[Signal, list[str]]:
     """The active level from ``lbmsk so``'s mtg_torques table: per joint coordinate the sum of its
     "+" and "-" MTG torques (N·m, signed: the "-" MTG's is <= 0); the pelvis gets none."""
-    labels = activation_columns()
-    per_mtg = _deinterleave(storage.data[:, [columns[name] for name in labels]])  # (2, n, 14)
+    labels = mtg_columns()
+    per_mtg = deinterleave(storage.data[:, [columns[name] for name in labels]])  # (2, n, 14)
     values = np.zeros((storage.time.size, _NQ))
     values[:, 6:] = per_mtg[0] + per_mtg[1]
     ignored = [name for name in storage.column_names if name not in labels]
@@ -124,6 +117,6 @@ def initial_state_from_storage(storage: Any, model: Model, time: float | None = 
             scale = math.pi / 180.0 if degrees and not c.translational else 1.0
             qd0[c.index] = scale * at(storage.data[:, columns[label]])
     a0 = None
-    if all(name in columns for name in activation_columns()):
-        a0 = np.array([at(storage.data[:, columns[name]]) for name in activation_columns()]).reshape(N_JOINTS, 2).T.copy()
+    if all(name in columns for name in mtg_columns()):
+        a0 = deinterleave(np.array([[at(storage.data[:, columns[name]]) for name in mtg_columns()]]))[:, 0]
     return q0, qd0, a0

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 
 from lbmsk.errors import MotionFileError
-from lbmsk.io.storage import Storage
 from lbmsk.model.coordinates import COORDINATES
 
 

@@ -66,14 +66,15 @@ def _k_free_state_terms(x, t, times, table, inputs, coef, tau, out):  # pragma: 
     # ``inputs`` are the activations (activation level) or the excitations (excitation level),
     # interpolated here from ``table`` when ``times`` is not empty. ``coef`` packs the constants
     # (numba's dispatch costs about 0.07 us per argument): t_act, t_deact, passive, excitation,
-    # then the per-MTG (8, 2, 14) and per-joint (5, 14) coefficients raveled.
+    # then the per-MTG (8, 2, 14) and per-joint (5, 14) coefficients raveled (rows named in equations.py).
     if times.size:
         _k_lerp_table(times, table, t, inputs)
     n = tau.size
     m = n - 6
     t_act, t_deact, passive, excitation = coef[0], coef[1], coef[2] != 0.0, coef[3] != 0.0
-    cm = coef[4: 4 + 16 * m].reshape((8, 2, m))
-    cj = coef[4 + 16 * m: 4 + 21 * m].reshape((5, m))
+    n_cm = 2 * E.N_PER_MTG * m  # the layout of lbmsk.muscle.equations (TAU0, ..., PASSIVE_DAMPING)
+    cm = coef[4: 4 + n_cm].reshape((E.N_PER_MTG, 2, m))
+    cj = coef[4 + n_cm: 4 + n_cm + E.N_PER_JOINT * m].reshape((E.N_PER_JOINT, m))
     for i in range(6):
         tau[i] = 0.0
     act = x[2 * n:] if excitation else inputs
@@ -131,9 +132,6 @@ class MTGEvaluator:
         if self.kernel == "numba":
             k = simulation_kernels()
             self._mtg, self._rate, self._fused = k.mtg_torque, k.activation_rate, k.excitation_terms
-        else:  # the constants as the equations take them, for one frame of (14,) joints
-            c = params.coefficients
-            self._angle, self._velocity, self._tau0, self._passive = c.angle, c.velocity, c.per_mtg[0], c.passive
 
     def torque(self, theta: np.ndarray, omega: np.ndarray, act: np.ndarray | None, passive: bool, out: np.ndarray) -> None:
         """Writes the 14 joint torques (N·m) into ``out``; ``act`` (28,) or None for passive only."""
@@ -141,10 +139,8 @@ class MTGEvaluator:
         if self.kernel == "numba":
             self._mtg(theta, omega, act, self._cm, self._cj, passive, out)
             return
-        # As lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
-        cap = E.capacity(E.torque_angle(theta, *self._angle), E.torque_velocity(omega, *self._velocity), self._tau0)
-        mtg = E.mtg_torque(act.reshape(2, N_JOINTS), cap)
-        out[:] = E.joint_torque(mtg[0], mtg[1], E.passive_torque(theta, omega, *self._passive) if passive else 0.0)
+        # Eq. 12 as lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
+        out[:] = E.mtg_joint_torque(theta, omega, act[:N_JOINTS], act[N_JOINTS:], self._cm, self._cj, Ellipsis, passive)[3]
 
     def torque_and_rate(self, theta: np.ndarray, omega: np.ndarray, a: np.ndarray, u: np.ndarray, passive: bool,
                         tau: np.ndarray, rate: np.ndarray) -> None:

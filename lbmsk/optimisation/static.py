@@ -114,16 +114,6 @@ class StaticOptimizationResult:
         return {"mtg": f"{JOINT_NAMES[j]}_{('pos', 'neg')[i]}", "value": float(u[i, k, j]), "time_s": float(self.time[k])}
 
 
-def mtg_columns() -> list[str]:
-    """Column labels of per-MTG outputs: ``<coordinate>_pos``, ``<coordinate>_neg`` per joint coordinate."""
-    return [f"{name}_{d}" for name in JOINT_NAMES for d in ("pos", "neg")]
-
-
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in :func:`mtg_columns` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
-
-
 def activation_rates(time: np.ndarray, activations: np.ndarray, lowpass_hz: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(a, da/dt), (2, n, 14) each, da/dt in 1/s: second-order central differences (one-sided at the
     ends) of the activations, low-passed first when ``lowpass_hz`` is given (then a is the

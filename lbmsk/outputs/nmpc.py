@@ -23,11 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk._version import __version__
-from lbmsk.dynamics.simulation_inputs import activation_columns
 from lbmsk.io.atomic import atomic_write_text
 from lbmsk.io.storage_writer import write_storage
-from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES
-from lbmsk.outputs.simulation import _interleave
+from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.muscle.labels import interleave, mtg_columns
 
 OUTPUT_NAMES = ("trajectory.sto", "controls.sto", "reference.sto", "steps.csv", "summary.json")
 
@@ -47,11 +46,11 @@ def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = N
     scale = _degrees_scale()
     speeds = [c + "_speed" for c in COORDINATE_NAMES]
     a = result.a.transpose(1, 0, 2)  # (2, K+1, 14)
-    write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + activation_columns(),
-                  np.hstack([result.q * scale, result.qd * scale, _interleave(a)]), name="lbmsk nmpc trajectory",
+    write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + mtg_columns(),
+                  np.hstack([result.q * scale, result.qd * scale, interleave(a)]), name="lbmsk nmpc trajectory",
                   in_degrees=True, header={**items, "units": "s; m and m/s (pelvis_t*), deg and deg/s; activations 0-1"})
     u = result.u.transpose(1, 0, 2)
-    write_storage(out / "controls.sto", result.time[:-1], activation_columns(), _interleave(u), name="lbmsk nmpc excitations",
+    write_storage(out / "controls.sto", result.time[:-1], mtg_columns(), interleave(u), name="lbmsk nmpc excitations",
                   header={**items, "units": "excitations 0-1, each held from its time for one period"})
     write_storage(out / "reference.sto", result.time, list(COORDINATE_NAMES), result.q_ref * scale,
                   name="lbmsk nmpc reference", in_degrees=True, header={**items, "units": "s; m (pelvis_t*), deg"})

@@ -21,20 +21,15 @@ import numpy as np
 from lbmsk._version import __version__
 from lbmsk.conventions import SPEED_SUFFIX
 from lbmsk.dynamics.forward import SimulationResult
-from lbmsk.dynamics.simulation_inputs import activation_columns
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
-
-
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in :func:`activation_columns` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
+from lbmsk.muscle.labels import interleave, mtg_columns
 
 
 def simulation_columns(with_activations: bool) -> list[str]:
     """Output column labels: the 20 coordinates, ``<coordinate>_speed`` and, optionally, the 28 activations."""
     columns = list(COORDINATE_NAMES) + [name + SPEED_SUFFIX for name in COORDINATE_NAMES]
-    return columns + (activation_columns() if with_activations else [])
+    return columns + (mtg_columns() if with_activations else [])
 
 
 def write_simulation(result: SimulationResult, path: str | Path, header: Mapping[str, str] | None = None,
@@ -46,7 +41,7 @@ def write_simulation(result: SimulationResult, path: str | Path, header: Mapping
     scale = np.array([1.0 if c.translational or not in_degrees else 180.0 / math.pi for c in COORDINATES])
     blocks = [result.q * scale, result.qd * scale]
     if result.a is not None:
-        blocks.append(_interleave(result.a))
+        blocks.append(interleave(result.a))
     items = {"lbmsk_version": __version__, "level": result.level, "integrator": result.integrator.describe(),
              "passive_torques": "on" if result.passive and result.level != "torque" else "off",
              "contact_model": "none (external loads are prescribed inputs only)"}

@@ -17,7 +17,8 @@ from lbmsk.io.atomic import atomic_write_text
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.tables import sidecar_path
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
-from lbmsk.optimisation.static import StaticOptimizationResult, _interleave, locked_note, mtg_columns
+from lbmsk.muscle.labels import interleave, mtg_columns
+from lbmsk.optimisation.static import StaticOptimizationResult, locked_note
 
 OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "excitations", "residuals",
                 "constraint_torques")
@@ -33,11 +34,11 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
     out = Path(out_dir)
     items = dict(header or {})
     tables = {
-        "activations": (mtg_columns(), _interleave(result.activations), "activations (0-1)"),
-        "mtg_torques": (mtg_columns(), _interleave(result.mtg_torques), "MTG torques in N*m"),
+        "activations": (mtg_columns(), interleave(result.activations), "activations (0-1)"),
+        "mtg_torques": (mtg_columns(), interleave(result.mtg_torques), "MTG torques in N*m"),
         "passive_torques": (list(JOINT_NAMES), result.passive_torques, "passive torques (Eq. 5) in N*m"),
         "reserves": ([f"{name}_reserve" for name in JOINT_NAMES], result.reserves, "reserve torques in N*m"),
-        "excitations": (mtg_columns(), _interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
+        "excitations": (mtg_columns(), interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
         "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
                       result.residuals, "pelvis residuals: forces in N, moments in N*m"),
         "constraint_torques": ([generalized_force_label(name, False) for name in JOINT_NAMES], result.constraint_torques,

@@ -27,11 +27,12 @@ from typing import Any
 import numpy as np
 
 from lbmsk.control.track_summary import summary
-from lbmsk.conventions import generalized_force_label, mtg_labels
+from lbmsk.conventions import generalized_force_label
 from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_text
 from lbmsk.io.storage_writer import write_storage
-from lbmsk.model.coordinates import COORDINATES, COORDINATE_NAMES, JOINT_NAMES
+from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
+from lbmsk.muscle.labels import interleave, mtg_columns
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
                 "residuals")
@@ -57,9 +58,6 @@ def _degrees(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _interleave(per_mtg: np.ndarray) -> np.ndarray:
-    """(2, n, 14) -> (n, 28) in ``<coordinate>_pos, <coordinate>_neg`` order."""
-    return np.stack([per_mtg[0], per_mtg[1]], axis=2).reshape(per_mtg.shape[1], -1)
 
 
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
@@ -76,10 +74,10 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     tables = {
         "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
         "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
-        "activations": (mtg_labels(JOINT_NAMES), _interleave(result.activations), False, "MTG activations (0-1)"),
-        "excitations": (mtg_labels(JOINT_NAMES), _interleave(result.excitations), False,
+        "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
+        "excitations": (mtg_columns(), interleave(result.excitations), False,
                         "MTG excitations (0-1), Eq. 9 inverted at the nodes"),
-        "mtg_torques": (mtg_labels(JOINT_NAMES), _interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
+        "mtg_torques": (mtg_columns(), interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }

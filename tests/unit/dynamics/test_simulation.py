@@ -14,7 +14,8 @@ from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available
 from lbmsk.dynamics.prescribed_loads import PrescribedLoads
-from lbmsk.dynamics.simulation_inputs import activation_columns, initial_state_from_storage, input_columns, inputs_from_storage
+from lbmsk.dynamics.simulation_inputs import initial_state_from_storage, input_columns, inputs_from_storage
+from lbmsk.muscle.labels import mtg_columns
 from lbmsk.outputs.simulation import simulation_columns, write_simulation
 from lbmsk.cli.main import main
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
@@ -385,13 +386,13 @@ def test_inputs_from_storage(tmp_path):
     table = np.zeros((3, 28))
     table[:, 1] = [0.0, 0.5, 1.0]  # hip_flexion_r_neg
     path = tmp_path / "u.sto"
-    write_storage(path, time, activation_columns() + ["extra"], np.hstack([table, np.ones((3, 1))]))
+    write_storage(path, time, mtg_columns() + ["extra"], np.hstack([table, np.ones((3, 1))]))
     signal, notes = inputs_from_storage(read_storage(path), "excitation")
     assert notes == ["ignored input columns: extra"]
     value = signal(0.25)
     assert value[14] == pytest.approx(0.25) and np.count_nonzero(value) == 1  # (2, 14) raveled: row 1 = "-"
     table[2, 5] = 1.2
-    write_storage(path, time, activation_columns(), table)
+    write_storage(path, time, mtg_columns(), table)
     with pytest.raises(LbmskError, match=r"column 'hip_rotation_r_neg'.*1\.2 at t = 1 s is outside \[0, 1\]"):
         inputs_from_storage(read_storage(path), "excitation")
     signal, notes = inputs_from_storage(read_storage(path), "excitation", clip=True)
@@ -434,14 +435,14 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys):
     table = np.full((2, 28), 0.2)
     table[1, 0] = 1.5
     bad = tmp_path / "bad.csv"
-    write_storage(bad, time, activation_columns(), table)
+    write_storage(bad, time, mtg_columns(), table)
     out = tmp_path / "sim.sto"
     assert main(["simulate", "--level", "excitation", "--inputs", str(bad), *SUBJECT, "--t-end", "1", "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "hip_flexion_r_pos" in err
     assert not out.exists() and sorted(tmp_path.iterdir()) == [bad, bad.with_suffix(".json")]  # the CSV, its sidecar
     inputs = tmp_path / "u.csv"
-    write_storage(inputs, time, activation_columns(), np.clip(table, 0.0, 1.0))
+    write_storage(inputs, time, mtg_columns(), np.clip(table, 0.0, 1.0))
     assert main(["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--t-end", "1", "--lock", "knee",
                  "-o", str(out)]) == 2
     assert "unknown coordinate 'knee'" in capsys.readouterr().err
@@ -455,7 +456,7 @@ def test_cli_excitation_with_clip_and_initial_state(tmp_path, capsys):
     table = np.full((2, 28), 0.05)
     table[1, 0] = 1.5
     inputs = tmp_path / "u.sto"
-    write_storage(inputs, time, activation_columns(), table)
+    write_storage(inputs, time, mtg_columns(), table)
     first = tmp_path / "a.sto"
     args = ["simulate", "--level", "excitation", "--inputs", str(inputs), *SUBJECT, "--lock", "pelvis", "--clip"]
     assert main([*args, "--t-end", "0.05", "-o", str(first)]) == 0

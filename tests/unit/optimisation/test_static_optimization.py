@@ -20,7 +20,8 @@ from lbmsk.muscle.activation import activation_rate, excitation_from_activation
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, solve
-from lbmsk.optimisation.static import activation_rates, mtg_columns, static_optimization
+from lbmsk.muscle.labels import mtg_columns
+from lbmsk.optimisation.static import activation_rates, static_optimization
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 
