@@ -26,6 +26,8 @@ from lbmsk.codegen.symbolic import (
     symbolic_model,
 )
 
+import _paper_reference as paper
+
 N_RANDOM = 1000
 TOL = 1e-9
 
@@ -68,8 +70,12 @@ def test_mass_matrix_bias_and_inverse_dynamics_equal_pinocchio(pair):
     np.testing.assert_allclose(ID_all[:, k], M_all[:, k, :] @ a[k] - F_all[:, k], rtol=1e-12, atol=1e-9)
 
 
-def test_mtg_torque_equals_mtg_module(male, female):
-    for seed, subject in ((21, male), (22, female)):
+def test_mtg_torque_equals_mtg_module_and_the_papers_equations(male, female):
+    """CasADi's Eq. 12 against lbmsk.muscle.torques, and against the paper's closed form
+    (tests/_paper_reference.py: Eqs. 5-8 written out, the tables read from data/*.csv) for the
+    fixtures' subjects (male 25 y, 1.80 m, 80 kg, right-dominant; female 22 y, 1.65 m, 60 kg)."""
+    references = (paper.SubjectReference(True, 25, 1.80, 80.0, "right"), paper.SubjectReference(False, 22, 1.65, 60.0))
+    for seed, subject, reference in ((21, male, references[0]), (22, female, references[1])):
         params = mtg_parameters(subject)
         sym = symbolic_model(subject, params)
         rng = np.random.default_rng(seed)
@@ -79,6 +85,7 @@ def test_mtg_torque_equals_mtg_module(male, female):
         a_pos, a_neg = rng.random((N_RANDOM, 14)), rng.random((N_RANDOM, 14))
         value = sym.mtg_torque.map(N_RANDOM)(theta.T, omega.T, a_pos.T, a_neg.T).full().T
         assert worst_error(value, joint_torque(params, a_pos, a_neg, theta, omega)) <= TOL
+        assert worst_error(value, reference.joint_torque(a_pos, a_neg, theta, omega)) <= TOL
 
 
 def test_casadi_derivatives_equal_pinocchio_analytic_derivatives(pair):

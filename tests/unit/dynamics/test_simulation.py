@@ -33,6 +33,8 @@ from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque, passive_torque
 
+import _paper_reference as paper
+
 G = 9.80665
 TIGHT = Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)
 
@@ -60,7 +62,10 @@ def _moving_state(seed=0):
 
 
 @pytest.mark.skipif(not numba_available(), reason="numba not installed")
-def test_compiled_kernels_match_the_mtg_module(params):
+def test_compiled_kernels_match_the_mtg_module_and_the_papers_equations(params):
+    """Both kernels against lbmsk.muscle.torques and the paper's Eq. 12 (tests/_paper_reference.py,
+    the male fixture: 25 y, 1.80 m, 80 kg, right-dominant)."""
+    paper_model = paper.SubjectReference(True, 25, 1.80, 80.0, "right")
     compiled = MTGEvaluator(params, "numba")
     reference = MTGEvaluator(params, "numpy")
     rng = np.random.default_rng(1)
@@ -74,8 +79,11 @@ def test_compiled_kernels_match_the_mtg_module(params):
             compiled.torque(theta, omega, a.reshape(-1), passive, out)
             reference.torque(theta, omega, a.reshape(-1), passive, ref)
             expected = joint_torque(params, a[0], a[1], theta, omega)
+            closed = paper_model.joint_torque(a[0], a[1], theta, omega)
             if not passive:
                 expected = expected - passive_torque(params, theta, omega)
+                closed = closed - paper_model.passive(theta, omega)
+            np.testing.assert_allclose(expected, closed, rtol=1e-12, atol=1e-10)
             np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(ref, expected, rtol=1e-12, atol=1e-12)
         rate = np.empty(28)

@@ -10,6 +10,8 @@ from lbmsk.muscle import equations as E
 from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
 
+import _paper_reference as paper
+
 casadi = pytest.importorskip("casadi")
 
 
@@ -50,10 +52,30 @@ CASES = {
 }
 
 
+# The paper's closed forms (tests/_paper_reference.py: Eqs. 5, 7, 8 branch by branch, the table
+# values read from data/*.csv) at point k, whose MTG is direction d[k] of joint j[k] (the male fixture).
+PAPER = {
+    "torque_angle": lambda t, w, d, j: paper.tau_theta(paper.DOFS[j % 7], "+-"[d], t),
+    "torque_velocity": lambda t, w, d, j: paper.tau_omega(paper.DOFS[j % 7], "+-"[d], w),
+    "passive_torque": lambda t, w, d, j: paper.passive(paper.DOFS[j % 7], True, t, w),
+}
+
+
+def _mtg_of_points(n=400, seed=0):
+    """(d, j) of :func:`_points` with the same seed (the same draws, in the same order)."""
+    rng = np.random.default_rng(seed)
+    return rng.integers(0, 2, n), rng.integers(0, 14, n)
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_numpy_numba_and_casadi_evaluate_the_same_equation(coef, name):
-    args = [np.asarray(a, float) for a in CASES[name](*_points(coef))]
+    points = _points(coef)
+    args = [np.asarray(a, float) for a in CASES[name](*points)]
     reference = getattr(E, name)(*args)
+    if name in PAPER:  # numpy against the paper's closed form; the other backends against numpy
+        d, j = _mtg_of_points()
+        closed = [PAPER[name](points[0][k], points[1][k], d[k], j[k]) for k in range(d.size)]
+        np.testing.assert_allclose(reference, closed, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(_casadi_eval(name, args), reference, rtol=1e-13, atol=1e-13)
     if numba_available():
         from lbmsk.muscle.compiled import equations
