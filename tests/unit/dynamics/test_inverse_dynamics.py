@@ -246,3 +246,12 @@ def test_real_gait2392_legacy_grf_header_runs(tmp_path):
     assert code == 0
     result = read_storage(out)
     assert result.time.size == 1500 and np.all(np.isfinite(result.data))
+    # Newton on the lower body, against the force plates' own numbers: the residual force along
+    # ground Y plus the measured vertical GRF is m_lb (a_com,y + g); over 1.5 s of walking the mean
+    # a_com,y is near 0, so its mean is m_lb g, m_lb = 50.8 % of the body mass (Table 3, male:
+    # pelvis 14.2 + 2 x (thigh 12.3 + leg 4.8 + foot 1.2)).
+    grf = read_storage(folder / "subject01_walk1_grf.mot")
+    vertical = sum(np.interp(result.time, grf.time, grf.column(f"{side}_foot_force_vy")) for side in ("right", "left"))
+    assert vertical.mean() > 0.9 * 72.6 * 9.80665  # the plates push up, about the body weight on average
+    lower_body_weight = 0.508 * 72.6 * 9.80665
+    assert np.mean(result.column("pelvis_ty_force") + vertical) == pytest.approx(lower_body_weight, rel=0.05)

@@ -16,6 +16,8 @@ from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 
+import _paper_reference as paper
+
 
 @pytest.fixture(scope="module")
 def model(male):
@@ -38,6 +40,22 @@ def test_every_sweep_matches_the_direct_mtg_evaluation_within_1_percent(report):
     worst = {f"{s.test}:{s.coordinate}:{s.direction}": s.max_error_pct for s in report.sweeps}
     assert max(worst.values()) < 1.0, worst
     assert report.summary()["worst_error_pct"] == max(worst.values())
+
+
+def test_every_sweep_matches_the_papers_equations_within_1_percent(report):
+    """The dynamometer's measured torque against an independent reference: Eq. 12 at full
+    activation of the tested MTG, C + τp, at the measured (θ, ω), from the paper's equations and
+    tables (tests/_paper_reference.py; the male fixture, 25 y, 1.80 m, 80 kg, right-dominant).
+    The isokinetic sweeps cross both branches of Eq. 8 and the damping term of Eq. 5."""
+    reference = paper.SubjectReference(True, 25, 1.80, 80.0, "right")
+    worst = {}
+    for s in report.sweeps:
+        k, d = paper.JOINTS.index(s.coordinate), "+-".index(s.direction)
+        dof = paper.DOFS[k % 7]
+        expected = np.array([paper.capacity(dof, s.direction, reference.tau0[d, k], th, om) + paper.passive(dof, True, th, om)
+                             for th, om in zip(s.angle, s.velocity)])
+        worst[f"{s.test}:{s.coordinate}:{s.direction}"] = 100.0 * np.abs(s.measured - expected).max() / np.abs(expected).max()
+    assert max(worst.values()) < 1.0, worst
 
 
 def test_isometric_sweeps_follow_the_strength_curves(report, params):

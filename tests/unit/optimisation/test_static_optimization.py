@@ -24,6 +24,8 @@ from lbmsk.optimisation.static import activation_rates, mtg_columns, static_opti
 
 from conftest import REPO, shared_data
 
+import _paper_reference as paper
+
 EXAMPLE = REPO / "data" / "examples"
 
 
@@ -348,6 +350,29 @@ def test_cli_so_from_opensim_id_result(tmp_path):
     reserves = read_storage(out / "reserves.csv")
     assert reserves.time.size == 73 and np.all(np.isfinite(reserves.data))
     assert np.all(reserves.column("ankle_adduction_r_reserve") == 0.0)  # no counterpart in OpenSim: torque 0
+    # Against independent references: OpenSim's own ID moments (the input) must be what the
+    # activations produce through the paper's Eq. 12 (tests/_paper_reference.py: the tables and
+    # Eqs. 5-8 written out, Eq. 6 for this subject, unknown dominance) at the IK angles, plus the
+    # reserves. The angular velocities here are central differences of the unfiltered IK angles
+    # (lbmsk filters at 6 Hz), hence the few-percent tolerance. The joints named alike in both models.
+    activations = read_storage(out / "activations.csv")
+    ik, opensim_id = read_storage(folder / "subject01_walk1_ik.mot"), read_storage(folder / "opensim_id_output.sto")
+    assert ik.in_degrees
+    reference = paper.SubjectReference(True, 25, 1.75, 72.6)
+    t = activations.time
+    for j, name in enumerate(paper.JOINTS):
+        if name.startswith(("ankle_eversion", "ankle_adduction")):
+            continue
+        angle = np.radians(ik.column(name))
+        theta, omega = np.interp(t, ik.time, angle), np.interp(t, ik.time, np.gradient(angle, ik.time))
+        c = np.stack([np.array([paper.capacity(paper.DOFS[j % 7], d, reference.tau0[i, j], a, b) for a, b in zip(theta, omega)])
+                      for i, d in enumerate("+-")])
+        passive = np.array([paper.passive(paper.DOFS[j % 7], True, a, b) for a, b in zip(theta, omega)])
+        produced = (activations.column(f"{name}_pos") * c[0] + activations.column(f"{name}_neg") * c[1] + passive
+                    + reserves.column(f"{name}_reserve"))
+        expected = np.interp(t, opensim_id.time, opensim_id.column(f"{name}_moment"))
+        rms = np.sqrt(np.mean((produced - expected) ** 2)) / np.abs(expected).max()
+        assert rms < 0.06, (name, rms)
 
 
 def test_cli_so_torques_window_equals_id_window(tmp_path):
