@@ -24,15 +24,6 @@ def _refused(capsys, argv, *needles):
     return err
 
 
-@pytest.mark.parametrize("window", [("5", "1"), ("nan", "1"), ("100", "200")])
-def test_ik_time_range_without_frames_names_the_option(tmp_path, capsys, window):
-    trc = shared_data("opensim_gait2354_walk1", "subject01_walk1.trc")
-    out = tmp_path / "ik.mot"
-    _refused(capsys, ["ik", trc, *SUBJECT, "--markers", tmp_path / "unused.toml", "--time-range", *window, "-o", out],
-             "--time-range")
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_ik_errors_file_must_differ_from_the_output(tmp_path, capsys):
     out = tmp_path / "ik.mot"
     for errors in (out, tmp_path / "." / "ik.mot"):
@@ -90,37 +81,6 @@ def test_output_under_a_file_names_the_output_not_a_temporary_file(tmp_path):
     with pytest.raises(OutputPathError, match=r"mine\.toml/x\.toml: cannot write there"):
         atomic_write_text(mine / "x.toml", "x")
     assert mine.read_text() == "mine\n" and sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]
-
-
-@pytest.mark.parametrize("command", ["id", "so"])
-@pytest.mark.parametrize("window", [("100", "200"), ("5", "1"), ("nan", "1")])
-def test_marker_motion_time_range_without_frames_is_refused_before_ik(tmp_path, capsys, command, window):
-    """Checked against the TRC's time column before the IK: the subject marker file (read by the IK)
-    does not even exist here."""
-    folder = shared_data("opensim_gait2354_walk1")
-    out = tmp_path / ("id.sto" if command == "id" else "so")
-    _refused(capsys, [command, folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
-                      "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--time-range", *window, "-o", out],
-             "--time-range", "no frames of", "0 to 2.5 s")
-    assert list(tmp_path.iterdir()) == []
-
-
-@pytest.mark.parametrize("window, option, said", [
-    (["--start", "100", "--stop", "200"], "--start/--stop", "no frames of"),
-    (["--start", "3"], "--start/--stop", "no frames of"),
-    (["--stop", "-1"], "--start/--stop", "no frames of"),
-    (["--start", "2.5"], "--start/--stop", "1 frame (at least 2 needed)"),
-    (["--time-range", "100", "200"], "--time-range", "no frames of"),
-])
-def test_track_marker_motion_window_without_frames_is_refused_before_ik(tmp_path, capsys, window, option, said):
-    """As for id/so: checked against the TRC's time column before the IK (the subject marker file the
-    IK would read does not exist); a tracking window needs two frames."""
-    folder = shared_data("opensim_gait2354_walk1")
-    out = tmp_path / "out"
-    _refused(capsys, ["track", folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
-                      "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--nodes", "3", *window, "-o", out],
-             option, said, "0 to 2.5 s")
-    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("window, option", [

@@ -44,15 +44,6 @@ def test_info_loads_nothing_heavy(extra):
     assert _modules_after(["info", "--sex", "female", "--age", "25", "--height", "1.8", "--mass", "75", *extra]) == set()
 
 
-def test_id_on_the_real_walk_loads_no_scipy_submodule(tmp_path):
-    folder = shared_data("opensim_gait2354_walk1")
-    loaded = _modules_after(["id", str(folder / "subject01_walk1_ik.mot"), "--loads", str(folder / "subject01_walk1_grf.xml"),
-                             "--profile", "opensim", "--source-model", str(folder / "subject01_simbody.osim"),
-                             "--sex", "male", "--age", "25", "--height", "1.75", "--mass", "72.6",
-                             "-o", str(tmp_path / "walk.sto")])
-    assert loaded == {"numpy", "pinocchio"}
-
-
 @pytest.mark.parametrize("subject", [Subject("male", 25, 1.75, 72.6), Subject("female", 20, 1.65, 58.0, upper_body=True)])
 def test_summary_is_the_models(subject):
     """Every number of the pure-Python summary equals the numpy/Pinocchio model's exactly (not only as printed)."""

@@ -119,28 +119,6 @@ def test_track_excitations_reproduce_its_kinematics(synthetic):
     assert replay(0.8 * result.excitations) > 1.0  # the check can fail: 20 % weaker excitations drift away
 
 
-def test_walk_converges_within_bounds():
-    folder = shared_data("opensim_gait2354_walk1")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        subject = Subject("male", 25, 1.75, 72.6, upper_body=True)
-        model = build_model(subject)
-        problem = tracking_problem(model, folder / "subject01_walk1_ik.mot", folder / "subject01_walk1_grf.xml", nodes=20,
-                                   time_range=(0.6, 1.2), profile="opensim", source_model=folder / "subject01_simbody.osim")
-    result = solve_tracking(problem)
-    assert result.success, result.status
-    b = problem.bounds
-    assert np.all(result.q >= b.q_lower - 1e-6) and np.all(result.q <= b.q_upper + 1e-6)
-    assert np.all(np.abs(result.qd) <= b.qd_upper + 1e-6)
-    assert result.activations.min() >= 0.0 and result.activations.max() <= 1.0
-    assert result.excitation_clip < 1e-3
-    rms = result.tracking_rms()
-    for name in ("hip_flexion_r", "hip_flexion_l", "knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l"):
-        assert rms[name] < 5.0, (name, rms[name])
-    summary = result.summary()
-    assert summary["max_residual_force_percent_body_weight"] < 25.0, summary["residuals"]
-
-
 def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
     from lbmsk.io.storage import read_storage
 

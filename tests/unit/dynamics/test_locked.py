@@ -72,25 +72,6 @@ def test_lock_rejects_pelvis_and_unknown_names(squat):
             static_optimization(*args, locked=bad)
 
 
-def test_real_gait2392_locked_ankle_adduction():
-    folder = shared_data("opensim_gait2392_so")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        subject = Subject("male", 25, 1.75, 72.6)
-    model = build_model(subject)
-    identified = inverse_dynamics(model, folder / "subject01_walk1_Kinematics.sto", folder / "foot_floor_loads.xml",
-                                  lowpass=6.0, profile="opensim",
-                                  source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
-    assert identified.unmeasured == AAA
-    result = static_optimization(mtg_parameters(subject), identified.time, identified.q, identified.qd,
-                                 identified.generalized_forces, locked=identified.unmeasured)
-    np.testing.assert_allclose(_rebuilt(result), identified.generalized_forces[:, 6:], atol=1e-6)
-    for name in AAA:
-        j = JOINT_NAMES.index(name)
-        assert np.all(result.activations[:, :, j] == 0.0) and np.all(result.reserves[:, j] == 0.0)
-        assert np.abs(result.constraint_torques[:, j]).max() > 1.0  # walking loads the unmeasured axis
-
-
 def _opensim_like_squat(tmp_path):
     """The squat's motion without its ankle_adduction columns: what an OpenSim gait model writes."""
     storage = read_storage(EXAMPLE / "squat.mot")

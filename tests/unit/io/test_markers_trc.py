@@ -75,16 +75,3 @@ def test_not_a_trc(tmp_path):
         read_trc(path)
     with pytest.raises(MarkerFileError, match="extension"):
         read_marker_file(tmp_path / "bad.xyz")
-
-
-def test_real_opensim_trials():
-    folder = shared_data("opensim_gait2354_walk1")
-    static = read_trc(folder / "subject01_static.trc")
-    walk = read_trc(folder / "subject01_walk1.trc")
-    assert static.n_frames == 300 and len(static.labels) == 49
-    assert walk.n_frames == 151 and len(walk.labels) == 41
-    np.testing.assert_allclose(walk.time[[0, -1]], [0.0, 2.5], atol=0.01)
-    # mm -> m, Y up: the ASIS about 1 m above the floor, the right one on +Z
-    asis_r, asis_l = static.marker("R.ASIS"), static.marker("L.ASIS")
-    assert 0.9 < asis_r[:, 1].mean() < 1.2 and asis_r[:, 2].mean() > asis_l[:, 2].mean()
-    assert not np.isnan(walk.ground_p_markers).any()

@@ -90,24 +90,3 @@ def test_bad_force_is_an_argument_error(force, message):
         detect_gait_events(np.arange(10) * 0.01, force, "r")
     with pytest.raises(ArgumentError, match="threshold"):
         detect_gait_events(np.arange(10) * 0.01, np.zeros(10), "r", threshold_n=0.0)
-
-
-def test_real_gait2354_walk_events_make_sense():
-    from lbmsk.io.external_loads import external_loads_from_files
-
-    folder = shared_data("opensim_gait2354_walk1")
-    events = gait_events_from_loads(external_loads_from_files(folder / "subject01_walk1_grf.xml"))
-    assert sorted(events) == ["l", "r"]
-    for side, e in events.items():
-        cycles = e.cycles()
-        assert len(cycles) == 1, (side, e)
-        c = cycles[0]
-        assert 0.9 < c.duration < 1.4  # a walking stride, s
-        assert 58.0 < c.stance_percent < 68.0, (side, c.stance_percent)  # ~60 % stance
-    right, left = events["r"].cycles()[0], events["l"].cycles()[0]
-    # the left heel strikes during the right stance, near its end (double support ~ 10-15 % of the stride)
-    assert right.start < left.start < right.toe_off
-    assert 5.0 < 100 * (right.toe_off - left.start) / right.duration < 20.0
-    # the same events from the force file alone (OpenSim's column names detected, as lbmsk id --grf does)
-    alone = gait_events_from_loads(external_loads_from_files(None, folder / "subject01_walk1_grf.mot"))
-    assert alone["r"].heel_strikes == events["r"].heel_strikes

@@ -1,0 +1,43 @@
+"""Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
+tests of tests/unit/report/test_gait_events.py that need it.
+
+Gait events from the vertical ground reaction force (lbmsk.report.gait_events): exact to a
+sample on a synthetic force with known crossings, plausible on the real Gait2354 walk."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import shared_data
+from lbmsk.errors import ArgumentError
+from lbmsk.report.gait_events import GaitCycle, contact_phases, detect_gait_events, gait_events_from_loads
+
+RATE_HZ = 1000.0
+PEAK_N = 800.0
+THRESHOLD_N = 20.0
+# (contact start, contact end) of each half-sine stance phase (s)
+STANCES = [(0.2137, 0.9011), (1.3523, 2.0459), (2.4871, 3.1733)]
+
+
+def test_real_gait2354_walk_events_make_sense():
+    from lbmsk.io.external_loads import external_loads_from_files
+
+    folder = shared_data("opensim_gait2354_walk1")
+    events = gait_events_from_loads(external_loads_from_files(folder / "subject01_walk1_grf.xml"))
+    assert sorted(events) == ["l", "r"]
+    for side, e in events.items():
+        cycles = e.cycles()
+        assert len(cycles) == 1, (side, e)
+        c = cycles[0]
+        assert 0.9 < c.duration < 1.4  # a walking stride, s
+        assert 58.0 < c.stance_percent < 68.0, (side, c.stance_percent)  # ~60 % stance
+    right, left = events["r"].cycles()[0], events["l"].cycles()[0]
+    # the left heel strikes during the right stance, near its end (double support ~ 10-15 % of the stride)
+    assert right.start < left.start < right.toe_off
+    assert 5.0 < 100 * (right.toe_off - left.start) / right.duration < 20.0
+    # the same events from the force file alone (OpenSim's column names detected, as lbmsk id --grf does)
+    alone = gait_events_from_loads(external_loads_from_files(None, folder / "subject01_walk1_grf.mot"))
+    assert alone["r"].heel_strikes == events["r"].heel_strikes

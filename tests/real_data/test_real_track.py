@@ -1,0 +1,61 @@
+"""Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
+tests of tests/unit/control/test_track.py that need it.
+
+lbmsk track (lbmsk.control): the Eq. 15-16 tracking dynamic optimisation.
+
+* the transcription's implicit dynamics equal Pinocchio's RNEA, the loads' J^T w and Eq. 12 (numpy);
+* a motion lbmsk simulated from known excitations (excitation level, in flight) is recovered, and forward-simulating
+  track's own excitations (with its residuals) reproduces its kinematics -- while excitations 20 %
+  off do not (the check can fail);
+* the real Gait2354 walk converges inside Eq. 16's bounds;
+* bad input: one line, exit 2, nothing written; a solver stopped early: exit 3, marked files."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from conftest import REPO, shared_data
+
+pytest.importorskip("casadi")
+
+from lbmsk import Subject  # noqa: E402
+from lbmsk.cli.main import main  # noqa: E402
+from lbmsk.control.track import solve_tracking, tracking_problem  # noqa: E402
+from lbmsk.control.weights import TrackingWeights, weights_from_toml  # noqa: E402
+from lbmsk.errors import DataFileError  # noqa: E402
+from lbmsk.model.coordinates import COORDINATE_NAMES  # noqa: E402
+from lbmsk.model.multibody import build_model  # noqa: E402
+from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
+
+EXAMPLE = REPO / "data" / "examples"
+SQUAT = [str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), "--subject", str(EXAMPLE / "subject.toml")]
+DURATION = 0.4  # s of the synthetic motion
+# (joint, 0 "+" / 1 "-" MTG, peak excitation added): 14-29 deg of hip and knee motion
+PULSES = (("hip_flexion_r", 0, 0.02), ("knee_angle_r", 1, 0.015), ("hip_flexion_l", 1, 0.015), ("knee_angle_l", 0, 0.01),
+          ("ankle_angle_r", 0, 0.0125))
+
+
+def test_walk_converges_within_bounds():
+    folder = shared_data("opensim_gait2354_walk1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        subject = Subject("male", 25, 1.75, 72.6, upper_body=True)
+        model = build_model(subject)
+        problem = tracking_problem(model, folder / "subject01_walk1_ik.mot", folder / "subject01_walk1_grf.xml", nodes=20,
+                                   time_range=(0.6, 1.2), profile="opensim", source_model=folder / "subject01_simbody.osim")
+    result = solve_tracking(problem)
+    assert result.success, result.status
+    b = problem.bounds
+    assert np.all(result.q >= b.q_lower - 1e-6) and np.all(result.q <= b.q_upper + 1e-6)
+    assert np.all(np.abs(result.qd) <= b.qd_upper + 1e-6)
+    assert result.activations.min() >= 0.0 and result.activations.max() <= 1.0
+    assert result.excitation_clip < 1e-3
+    rms = result.tracking_rms()
+    for name in ("hip_flexion_r", "hip_flexion_l", "knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l"):
+        assert rms[name] < 5.0, (name, rms[name])
+    summary = result.summary()
+    assert summary["max_residual_force_percent_body_weight"] < 25.0, summary["residuals"]
