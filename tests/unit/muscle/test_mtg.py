@@ -28,6 +28,8 @@ from lbmsk.muscle.torques import (
 )
 from lbmsk.resources import data_dir
 
+import _paper_reference as paper
+
 KFE_R = JOINT_NAMES.index("knee_angle_r")
 ADPF_R = JOINT_NAMES.index("ankle_angle_r")
 
@@ -436,6 +438,11 @@ def test_capacities_and_joint_torque(params):
     # Isometric at the optimum angle and full activation: C = τ0 exactly on a normalised row.
     theta_opt = np.broadcast_to(optimum_angle(params)[0], (1, 14))
     assert capacities(params, theta_opt, np.zeros((1, 14)))[0, 0, KFE_R] == pytest.approx(params.tau0[0, KFE_R], rel=2e-4)
+    # Against the paper's Eqs. 6-8 and 12 written out from the tables (tests/_paper_reference.py),
+    # for this subject (male, 25 y, 1.80 m, 80 kg, right-dominant): an independent reference.
+    reference = paper.SubjectReference(True, 25, 1.8, 80, "right")
+    np.testing.assert_allclose(cap, reference.capacities(theta, omega), rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(tau, reference.joint_torque(a[0], a[1], theta, omega), rtol=1e-12, atol=1e-10)
 
 
 def test_shapes_broadcast_over_frames(params):
