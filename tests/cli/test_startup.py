@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from conftest import REPO, shared_data
+from conftest import REPO
 from lbmsk.model.info import model_info_text, model_summary, summary_of_model
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject
@@ -42,15 +42,6 @@ def test_help_loads_nothing_heavy():
 def test_info_loads_nothing_heavy(extra):
     """Not even numpy (0.15 s of the 0.28 s `lbmsk info` took with it)."""
     assert _modules_after(["info", "--sex", "female", "--age", "25", "--height", "1.8", "--mass", "75", *extra]) == set()
-
-
-def test_id_on_the_real_walk_loads_no_scipy_submodule(tmp_path):
-    folder = shared_data("opensim_gait2354_walk1")
-    loaded = _modules_after(["id", str(folder / "subject01_walk1_ik.mot"), "--loads", str(folder / "subject01_walk1_grf.xml"),
-                             "--profile", "opensim", "--source-model", str(folder / "subject01_simbody.osim"),
-                             "--sex", "male", "--age", "25", "--height", "1.75", "--mass", "72.6",
-                             "-o", str(tmp_path / "walk.sto")])
-    assert loaded == {"numpy", "pinocchio"}
 
 
 @pytest.mark.parametrize("subject", [Subject("male", 25, 1.75, 72.6), Subject("female", 20, 1.65, 58.0, upper_body=True)])

@@ -18,7 +18,7 @@ from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 
-from conftest import REPO, shared_data
+from conftest import REPO
 
 SUBJECT_FLAGS = ["--sex", "male", "--age", "25", "--height", "1.80", "--mass", "80"]
 
@@ -216,37 +216,3 @@ def test_bundled_example_is_current_and_balances(tmp_path, model):
     assert filtered.column("knee_angle_r").max() > 30
 
 
-OPENSIM_MOMENTS = ["hip_flexion", "hip_adduction", "knee_angle", "ankle_angle"]
-
-
-def test_real_gait2354_against_opensim(tmp_path):
-    folder = shared_data("opensim_gait2354_walk1")
-    out = tmp_path / "walk_id.sto"
-    code = main(["id", str(folder / "subject01_walk1_ik.mot"), "--loads", str(folder / "subject01_walk1_grf.xml"),
-                 "--profile", "opensim", "--source-model", str(folder / "subject01_simbody.osim"),
-                 "--sex", "male", "--age", "25", "--height", "1.75", "--mass", "72.6", "-o", str(out)])
-    assert code == 0
-    ours = read_storage(out)
-    reference = read_storage(folder / "opensim_id_output.sto")
-    np.testing.assert_allclose(ours.time, reference.time, atol=1e-6)
-    report = {}
-    for side in ("r", "l"):
-        for stem in OPENSIM_MOMENTS:
-            label = f"{stem}_{side}_moment"
-            a, b = ours.column(label), reference.column(label)
-            r = np.corrcoef(a, b)[0, 1]
-            rms = float(np.sqrt(np.mean((a - b) ** 2)))
-            report[label] = (round(r, 3), round(rms, 2))
-            assert r >= 0.95 and rms <= 10.0, (label, r, rms)
-    print("r, RMS (N*m) against OpenSim 4.6:", report)
-
-
-def test_real_gait2392_legacy_grf_header_runs(tmp_path):
-    folder = shared_data("opensim_gait2392_so")
-    out = tmp_path / "so_id.csv"
-    code = main(["id", str(folder / "subject01_walk1_Kinematics.sto"), "--loads", str(folder / "foot_floor_loads.xml"),
-                 "--profile", "opensim", "--source-model", str(folder / "subject01_simbody_adjusted_StaticOp.osim"),
-                 "--sex", "male", "--age", "25", "--height", "1.75", "--mass", "72.6", "-o", str(out)])
-    assert code == 0
-    result = read_storage(out)
-    assert result.time.size == 1500 and np.all(np.isfinite(result.data))

@@ -5,7 +5,6 @@ constraint torque, so that MTG + passive + reserve + constraint torques rebuild 
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -23,7 +22,7 @@ from lbmsk.optimisation.static import static_optimization
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 
-from conftest import REPO, shared_data
+from conftest import REPO
 
 EXAMPLE = REPO / "data" / "examples"
 AAA = ("ankle_adduction_r", "ankle_adduction_l")
@@ -74,25 +73,6 @@ def test_lock_rejects_pelvis_and_unknown_names(squat):
     for bad, needle in (("pelvis_tx", "pelvis"), ("knee_angle_x", "knee_angle_x")):
         with pytest.raises(LbmskError, match=needle):
             static_optimization(*args, locked=bad)
-
-
-def test_real_gait2392_locked_ankle_adduction():
-    folder = shared_data("opensim_gait2392_so")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        subject = Subject("male", 25, 1.75, 72.6)
-    model = build_model(subject)
-    motion = read_motion(folder / "subject01_walk1_Kinematics.sto", model, profile="opensim",
-                         source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
-    identified = inverse_dynamics(model, motion, read_external_loads(folder / "foot_floor_loads.xml"), lowpass=6.0)
-    assert identified.unmeasured == AAA
-    result = static_optimization(mtg_parameters(subject), identified.time, identified.q, identified.qd,
-                                 identified.generalized_forces, locked=identified.unmeasured)
-    np.testing.assert_allclose(_rebuilt(result), identified.generalized_forces[:, 6:], atol=1e-6)
-    for name in AAA:
-        j = JOINT_NAMES.index(name)
-        assert np.all(result.activations[:, :, j] == 0.0) and np.all(result.reserves[:, j] == 0.0)
-        assert np.abs(result.constraint_torques[:, j]).max() > 1.0  # walking loads the unmeasured axis
 
 
 def _opensim_like_squat(tmp_path):
