@@ -32,14 +32,14 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], subject_inputs(args))
     check_output_suffix(args.output, (".urdf",))
     if args.check:
-        from lbmsk.model.urdf_check import require_checkers
+        from lbmsk.codegen.urdf_check import require_checkers
 
         require_checkers()  # before any work: a missing extra writes nothing
     model = build_model(subject_from_args(args, uses_strength=False))
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
     if args.check:
-        from lbmsk.model.urdf_check import check_urdf
+        from lbmsk.codegen.urdf_check import check_urdf
 
         ok, lines = check_urdf(path, model)
         print("\n".join(lines))

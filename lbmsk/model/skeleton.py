@@ -1,7 +1,7 @@
 """The kinematic tree of the scaled model: links, 1-DoF joints and landmark frames.
 
 One description feeds both the direct Pinocchio builder (:mod:`lbmsk.model.multibody`) and the URDF emitter
-(:mod:`lbmsk.model.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
+(:mod:`lbmsk.codegen.urdf`), so the two cannot disagree. Ground -> pelvis is six 1-DoF joints through
 massless links (translations X, Y, Z, then rotations Z, X, Y); hips Z-X-Y, knees Z, ankles Z-X-Y.
 With the upper body (``Subject.upper_body``) the lumped head, arms and trunk are a fixed body on the
 pelvis: its inertia is merged into the pelvis link (parallel-axis theorem), so every consumer of

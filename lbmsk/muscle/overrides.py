@@ -32,7 +32,7 @@ import numpy as np
 from lbmsk.conventions import DIRECTIONS
 from lbmsk.errors import DataFileError
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
-from lbmsk.muscle.parameters import (
+from lbmsk.muscle.fields import (
     DOF_CODES,
     JOINT_FIELDS,
     MTG_FIELDS,

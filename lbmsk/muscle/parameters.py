@@ -41,15 +41,21 @@ import numpy as np
 
 from lbmsk.conventions import DIRECTIONS
 from lbmsk.errors import DataFileError, SubjectRangeWarning
-from lbmsk.model.coordinates import BY_NAME, JOINT_DOFS, JOINT_NAMES
+from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.model.subject import Subject
 from lbmsk.muscle import equations as E
+from lbmsk.muscle.fields import (
+    DOF_CODES,
+    JOINT_FIELDS,
+    MTG_FIELDS,
+    N_DOF,
+    N_JOINTS,
+    SCALAR_FIELDS,
+    SIGN,
+    provenance_keys,
+)
 from lbmsk.resources import constants, parse_float, read_table
 
-DOF_CODES: tuple[str, ...] = tuple(d[0] for d in JOINT_DOFS)  # HFE HAA HIER KFE ADPF AEI AAA
-N_JOINTS = len(JOINT_NAMES)  # 14
-N_DOF = len(DOF_CODES)  # 7
-SIGN = np.array([1.0, -1.0])  # direction sign of τ0 and of the shortening velocity (decision 8)
 
 # Eq. 6's temperature term: a smooth (T - 20) saturating at 0 and 20 degC (reference 30 degC).
 _TEMP_OFFSET_C, _TEMP_SPAN_C, _TEMP_CENTRE_C = 10.0, 20.0, 30.0
@@ -179,10 +185,6 @@ def dominance(subject: Subject) -> np.ndarray:
 # Parameters
 # --------------------------------------------------------------------------------------------
 
-MTG_FIELDS = ("tau0", "tau0_regression", "side_factor", "activity_factor", "temperature_factor",
-              "omega_max", "gamma", "slope_s", "asymptote_r")
-JOINT_FIELDS = ("k1", "k2", "k3", "k4", "damping", "theta_min", "theta_max")
-SCALAR_FIELDS = ("t_act", "t_deact")
 
 
 class Coefficients(NamedTuple):
@@ -286,12 +288,6 @@ class MTGParameters:
 
 
 
-def provenance_keys(field: str, mask: np.ndarray) -> list[str]:
-    if mask.ndim == 0:
-        return [field]
-    if mask.ndim == 1:
-        return [f"{field}:{JOINT_NAMES[j]}" for j in np.flatnonzero(mask)]
-    return [f"{field}:{JOINT_NAMES[j]}:{DIRECTIONS[i]}" for i, j in zip(*np.nonzero(mask))]
 
 
 
@@ -332,7 +328,7 @@ def mtg_parameters(subject: Subject, overrides: Mapping[str, Any] | None = None)
     """The 28 active MTGs and 14 passive elements of ``subject`` (both sides), from the packaged
     tables (joints.csv, strength.csv, constants.csv, passive.csv), with ``overrides`` applied
     (see the module docstring for the format). Units: N·m, rad, rad/s, s."""
-    from lbmsk.muscle.overrides import apply_overrides, parse_overrides  # overrides imports this module
+    from lbmsk.muscle.overrides import apply_overrides, parse_overrides
 
     parsed = parse_overrides(overrides, "overrides")
     const, csrc = constants(), _constant_src()

@@ -21,6 +21,7 @@ import functools
 import numpy as np
 
 from lbmsk.errors import InputError
+from lbmsk.muscle import equations as E
 
 
 def _require_casadi():
@@ -34,8 +35,6 @@ def _require_casadi():
 @functools.lru_cache(maxsize=4)
 def _solver(n: int, theta: float, tol: float, max_iter: int):
     """(nlpsol, number of parameters) for one DoF over n frames."""
-    from lbmsk.optimisation.dynamic import _rate_bounds
-
     ca = _require_casadi()
     p_pos, p_neg, r_up, r_down = (ca.SX.sym(name, n) for name in ("a_pos", "a_neg", "r_up", "r_down"))
     cp, cn, tau, h = ca.SX.sym("cp", n), ca.SX.sym("cn", n), ca.SX.sym("tau", n), ca.SX.sym("h", n - 1)
@@ -47,7 +46,7 @@ def _solver(n: int, theta: float, tol: float, max_iter: int):
     constraints = [cp * p_pos + cn * p_neg + r_up - r_down - tau]  # = 0, in units of R
     for a in (p_pos, p_neg):
         now, before = a[1:], a[:-1]
-        fall, rise = _rate_bounds(theta * now + (1.0 - theta) * before, t_act, t_deact)
+        fall, rise = E.activation_rate_limits(theta * now + (1.0 - theta) * before, t_act, t_deact)
         delta = now - before  # the rate bounds times h: O(1) multipliers, well scaled without IPOPT's scaling
         constraints += [delta - h * fall, h * rise - delta]  # >= 0
     solver = ca.nlpsol("dynamic_so", "ipopt", {"x": x, "p": params, "f": cost, "g": ca.vertcat(*constraints)},

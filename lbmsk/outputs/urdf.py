@@ -1,4 +1,4 @@
-"""Writing a subject's URDF (:func:`lbmsk.model.urdf.urdf_string`) to a file."""
+"""Writing a subject's URDF (:func:`lbmsk.codegen.urdf.urdf_string`) to a file."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 from lbmsk.io.atomic import atomic_write_text
 from lbmsk.model.multibody import Model
-from lbmsk.model.urdf import urdf_string
+from lbmsk.codegen.urdf import urdf_string
 
 
 def write_urdf(model: Model, path: str | Path) -> Path:

@@ -21,7 +21,7 @@ import lbmsk
 
 PACKAGE = Path(lbmsk.__file__).resolve().parent
 LAYERS: dict[str, int] = {
-    "lbmsk": 0, "_version": 0, "errors": 0, "conventions": 0, "resources": 0, "_deprecation": 0,
+    "lbmsk": 0, "_version": 0, "_lazy": 0, "errors": 0, "conventions": 0, "resources": 0, "_deprecation": 0,
     "signal": 1, "model": 2, "io": 3, "muscle": 4, "dynamics": 5, "codegen": 6,
     "kinematics": 7, "optimisation": 7, "experiments": 8, "control": 8, "outputs": 9,
     "report": 10, "batch": 11, "cli": 12, "examples": 12, "__main__": 12,

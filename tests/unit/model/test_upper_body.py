@@ -11,7 +11,7 @@ import yourdfpy
 import lbmsk
 from lbmsk import Subject
 from lbmsk.model.multibody import build_model
-from lbmsk.model.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
+from lbmsk.codegen.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
 from lbmsk.outputs.urdf import write_urdf
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.io.external_loads import read_external_loads

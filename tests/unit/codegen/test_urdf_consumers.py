@@ -22,7 +22,7 @@ import pytest
 from conftest import REPO
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
-from lbmsk.model.urdf import PLACEHOLDER_MASS, urdf_string
+from lbmsk.codegen.urdf import PLACEHOLDER_MASS, urdf_string
 from lbmsk.outputs.urdf import write_urdf
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco not installed (it is in the test extra)")
@@ -153,7 +153,7 @@ def test_urdf_check_command(tmp_path, capsys, monkeypatch):
 
 
 def test_the_core_never_imports_the_urdf_or_c3d_extras():
-    code = ("import json, sys; import lbmsk, lbmsk.cli.main, lbmsk.model.urdf, lbmsk.io.external_loads, lbmsk.io.c3d; "
+    code = ("import json, sys; import lbmsk, lbmsk.cli.main, lbmsk.codegen.urdf, lbmsk.io.external_loads, lbmsk.io.c3d; "
             "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & {'yourdfpy', 'trimesh', 'mujoco', 'ezc3d'})))")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO, check=True)
