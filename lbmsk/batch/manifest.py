@@ -46,6 +46,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from lbmsk._deprecation import warn_renamed
 from lbmsk.batch.manifest_values import MANIFEST_KEYS, RENAMED_KEYS, SUBJECT_KEYS
 from lbmsk.batch.manifest_values import absolute as _absolute
 from lbmsk.batch.manifest_values import convert as _convert
@@ -125,7 +126,6 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
             errors.append(str(exc))
             continue
         if key in RENAMED_KEYS:
-            from lbmsk._deprecation import warn_renamed
 
             warn_renamed(key, "solver = dynamic" if key == "rate_limits" else RENAMED_KEYS[key], "batch manifest")
             if key == "rate_limits":
@@ -169,6 +169,7 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
 
 def _marker_motion_error(motion: Path, markers: Path | None, where: str) -> str | None:
     """A marker motion (.trc/.c3d) needs a subject marker file, and only it takes one."""
+    # deferred for start-up: lbmsk.io.markers costs 185 ms here
     from lbmsk.io.markers import is_marker_file
 
     if is_marker_file(motion) and markers is None:
@@ -289,6 +290,7 @@ def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Tria
 
 
 def _read_toml_manifest(path: Path, text: str, base: Path, cli_defaults) -> list[Trial]:
+    # deferred for start-up: lbmsk.resources costs 10 ms here
     from lbmsk.resources import tomllib
 
     try:

@@ -17,6 +17,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from lbmsk._version import __version__
+from lbmsk.batch.manifest import input_files
+
 if TYPE_CHECKING:  # pragma: no cover
     from lbmsk.batch.trial import TrialTask
 
@@ -39,9 +42,10 @@ def relative(path: Path, base: Path) -> str:
 def fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
     """SHA-256 over everything the outputs depend on: lbmsk version, steps and options, the subject
     and the inputs' bytes (incl. the loads' data file and the source model); and the document hashed."""
-    from lbmsk._version import __version__
-    from lbmsk.batch.manifest import input_files
+    # deferred for start-up: lbmsk.io.external_loads costs 212 ms here
     from lbmsk.io.external_loads import external_loads_data_file
+
+    # deferred for start-up: lbmsk.io.storage costs 171 ms here
     from lbmsk.io.storage import file_sha256
 
     trial = task.trial

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from lbmsk.batch.manifest import SUMMARY_NAME
+from lbmsk.batch.outputs import record_summary
 from lbmsk.batch.trial import TrialResult
 
 SUMMARY_COLUMNS = ("trial", "status", "error", "frames", "seconds", "max_pelvis_residual_N",
@@ -66,7 +67,7 @@ def _format(value: Any, digits: str = ".6g") -> str:
 
 def write_summary(summary: BatchSummary) -> Path:
     """OUTDIR/summary.csv, atomically (its SHA-256 recorded first in the sidecar)."""
-    from lbmsk.batch.outputs import record_summary
+    # deferred for start-up: lbmsk.io.atomic costs 5 ms here
     from lbmsk.io.atomic import atomic_write_text
 
     buffer = io.StringIO()

@@ -13,9 +13,10 @@ import textwrap
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
-from lbmsk.conventions import DEFAULT_LOWPASS_HZ
+from lbmsk._deprecation import warn_renamed
 from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_OK
-from lbmsk.errors import ArgumentError, SubjectError
+from lbmsk.conventions import DEFAULT_LOWPASS_HZ
+from lbmsk.errors import ArgumentError, InputError, SubjectError, SubjectRangeWarning
 
 __all__ = ["EXIT_OK", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
            "add_subject_arguments", "check_outputs",
@@ -64,7 +65,6 @@ class _RenamedOption(argparse.Action):
         super().__init__(option_strings, dest, nargs=nargs, const=const, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from lbmsk._deprecation import warn_renamed
 
         shown = self.new if self.nargs != 0 else f"{self.new} {self.const}"
         warn_renamed(option_string or self.option_strings[0], shown)
@@ -109,7 +109,6 @@ def subject_from_args(args: argparse.Namespace, uses_strength: bool = True):
     torque level) silences the SubjectRangeWarning, which is about the strength regression only."""
     import warnings
 
-    from lbmsk.errors import SubjectRangeWarning
 
     with warnings.catch_warnings():
         if not uses_strength:
@@ -118,6 +117,7 @@ def subject_from_args(args: argparse.Namespace, uses_strength: bool = True):
 
 
 def _subject_from_args(args: argparse.Namespace):
+    # deferred for start-up: lbmsk.model.subject costs 23 ms here
     from lbmsk.model.subject import Subject
 
     flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
@@ -148,7 +148,10 @@ def subject_inputs(args: argparse.Namespace) -> Inputs:
 
 def mtg_parameters_from_args(args: argparse.Namespace, subject):
     """The subject's MTG parameters, with --mtg-params overrides when given."""
+    # deferred for start-up: lbmsk.muscle.overrides costs 160 ms here
     from lbmsk.muscle.overrides import load_overrides
+
+    # deferred for start-up: lbmsk.muscle.parameters costs 181 ms here
     from lbmsk.muscle.parameters import mtg_parameters
 
     return mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
@@ -193,6 +196,7 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
 
 def motion_inputs(args: argparse.Namespace) -> Inputs:
     """Every file the motion arguments name (the loads XML with its data file)."""
+    # deferred for start-up: lbmsk.io.output_paths costs 2 ms here
     from lbmsk.io.output_paths import loads_inputs
 
     return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model),
@@ -206,7 +210,10 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     marker motion: checked before its inverse kinematics."""
     if is_marker_motion(args):
         return read_marker_motion_from_args(args, model, window, window_option, min_frames)
+    # deferred for start-up: lbmsk.io.motion costs 153 ms here
     from lbmsk.io.motion import motion_from_storage
+
+    # deferred for start-up: lbmsk.io.storage_reader costs 156 ms here
     from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if args.units is None else args.units == "deg"
@@ -217,6 +224,7 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
 
 def is_marker_motion(args: argparse.Namespace) -> bool:
     """True when MOTION is a marker file (then --markers is required); False for coordinate files."""
+    # deferred for start-up: lbmsk.io.markers costs 153 ms here
     from lbmsk.io.markers import is_marker_file
 
     markers = getattr(args, "markers", None)
@@ -235,9 +243,13 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
     """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its
     ends). A ``window`` (default --time-range) that holds fewer than ``min_frames`` of its frames is
     refused before the IK, naming ``window_option`` (inverse dynamics would refuse it only after)."""
+    # deferred for start-up: lbmsk.dynamics.inverse costs 293 ms here
     from lbmsk.dynamics.inverse import window_mask
-    from lbmsk.errors import InputError
+
+    # deferred for start-up: lbmsk.io.markers costs 202 ms here
     from lbmsk.io.markers import read_marker_file
+
+    # deferred for start-up: lbmsk.kinematics.ik costs 379 ms here
     from lbmsk.kinematics.ik import motion_from_markers
 
     markers = read_marker_file(args.motion, args.lab_axes)
@@ -259,6 +271,7 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
 
 def external_loads_from_args(args: argparse.Namespace):
     """The external forces of --loads / --grf (with --grf-map), as the library chooses them."""
+    # deferred for start-up: lbmsk.io.external_loads costs 199 ms here
     from lbmsk.io.external_loads import external_loads_from_files
 
     if args.grf_map is not None and not args.grf_map.strip():
@@ -286,6 +299,7 @@ def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:
 def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     """Read the motion and loads named on the command line and run inverse dynamics; returns
     (result, input files for the provenance header)."""
+    # deferred for start-up: lbmsk.dynamics.inverse costs 407 ms here
     from lbmsk.dynamics.inverse import inverse_dynamics
 
     motion = read_motion_from_args(args, model)
@@ -313,6 +327,7 @@ def check_output_folder(path: Path, option: str = "-o") -> None:
 def check_outputs(outputs: Iterable[str | os.PathLike[str]], inputs: Inputs, *, replace_own_only: bool = True) -> None:
     """Before any work: no output is an input, and (``replace_own_only``) an existing output file
     is replaced only if lbmsk wrote it. Raises OutputPathError (exit 2)."""
+    # deferred for start-up: lbmsk.io.output_paths costs 2 ms here
     from lbmsk.io.output_paths import check_outputs_not_inputs, check_replaceable
 
     outputs = list(outputs)

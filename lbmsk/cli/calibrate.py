@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lbmsk._version import __version__
 from lbmsk.cli._common import EXIT_OK, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
-from lbmsk.errors import ArgumentError, OutputPathError
 from lbmsk.conventions import LAB_AXES_HELP
+from lbmsk.errors import ArgumentError, OutputPathError
 
 EXAMPLES = """examples:
   lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml
@@ -51,11 +52,19 @@ def check_toml_output(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk._version import __version__
+    # deferred for start-up: lbmsk.io.atomic costs 12 ms here
     from lbmsk.io.atomic import atomic_write_text
+
+    # deferred for start-up: lbmsk.io.markers costs 137 ms here
     from lbmsk.io.markers import read_marker_file
+
+    # deferred for start-up: lbmsk.kinematics.calibrate costs 297 ms here
     from lbmsk.kinematics.calibrate import calibrate
+
+    # deferred for start-up: lbmsk.kinematics.marker_map costs 182 ms here
     from lbmsk.kinematics.marker_map import marker_map_toml, read_marker_map
+
+    # deferred for start-up: lbmsk.model.multibody costs 226 ms here
     from lbmsk.model.multibody import build_model
 
     map_path = Path(args.markers)

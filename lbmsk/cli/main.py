@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from lbmsk._version import __version__
 from lbmsk.cli._common import Parser
+from lbmsk.cli.allocator import tune_allocator
 from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE, EXIT_RESOURCES, exit_code_for
 from lbmsk.errors import LbmskError
 
@@ -66,6 +67,7 @@ def _error(message: str, code: int) -> int:
 
 
 def error_message(exc: BaseException) -> str:
+    # deferred for start-up: lbmsk.batch.trial costs 71 ms here
     from lbmsk.batch.trial import error_message as message  # here: lbmsk.batch only when something failed
 
     return message(exc)
@@ -76,7 +78,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse
-        from lbmsk.cli.allocator import tune_allocator
 
         tune_allocator()
     try:

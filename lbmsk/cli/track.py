@@ -17,16 +17,16 @@ from lbmsk.cli._common import (
     check_output_folder,
     check_outputs,
     directory_outputs,
+    external_loads_from_args,
     loads_provenance,
     motion_inputs,
     mtg_parameters_from_args,
     read_motion_from_args,
-    external_loads_from_args,
     subject_from_args,
     subject_inputs,
 )
 from lbmsk.conventions import OUTPUT_FORMATS
-from lbmsk.errors import ArgumentError, SolverError
+from lbmsk.errors import ArgumentError, InputError, SolverError
 
 EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weights):
   [weights]
@@ -96,19 +96,31 @@ def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
-    from lbmsk.control.weights import TrackingWeights, weights_from_toml
-    from lbmsk.outputs.provenance import provenance_header
-    from lbmsk.outputs.tracking import all_output_names, write_tracking
+    # deferred for start-up: lbmsk.control.track costs 159 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic costs 181 ms here
     from lbmsk.codegen.symbolic import require_casadi
+    from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
+
+    # deferred for start-up: lbmsk.control.weights costs 145 ms here
+    from lbmsk.control.weights import TrackingWeights, weights_from_toml
+
+    # deferred for start-up: lbmsk.model.multibody costs 276 ms here
     from lbmsk.model.multibody import build_model
+
+    # deferred for start-up: lbmsk.model.subject costs 24 ms here
     from lbmsk.model.subject import Subject
+
+    # deferred for start-up: lbmsk.outputs.provenance costs 257 ms here
+    from lbmsk.outputs.provenance import provenance_header
+
+    # deferred for start-up: lbmsk.outputs.tracking costs 158 ms here
+    from lbmsk.outputs.tracking import all_output_names, write_tracking
 
     window = _window(args)
     check_output_folder(args.output)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
+        # deferred for start-up: lbmsk.codegen.export costs 197 ms here
         from lbmsk.codegen.export import find_compiler
-        from lbmsk.errors import InputError
 
         try:
             find_compiler()

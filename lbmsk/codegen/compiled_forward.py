@@ -51,8 +51,13 @@ N_MTG = 28
 
 def excitation_rhs(skeleton: Any, params: Any):
     """CasADi Function ``xdot = f(x (68), u (28))`` of the excitation-driven model."""
+    # deferred for start-up: lbmsk.codegen.symbolic costs 32 ms here
     from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi
+
+    # deferred for start-up: lbmsk.codegen.symbolic_aba costs 35 ms here
     from lbmsk.codegen.symbolic_aba import aba_expr
+
+    # deferred for start-up: lbmsk.muscle.equations costs 3 ms here
     from lbmsk.muscle.equations import bind, casadi_primitives
 
     cs = require_casadi()
@@ -72,6 +77,7 @@ def excitation_rhs(skeleton: Any, params: Any):
 
 def rk4_step(rhs, dt: float):
     """CasADi Function ``x_next = step(x, u3)``, u3 = [u(t), u(t + dt/2), u(t + dt)] (84)."""
+    # deferred for start-up: lbmsk.codegen.symbolic costs 54 ms here
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
@@ -202,9 +208,11 @@ def with_host_level(flags: tuple[str, ...] | None, base: tuple[str, ...]) -> tup
     (:func:`lbmsk.codegen.cpu_level.host_level_flags`: the same values, about 12 % faster)."""
     if flags is not None:
         return tuple(flags)
+    # deferred for start-up: lbmsk.codegen.cpu_level costs 6 ms here
     from lbmsk.codegen.cpu_level import host_level_flags
+
+    # deferred for start-up: lbmsk.codegen.export costs 52 ms here
     from lbmsk.codegen.export import find_compiler
-    from lbmsk.errors import InputError
 
     try:
         compiler = tuple(find_compiler())
@@ -217,7 +225,9 @@ def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
               cache_dir: str | os.PathLike[str] | None) -> tuple[Path, list[_CFunction]]:
     """Generate C for CasADi ``functions`` into one file, compile it (or reuse the library cached
     under the hash of the code and flags) and load each function."""
-    from lbmsk.codegen.export import cache_dir as default_cache_dir, cached_library
+    # deferred for start-up: lbmsk.codegen.export costs 55 ms here
+    from lbmsk.codegen.export import cache_dir as default_cache_dir
+    from lbmsk.codegen.export import cached_library
 
     library = cached_library(functions, stem, flags, cache_dir if cache_dir is not None else default_cache_dir("compiled_forward"))
     return library, [_CFunction(library, f.name(), stem) for f in functions]
@@ -257,6 +267,7 @@ class StiffExcitationSolver:
 
     def __init__(self, skeleton: Any, params: Any, *, compiled: bool = False,
                  cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] | None = None):
+        # deferred for start-up: lbmsk.codegen.symbolic costs 34 ms here
         from lbmsk.codegen.symbolic import require_casadi
 
         cs = require_casadi()

@@ -31,8 +31,8 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from lbmsk.codegen.compiled_forward import (STIFF_FLAGS, CompiledExcitationRun, N_MTG, _compiled, excitation_rhs,
-                                             with_host_level)
+from lbmsk.codegen.compiled_forward import N_MTG, STIFF_FLAGS, CompiledExcitationRun, _compiled, excitation_rhs, with_host_level
+from lbmsk.errors import InputError
 from lbmsk.model.coordinates import N_COORDINATES
 
 GAMMA = 1.0 + 2.0 ** -0.5
@@ -43,6 +43,7 @@ def ros2_block(rhs: Any, dt: float, steps: int):
     block's first state (a W-method: ROS2 keeps order 2 with any W; a fresh J each step is the
     Rosenbrock method); U (56, steps) holds [u(t), u(t + dt)] of each step, X (68, steps) the
     states after each step."""
+    # deferred for start-up: lbmsk.codegen.symbolic costs 35 ms here
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
@@ -79,7 +80,6 @@ def compiled_excitation_ros2(skeleton: Any, params: Any, dt: float, n_steps: int
     ``dt`` s, the Jacobian evaluated every ``jacobian_every`` steps (which must divide
     ``n_steps``); ``run(x0, u2)`` with u2 (n_steps, 56) = the excitations at t and t + dt of each
     step, or ``simulate(time, u, x0)`` as for RK4."""
-    from lbmsk.errors import InputError
 
     if jacobian_every < 1 or n_steps % jacobian_every:
         raise InputError(f"jacobian_every ({jacobian_every}) must be a positive divisor of n_steps ({n_steps})")

@@ -41,9 +41,11 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 from lbmsk.errors import InputError
-from lbmsk.model.skeleton import GROUND, Skeleton
+from lbmsk.model.anthropometry import anthropometry
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
+from lbmsk.model.skeleton import GROUND, Skeleton, build_skeleton
+from lbmsk.model.subject import Subject
 
 INSTALL_HINT = "CasADi is not installed: install lbmsk[symbolic] (pip install 'lbmsk[symbolic]', which brings PyPI casadi)"
 
@@ -374,6 +376,7 @@ def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any)
     (``fmax`` for the ramp and the concentric/eccentric switch), one scalar expression per joint
     with the parameter set's constants as numbers."""
     cs = require_casadi()
+    # deferred for start-up: lbmsk.muscle.equations costs 3 ms here
     from lbmsk.muscle.equations import bind, casadi_primitives
 
     eq = bind(casadi_primitives())
@@ -466,13 +469,10 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     :class:`lbmsk.model.skeleton.Skeleton` (then ``params`` is required); ``params`` are the
     :class:`lbmsk.muscle.parameters.MTGParameters` (default: :func:`lbmsk.muscle.parameters.mtg_parameters` of the subject)."""
     cs = require_casadi()
-    from lbmsk.model.subject import Subject
 
     if isinstance(source, Skeleton):
         skeleton, subject = source, None
     elif isinstance(source, Subject):
-        from lbmsk.model.anthropometry import anthropometry
-        from lbmsk.model.skeleton import build_skeleton
 
         skeleton, subject = build_skeleton(anthropometry(source)), source
     elif hasattr(source, "skeleton"):
@@ -482,6 +482,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     if params is None:
         if subject is None:
             raise InputError("MTG parameters are needed with a bare Skeleton")
+        # deferred for start-up: lbmsk.muscle.parameters costs 10 ms here
         from lbmsk.muscle.parameters import mtg_parameters
 
         params = mtg_parameters(subject)

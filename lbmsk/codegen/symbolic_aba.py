@@ -34,9 +34,26 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.codegen.symbolic import (_add, _column, _const_vec, _cross, _dot, _elements, _matvec, _mul,
-                                     _rotation, _sub, _sum, _transpose, _tree, _vadd, _vscale, _vsub,
-                                     require_casadi)
+from lbmsk.codegen.symbolic import (
+    _add,
+    _column,
+    _const_vec,
+    _cross,
+    _dot,
+    _elements,
+    _matvec,
+    _mul,
+    _rotation,
+    _sub,
+    _sum,
+    _transpose,
+    _tree,
+    _vadd,
+    _vscale,
+    _vsub,
+    require_casadi,
+)
+from lbmsk.errors import InputError
 from lbmsk.model.coordinates import N_COORDINATES
 from lbmsk.model.skeleton import Skeleton
 
@@ -102,7 +119,6 @@ class _Joint:
         self.k = int(np.argmax(np.abs(self.axis)))
         self.sign = self.axis[self.k]
         if sum(1 for x in self.axis if x != 0.0) != 1 or abs(self.sign) != 1.0:
-            from lbmsk.errors import InputError
 
             raise InputError(f"joint {joint.coordinate.name}: the local-frame ABA needs a coordinate axis, got {self.axis}")
         origin = _const_vec(joint.origin)

@@ -33,8 +33,9 @@ import jinja2
 import numpy as np
 
 from lbmsk._version import __version__
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES
 from lbmsk.model.multibody import Model
-from lbmsk.resources import templates_dir
+from lbmsk.resources import constants, templates_dir
 
 TEMPLATE = "lbmsk.urdf.j2"
 PLACEHOLDER_MASS = 1e-14  # kg: above MuJoCo's mjMINVAL (1e-15), at the round-off of the mass matrix
@@ -68,7 +69,7 @@ def _environment() -> jinja2.Environment:
 def joint_efforts(model: Model) -> dict[str, float]:
     """URDF effort limits (N*m): the larger peak isometric MTG torque |tau0| of each joint
     coordinate; 0 for the unactuated pelvis."""
-    from lbmsk.model.coordinates import JOINT_NAMES
+    # deferred for start-up: lbmsk.muscle.parameters costs 11 ms here
     from lbmsk.muscle.parameters import mtg_parameters
 
     peak = np.max(np.abs(np.asarray(mtg_parameters(model.subject).tau0)), axis=0)
@@ -151,7 +152,6 @@ def pinocchio_model_from_urdf_string(text: str):
     right: map coordinates by joint name (:func:`urdf_coordinate_order`), not by position."""
     import pinocchio as pin
 
-    from lbmsk.resources import constants
 
     model = pin.buildModelFromXML(text)
     model.gravity = pin.Motion(np.array([0.0, -constants()["gravity"], 0.0]), np.zeros(3))
@@ -161,7 +161,6 @@ def pinocchio_model_from_urdf_string(text: str):
 def urdf_coordinate_order(pin_model) -> np.ndarray:
     """Indices ``order`` such that ``q_lbmsk[order]`` is the q of a Pinocchio model built from the
     URDF (its joints matched to lbmsk coordinates by name)."""
-    from lbmsk.model.coordinates import COORDINATE_NAMES
 
     index = {name: i for i, name in enumerate(COORDINATE_NAMES)}
     return np.array([index[pin_model.names[j]] for j in range(1, pin_model.njoints)])

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import InputError
+from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import Model
 
 TOLERANCE = 1e-6  # kg, and N*m / kg*m^2 entries: the agreement the tests require of every consumer
@@ -31,7 +32,6 @@ def check_urdf(path: str | Path, model: Model, samples: int = 5, seed: int = 0) 
     """(ok, report lines): the file validates in yourdfpy; MuJoCo compiles it unmodified, and its total
     mass, mass matrix and gravity torques at ``samples`` random configurations equal ``model``'s
     within :data:`TOLERANCE` (joints matched by name; gravity from the file's ``<mujoco>`` element)."""
-    from lbmsk.model.coordinates import COORDINATE_NAMES
 
     yourdfpy, mujoco = require_checkers()
     path = Path(path)

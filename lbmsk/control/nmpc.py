@@ -34,7 +34,8 @@ import numpy as np
 
 from lbmsk.control.plant import Plant, Push
 from lbmsk.errors import ArgumentError, SolverError
-from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES, PELVIS_NAMES
+from lbmsk.muscle.activation import activation_rate, excitation_from_activation
 
 FAILURE_MODES = ("continue", "raise")
 
@@ -205,7 +206,6 @@ def _shift(states: np.ndarray, inputs: np.ndarray, nodes: float) -> tuple[np.nda
 
 def _efference_copy(a: np.ndarray, u: np.ndarray, duration: float, t_act: float, t_deact: float) -> np.ndarray:
     """Activations after ``duration`` (s) of Eq. 9 under constant excitations ``u`` (RK4, 1 ms steps)."""
-    from lbmsk.muscle.activation import activation_rate
 
     steps = max(1, int(math.ceil(duration / 1e-3)))
     dt = duration / steps
@@ -220,11 +220,14 @@ def _efference_copy(a: np.ndarray, u: np.ndarray, duration: float, t_act: float,
 
 def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     """Run the closed loop of the module doc; ``progress(done, total)`` after each period."""
+    # deferred for start-up: lbmsk.control.bounds costs 2 ms here
     from lbmsk.control.bounds import bounds
+
+    # deferred for start-up: lbmsk.control.nmpc_ocp costs 4 ms here
     from lbmsk.control.nmpc_ocp import HorizonProblem
+
+    # deferred for start-up: lbmsk.control.weights costs 3 ms here
     from lbmsk.control.weights import TrackingWeights
-    from lbmsk.model.coordinates import PELVIS_NAMES
-    from lbmsk.muscle.activation import excitation_from_activation
 
     problem.check()
     ref = problem.reference

@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk.errors import ArgumentError
+
 
 @dataclasses.dataclass
 class NodeNLP:
@@ -52,8 +54,8 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     and Hessian and compiles it with the system compiler at -O1 (:data:`COMPILE_FLAGS`), cached in
     ``cache_dir`` (default :func:`lbmsk.codegen.export.cache_dir` ``("nlp")``) under the hash of the
     code: the same values, 3x faster to evaluate than CasADi's virtual machine."""
+    # deferred for start-up: lbmsk.codegen.symbolic costs 45 ms here
     from lbmsk.codegen.symbolic import require_casadi
-    from lbmsk.errors import ArgumentError
 
     cs = require_casadi()
     nz, n = node_cost.size1_in(0), node_data.shape[1]
@@ -101,7 +103,11 @@ def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) ->
     external functions, the same signatures."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from lbmsk.codegen.export import cache_dir as default_cache_dir, cached_library
+    # deferred for start-up: lbmsk.codegen.export costs 71 ms here
+    from lbmsk.codegen.export import cache_dir as default_cache_dir
+    from lbmsk.codegen.export import cached_library
+
+    # deferred for start-up: lbmsk.codegen.symbolic costs 49 ms here
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()

@@ -70,7 +70,7 @@ from lbmsk.conventions import MTG_SUFFIXES, SPEED_SUFFIX
 from lbmsk.dynamics.integrators import Integrator, integrate_rk4, integrate_solve_ivp
 from lbmsk.dynamics.prescribed_loads import as_loads
 from lbmsk.dynamics.signals import N_JOINTS, N_MTG, as_signal, check_level, input_width
-from lbmsk.errors import InputError, SimulationError
+from lbmsk.errors import InputError, ResourceLimitError, SimulationError
 from lbmsk.model.coordinates import (
     BY_NAME,
     COORDINATE_NAMES,
@@ -412,7 +412,6 @@ MAX_OUTPUT_BYTES = 2e9  # the sampled states, derivatives and forces of the resu
 def check_budget(integrator: Integrator, t0: float, t_end: float, width: int) -> None:
     """ResourceLimitError for a run that would take more steps or memory than is reasonable, said
     before any work (lbmsk 0.1 tried to allocate 596 GiB for ``--dt 1e-9``)."""
-    from lbmsk.errors import ResourceLimitError
 
     span = t_end - t0
     samples = span / integrator.sample_dt + 2

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lbmsk.conventions import INTEGRATION_METHODS
-from lbmsk.muscle.mtg_kernels import numba_available, simulation_kernels
 from lbmsk.errors import InputError, SimulationError
-from lbmsk.model.coordinates import N_COORDINATES
+from lbmsk.model.coordinates import COORDINATES, N_COORDINATES
+from lbmsk.muscle.mtg_kernels import numba_available, simulation_kernels
 
 if TYPE_CHECKING:
     from lbmsk.dynamics.forward import ForwardDynamics
@@ -28,7 +28,6 @@ DIVERGED_ANGLE_RAD = 2.0 * math.pi  # beyond one turn no joint (nor a walking pe
 
 def rotation_slots(system: ForwardDynamics, limit: float | None) -> np.ndarray:
     """Positions, in the state vector, of the free rotational coordinates (none without a limit)."""
-    from lbmsk.model.coordinates import COORDINATES
 
     if limit is None:
         return np.zeros(0, dtype=int)
@@ -37,7 +36,6 @@ def rotation_slots(system: ForwardDynamics, limit: float | None) -> np.ndarray:
 
 def diverged_error(system: ForwardDynamics, t: float, x: np.ndarray, slots: np.ndarray, limit: float) -> SimulationError:
     """The error naming the coordinate (the largest) that passed one turn, its value and the time."""
-    from lbmsk.model.coordinates import COORDINATES
 
     k = int(slots[np.argmax(np.abs(x[slots]))])
     name = COORDINATES[int(system.free[k])].name

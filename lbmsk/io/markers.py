@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lbmsk.errors import MarkerFileError
 from lbmsk.io.lab_axes import ground_R_lab
 from lbmsk.model.markers import MarkerTrajectories
 
@@ -25,11 +26,11 @@ def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTra
     """Read a .trc or .c3d marker file by its suffix. ``lab_axes`` (see :data:`lbmsk.conventions.LAB_AXES_HELP`) names
     the lab frame: TRC defaults to Y up ('x,y,z', OpenSim's convention); C3D to what
     :mod:`lbmsk.io.c3d` reads from its header (an explicit spec wins)."""
-    from lbmsk.errors import MarkerFileError
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".trc":
+        # deferred for start-up: lbmsk.io.trc costs 3 ms here
         from lbmsk.io.trc import TRC_DEFAULT_LAB_AXES, read_trc
 
         return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES)

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk._version import __version__
 from lbmsk.errors import MotionFileError
 from lbmsk.io.atomic import atomic_write_text
 
@@ -83,7 +84,6 @@ def sto_header_value(value: Any) -> str:
 def write_sidecar(csv_path: str | os.PathLike[str], metadata: Mapping[str, Any]) -> Path:
     """Write ``<csv stem>.json`` atomically: ``metadata`` as JSON (see :func:`json_value`), with
     ``lbmsk_version`` added when absent. Returns the sidecar's path."""
-    from lbmsk._version import __version__
 
     document = {VERSION_KEY: __version__}
     document.update({str(key): json_value(value) for key, value in metadata.items()})

@@ -25,11 +25,11 @@ import numpy as np
 import pinocchio as pin
 
 from lbmsk.errors import MarkerFileError, PlausibilityWarning
-from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.ik import coordinate_bounds, kinematics_for_map, measured_for_map, pelvis_start
 from lbmsk.kinematics.marker_map import MarkerMap, MarkerSpec
 from lbmsk.kinematics.solver import fit_frame
-from lbmsk.model.multibody import Model
+from lbmsk.model.markers import MarkerTrajectories
+from lbmsk.model.multibody import Model, build_model
 
 STATIC_REGULARISATION = 1e-2  # cost of 1 rad^2 of joint angle in weighted m^2: 10 deg ~ 1.7 cm of residual
 HEIGHT_TOLERANCE = 0.05  # relative disagreement that is warned about
@@ -132,7 +132,6 @@ def _height_estimate(model: Model, placed: MarkerMap, ground_p_model: np.ndarray
     """Height whose model best fits the placed markers: the centroid scale between model and measured
     anatomical markers, iterated with the model rebuilt at the new height and the pose solved again
     (at one height the pose absorbs part of a wrong scale, so a single ratio is biased towards 1)."""
-    from lbmsk.model.multibody import build_model
 
     rows = [k for k, m in enumerate(placed.markers) if m.landmark is not None]
     if len(rows) < 2:

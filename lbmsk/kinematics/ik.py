@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import MarkerFileError
-from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
-from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap
+from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap, read_marker_map
 from lbmsk.kinematics.solver import fit_frame
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import Model
 
 PELVIS_TRANSLATION_BOUND_M = 100.0
@@ -166,6 +166,7 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     counts, needed = segment_marker_counts(marker_map, visible)
     lanes = default_lanes(n) if lanes is None else int(lanes)
     if lanes > 1 and q0 is None:
+        # deferred for start-up: lbmsk.kinematics.lanes costs 3 ms here
         from lbmsk.kinematics.lanes import LaneKinematics, solve_in_lanes
 
         lane_kin = LaneKinematics(model, [s.segment for s in marker_map.markers],
@@ -211,6 +212,7 @@ def gaps_message(result: InverseKinematicsResult, limit: int = 3) -> str:
 def motion_from_ik(result: InverseKinematicsResult):
     """The IK result as a :class:`lbmsk.model.motion.Motion`; MarkerFileError naming the first frames
     whose segments lacked markers (a gap is not invented)."""
+    # deferred for start-up: lbmsk.model.motion costs 1 ms here
     from lbmsk.model.motion import Motion
 
     if result.gaps:
@@ -226,6 +228,7 @@ def motion_from_marker_file(model: Model, marker_path: str | Path, subject_marke
                             lab_axes: str | None = None, time_range: tuple[float, float] | None = None,
                             progress: Callable[[int, int], None] | None = None):
     """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion."""
+    # deferred for start-up: lbmsk.io.markers costs 2 ms here
     from lbmsk.io.markers import read_marker_file
 
     markers = read_marker_file(marker_path, lab_axes)
@@ -240,7 +243,6 @@ def motion_from_markers(model: Model, markers: MarkerTrajectories, subject_marke
                         progress: Callable[[int, int], None] | None = None):
     """Inverse kinematics of marker trajectories (:class:`~lbmsk.model.markers.MarkerTrajectories`)
     with a subject marker file; the Motion."""
-    from lbmsk.kinematics.marker_map import read_marker_map
 
     marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height)
     return motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))

@@ -27,6 +27,7 @@ import numpy as np
 
 from lbmsk.errors import MarkerFileError
 from lbmsk.model.skeleton import Skeleton
+from lbmsk.resources import data_dir, read_toml_table
 
 SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")
 SHIPPED_MAPS = ("gait2354", "plug_in_gait")
@@ -74,7 +75,6 @@ class MarkerMap:
 
 
 def shipped_map_path(name: str) -> Path:
-    from lbmsk.resources import data_dir
 
     return data_dir() / "markers" / f"{name}.toml"
 
@@ -83,7 +83,6 @@ def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: fl
     """Read a marker map (or a shipped one by name: 'gait2354', 'plug_in_gait'), resolved for a
     subject: landmarks become (segment, position in m), ``position_per_height`` is scaled by
     ``height`` (m). Raises :class:`~lbmsk.errors.MarkerFileError` naming the file and marker."""
-    from lbmsk.resources import read_toml_table
 
     text = os.fspath(path)
     path = shipped_map_path(text) if text in SHIPPED_MAPS and not Path(text).exists() else Path(text)

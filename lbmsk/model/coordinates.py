@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from lbmsk.errors import CoordinateMappingError
+
 SIDES = ("r", "l")
 
 # DoF code -> (coordinate stem, joint, rotation axis of the RIGHT limb in the parent's frame).
@@ -114,7 +116,6 @@ def locked_coordinates(spec: "str | None", argument: str = "locked") -> list[str
     coordinate names (or a sequence of them), ``pelvis`` standing for its six coordinates (the
     ``lbmsk simulate --lock`` syntax). Raises :class:`~lbmsk.errors.CoordinateMappingError` for an
     unknown name, naming ``argument``."""
-    from lbmsk.errors import CoordinateMappingError
 
     if not spec:
         return []

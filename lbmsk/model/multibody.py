@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from lbmsk.errors import ArgumentError
 from lbmsk.model.anthropometry import Anthropometry, anthropometry
 from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, COORDINATES, Coordinate
 from lbmsk.model.skeleton import GROUND, Skeleton, build_skeleton
@@ -158,7 +159,6 @@ class Model:
 def build_model(subject: Subject) -> Model:
     """The scaled Pinocchio model of a subject, built in memory (no file on disk)."""
     if not isinstance(subject, Subject):
-        from lbmsk.errors import ArgumentError
 
         raise ArgumentError("subject", f"must be an lbmsk Subject (lbmsk.Subject(sex, age, height, mass)), got {type(subject).__name__}")
     anthro = anthropometry(subject)

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from lbmsk._deprecation import warn_renamed
 from lbmsk.errors import SubjectError, SubjectRangeWarning
 from lbmsk.resources import parse_float, read_table, read_toml_table
 
@@ -151,7 +152,6 @@ class Subject:
         for key, value in values.items():
             name = _FIELD_ALIASES.get(key, key)
             if name != key:
-                from lbmsk._deprecation import warn_renamed
 
                 warn_renamed(key, name, source)
             if name not in FIELDS:

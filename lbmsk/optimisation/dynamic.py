@@ -56,6 +56,8 @@ import time
 import numpy as np
 
 from lbmsk.errors import ArgumentError, SolverError
+from lbmsk.muscle import equations as E
+from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.optimisation.problem import Problem, Solution
 
 RESERVE_PENALTY = 1e3  # W: cost of a reserve of the DoF's peak capacity, in fully active MTGs
@@ -74,7 +76,6 @@ def _rate_bounds(a, t_act: float, t_deact: float):
     branch, u = 1 on the rising one, for a in [0, 1]). Plain arithmetic, so ``a`` may be numpy
     (real, or complex for the complex-step derivatives) or CasADi symbols. Written once:
     :func:`lbmsk.muscle.equations.activation_rate_limits`."""
-    from lbmsk.muscle import equations as E
 
     return E.activation_rate_limits(a, t_act, t_deact)
 
@@ -103,6 +104,7 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     ``dt`` (s, (n - 1,)) for activation and deactivation time constants ``t_act``, ``t_deact`` (s).
     The solution carries ``excitations`` (2, n, m) from Eq. 9's exact inverse. ``max_iter``: per
     DoF, default 300 (ipm) or 3000 (ipopt); ``reserve_penalty``: W."""
+    # deferred for start-up: lbmsk.optimisation.dynamic_ipm costs 4 ms here
     from lbmsk.optimisation.dynamic_ipm import _Data, solve_ipm
 
     start = time.perf_counter()
@@ -128,10 +130,12 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     if method == "ipm":
         p, q, _, iterations, converged = solve_ipm(data, tol=tolerance, max_iter=max_iter)
     else:
+        # deferred for start-up: lbmsk.optimisation.dynamic_ipopt costs 1 ms here
         from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
 
         p, q, iterations, converged = solve_ipopt(data, t_act, t_deact, tol=tolerance, max_iter=max_iter)
     if not converged.all():
+        # deferred for start-up: lbmsk.model.coordinates costs 3 ms here
         from lbmsk.model.coordinates import JOINT_NAMES
 
         names = [JOINT_NAMES[j] if m == len(JOINT_NAMES) else str(j) for j in np.flatnonzero(~converged)]
@@ -151,7 +155,6 @@ def excitations_from_backward_differences(activations: np.ndarray, dt: np.ndarra
     """u_k from Eq. 9's exact inverse at ā_k with ȧ_k = (a_k - a_{k-1}) / h_k (the solver's
     transcription): the excitation held over (t_{k-1}, t_k]; the first frame takes the second's.
     (2, n, m) -> (2, n, m)."""
-    from lbmsk.muscle.activation import excitation_from_activation
 
     rate = np.diff(activations, axis=1) / dt[None, :, None]
     mean = THETA * activations[:, 1:] + (1.0 - THETA) * activations[:, :-1]

@@ -22,6 +22,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from lbmsk.optimisation.exact import solve_exact
 from lbmsk.optimisation.problem import Problem, Solution, SolverError, activations_from_torques, quiet_stdout
 
 CAPACITY_FLOOR = 1e-6  # N*m
@@ -114,7 +115,6 @@ def solve_qp_frames(problem: Problem, **settings) -> Solution:
     solver = osqp.OSQP()
     torques = np.empty_like(problem.capacity)
     Px = np.empty(3 * m)
-    from lbmsk.optimisation.exact import solve_exact
 
     guess = solve_exact(Problem(problem.capacity, problem.target, problem.weights)).mtg_torques - fixed
     duals = separable_duals(problem, guess, p_pp, p_nn)

@@ -28,13 +28,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from lbmsk._version import __version__
-from lbmsk.model.coordinates import JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES
 from lbmsk.errors import ArgumentError, ResourceLimitError, refuse_path
-from lbmsk.signal.filtering import lowpass, sample_rate
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES, locked_coordinates
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
 from lbmsk.muscle.torques import mtg_terms
 from lbmsk.optimisation import Problem, RateLimits, Solution, solve
+from lbmsk.signal.filtering import lowpass, sample_rate
 
 RESERVE_REPORT_THRESHOLD_NM = 1e-3  # reserves above this count as "non-zero" in the report
 EXCITATION_TOLERANCE = 1e-3  # excitations beyond [0, 1] by more than this count as saturated
@@ -139,6 +139,7 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     ``solver="dynamic"`` takes Eq. 9's time constants from ``params`` and the steps from ``time``;
     ``reserve_weight`` is then its reserve penalty W. ``locked``: joint coordinates (names, or
     comma-separated) whose torque is a constraint torque, not the MTGs' (module doc)."""
+    # deferred for start-up: lbmsk.muscle.overrides costs 2 ms here
     from lbmsk.muscle.overrides import per_mtg_array
 
     timing: dict[str, float] = {}
@@ -212,7 +213,6 @@ def locked_note(locked: Sequence[str], why: str = "locked") -> str:
 
 def _locked_joints(locked) -> list[int]:
     """Joint indices (0-13) of the ``locked`` coordinates, or an ArgumentError naming the bad one."""
-    from lbmsk.model.coordinates import locked_coordinates
 
     if isinstance(locked, str) and locked.strip().lower() == "none":
         return []
@@ -226,7 +226,6 @@ def _locked_joints(locked) -> list[int]:
 
 def _checked_inputs(params, time, q, qd, generalized_forces):
     """The arrays as float64, or an ArgumentError naming the argument, coordinate and frame."""
-    from lbmsk.model.coordinates import COORDINATE_NAMES
 
     if not isinstance(params, MTGParameters):
         raise ArgumentError("params", f"must be MTGParameters (lbmsk.muscle.parameters.mtg_parameters(subject)), got {type(params).__name__}")
@@ -304,8 +303,13 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     :func:`lbmsk.io.storage_reader.read_storage`) interpolated at the kept frames
     (:func:`lbmsk.io.generalized_forces.generalized_forces_from_storage`). ``motion``: a
     :class:`lbmsk.model.motion.Motion`."""
+    # deferred for start-up: lbmsk.dynamics.inverse costs 124 ms here
     from lbmsk.dynamics.inverse import kinematics, window_mask
+
+    # deferred for start-up: lbmsk.io.generalized_forces costs 1 ms here
     from lbmsk.io.generalized_forces import generalized_forces_from_storage
+
+    # deferred for start-up: lbmsk.io.storage costs 2 ms here
     from lbmsk.io.storage import Storage
 
     refuse_path(motion, "motion", "inputs_from_stored_torques", "lbmsk.io.motion.read_motion(path, model)")

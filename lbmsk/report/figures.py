@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from lbmsk._version import __version__
 from lbmsk.errors import ArgumentError
 
 PNG_DPI = 100
@@ -115,7 +116,6 @@ def render(spec: FigureSpec):
 
 def png_bytes(fig) -> bytes:
     """The figure as PNG, tagged Software=lbmsk (so that a later run may replace it)."""
-    from lbmsk._version import __version__
 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=PNG_DPI, metadata={"Software": f"{SOFTWARE} {__version__}"})

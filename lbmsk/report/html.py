@@ -7,6 +7,8 @@ import base64
 import html
 from collections.abc import Sequence
 
+from lbmsk._version import __version__
+
 GENERATOR = "lbmsk"  # <meta name="generator">: lbmsk may replace the pages it wrote
 
 _STYLE = ("body{font-family:sans-serif;margin:1.5em auto;max-width:1500px;color:#222}"
@@ -16,7 +18,6 @@ _STYLE = ("body{font-family:sans-serif;margin:1.5em auto;max-width:1500px;color:
 
 def report_page(title: str, figures: Sequence[tuple[str, str, bytes]], notes: Sequence[str] = ()) -> str:
     """The page: ``figures`` are (file name, caption, PNG bytes); ``notes`` list what was done."""
-    from lbmsk._version import __version__
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              f'<meta name="generator" content="{GENERATOR} {html.escape(__version__)}">',
