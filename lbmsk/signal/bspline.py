@@ -4,10 +4,10 @@ scipy.interpolate (about 0.5-1 s of start-up on the ``id``/``so`` path).
 The arithmetic is scipy 1.17's ``make_interp_spline(x, y, k, axis=0)`` followed by
 ``spline.derivative(nu)(x)``, operation for operation: the not-a-knot knot vector, the collocation
 matrix from the same Cox-de Boor recursion (``_deBoor_D``) in LAPACK band storage, the banded solve
-by LAPACK ``dgbsv`` (the routine scipy calls), the coefficient differences of ``splder`` and the
-same accumulation order in the evaluation, so the results are the same floating-point numbers
-(tests/unit/signal/test_scipy_replicas.py compares them with scipy's to the last bit). ``dgbsv`` is the one in
-scipy's own LAPACK (:mod:`lbmsk.signal.lapack`). Derived from SciPy (BSD
+of LAPACK ``dgbsv`` (the routine scipy calls; repeated in numpy by :mod:`lbmsk.signal.banded`), the
+coefficient differences of ``splder`` and the same accumulation order in the evaluation, so the
+results are the same floating-point numbers (tests/unit/signal/test_splines_and_filter.py compares
+them with scipy's to the last bit). Derived from SciPy (BSD
 3-clause licence, Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy Developers).
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lbmsk.signal.lapack import gbsv
+from lbmsk.signal.banded import gbsv
 
 
 def not_a_knot_knots(x: np.ndarray, k: int) -> np.ndarray:

@@ -1,22 +1,22 @@
-"""Digital Butterworth low-pass design and zero-phase second-order-section filtering, without
-importing scipy.signal (about 1 s of start-up on the ``id``/``so`` path, for a few hundred flops).
+"""Digital Butterworth low-pass design and zero-phase second-order-section filtering in numpy and
+plain Python, without scipy (importing scipy.signal costs 0.84-1.2 s, more than a whole ``lbmsk
+id`` run on a short trial).
 
 The arithmetic follows scipy 1.17's ``butter(N, Wn, output="sos")`` (``buttap``, ``lp2lp_zpk``,
 ``bilinear_zpk``, ``zpk2sos`` with "nearest" pairing) and ``sosfiltfilt(..., padtype=None)``
-(``sosfilt_zi``, ``lfilter_zi`` and the direct-form II transposed section loop of ``_sosfilt``)
-operation for operation, in the same order, so that the results are the same floating-point numbers
-(tests/unit/signal/test_scipy_replicas.py compares them with scipy's to the last bit on random signals, orders and
-cutoffs). Derived from SciPy (BSD 3-clause licence, Copyright (c) 2001-2002 Enthought, Inc. and
-2003-2024 SciPy Developers).
+(``sosfilt_zi``, ``lfilter_zi`` and the direct-form II transposed section loop of its compiled
+kernel) operation for operation, in the same order, so that the results are the same
+floating-point numbers (tests/unit/signal/test_splines_and_filter.py compares them with scipy's
+public functions to the last bit on random signals, orders and cutoffs). The section loop runs in
+Python floats one signal at a time (few signals), in numpy over the signals (many), or, for records
+long enough that either loop would cost more than the import, as ``scipy.signal.sosfiltfilt``
+itself (:func:`filter_method`: by size alone). Derived from SciPy (BSD 3-clause licence,
+Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy Developers).
 """
 
 from __future__ import annotations
 
 import functools
-import glob
-import importlib.util
-import os
-import sys
 
 import numpy as np
 
@@ -207,9 +207,10 @@ def sosfilt_zi(sos: np.ndarray) -> np.ndarray:
 
 
 def _sosfilt_columns(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
-    """Direct-form II transposed sections along axis 0 of ``x`` (samples, signals), all signals at
-    once; ``zi`` (n_sections, 2, signals) is updated in place. The same operations per sample as
-    scipy's ``_sosfilt`` kernel."""
+    """Direct-form II transposed sections along axis 0 of ``x`` (samples, signals): a Python loop
+    over the samples, numpy over the signals; ``zi`` (n_sections, 2, signals). The same operations
+    per sample as scipy's ``_sosfilt`` kernel. About 10 us a sample and section whatever the number
+    of signals: the quicker loop for more than about 40 signals."""
     out = np.empty_like(x)
     coef = [tuple(float(v) for v in row) for row in sos]
     z0 = [zi[s, 0].copy() for s in range(len(coef))]
@@ -225,54 +226,61 @@ def _sosfilt_columns(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarr
     return out
 
 
-@functools.lru_cache(maxsize=1)
-def scipy_sosfilt_kernel():
-    """scipy's compiled section loop ``scipy.signal._sosfilt._sosfilt(sos, x, zi)`` (in place on
-    x (signals, samples) and zi (signals, sections, 2)), loaded from its file without running
-    ``scipy/signal/__init__`` (0.07 s instead of 1 s), or None. It registers itself as
-    ``scipy.signal._sosfilt``, the module a later ``import scipy.signal`` then reuses."""
-    loaded = sys.modules.get("scipy.signal._sosfilt")
-    if loaded is not None:
-        return getattr(loaded, "_sosfilt", None)
-    spec = importlib.util.find_spec("scipy")
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    found = glob.glob(os.path.join(list(spec.submodule_search_locations)[0], "signal", "_sosfilt.*"))
-    found = [f for f in found if f.endswith((".so", ".pyd"))]
-    if len(found) != 1:
-        return None
-    try:
-        module_spec = importlib.util.spec_from_file_location("scipy.signal._sosfilt", found[0])
-        module = importlib.util.module_from_spec(module_spec)
-        module_spec.loader.exec_module(module)
-        sys.modules.setdefault("scipy.signal._sosfilt", module)
-        return module._sosfilt
-    except Exception:  # noqa: BLE001 - any failure: the numpy loop gives the same numbers
-        return None
+def _sosfilt_python(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """The same sections in plain Python floats (IEEE doubles: the same roundings as scipy's C),
+    one signal and one section at a time: a section's whole output only needs the previous
+    section's, so section by section gives the same numbers as sample by sample. About 0.2-0.3 us
+    a sample, section and signal: the quicker loop for up to about 40 signals."""
+    coef = [(float(r[0]), float(r[1]), float(r[2]), float(r[4]), float(r[5])) for r in sos]
+    state = zi.tolist()  # [section][0 or 1][signal]
+    out = []
+    for signal, seq in enumerate(x.T.tolist()):
+        for section, (b0, b1, b2, a1, a2) in enumerate(coef):
+            z0, z1 = state[section][0][signal], state[section][1][signal]
+            filtered = []
+            append = filtered.append
+            for v in seq:
+                y = b0 * v + z0
+                z0 = b1 * v - a1 * y + z1
+                z1 = b2 * v - a2 * y
+                append(y)
+            seq = filtered
+        out.append(seq)
+    return np.array(out, dtype=np.float64).reshape(x.shape[::-1]).T
 
 
-def _sosfilt_kernel(kernel, sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
-    """scipy's kernel on x (samples, signals) with zi (n_sections, 2, signals), as sosfilt calls it."""
-    signals = np.array(x.T, dtype=np.float64, order="C")
-    state = np.ascontiguousarray(np.moveaxis(zi, (0, 1), (1, 2)))  # (signals, sections, 2)
-    kernel(np.ascontiguousarray(sos, dtype=np.float64), signals, state)
-    return signals.T
+# Estimated cost of one pass (s), from the per-element figures above, and of importing
+# scipy.signal (0.84-1.2 s measured on top of numpy): beyond that scipy's compiled loop is quicker.
+_PYTHON_S_PER_ELEMENT = 0.3e-6
+_NUMPY_S_PER_SAMPLE_SECTION = 10e-6
+SCIPY_SIGNAL_IMPORT_S = 0.9
 
 
-def sosfiltfilt_nopad(sos: np.ndarray, x: np.ndarray, use_kernel: bool = True) -> np.ndarray:
+def filter_method(n_samples: int, n_signals: int, n_sections: int) -> str:
+    """"python", "numpy" or "scipy": the quickest way to run sosfiltfilt on such an input, by
+    size alone (never by what else has been imported)."""
+    python = _PYTHON_S_PER_ELEMENT * n_samples * n_signals * n_sections
+    numpy = _NUMPY_S_PER_SAMPLE_SECTION * n_samples * n_sections
+    if 2 * min(python, numpy) > SCIPY_SIGNAL_IMPORT_S:
+        return "scipy"
+    return "python" if python <= numpy else "numpy"
+
+
+def sosfiltfilt_nopad(sos: np.ndarray, x: np.ndarray, method: str | None = None) -> np.ndarray:
     """Forward-backward filtering along axis 0 with scipy's initial conditions and no padding
-    (scipy's ``sosfiltfilt(sos, x, axis=0, padtype=None)``); ``x`` (samples, ...) float. Runs
-    scipy's compiled section loop when it can be loaded alone, else the same loop in numpy
-    (``use_kernel=False`` forces that; ~25 us a sample)."""
+    (scipy's ``sosfiltfilt(sos, x, axis=0, padtype=None)``, the same numbers); ``x`` (samples, ...)
+    float. ``method`` "python", "numpy" or "scipy" (``scipy.signal.sosfiltfilt``, imported here:
+    about 1 s), default :func:`filter_method`'s choice."""
     x = np.asarray(x, dtype=np.float64)
     shape = x.shape
     flat = x.reshape(shape[0], -1)
-    kernel = scipy_sosfilt_kernel() if use_kernel else None
+    method = method or filter_method(flat.shape[0], flat.shape[1], sos.shape[0])
+    if method == "scipy":
+        from scipy import signal  # deferred: ~1 s of import, paid only for long records
+
+        return signal.sosfiltfilt(sos, x, axis=0, padtype=None)
+    run = {"python": _sosfilt_python, "numpy": _sosfilt_columns}[method]
     zi = sosfilt_zi(sos)[:, :, None]  # (n_sections, 2, 1): broadcast over signals
-    if kernel is not None:
-        y = _sosfilt_kernel(kernel, sos, flat, zi * flat[:1][None])
-        y = _sosfilt_kernel(kernel, sos, y[::-1], zi * y[-1:][None])
-    else:
-        y = _sosfilt_columns(sos, flat, zi * flat[:1][None])
-        y = _sosfilt_columns(sos, y[::-1], zi * y[-1:][None])
+    y = run(sos, flat, zi * flat[:1][None])
+    y = run(sos, y[::-1], zi * y[-1:][None])
     return y[::-1].reshape(shape)

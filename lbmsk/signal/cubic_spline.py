@@ -1,8 +1,9 @@
 """Values of the not-a-knot cubic interpolating spline at new times, without importing
 scipy.interpolate: scipy 1.17's ``CubicSpline(x, y, axis=0)(x_new)`` for n >= 4 samples, operation
-for operation (the tridiagonal slope system solved by LAPACK ``dgtsv`` as in ``solve_banded``, the
-Hermite coefficients of ``CubicHermiteSpline``, ``PPoly``'s interval search and polynomial
-evaluation), so the results are the same floating-point numbers (tests/unit/signal/test_scipy_replicas.py).
+for operation (the tridiagonal slope system solved by LAPACK ``dgtsv``'s elimination as in
+``solve_banded``, in numpy by :mod:`lbmsk.signal.banded`; the Hermite coefficients of
+``CubicHermiteSpline``, ``PPoly``'s interval search and polynomial evaluation), so the results are
+the same floating-point numbers (tests/unit/signal/test_splines_and_filter.py).
 Derived from SciPy (BSD 3-clause licence, Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024
 SciPy Developers).
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lbmsk.signal.lapack import gtsv
+from lbmsk.signal.banded import gtsv
 
 
 def cubic_spline_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:

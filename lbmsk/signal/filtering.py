@@ -4,16 +4,17 @@ velocities and accelerations from quintic splines.
 Conventions: time in s along axis 0, any number of channels along axis 1.
 
 - ``lowpass`` designs a Butterworth filter of the given order (default 4) at the cutoff and runs it
-  forward and backward (scipy's ``butter`` and ``sosfiltfilt``, or for short records the same
-  arithmetic in :mod:`lbmsk.signal.butterworth`, which gives the same numbers without scipy's
-  1 s import): zero phase lag, magnitude squared, so the response
+  forward and backward (scipy's ``butter`` and ``sosfiltfilt``'s arithmetic, in
+  :mod:`lbmsk.signal.butterworth`: the same numbers without scipy.signal's 1 s import; very long
+  records run scipy's own): zero phase lag, magnitude squared, so the response
   at the cutoff is -6 dB. So that the first and last frames are usable, each end is padded over
   six periods of the cutoff with a quadratic fitted to the end samples (a quarter period, at least
   5) plus the odd reflection of what the quadratic leaves. Plain odd reflection (MATLAB's filtfilt) keeps value and slope but
   flips the curvature, which corrupts accelerations near the ends (measured on the bundled squat:
   acceleration errors at the ends 100 % with odd reflection, 0.3 % with this padding).
 - ``spline_derivatives`` interpolates each channel with a quintic (degree-5) B-spline through every
-  sample (scipy ``make_interp_spline``'s arithmetic, in :mod:`lbmsk.signal.bspline`) and
+  sample (scipy ``make_interp_spline``'s arithmetic, in :mod:`lbmsk.signal.bspline` and
+  :mod:`lbmsk.signal.banded`) and
   differentiates it analytically; for smooth data its
   errors fall as dt^4 for velocities and dt^3 for accelerations (first and last few samples less
   accurate: that is the price of no extrapolation).
@@ -22,12 +23,11 @@ Conventions: time in s along axis 0, any number of channels along axis 1.
 from __future__ import annotations
 
 import dataclasses
-import sys
 
 import numpy as np
 
 from lbmsk.signal.bspline import derivatives_at, interpolating_coefficients
-from lbmsk.signal.butterworth import butter_lowpass_sos, scipy_sosfilt_kernel, sosfiltfilt_nopad
+from lbmsk.signal.butterworth import butter_lowpass_sos, sosfiltfilt_nopad
 from lbmsk.signal.cubic_spline import cubic_spline_values
 from lbmsk.errors import FilterError
 
@@ -152,17 +152,8 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     return _sosfiltfilt(sos, padded)[pad: pad + n]
 
 
-# Without scipy's compiled section loop (lbmsk.signal.butterworth.scipy_sosfilt_kernel), above
-# this many samples the numpy loop (~25 us a sample) costs more than importing scipy.signal (~1 s).
-OWN_FILTER_MAX_SAMPLES = 4000
-
-
 def _sosfiltfilt(sos: np.ndarray, padded: np.ndarray) -> np.ndarray:
     """scipy's ``sosfiltfilt(sos, padded, axis=0, padtype=None)``: the same numbers on every path."""
-    if "scipy.signal" in sys.modules or (padded.shape[0] > OWN_FILTER_MAX_SAMPLES and scipy_sosfilt_kernel() is None):
-        from scipy import signal  # here, not at module level: `import lbmsk` stays light
-
-        return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)
     return sosfiltfilt_nopad(sos, padded)
 
 
