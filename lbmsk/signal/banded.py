@@ -27,9 +27,9 @@ import functools
 import numpy as np
 
 # Above this many rows the Python loop (measured 30-70 us a row for gbsv with 20 right-hand sides,
-# ~20 us for gtsv, on the shared 2-core machine) costs more than
-# importing scipy.linalg (~0.2 s) and running LAPACK.
-SCIPY_MIN_ROWS = {"gbsv": 3000, "gtsv": 10000}
+# ~20 us for gtsv, on the shared 2-core machine) costs 0.1-0.2 s, about what importing
+# scipy.linalg costs once (~0.2 s) before LAPACK runs in microseconds.
+SCIPY_MIN_ROWS = {"gbsv": 3000, "gtsv": 5000}
 
 
 @functools.lru_cache(maxsize=16)

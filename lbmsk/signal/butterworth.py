@@ -10,7 +10,8 @@ floating-point numbers (tests/unit/signal/test_splines_and_filter.py compares th
 public functions to the last bit on random signals, orders and cutoffs). The section loop runs in
 Python floats one signal at a time (few signals), in numpy over the signals (many), or, for records
 long enough that either loop would cost more than the import, as ``scipy.signal.sosfiltfilt``
-itself (:func:`filter_method`: by size alone). Derived from SciPy (BSD 3-clause licence,
+itself (:func:`filter_method`: by size alone; the walk's 2,701 force samples run in Python,
+~15 ms, a 10,000-frame 1 kHz trial in scipy). Derived from SciPy (BSD 3-clause licence,
 Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy Developers).
 """
 
@@ -249,19 +250,21 @@ def _sosfilt_python(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarra
     return np.array(out, dtype=np.float64).reshape(x.shape[::-1]).T
 
 
-# Estimated cost of one pass (s), from the per-element figures above, and of importing
-# scipy.signal (0.84-1.2 s measured on top of numpy): beyond that scipy's compiled loop is quicker.
+# Estimated cost (s) of one pass of each loop, from the per-element figures above. Above
+# SCIPY_ABOVE_S for the two passes, scipy.signal.sosfiltfilt runs instead: importing scipy.signal
+# costs 0.84-1.2 s (measured on top of numpy), paid once by a process that then filters long
+# records quickly (bench_id.py's 10,000 frames at 1 kHz, batches); a short trial never pays it.
 _PYTHON_S_PER_ELEMENT = 0.3e-6
 _NUMPY_S_PER_SAMPLE_SECTION = 10e-6
-SCIPY_SIGNAL_IMPORT_S = 0.9
+SCIPY_ABOVE_S = 0.1
 
 
 def filter_method(n_samples: int, n_signals: int, n_sections: int) -> str:
-    """"python", "numpy" or "scipy": the quickest way to run sosfiltfilt on such an input, by
-    size alone (never by what else has been imported)."""
+    """"python", "numpy" or "scipy": how sosfiltfilt runs on such an input, by size alone (never
+    by what else has been imported)."""
     python = _PYTHON_S_PER_ELEMENT * n_samples * n_signals * n_sections
     numpy = _NUMPY_S_PER_SAMPLE_SECTION * n_samples * n_sections
-    if 2 * min(python, numpy) > SCIPY_SIGNAL_IMPORT_S:
+    if 2 * min(python, numpy) > SCIPY_ABOVE_S:
         return "scipy"
     return "python" if python <= numpy else "numpy"
 
@@ -270,7 +273,7 @@ def sosfiltfilt_nopad(sos: np.ndarray, x: np.ndarray, method: str | None = None)
     """Forward-backward filtering along axis 0 with scipy's initial conditions and no padding
     (scipy's ``sosfiltfilt(sos, x, axis=0, padtype=None)``, the same numbers); ``x`` (samples, ...)
     float. ``method`` "python", "numpy" or "scipy" (``scipy.signal.sosfiltfilt``, imported here:
-    about 1 s), default :func:`filter_method`'s choice."""
+    about 1 s the first time), default :func:`filter_method`'s choice."""
     x = np.asarray(x, dtype=np.float64)
     shape = x.shape
     flat = x.reshape(shape[0], -1)
