@@ -11,7 +11,7 @@ public functions to the last bit on random signals, orders and cutoffs). The sec
 Python floats one signal at a time (few signals), in numpy over the signals (many), or, for records
 long enough that either loop would cost more than the import, as ``scipy.signal.sosfiltfilt``
 itself (:func:`filter_method`: by size alone; the walk's 2,701 force samples run in Python,
-~15 ms, a 10,000-frame 1 kHz trial in scipy). Derived from SciPy (BSD 3-clause licence,
+~15 ms, the force and motion records of a 10,000-frame 1 kHz trial in scipy). Derived from SciPy (BSD 3-clause licence,
 Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy Developers).
 """
 
@@ -251,12 +251,14 @@ def _sosfilt_python(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarra
 
 
 # Estimated cost (s) of one pass of each loop, from the per-element figures above. Above
-# SCIPY_ABOVE_S for the two passes, scipy.signal.sosfiltfilt runs instead: importing scipy.signal
-# costs 0.84-1.2 s (measured on top of numpy), paid once by a process that then filters long
-# records quickly (bench_id.py's 10,000 frames at 1 kHz, batches); a short trial never pays it.
+# SCIPY_ABOVE_S for the two passes, scipy.signal.sosfiltfilt runs instead (~0.05 us a sample,
+# section and signal): importing scipy.signal costs 0.84-1.2 s (measured on top of numpy), paid
+# once by a process that then filters long records quickly, where the loops would add up
+# (bench_id.py's 10,000-frame trial at 1 kHz: 50 ms a force filter in Python, 2 ms in scipy).
+# The walk's force plates (2,701 x 6 samples, ~19 ms estimated) stay below it and never import it.
 _PYTHON_S_PER_ELEMENT = 0.3e-6
 _NUMPY_S_PER_SAMPLE_SECTION = 10e-6
-SCIPY_ABOVE_S = 0.1
+SCIPY_ABOVE_S = 0.03
 
 
 def filter_method(n_samples: int, n_signals: int, n_sections: int) -> str:

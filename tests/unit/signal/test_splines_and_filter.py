@@ -83,8 +83,9 @@ def test_sosfiltfilt_filters():
 
 def test_filter_method_by_size_alone():
     assert butterworth.filter_method(2701, 6, 2) == "python"  # the walk's force plates
-    assert butterworth.filter_method(1000, 200, 2) == "numpy"  # many signals
-    assert butterworth.filter_method(11_000, 20, 2) == "scipy"  # long records: the compiled loop
+    assert butterworth.filter_method(500, 200, 2) == "numpy"  # many signals
+    assert butterworth.filter_method(12_000, 6, 2) == "scipy"  # long records: the compiled loop
+    assert butterworth.filter_method(12_000, 20, 2) == "scipy"
 
 
 @pytest.mark.parametrize("irregular", [False, True])
