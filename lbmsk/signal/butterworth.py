@@ -9,10 +9,11 @@ kernel) operation for operation, in the same order, so that the results are the 
 floating-point numbers (tests/unit/signal/test_splines_and_filter.py compares them with scipy's
 public functions to the last bit on random signals, orders and cutoffs). The section loop runs in
 Python floats one signal at a time (few signals), in numpy over the signals (many), or, for records
-long enough that either loop would cost more than the import, as ``scipy.signal.sosfiltfilt``
-itself (:func:`filter_method`: by size alone; the walk's 2,701 force samples run in Python,
-~15 ms, the force and motion records of a 10,000-frame 1 kHz trial in scipy). Derived from SciPy (BSD 3-clause licence,
-Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy Developers).
+long enough that the loops would cost more than 30 ms, as ``scipy.signal.sosfiltfilt`` itself,
+imported there (:func:`filter_method`: by size alone; the walk's 2,701 x 6 force samples run in
+Python, ~11 ms, the force and motion records of a 10,000-frame 1 kHz trial in scipy). Derived from
+SciPy (BSD 3-clause licence, Copyright (c) 2001-2002 Enthought, Inc. and 2003-2024 SciPy
+Developers).
 """
 
 from __future__ import annotations
