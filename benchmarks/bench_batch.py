@@ -48,7 +48,6 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 
 from lbmsk import Subject, __version__
-from lbmsk.io.atomic import atomic_write_text
 from lbmsk.batch import read_manifest, run_batch
 from lbmsk.examples import (
     FORCE_XML,
@@ -56,9 +55,10 @@ from lbmsk.examples import (
     balancing_ground_reactions,
     squat_coordinates,
 )
-from lbmsk.signal.filtering import spline_derivatives
-from lbmsk.model.multibody import build_model
+from lbmsk.io.atomic import atomic_write_text
 from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.multibody import build_model
+from lbmsk.signal.filtering import spline_derivatives
 
 FORCE_RATE_FACTOR = 5
 

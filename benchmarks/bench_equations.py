@@ -38,10 +38,10 @@ import pinocchio as pin
 from lbmsk import Subject
 from lbmsk._version import __version__
 from lbmsk.codegen.export import C_BASENAME, CompiledEquations, export_equations, find_compiler
+from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
-from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 
 HARNESS = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>

@@ -40,12 +40,13 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_simulation import excitations  # noqa: E402
+
 from lbmsk.codegen.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs, with_host_level  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics  # noqa: E402
 from lbmsk.dynamics.integrators import integrate_rk4  # noqa: E402
-from lbmsk.muscle.mtg_kernels import numba_available  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
+from lbmsk.muscle.mtg_kernels import numba_available  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
 
 T, DT = 1.0, 1e-3

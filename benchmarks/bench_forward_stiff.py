@@ -38,10 +38,10 @@ from lbmsk.codegen.compiled_forward import StiffExcitationSolver
 from lbmsk.codegen.compiled_rosenbrock import compiled_excitation_ros2
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
-from lbmsk.muscle.mtg_kernels import numba_available
 from lbmsk.errors import SimulationError
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject
+from lbmsk.muscle.mtg_kernels import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
 
 

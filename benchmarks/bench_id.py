@@ -66,13 +66,10 @@ except ImportError:  # a source checkout that is not installed
 
 import numpy as np
 import pinocchio as pin
-
 from _opensim import opensim_interpreter, run_opensim_worker
+
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
-from lbmsk.examples import FORCE_XML, LOADS_XML
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.signal.filtering import lowpass, sample_rate, spline_derivatives
 from lbmsk.dynamics.inverse import (
     DEFAULT_FILTER_ORDER,
     InverseDynamicsResult,
@@ -80,12 +77,14 @@ from lbmsk.dynamics.inverse import (
     rnea_frames,
     wrenches_from_external_forces,
 )
-from lbmsk.model.multibody import Model, build_model
+from lbmsk.examples import FORCE_XML, LOADS_XML
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import motion_from_storage, read_motion
-from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.multibody import Model, build_model
+from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
+from lbmsk.signal.filtering import lowpass, sample_rate, spline_derivatives
 
 RATE_HZ = 1000.0
 LOWPASS_HZ = 6.0

@@ -36,10 +36,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 import numpy as np
-
-from _opensim import opensim_interpreter
 from _gait_data import GAIT2354, SUBJECT, add_data_argument, data_folder, quiet_warnings, subject
-
+from _opensim import opensim_interpreter
 
 WALK = "subject01_walk1.trc"
 STATIC = "subject01_static.trc"

@@ -41,10 +41,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 import numpy as np
-
-from _opensim import OPENSIM_PYTHON_ENV as OPENSIM_ENV, opensim_interpreter
-from _gait_data import (GAIT2392, SO_KINEMATICS, SO_LOADS, SO_MODEL, SUBJECT, add_data_argument, data_folder,
-                        quiet_warnings, subject)
+from _gait_data import GAIT2392, SO_KINEMATICS, SO_LOADS, SO_MODEL, SUBJECT, add_data_argument, data_folder, quiet_warnings, subject
+from _opensim import OPENSIM_PYTHON_ENV as OPENSIM_ENV
+from _opensim import opensim_interpreter
 from compare_opensim_so import GROUPS, POS, max_isometric_forces, pearson
 
 MESH_INTERVAL_S = 0.02
@@ -136,8 +135,6 @@ def run_lbmsk_cli(folder: Path, window: tuple[float, float], work: Path) -> dict
 
 def run_lbmsk_in_process(folder: Path, window: tuple[float, float]):
     import lbmsk
-    from lbmsk.io.external_loads import read_external_loads
-    from lbmsk.io.motion import read_motion
     from lbmsk.muscle.mtg import mtg_parameters
 
     sub = subject()

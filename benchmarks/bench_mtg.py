@@ -26,7 +26,7 @@ import numpy as np
 from lbmsk import Subject
 from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.muscle.torques import capacities, mtg_terms, MTGBuffers
+from lbmsk.muscle.torques import MTGBuffers, capacities, mtg_terms
 
 TARGET_US_PER_FRAME = 2.0
 

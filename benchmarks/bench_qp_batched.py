@@ -37,10 +37,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bench_so  # noqa: E402
 import numpy as np  # noqa: E402
 import osqp  # noqa: E402
 
-import bench_so  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
 from lbmsk.optimisation import batched, solve  # noqa: E402
 

@@ -39,12 +39,12 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lbmsk import Subject
-from lbmsk.dynamics.forward import ForwardDynamics, simulate
-from lbmsk.dynamics.integrators import integrate_rk4, Integrator
-from lbmsk.muscle.mtg_kernels import numba_available
-from lbmsk.errors import SimulationError
 from lbmsk._version import __version__
+from lbmsk.dynamics.forward import ForwardDynamics, simulate
+from lbmsk.dynamics.integrators import Integrator, integrate_rk4
+from lbmsk.errors import SimulationError
 from lbmsk.model.multibody import build_model
+from lbmsk.muscle.mtg_kernels import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
 
 

@@ -66,16 +66,14 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 import osqp
 import qpsolvers
-
 from _opensim import opensim_interpreter, run_opensim_worker
+
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
-from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 from lbmsk.dynamics.inverse import inverse_dynamics
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
+from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 from lbmsk.model.multibody import build_model
-from lbmsk.muscle.parameters import mtg_parameters, MTGParameters
+from lbmsk.muscle.parameters import MTGParameters, mtg_parameters
 from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, Solution, solve
 from lbmsk.optimisation.static import static_optimization

@@ -52,7 +52,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-
 from _gait_data import GAIT2354, ID_KINEMATICS, ID_LOADS, ID_LOWPASS_HZ, ID_MODEL, add_data_argument, data_folder, quiet_warnings, subject
 
 OPENSIM_ENV = "LBMSK_OPENSIM_PYTHON"
@@ -85,7 +84,9 @@ for j in spec["joints"]:
             axis.setCoordinateNames(osim.ArrayStr(rot[k]["name"], 1)); axis.setAxis(osim.Vec3(*rot[k]["axis"]))
             axis.set_function(osim.LinearFunction(1.0, 0.0))
         else:
-            axis.setAxis(osim.Vec3(*[[1, 0, 0], [0, 1, 0], [0, 0, 1]][[i for i in range(3) if i not in [int(np.argmax(np.abs(c["axis"]))) for c in rot]][k - len(rot)] if len(rot) < 3 else 0]))
+            used = [int(np.argmax(np.abs(c["axis"]))) for c in rot]
+            unused = [i for i in range(3) if i not in used]
+            axis.setAxis(osim.Vec3(*[[1, 0, 0], [0, 1, 0], [0, 0, 1]][unused[k - len(rot)] if len(rot) < 3 else 0]))
             axis.set_function(osim.Constant(0.0))
     for k in range(3):
         axis = st.updTransformAxis(3 + k)

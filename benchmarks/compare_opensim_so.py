@@ -46,14 +46,31 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 import numpy as np
+from _gait_data import (
+    GAIT2354,
+    GAIT2392,
+    ID_KINEMATICS,
+    ID_LOADS,
+    ID_LOWPASS_HZ,
+    ID_MODEL,
+    ID_RESULT,
+    ID_TIME_RANGE,
+    SO_ACTIVATIONS,
+    SO_FORCES,
+    SO_KINEMATICS,
+    SO_LOADS,
+    SO_MODEL,
+    SUBJECT,
+    add_data_argument,
+    data_folder,
+    quiet_warnings,
+    subject,
+)
 
-from _gait_data import (GAIT2354, GAIT2392, ID_KINEMATICS, ID_LOADS, ID_LOWPASS_HZ, ID_MODEL, ID_RESULT, ID_TIME_RANGE,
-                        SO_ACTIVATIONS, SO_FORCES, SO_KINEMATICS, SO_LOADS, SO_MODEL, SUBJECT, add_data_argument,
-                        data_folder, quiet_warnings, subject)
 import lbmsk
+from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
-from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
 from lbmsk.muscle.parameters import mtg_parameters

@@ -24,7 +24,7 @@ def generalized_force_label(coordinate: str, translational: bool) -> str:
     return coordinate + (FORCE_SUFFIX if translational else MOMENT_SUFFIX)
 
 
-def mtg_labels(coordinates: "tuple[str, ...] | list[str]") -> list[str]:
+def mtg_labels(coordinates: tuple[str, ...] | list[str]) -> list[str]:
     """``<c>_pos, <c>_neg`` for each coordinate in turn (the column order of every per-MTG table)."""
     return [c + suffix for c in coordinates for suffix in MTG_SUFFIXES]
 

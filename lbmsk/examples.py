@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.model.subject import Subject
+from lbmsk.signal.filtering import spline_derivatives
 
 EXAMPLE_SUBJECT = Subject("male", 24.0, 1.80, 78.0, dominant="right", upper_body=True)
 SQUAT_DURATION_S = 2.0
@@ -90,7 +90,7 @@ def balancing_ground_reactions(model: Model, q: np.ndarray, qd: np.ndarray, qdd:
         moment[k] = rate.angular + np.cross(com, force[k])  # about the ground origin
     cop_x = moment[:, 2] / force[:, 1]
     out = {}
-    for side, sign in (("r", 1.0), ("l", -1.0)):
+    for side in ("r", "l"):
         ankle = model.frame_position(f"foot_{side}", q[0])
         point = np.column_stack([cop_x, np.zeros(n), np.full(n, ankle[2])])
         out[f"{side}_force"] = 0.5 * force
@@ -124,6 +124,7 @@ FORCE_XML = """\t\t\t<ExternalForce name="{name}">
 
 def write_squat_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
     """Write subject.toml, squat.mot (degrees), squat_grf.mot and squat_loads.xml into ``out_dir``."""
+    # deferred for start-up: lbmsk.io.atomic 6 ms, lbmsk.io.storage_writer 15 ms
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.io.storage_writer import write_storage
 

@@ -38,7 +38,7 @@ def templates_dir() -> Path:
     return _resource_dir("_urdf_templates", "urdf_templates")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def read_table(name: str) -> tuple[dict[str, str], ...]:
     """Rows of ``data/<name>`` as dicts of strings (loaded once, cached; do not mutate)."""
     path = data_dir() / name
@@ -61,7 +61,7 @@ def parse_float(row: dict[str, str], column: str, table: str) -> float:
         raise DataFileError(f"data/{table}: column '{column}' has no number ({text!r}) in row {dict(list(row.items())[:3])}") from None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def constants() -> dict[str, float]:
     """The scalar model constants of ``data/constants.csv`` by name (SI units, see its unit column)."""
     return {row["name"]: parse_float(row, "value", "constants.csv") for row in read_table("constants.csv")}

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.kinematics.marker_map import MarkerMap, MarkerSpec
+from lbmsk.model.markers import MarkerTrajectories
 
 LANDMARKS = {"thigh": ("LFE", "MFE"), "leg": ("LM", "SPH"), "foot": ("CAL", "MHI", "MHV", "TTII")}
 N_TECHNICAL = {"pelvis": 4, "thigh": 3, "leg": 3, "foot": 2}

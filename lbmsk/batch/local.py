@@ -38,7 +38,11 @@ def _worker_init() -> None:
     with contextlib.suppress(ValueError, OSError):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     with contextlib.suppress(Exception):
-        import lbmsk.io.external_loads, lbmsk.dynamics.inverse, lbmsk.io.motion, lbmsk.optimisation.static  # noqa: F401
+        # imported for their side effect, the warm-up (so a worker's first trial is not slowed by start-up: 775 ms)
+        import lbmsk.dynamics.inverse  # noqa: F401
+        import lbmsk.io.external_loads  # noqa: F401
+        import lbmsk.io.motion  # noqa: F401
+        import lbmsk.optimisation.static  # noqa: F401
 
 
 @contextlib.contextmanager

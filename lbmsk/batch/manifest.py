@@ -169,7 +169,7 @@ def _make_trial(values: Mapping[str, tuple[Any, str]], defaults: Mapping[str, tu
 
 def _marker_motion_error(motion: Path, markers: Path | None, where: str) -> str | None:
     """A marker motion (.trc/.c3d) needs a subject marker file, and only it takes one."""
-    # deferred for start-up: lbmsk.io.markers costs 185 ms here
+    # deferred for start-up: lbmsk.io.markers 141 ms
     from lbmsk.io.markers import is_marker_file
 
     if is_marker_file(motion) and markers is None:
@@ -290,7 +290,7 @@ def _read_csv_manifest(path: Path, text: str, base: Path, defaults) -> list[Tria
 
 
 def _read_toml_manifest(path: Path, text: str, base: Path, cli_defaults) -> list[Trial]:
-    # deferred for start-up: lbmsk.resources costs 10 ms here
+    # deferred for start-up: lbmsk.resources 9 ms
     from lbmsk.resources import tomllib
 
     try:

@@ -42,10 +42,8 @@ def relative(path: Path, base: Path) -> str:
 def fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
     """SHA-256 over everything the outputs depend on: lbmsk version, steps and options, the subject
     and the inputs' bytes (incl. the loads' data file and the source model); and the document hashed."""
-    # deferred for start-up: lbmsk.io.external_loads costs 212 ms here
+    # deferred for start-up: lbmsk.io.external_loads 210 ms, lbmsk.io.storage 183 ms
     from lbmsk.io.external_loads import external_loads_data_file
-
-    # deferred for start-up: lbmsk.io.storage costs 171 ms here
     from lbmsk.io.storage import file_sha256
 
     trial = task.trial

@@ -186,6 +186,7 @@ def summary_is_lbmsks(out_dir: Path) -> bool:
 def record_summary(out_dir: Path, digest: str) -> None:
     """Record ``digest`` (the summary about to be written) in the sidecar, keeping the current
     summary's: a kill between the sidecar and the summary leaves a summary the sidecar knows."""
+    # deferred for start-up: lbmsk.io.atomic 5 ms
     from lbmsk.io.atomic import atomic_write_text
 
     known = [digest]

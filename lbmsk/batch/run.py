@@ -76,6 +76,7 @@ def _lock(out_dir: Path) -> Iterator[None]:
 def batch_inputs(trials: Sequence[Trial]) -> list[tuple[str, Path]]:
     """(role, path) of every file the trials read: motion, loads and the data file it names, force
     file, subject file and source model."""
+    # deferred for start-up: lbmsk.io.output_paths 3 ms
     from lbmsk.io.output_paths import loads_inputs
 
     inputs: list[tuple[str, Path]] = []
@@ -90,6 +91,7 @@ def batch_inputs(trials: Sequence[Trial]) -> list[tuple[str, Path]]:
 
 def _check_outputs(tasks: Sequence[TrialTask], out: Path, inputs: Sequence[tuple[str, Path]]) -> None:
     """No file the batch writes or replaces is one of its inputs (before anything is touched)."""
+    # deferred for start-up: lbmsk.io.output_paths 3 ms
     from lbmsk.io.output_paths import check_outputs_not_inputs
 
     outputs = [out / SUMMARY_NAME, out / SIDECAR_NAME, out / LOCK_NAME, out / STAGING_NAME]
@@ -123,6 +125,7 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
     :class:`BatchInterrupted`. Local workers import the caller's ``__main__``: call this from under
     ``if __name__ == "__main__":`` in a script.
     """
+    # deferred for start-up: lbmsk.batch.local 7 ms
     from lbmsk.batch.local import default_workers, run_local
 
     steps = tuple(steps)
@@ -139,6 +142,7 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
     if out.exists() and not out.is_dir():
         raise OutputPathError(f"{out}: exists and is not a folder")
     if scheduler is not None:
+        # deferred for start-up: lbmsk.batch.dask_engine 8 ms
         from lbmsk.batch.dask_engine import import_dask
 
         import_dask()  # a missing dask is a bad-input error before anything is touched
@@ -172,6 +176,7 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
                 else:
                     runnable.append(task)
             if scheduler is not None:
+                # deferred for start-up: lbmsk.batch.dask_engine 8 ms
                 from lbmsk.batch.dask_engine import run_dask
 
                 run_dask(runnable, scheduler, trial_function, record)

@@ -67,7 +67,7 @@ def _format(value: Any, digits: str = ".6g") -> str:
 
 def write_summary(summary: BatchSummary) -> Path:
     """OUTDIR/summary.csv, atomically (its SHA-256 recorded first in the sidecar)."""
-    # deferred for start-up: lbmsk.io.atomic costs 5 ms here
+    # deferred for start-up: lbmsk.io.atomic 4 ms
     from lbmsk.io.atomic import atomic_write_text
 
     buffer = io.StringIO()

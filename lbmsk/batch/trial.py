@@ -97,7 +97,7 @@ def failed(task: TrialTask, message: str) -> TrialResult:
 
 def subject_of(trial: Trial):
     """The trial's Subject: its subject file, the fields overriding the file's."""
-    # deferred for start-up: lbmsk.model.subject costs 16 ms here
+    # deferred for start-up: lbmsk.model.subject 14 ms
     from lbmsk.model.subject import Subject
 
     fields = dict(trial.subject_fields)
@@ -111,7 +111,7 @@ def subject_of(trial: Trial):
 
 def output_names(task: TrialTask) -> list[str]:
     """The files the trial writes into its folder (besides the marker)."""
-    # deferred for start-up: lbmsk.outputs.static_optimisation costs 401 ms here
+    # deferred for start-up: lbmsk.outputs.static_optimisation 392 ms
     from lbmsk.outputs.static_optimisation import OUTPUT_STEMS
 
     stems = [ID_STEM] + (list(OUTPUT_STEMS) if "so" in task.steps else [])
@@ -157,16 +157,11 @@ def run_trial(task: TrialTask) -> TrialResult:
 def _run_trial(task: TrialTask) -> TrialResult:
     import numpy as np
 
-    # deferred for start-up: lbmsk.io.atomic costs 3 ms here
+    # deferred for start-up: lbmsk.io.atomic 3 ms, lbmsk.model.multibody 267 ms, lbmsk.outputs.inverse_dynamics 270 ms
+    # deferred for start-up: lbmsk.outputs.provenance 231 ms
     from lbmsk.io.atomic import atomic_write_text
-
-    # deferred for start-up: lbmsk.model.multibody costs 240 ms here
     from lbmsk.model.multibody import build_model
-
-    # deferred for start-up: lbmsk.outputs.inverse_dynamics costs 395 ms here
     from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
-
-    # deferred for start-up: lbmsk.outputs.provenance costs 244 ms here
     from lbmsk.outputs.provenance import provenance_header
 
     trial = task.trial
@@ -212,10 +207,8 @@ def _run_trial(task: TrialTask) -> TrialResult:
         header = {**provenance_header(model, inputs, profile=trial.profile), **relative_inputs}
         write_inverse_dynamics(id_result, stage / f"{ID_STEM}.{task.fmt}", header)
         if so_result is not None:
-            # deferred for start-up: lbmsk.optimisation.static costs 579 ms here
+            # deferred for start-up: lbmsk.optimisation.static 467 ms, lbmsk.outputs.static_optimisation 392 ms
             from lbmsk.optimisation.static import UNMEASURED_REASON, locked_note
-
-            # deferred for start-up: lbmsk.outputs.static_optimisation costs 394 ms here
             from lbmsk.outputs.static_optimisation import write_static_optimization
 
             so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"),
@@ -236,21 +229,16 @@ def _run_trial(task: TrialTask) -> TrialResult:
 
 def _inverse_dynamics(trial: Trial, model):
     """As ``lbmsk id`` runs it (the same library calls), without progress output."""
-    # deferred for start-up: lbmsk.dynamics.inverse costs 255 ms here
+    # deferred for start-up: lbmsk.dynamics.inverse 268 ms, lbmsk.io.external_loads 201 ms, lbmsk.io.motion 158 ms
+    # deferred for start-up: lbmsk.io.storage_reader 130 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
-
-    # deferred for start-up: lbmsk.io.external_loads costs 144 ms here
     from lbmsk.io.external_loads import external_loads_from_files
-
-    # deferred for start-up: lbmsk.io.motion costs 142 ms here
     from lbmsk.io.motion import motion_from_storage
-
-    # deferred for start-up: lbmsk.io.storage_reader costs 136 ms here
     from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if trial.units is None else trial.units == "deg"
     if trial.markers is not None:  # a marker file: inverse kinematics first (as lbmsk id --markers)
-        # deferred for start-up: lbmsk.kinematics.ik costs 244 ms here
+        # deferred for start-up: lbmsk.kinematics.ik 271 ms
         from lbmsk.kinematics.ik import motion_from_marker_file
 
         motion = motion_from_marker_file(model, trial.motion, trial.markers, lab_axes=trial.lab_axes)
@@ -279,16 +267,11 @@ def check_so_options(solver: str, cocontraction: float, reserve_weight: float | 
 
 def _static_optimization(task: TrialTask, subject, id_result):
     """The so step with the trial's options, as ``lbmsk so`` runs it (the same library calls)."""
-    # deferred for start-up: lbmsk.muscle.overrides costs 135 ms here
+    # deferred for start-up: lbmsk.muscle.overrides 110 ms, lbmsk.muscle.parameters 128 ms, lbmsk.optimisation.static 467 ms
+    # deferred for start-up: lbmsk.resources 9 ms
     from lbmsk.muscle.overrides import load_overrides
-
-    # deferred for start-up: lbmsk.muscle.parameters costs 151 ms here
     from lbmsk.muscle.parameters import mtg_parameters
-
-    # deferred for start-up: lbmsk.optimisation.static costs 414 ms here
     from lbmsk.optimisation.static import static_optimization
-
-    # deferred for start-up: lbmsk.resources costs 6 ms here
     from lbmsk.resources import read_toml_table
 
     trial, solver = task.trial, solver_of(task)

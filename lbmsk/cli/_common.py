@@ -117,7 +117,7 @@ def subject_from_args(args: argparse.Namespace, uses_strength: bool = True):
 
 
 def _subject_from_args(args: argparse.Namespace):
-    # deferred for start-up: lbmsk.model.subject costs 23 ms here
+    # deferred for start-up: lbmsk.model.subject 37 ms
     from lbmsk.model.subject import Subject
 
     flags = {"sex": args.sex, "age": args.age, "height": args.height, "mass": args.mass,
@@ -148,10 +148,8 @@ def subject_inputs(args: argparse.Namespace) -> Inputs:
 
 def mtg_parameters_from_args(args: argparse.Namespace, subject):
     """The subject's MTG parameters, with --mtg-params overrides when given."""
-    # deferred for start-up: lbmsk.muscle.overrides costs 160 ms here
+    # deferred for start-up: lbmsk.muscle.overrides 146 ms, lbmsk.muscle.parameters 224 ms
     from lbmsk.muscle.overrides import load_overrides
-
-    # deferred for start-up: lbmsk.muscle.parameters costs 181 ms here
     from lbmsk.muscle.parameters import mtg_parameters
 
     return mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
@@ -196,7 +194,7 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
 
 def motion_inputs(args: argparse.Namespace) -> Inputs:
     """Every file the motion arguments name (the loads XML with its data file)."""
-    # deferred for start-up: lbmsk.io.output_paths costs 2 ms here
+    # deferred for start-up: lbmsk.io.output_paths 2 ms
     from lbmsk.io.output_paths import loads_inputs
 
     return [("motion", args.motion), *loads_inputs(args.loads), ("grf", args.grf), ("source model", args.source_model),
@@ -210,10 +208,8 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     marker motion: checked before its inverse kinematics."""
     if is_marker_motion(args):
         return read_marker_motion_from_args(args, model, window, window_option, min_frames)
-    # deferred for start-up: lbmsk.io.motion costs 153 ms here
+    # deferred for start-up: lbmsk.io.motion 198 ms, lbmsk.io.storage_reader 203 ms
     from lbmsk.io.motion import motion_from_storage
-
-    # deferred for start-up: lbmsk.io.storage_reader costs 156 ms here
     from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if args.units is None else args.units == "deg"
@@ -224,7 +220,7 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
 
 def is_marker_motion(args: argparse.Namespace) -> bool:
     """True when MOTION is a marker file (then --markers is required); False for coordinate files."""
-    # deferred for start-up: lbmsk.io.markers costs 153 ms here
+    # deferred for start-up: lbmsk.io.markers 186 ms
     from lbmsk.io.markers import is_marker_file
 
     markers = getattr(args, "markers", None)
@@ -243,13 +239,9 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
     """Inverse kinematics of a .trc/.c3d MOTION with --markers (the whole trial: the filter needs its
     ends). A ``window`` (default --time-range) that holds fewer than ``min_frames`` of its frames is
     refused before the IK, naming ``window_option`` (inverse dynamics would refuse it only after)."""
-    # deferred for start-up: lbmsk.dynamics.inverse costs 293 ms here
+    # deferred for start-up: lbmsk.dynamics.inverse 286 ms, lbmsk.io.markers 186 ms, lbmsk.kinematics.ik 315 ms
     from lbmsk.dynamics.inverse import window_mask
-
-    # deferred for start-up: lbmsk.io.markers costs 202 ms here
     from lbmsk.io.markers import read_marker_file
-
-    # deferred for start-up: lbmsk.kinematics.ik costs 379 ms here
     from lbmsk.kinematics.ik import motion_from_markers
 
     markers = read_marker_file(args.motion, args.lab_axes)
@@ -271,7 +263,7 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
 
 def external_loads_from_args(args: argparse.Namespace):
     """The external forces of --loads / --grf (with --grf-map), as the library chooses them."""
-    # deferred for start-up: lbmsk.io.external_loads costs 199 ms here
+    # deferred for start-up: lbmsk.io.external_loads 169 ms
     from lbmsk.io.external_loads import external_loads_from_files
 
     if args.grf_map is not None and not args.grf_map.strip():
@@ -299,7 +291,7 @@ def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:
 def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     """Read the motion and loads named on the command line and run inverse dynamics; returns
     (result, input files for the provenance header)."""
-    # deferred for start-up: lbmsk.dynamics.inverse costs 407 ms here
+    # deferred for start-up: lbmsk.dynamics.inverse 286 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
 
     motion = read_motion_from_args(args, model)
@@ -327,7 +319,7 @@ def check_output_folder(path: Path, option: str = "-o") -> None:
 def check_outputs(outputs: Iterable[str | os.PathLike[str]], inputs: Inputs, *, replace_own_only: bool = True) -> None:
     """Before any work: no output is an input, and (``replace_own_only``) an existing output file
     is replaced only if lbmsk wrote it. Raises OutputPathError (exit 2)."""
-    # deferred for start-up: lbmsk.io.output_paths costs 2 ms here
+    # deferred for start-up: lbmsk.io.output_paths 2 ms
     from lbmsk.io.output_paths import check_outputs_not_inputs, check_replaceable
 
     outputs = list(outputs)

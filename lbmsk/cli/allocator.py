@@ -8,8 +8,8 @@ page faults per call of the external-force Jacobian product on 10,000 frames, a 
 in the kernel. :func:`tune_allocator` makes blocks below 32 MB come from the heap and keeps up
 to 128 MB of freed heap top for reuse. Measured (benchmarks/README.md, last section): page faults
 of a 10,000-frame inverse dynamics run, file in to file out, from ~7,000 to ~600, and the run 5-10 %
-faster (the J^T w of the external forces alone 2.4x, 38.7 -> 16.3 ms, on a loaded machine). The cost is memory: a process may keep up to 128 MB it no longer uses (freed
-blocks of 32 MB and more still go back at once).
+faster (the J^T w of the external forces alone 2.4x, 38.7 -> 16.3 ms, on a loaded machine). The cost is
+memory: a process may keep up to 128 MB it no longer uses (freed blocks of 32 MB and more still go back at once).
 
 The ``lbmsk`` command calls it at start (it is the process's owner). A library should not change
 its host's allocator on import, so ``import lbmsk`` does not: a program that calls lbmsk in its

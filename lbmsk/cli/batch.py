@@ -15,9 +15,9 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from lbmsk.conventions import SO_SOLVERS
 from lbmsk.cli._common import add_examples, add_renamed_option, add_subject_arguments
 from lbmsk.cli.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE
+from lbmsk.conventions import SO_SOLVERS
 from lbmsk.errors import ArgumentError
 
 _MANIFEST_SUFFIXES = (".csv", ".toml")
@@ -73,8 +73,8 @@ def register(subparsers) -> None:
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
     add_subject_arguments(p, required=False)
     p.set_defaults(func=run)
-    add_examples(p, "lbmsk batch data/examples/squat.mot --loads-pattern '{stem}_loads.xml' --subject data/examples/subject.toml --steps id,so --workers 1 -o out/batch",
-                 "lbmsk batch data/examples/squat.mot --grf-pattern '{stem}_grf.mot' --subject data/examples/subject.toml --steps id,so --solver qp --cocontraction 0.1 -o out/batch_qp")
+    add_examples(p, "lbmsk batch data/examples/squat.mot --loads-pattern '{stem}_loads.xml' --subject data/examples/subject.toml --steps id,so --workers 1 -o out/batch",  # noqa: E501
+                 "lbmsk batch data/examples/squat.mot --grf-pattern '{stem}_grf.mot' --subject data/examples/subject.toml --steps id,so --solver qp --cocontraction 0.1 -o out/batch_qp")  # noqa: E501
 
 
 def _defaults_from_args(args: argparse.Namespace) -> dict:
@@ -97,6 +97,7 @@ def _defaults_from_args(args: argparse.Namespace) -> dict:
 def _trials(args: argparse.Namespace):
     from glob import has_magic
 
+    # deferred for start-up: lbmsk.batch.manifest 84 ms
     from lbmsk.batch.manifest import read_manifest, trials_from_glob
 
     names = args.manifest
@@ -150,6 +151,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.batch.run 82 ms, lbmsk.batch.trial 50 ms
     from lbmsk.batch.run import BatchInterrupted, run_batch
     from lbmsk.batch.trial import STEPS
 
@@ -161,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
     if so_options and "so" not in steps:
         raise ArgumentError(f"--{so_options[0].replace('_', '-')}", "is a static-optimisation option: add --steps id,so")
     if "so" in steps:
+        # deferred for start-up: lbmsk.batch.trial 50 ms
         from lbmsk.batch.trial import check_so_options
 
         try:

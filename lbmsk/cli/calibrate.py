@@ -52,19 +52,12 @@ def check_toml_output(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # deferred for start-up: lbmsk.io.atomic costs 12 ms here
+    # deferred for start-up: lbmsk.io.atomic 18 ms, lbmsk.io.markers 161 ms, lbmsk.kinematics.calibrate 273 ms
+    # deferred for start-up: lbmsk.kinematics.marker_map 183 ms, lbmsk.model.multibody 250 ms
     from lbmsk.io.atomic import atomic_write_text
-
-    # deferred for start-up: lbmsk.io.markers costs 137 ms here
     from lbmsk.io.markers import read_marker_file
-
-    # deferred for start-up: lbmsk.kinematics.calibrate costs 297 ms here
     from lbmsk.kinematics.calibrate import calibrate
-
-    # deferred for start-up: lbmsk.kinematics.marker_map costs 182 ms here
     from lbmsk.kinematics.marker_map import marker_map_toml, read_marker_map
-
-    # deferred for start-up: lbmsk.model.multibody costs 226 ms here
     from lbmsk.model.multibody import build_model
 
     map_path = Path(args.markers)

@@ -40,6 +40,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.experiments.dynamometer 297 ms, lbmsk.model.multibody 248 ms
+    # deferred for start-up: lbmsk.outputs.dynamometer 312 ms, lbmsk.report.dynamometer_figure 196 ms
     from lbmsk.experiments.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.dynamometer import write_dynamometer_report

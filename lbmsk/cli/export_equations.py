@@ -25,12 +25,14 @@ def register(subparsers) -> None:
     p.add_argument("--no-c", action="store_true", help="serialised CasADi functions and the manifest only (no C code)")
     p.add_argument("--compile", action="store_true", help="also build liblbmsk_equations.so with the system C compiler")
     p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed; the exported files of the same names there are replaced)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed; the exported files of the same names "
+                   "there are replaced)")
     p.set_defaults(func=run)
     add_examples(p, 'lbmsk export-equations --subject data/examples/subject.toml --no-c -o out/equations')
 
 
 def output_names() -> list[str]:
+    # deferred for start-up: lbmsk.codegen.export 199 ms, lbmsk.codegen.symbolic 175 ms
     from lbmsk.codegen.export import C_BASENAME, LIBRARY_NAME
     from lbmsk.codegen.symbolic import FUNCTION_SPECS
 
@@ -38,6 +40,7 @@ def output_names() -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.codegen.export 199 ms, lbmsk.codegen.symbolic 175 ms
     from lbmsk.codegen.export import export_equations
     from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 

@@ -35,9 +35,11 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    # deferred for start-up: lbmsk.model.multibody 238 ms, lbmsk.outputs.inverse_dynamics 282 ms
+    # deferred for start-up: lbmsk.outputs.provenance 254 ms
+    from lbmsk.model.multibody import build_model
     from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
     from lbmsk.outputs.provenance import provenance_header
-    from lbmsk.model.multibody import build_model
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
     check_outputs([args.output], [*motion_inputs(args), *subject_inputs(args)])

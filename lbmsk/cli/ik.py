@@ -5,8 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lbmsk.cli._common import (EXIT_OK, add_subject_arguments, check_output_suffix, check_outputs,
-                               progress_printer, subject_from_args, subject_inputs)
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_subject_arguments,
+    check_output_suffix,
+    check_outputs,
+    progress_printer,
+    subject_from_args,
+    subject_inputs,
+)
 from lbmsk.conventions import LAB_AXES_HELP
 from lbmsk.errors import ArgumentError
 
@@ -42,13 +49,16 @@ def errors_path(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lbmsk.outputs.provenance import provenance_header
-    from lbmsk.io.output_paths import check_distinct_outputs
+    # deferred for start-up: lbmsk.io.markers 204 ms, lbmsk.io.output_paths 3 ms, lbmsk.kinematics.ik 397 ms
+    # deferred for start-up: lbmsk.kinematics.marker_map 218 ms, lbmsk.model.multibody 242 ms
+    # deferred for start-up: lbmsk.outputs.inverse_kinematics 412 ms, lbmsk.outputs.provenance 262 ms
     from lbmsk.io.markers import read_marker_file
+    from lbmsk.io.output_paths import check_distinct_outputs
     from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik
-    from lbmsk.outputs.inverse_kinematics import write_inverse_kinematics
     from lbmsk.kinematics.marker_map import read_marker_map
     from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.inverse_kinematics import write_inverse_kinematics
+    from lbmsk.outputs.provenance import provenance_header
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
     errors = errors_path(args)

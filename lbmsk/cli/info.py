@@ -16,6 +16,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.model.info 177 ms
     from lbmsk.model.info import model_info_text, model_summary
 
     print(model_info_text(model_summary(subject_from_args(args, uses_strength=False))), end="")

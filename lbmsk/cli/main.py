@@ -67,7 +67,7 @@ def _error(message: str, code: int) -> int:
 
 
 def error_message(exc: BaseException) -> str:
-    # deferred for start-up: lbmsk.batch.trial costs 71 ms here
+    # deferred for start-up: lbmsk.batch.trial 52 ms
     from lbmsk.batch.trial import error_message as message  # here: lbmsk.batch only when something failed
 
     return message(exc)

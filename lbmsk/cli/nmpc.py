@@ -84,6 +84,7 @@ def _description() -> str:
 
 
 def parse_push(spec: str):
+    # deferred for start-up: lbmsk.control.plant 260 ms
     from lbmsk.control.plant import Push
 
     parts = [p.strip() for p in spec.split(",")]
@@ -114,6 +115,7 @@ def parse_noise(spec: str | None) -> tuple[float, float]:
 
 
 def _coordinates(spec: str) -> list[str]:
+    # deferred for start-up: lbmsk.model.coordinates 16 ms
     from lbmsk.model.coordinates import JOINT_NAMES
 
     names = [c.strip() for c in spec.split(",") if c.strip()]
@@ -127,6 +129,8 @@ def _coordinates(spec: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    # deferred for start-up: lbmsk.control.nmpc 299 ms, lbmsk.control.weights 146 ms, lbmsk.io.motion 134 ms
+    # deferred for start-up: lbmsk.model.multibody 281 ms, lbmsk.outputs.nmpc 193 ms
     from lbmsk.control.nmpc import MAX_NODES, NMPCProblem, Reference, solve_nmpc
     from lbmsk.control.weights import weights_from_toml
     from lbmsk.io.motion import read_reference_motion

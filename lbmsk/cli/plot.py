@@ -9,9 +9,9 @@ import os
 from pathlib import Path
 
 from lbmsk.cli._common import EXIT_OK, check_outputs
-from lbmsk.errors import ArgumentError, OutputPathError
 from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_S
 from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
+from lbmsk.errors import ArgumentError, OutputPathError
 
 DESCRIPTION = """Plot lbmsk's results as PNGs and one self-contained HTML page (report.html, images inlined).
 
@@ -81,6 +81,7 @@ def _check_arguments(args: argparse.Namespace, n_trials: int, first_is_table: bo
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.report.build 215 ms, lbmsk.report.inputs 19 ms, lbmsk.report.trial_data 213 ms
     from lbmsk.report.build import event_notes, figure_specs, render_report, report_title, write_report
     from lbmsk.report.inputs import discover
     from lbmsk.report.trial_data import load_trial

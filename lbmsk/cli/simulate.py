@@ -12,9 +12,9 @@ from lbmsk.cli._common import (
     add_loads_arguments,
     add_renamed_option,
     add_subject_arguments,
-    external_loads_from_args,
     check_output_suffix,
     check_outputs,
+    external_loads_from_args,
     mtg_parameters_from_args,
     subject_from_args,
     subject_inputs,
@@ -85,6 +85,11 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.dynamics.forward 409 ms, lbmsk.dynamics.integrators 214 ms
+    # deferred for start-up: lbmsk.dynamics.prescribed_loads 153 ms, lbmsk.dynamics.range_of_motion 149 ms
+    # deferred for start-up: lbmsk.dynamics.simulation_inputs 260 ms, lbmsk.io.output_paths 2 ms, lbmsk.io.storage_reader 95 ms
+    # deferred for start-up: lbmsk.model.coordinates 27 ms, lbmsk.model.multibody 321 ms, lbmsk.outputs.provenance 314 ms
+    # deferred for start-up: lbmsk.outputs.simulation 374 ms
     from lbmsk.dynamics.forward import simulate
     from lbmsk.dynamics.integrators import Integrator
     from lbmsk.dynamics.prescribed_loads import PrescribedLoads

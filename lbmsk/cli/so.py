@@ -46,7 +46,8 @@ def register(subparsers) -> None:
                         "does not determine (--profile opensim: ankle_adduction_r,ankle_adduction_l); 'none': lock nothing")
     p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
     p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")
-    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve as large as the DoF's peak capacity, in fully active MTGs (default 1e3)")
+    p.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve as large as the DoF's peak capacity, "
+                   "in fully active MTGs (default 1e3)")
     p.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
     p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
@@ -54,10 +55,11 @@ def register(subparsers) -> None:
                    help="folder of the seven tables and summary.json (earlier lbmsk outputs there are replaced)")
     p.set_defaults(func=run)
     add_examples(p, 'lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so',
-                 'lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml --solver dynamic --format csv -o out/squat_so_dynamic')
+                 'lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml --solver dynamic --format csv -o out/squat_so_dynamic')  # noqa: E501
 
 
 def output_files(out_dir: Path, fmt: str) -> list[Path]:
+    # deferred for start-up: lbmsk.outputs.static_optimisation 455 ms
     from lbmsk.outputs.static_optimisation import OUTPUT_STEMS
 
     return directory_outputs(out_dir, [f"{stem}.{fmt}" for stem in OUTPUT_STEMS] + ["summary.json"])
@@ -66,12 +68,15 @@ def output_files(out_dir: Path, fmt: str) -> list[Path]:
 def _load_weights(path: Path | None):
     if path is None:
         return 1.0
+    # deferred for start-up: lbmsk.resources 17 ms
     from lbmsk.resources import read_toml_table
 
     return read_toml_table(path, "weights file", "weights")
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.io.storage_reader 142 ms, lbmsk.model.multibody 277 ms, lbmsk.optimisation.static 500 ms
+    # deferred for start-up: lbmsk.outputs.provenance 192 ms, lbmsk.outputs.static_optimisation 455 ms
     from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.multibody import build_model
     from lbmsk.optimisation.static import inputs_from_stored_torques, locked_note, static_optimization
@@ -119,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _locked(spec: str | None, unmeasured) -> tuple[list[str], str]:
     """(coordinates to lock, why) from --lock and the coordinates the motion does not determine."""
+    # deferred for start-up: lbmsk.model.coordinates 24 ms, lbmsk.optimisation.static 500 ms
     from lbmsk.model.coordinates import locked_coordinates
     from lbmsk.optimisation.static import UNMEASURED_REASON
 

@@ -29,6 +29,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.experiments.strength 163 ms, lbmsk.outputs.strength 172 ms
     from lbmsk.experiments.strength import strength_curves
     from lbmsk.outputs.strength import write_strength_report
 

@@ -96,30 +96,21 @@ def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    # deferred for start-up: lbmsk.control.track costs 159 ms here
-    # deferred for start-up: lbmsk.codegen.symbolic costs 181 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 177 ms, lbmsk.control.track 142 ms, lbmsk.control.weights 85 ms
+    # deferred for start-up: lbmsk.model.multibody 198 ms, lbmsk.model.subject 37 ms, lbmsk.outputs.provenance 269 ms
+    # deferred for start-up: lbmsk.outputs.tracking 134 ms
     from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
-
-    # deferred for start-up: lbmsk.control.weights costs 145 ms here
     from lbmsk.control.weights import TrackingWeights, weights_from_toml
-
-    # deferred for start-up: lbmsk.model.multibody costs 276 ms here
     from lbmsk.model.multibody import build_model
-
-    # deferred for start-up: lbmsk.model.subject costs 24 ms here
     from lbmsk.model.subject import Subject
-
-    # deferred for start-up: lbmsk.outputs.provenance costs 257 ms here
     from lbmsk.outputs.provenance import provenance_header
-
-    # deferred for start-up: lbmsk.outputs.tracking costs 158 ms here
     from lbmsk.outputs.tracking import all_output_names, write_tracking
 
     window = _window(args)
     check_output_folder(args.output)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
-        # deferred for start-up: lbmsk.codegen.export costs 197 ms here
+        # deferred for start-up: lbmsk.codegen.export 136 ms
         from lbmsk.codegen.export import find_compiler
 
         try:

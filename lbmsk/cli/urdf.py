@@ -6,10 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from lbmsk.cli._common import (
+    EXIT_OK,
+    add_examples,
+    add_subject_arguments,
+    check_output_suffix,
+    check_outputs,
+    subject_from_args,
+    subject_inputs,
+)
 from lbmsk.cli.exit_codes import EXIT_PARTIAL_FAILURE
-
-from lbmsk.cli._common import (EXIT_OK, add_examples, add_subject_arguments, check_output_suffix, check_outputs, subject_from_args,
-                               subject_inputs)
 
 
 def register(subparsers) -> None:
@@ -26,12 +32,14 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # deferred for start-up: lbmsk.model.multibody 207 ms, lbmsk.outputs.urdf 214 ms
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.urdf import write_urdf
 
     check_outputs([args.output], subject_inputs(args))
     check_output_suffix(args.output, (".urdf",))
     if args.check:
+        # deferred for start-up: lbmsk.codegen.urdf_check 205 ms
         from lbmsk.codegen.urdf_check import require_checkers
 
         require_checkers()  # before any work: a missing extra writes nothing
@@ -39,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     path = write_urdf(model, args.output)
     print(f"wrote {path} ({model.nq} coordinates, {len(model.skeleton.landmarks)} landmarks, {model.total_mass:.2f} kg)")
     if args.check:
+        # deferred for start-up: lbmsk.codegen.urdf_check 205 ms
         from lbmsk.codegen.urdf_check import check_urdf
 
         ok, lines = check_urdf(path, model)

@@ -51,13 +51,9 @@ N_MTG = 28
 
 def excitation_rhs(skeleton: Any, params: Any):
     """CasADi Function ``xdot = f(x (68), u (28))`` of the excitation-driven model."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 32 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 45 ms, lbmsk.codegen.symbolic_aba 44 ms, lbmsk.muscle.equations 4 ms
     from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi
-
-    # deferred for start-up: lbmsk.codegen.symbolic_aba costs 35 ms here
     from lbmsk.codegen.symbolic_aba import aba_expr
-
-    # deferred for start-up: lbmsk.muscle.equations costs 3 ms here
     from lbmsk.muscle.equations import bind, casadi_primitives
 
     cs = require_casadi()
@@ -77,7 +73,7 @@ def excitation_rhs(skeleton: Any, params: Any):
 
 def rk4_step(rhs, dt: float):
     """CasADi Function ``x_next = step(x, u3)``, u3 = [u(t), u(t + dt/2), u(t + dt)] (84)."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 54 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 45 ms
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
@@ -208,10 +204,8 @@ def with_host_level(flags: tuple[str, ...] | None, base: tuple[str, ...]) -> tup
     (:func:`lbmsk.codegen.cpu_level.host_level_flags`: the same values, about 12 % faster)."""
     if flags is not None:
         return tuple(flags)
-    # deferred for start-up: lbmsk.codegen.cpu_level costs 6 ms here
+    # deferred for start-up: lbmsk.codegen.cpu_level 8 ms, lbmsk.codegen.export 71 ms
     from lbmsk.codegen.cpu_level import host_level_flags
-
-    # deferred for start-up: lbmsk.codegen.export costs 52 ms here
     from lbmsk.codegen.export import find_compiler
 
     try:
@@ -225,7 +219,7 @@ def _compiled(functions: list[Any], stem: str, flags: tuple[str, ...],
               cache_dir: str | os.PathLike[str] | None) -> tuple[Path, list[_CFunction]]:
     """Generate C for CasADi ``functions`` into one file, compile it (or reuse the library cached
     under the hash of the code and flags) and load each function."""
-    # deferred for start-up: lbmsk.codegen.export costs 55 ms here
+    # deferred for start-up: lbmsk.codegen.export 71 ms
     from lbmsk.codegen.export import cache_dir as default_cache_dir
     from lbmsk.codegen.export import cached_library
 
@@ -267,7 +261,7 @@ class StiffExcitationSolver:
 
     def __init__(self, skeleton: Any, params: Any, *, compiled: bool = False,
                  cache_dir: str | os.PathLike[str] | None = None, flags: tuple[str, ...] | None = None):
-        # deferred for start-up: lbmsk.codegen.symbolic costs 34 ms here
+        # deferred for start-up: lbmsk.codegen.symbolic 45 ms
         from lbmsk.codegen.symbolic import require_casadi
 
         cs = require_casadi()

@@ -43,7 +43,7 @@ def ros2_block(rhs: Any, dt: float, steps: int):
     block's first state (a W-method: ROS2 keeps order 2 with any W; a fresh J each step is the
     Rosenbrock method); U (56, steps) holds [u(t), u(t + dt)] of each step, X (68, steps) the
     states after each step."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 35 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 43 ms
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()

@@ -56,7 +56,7 @@ def _compiler_accepts(command: tuple[str, ...], flag: str) -> bool:
     return done.returncode == 0
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def host_level_flags(compiler: tuple[str, ...]) -> tuple[str, ...]:
     """``("-march=x86-64-v3",)`` when this machine is Linux on x86-64 with every v3 feature and
     ``compiler`` (its command, e.g. ``("cc",)``) accepts the flag; else ``()`` (portable code)."""

@@ -38,10 +38,10 @@ from typing import Any
 import numpy as np
 
 from lbmsk._version import __version__
+from lbmsk.codegen.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
+from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
-from lbmsk.errors import InputError
-from lbmsk.codegen.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
 
 C_BASENAME = "lbmsk_equations"
 LIBRARY_NAME = f"lib{C_BASENAME}.so"

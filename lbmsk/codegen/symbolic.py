@@ -376,7 +376,7 @@ def mtg_torque_expr(params: Any, theta: Any, omega: Any, a_pos: Any, a_neg: Any)
     (``fmax`` for the ramp and the concentric/eccentric switch), one scalar expression per joint
     with the parameter set's constants as numbers."""
     cs = require_casadi()
-    # deferred for start-up: lbmsk.muscle.equations costs 3 ms here
+    # deferred for start-up: lbmsk.muscle.equations 3 ms
     from lbmsk.muscle.equations import bind, casadi_primitives
 
     eq = bind(casadi_primitives())
@@ -482,7 +482,7 @@ def symbolic_model(source: Any, params: Any = None) -> SymbolicModel:
     if params is None:
         if subject is None:
             raise InputError("MTG parameters are needed with a bare Skeleton")
-        # deferred for start-up: lbmsk.muscle.parameters costs 10 ms here
+        # deferred for start-up: lbmsk.muscle.parameters 19 ms
         from lbmsk.muscle.parameters import mtg_parameters
 
         params = mtg_parameters(subject)

@@ -69,7 +69,7 @@ def _environment() -> jinja2.Environment:
 def joint_efforts(model: Model) -> dict[str, float]:
     """URDF effort limits (N*m): the larger peak isometric MTG torque |tau0| of each joint
     coordinate; 0 for the unactuated pelvis."""
-    # deferred for start-up: lbmsk.muscle.parameters costs 11 ms here
+    # deferred for start-up: lbmsk.muscle.parameters 18 ms
     from lbmsk.muscle.parameters import mtg_parameters
 
     peak = np.max(np.abs(np.asarray(mtg_parameters(model.subject).tau0)), axis=0)

@@ -91,6 +91,7 @@ def activation_rate_limits(a: Any, t_act: float, t_deact: float) -> tuple[Any, A
     """(f(0, a), f(1, a)) of Eq. 9 in 1/s: the fastest fall (excitation 0) and the fastest rise
     (excitation 1) at activation ``a`` (numbers, numpy arrays or CasADi symbols): u in [0, 1]
     if and only if f(0, a) <= ȧ <= f(1, a). Written once: :func:`lbmsk.muscle.equations.activation_rate_limits`."""
+    # deferred for start-up: lbmsk.muscle.equations 4 ms
     from lbmsk.muscle import equations as E
 
     return E.activation_rate_limits(a, t_act, t_deact)

@@ -220,13 +220,9 @@ def _efference_copy(a: np.ndarray, u: np.ndarray, duration: float, t_act: float,
 
 def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     """Run the closed loop of the module doc; ``progress(done, total)`` after each period."""
-    # deferred for start-up: lbmsk.control.bounds costs 2 ms here
+    # deferred for start-up: lbmsk.control.bounds 2 ms, lbmsk.control.nmpc_ocp 8 ms, lbmsk.control.weights 2 ms
     from lbmsk.control.bounds import bounds
-
-    # deferred for start-up: lbmsk.control.nmpc_ocp costs 4 ms here
     from lbmsk.control.nmpc_ocp import HorizonProblem
-
-    # deferred for start-up: lbmsk.control.weights costs 3 ms here
     from lbmsk.control.weights import TrackingWeights
 
     problem.check()

@@ -75,8 +75,9 @@ class HorizonProblem:
 
     def __init__(self, model, params, free: Sequence[str], q_hold: np.ndarray, nodes: int, step: float, weights, limits,
                  *, qp_solver: str = "hpipm", compile: bool = False, qp_tolerance: float = 1e-5):
-        from lbmsk.control.transcription import cost_integrand_function, implicit_dynamics_function, rate_constraints_expr
+        # deferred for start-up: lbmsk.codegen.symbolic 51 ms, lbmsk.control.transcription 7 ms
         from lbmsk.codegen.symbolic import require_casadi
+        from lbmsk.control.transcription import cost_integrand_function, implicit_dynamics_function, rate_constraints_expr
 
         cs = require_casadi()
         if qp_solver not in QP_SOLVERS:

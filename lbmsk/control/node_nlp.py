@@ -54,7 +54,7 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     and Hessian and compiles it with the system compiler at -O1 (:data:`COMPILE_FLAGS`), cached in
     ``cache_dir`` (default :func:`lbmsk.codegen.export.cache_dir` ``("nlp")``) under the hash of the
     code: the same values, 3x faster to evaluate than CasADi's virtual machine."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 45 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 62 ms
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
@@ -103,11 +103,9 @@ def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) ->
     external functions, the same signatures."""
     from concurrent.futures import ThreadPoolExecutor
 
-    # deferred for start-up: lbmsk.codegen.export costs 71 ms here
+    # deferred for start-up: lbmsk.codegen.export 92 ms, lbmsk.codegen.symbolic 62 ms
     from lbmsk.codegen.export import cache_dir as default_cache_dir
     from lbmsk.codegen.export import cached_library
-
-    # deferred for start-up: lbmsk.codegen.symbolic costs 49 ms here
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()

@@ -113,6 +113,7 @@ class Plant:
                  a0: np.ndarray | None = None, *, t0: float = 0.0, strength: float = 1.0, push: Push | None = None,
                  noise_sd: tuple[float, float] = (0.0, 0.0), seed: int = 0, dt: float = 1e-3,
                  locked: Sequence[str] = PELVIS_NAMES):
+        # deferred for start-up: lbmsk.dynamics.forward 33 ms
         from lbmsk.dynamics.forward import ForwardDynamics
 
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -160,6 +161,7 @@ class Plant:
 
     def step(self, excitation: np.ndarray, duration: float) -> None:
         """Advance by ``duration`` (s) under the excitations (2, 14) in [0, 1], held constant."""
+        # deferred for start-up: lbmsk.dynamics.integrators 10 ms
         from lbmsk.dynamics.integrators import integrate_rk4
 
         u = np.asarray(excitation, float).reshape(2, 14)

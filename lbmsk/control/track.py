@@ -35,7 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.control.bounds import Bounds, bounds as eq16_bounds
+from lbmsk.control.bounds import Bounds
+from lbmsk.control.bounds import bounds as eq16_bounds
 from lbmsk.control.weights import TrackingWeights
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, SolverError, refuse_path
@@ -146,6 +147,7 @@ class TrackingResult:
 
     def summary(self) -> dict[str, Any]:
         """What summary.json holds (see :mod:`lbmsk.control.track_summary`; written by :mod:`lbmsk.outputs.tracking`)."""
+        # deferred for start-up: lbmsk.control.track_summary 1 ms
         from lbmsk.control.track_summary import summary
 
         return summary(self)
@@ -167,6 +169,7 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     window, ``nodes`` the mesh intervals N over it; ``params`` MTG parameters (default: the
     model's subject's). Runs inverse dynamics and dynamic static optimisation for the reference
     and the initial guess (module doc)."""
+    # deferred for start-up: lbmsk.dynamics.inverse 177 ms, lbmsk.muscle.parameters 30 ms, lbmsk.optimisation.static 392 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.optimisation.static import static_optimization
@@ -215,6 +218,7 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
 def _node_wrenches(loads, t: np.ndarray, lowpass_hz: float | None) -> tuple[tuple[str, ...], np.ndarray]:
     """(loaded bodies, (N+1, 6 per body) force and moment about the ground origin) at the nodes,
     the loads filtered at their own rate as inverse dynamics filters them."""
+    # deferred for start-up: lbmsk.dynamics.inverse 177 ms
     from lbmsk.dynamics.inverse import ExternalWrench, wrenches_from_external_forces
 
     if not loads:
@@ -237,9 +241,10 @@ def _nlp(problem: TrackingProblem):
     :data:`lbmsk.control.transcription.NODE_LAYOUT` columns (column-major); the path rows per node are
     the 20 dynamics rows then the 56 Eq. 9 rate rows, then come the trapezoidal defects
     (:mod:`lbmsk.control.node_nlp`)."""
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms, lbmsk.control.transcription 2 ms, lbmsk.control.node_nlp 3 ms
+    from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.control import transcription as T
     from lbmsk.control.node_nlp import node_nlp
-    from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
     n1, h = problem.time.size, float(problem.time[1] - problem.time[0])
@@ -283,8 +288,9 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     """Solve ``problem`` with IPOPT. The result holds the solution, or IPOPT's last iterate with
     ``success`` False when it did not converge (``raise_on_failure``: raise :class:`SolverError`
     instead, the result attached as ``error.result``)."""
-    from lbmsk.control import transcription as T
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms, lbmsk.control.transcription 2 ms, lbmsk.muscle.activation 5 ms
     from lbmsk.codegen.symbolic import require_casadi
+    from lbmsk.control import transcription as T
     from lbmsk.muscle.activation import excitation_from_activation
 
     cs = require_casadi()

@@ -11,7 +11,6 @@ import numpy as np
 from lbmsk._version import __version__
 from lbmsk.model.coordinates import PELVIS_NAMES
 
-
 ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
                    "defects hold to 1e-6 and the cost had stopped moving, but the dual infeasibility stayed above "
                    "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")

@@ -84,7 +84,7 @@ def external_generalized_forces_expr(skeleton: Any, q: Any, bodies: Sequence[str
     (6 len(bodies), 1) column, per body force then moment about the ground origin, in ground.
     Q_i = S_i(q) · (f, n0) summed over the bodies beyond joint i, S_i = (o_i × a_i, a_i) for a
     rotation and (a_i, 0) for a translation (ground frame at the origin, as the RNEA)."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 33 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import _elements, _kinematics, require_casadi
 
     cs = require_casadi()
@@ -109,7 +109,7 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     (N and N·m over ``scale``, e.g. the body weight in N). ``a`` (28,) as ``a.reshape(2, 14)``;
     ``r`` (6,) pelvis residual forces (N, along ground X, Y, Z) and moments (N·m, about the pelvis
     axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads)."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 60 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi, rnea_expr
 
     cs = require_casadi()
@@ -129,7 +129,7 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
 def mtg_torque_function(params: Any):
     """CasADi Function ``mtg(q, qd, a) -> (tau (14,), per_mtg (28,))``: Eq. 12's joint torques (N·m,
     passive included) and the 28 active MTG torques a C (N·m, "+" MTGs first)."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 57 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi
 
     cs = require_casadi()
@@ -146,7 +146,7 @@ def mtg_torque_function(params: Any):
 def rate_constraints_expr(a: Any, adot: Any, t_act: float, t_deact: float):
     """Eq. 9 as two path constraints >= 0 (56 rows, times t_act so O(1)): ȧ - f(0, a) and
     f(1, a) - ȧ, i.e. an excitation in [0, 1] exists that gives this ȧ (module doc)."""
-    # deferred for start-up: lbmsk.codegen.symbolic costs 56 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import require_casadi
 
     cs = require_casadi()
@@ -157,8 +157,7 @@ def rate_constraints_expr(a: Any, adot: Any, t_act: float, t_deact: float):
 def cost_integrand_function(weights: Any, body_weight_n: float):
     """CasADi Function ``eq15(q, qd, a, adot, r, q_ref, qd_ref) -> L``: Eq. 15's integrand with
     the scales of :mod:`lbmsk.control.weights` (the cost is (1/T) ∫ L dt)."""
-    # deferred for start-up: lbmsk.control.weights costs 4 ms here
-    # deferred for start-up: lbmsk.codegen.symbolic costs 35 ms here
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms, lbmsk.control.weights 2 ms
     from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.control.weights import ACTIVATION_RATE_SCALE_S, coordinate_scales, residual_scales, velocity_scales
 

@@ -136,6 +136,7 @@ def _number(value: Any, source: str, field: str) -> float:
 def weights_from_toml(path: str | Path) -> TrackingWeights:
     """The weights of a TOML file's ``[weights]`` table (or its top level); one-line
     :class:`~lbmsk.errors.DataFileError` naming the file and field for anything unusable."""
+    # deferred for start-up: lbmsk.resources 8 ms
     from lbmsk.resources import read_toml_table
 
     table = read_toml_table(path, "weights file", "weights", DataFileError)

@@ -37,6 +37,7 @@ from lbmsk.muscle import equations as E
 from lbmsk.muscle.parameters import MTGParameters
 from lbmsk.muscle.torques import eq12_terms, joint_array, per_mtg
 
+
 class RNEADerivatives(NamedTuple):
     """Partial derivatives of inverse dynamics τ(q, q̇, q̈), each (20, 20), lbmsk coordinate order."""
 

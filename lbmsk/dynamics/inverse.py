@@ -18,13 +18,13 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
-from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
 from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, refuse_path
+from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.model.loads import ExternalForce
 from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
+from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
 
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
 

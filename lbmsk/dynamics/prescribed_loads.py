@@ -37,6 +37,7 @@ class PrescribedLoads:
                              lowpass_hz: float | None = None) -> PrescribedLoads:
         """From :class:`lbmsk.model.loads.ExternalForce` objects (an ExternalLoads file's),
         resampled onto ``time`` (default: the first force's own times); ``lowpass_hz`` as in ID."""
+        # deferred for start-up: lbmsk.dynamics.inverse 192 ms
         from lbmsk.dynamics.inverse import wrenches_from_external_forces
 
         forces = list(forces)

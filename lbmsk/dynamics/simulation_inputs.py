@@ -96,6 +96,7 @@ def initial_state_from_storage(storage: Any, model: Model, time: float | None = 
     (s; default the first row; linearly interpolated). Coordinates map as for inverse dynamics
     (degrees converted); ``<coordinate>_speed`` columns give qd0 (0 where absent; deg/s when the
     file is in degrees), ``<coordinate>_pos/_neg`` give a0 (None unless all 28 are present)."""
+    # deferred for start-up: lbmsk.io.motion 8 ms
     from lbmsk.io.motion import motion_from_storage
 
     refuse_path(storage, "storage", "initial_state_from_storage", "lbmsk.io.storage_reader.read_storage(path)")

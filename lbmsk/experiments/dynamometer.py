@@ -45,13 +45,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
-from lbmsk.errors import InputError
-from lbmsk.model.multibody import Model
-from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, MTGParameters
-from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
+from lbmsk.errors import InputError
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES
+from lbmsk.model.multibody import Model
+from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, MTGParameters, mtg_parameters
+from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 
 TESTS = ("isometric", "isokinetic")
 COLUMNS = ("coordinate", "dof", "side", "direction", "angle_ref_rad", "angle_rad", "angle_deg", "velocity_ref_rad_s",

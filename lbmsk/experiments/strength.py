@@ -48,10 +48,10 @@ from typing import Any
 import numpy as np
 
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
-from lbmsk.muscle.parameters import DIRECTIONS, mtg_parameters, MTGParameters
+from lbmsk.model.subject import Subject
+from lbmsk.muscle.parameters import DIRECTIONS, MTGParameters, mtg_parameters
 from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 from lbmsk.resources import read_table
-from lbmsk.model.subject import Subject
 
 PEAK_COLUMNS = ("coordinate", "dof", "side", "direction", "direction_name", "tau0_Nm", "regression_Nm",
                 "side_factor", "activity_factor", "temperature_factor", "provenance")

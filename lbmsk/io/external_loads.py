@@ -167,6 +167,7 @@ def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: 
     if loads is not None:
         return read_external_loads(loads)
     if grf is not None and Path(grf).suffix.lower() == ".c3d":
+        # deferred for start-up: lbmsk.io.c3d 9 ms
         from lbmsk.io.c3d import read_c3d_force_plates
 
         return read_c3d_force_plates(grf, lab_axes, grf_map)

@@ -30,7 +30,7 @@ def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTra
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".trc":
-        # deferred for start-up: lbmsk.io.trc costs 3 ms here
+        # deferred for start-up: lbmsk.io.trc 2 ms
         from lbmsk.io.trc import TRC_DEFAULT_LAB_AXES, read_trc
 
         return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES)

@@ -26,8 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
 from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
+from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
 from lbmsk.model.motion import Motion
 
 if TYPE_CHECKING:
@@ -209,6 +209,7 @@ def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_rig
 
 def read_motion(path: str | Path, model: Model, **options) -> Motion:
     """Read a motion file (.mot, .sto, .csv) and map it (options as :func:`motion_from_storage`)."""
+    # deferred for start-up: lbmsk.io.storage_reader 15 ms
     from lbmsk.io.storage_reader import read_storage
 
     return motion_from_storage(read_storage(path), model, **options)
@@ -226,6 +227,7 @@ def read_reference_motion(path: str | Path, model: Model, coordinates: Sequence[
     """The reference motion of a tracking controller from a motion file (.mot/.sto/.csv; angles in
     the unit its header states, or ``units`` "deg"/"rad"). Every tracked coordinate needs a column
     (InputError naming the file and the missing columns); absent others are 0 (held)."""
+    # deferred for start-up: lbmsk.io.storage 5 ms, lbmsk.io.storage_reader 15 ms
     from lbmsk.io.storage import normalise_label
     from lbmsk.io.storage_reader import read_storage
 

@@ -22,6 +22,7 @@ _TABLE_SUFFIXES = (".sto", ".mot", ".csv")
 def with_sidecars(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
     """The paths, each ``.csv`` followed by its JSON sidecar (:mod:`lbmsk.io.tables`): a CSV
     table is written, read and protected together with its sidecar."""
+    # deferred for start-up: lbmsk.io.tables 108 ms
     from lbmsk.io.tables import sidecar_path
 
     out = []
@@ -61,6 +62,7 @@ def check_outputs_not_inputs(outputs: Iterable[str | os.PathLike[str]],
     Files are compared with :func:`os.path.samefile` when both exist, else by real path. A
     ``.csv`` output or input stands for itself and its JSON sidecar (``<stem>.json``).
     """
+    # deferred for start-up: lbmsk.io.tables 108 ms
     from lbmsk.io.tables import sidecar_path
 
     named = []
@@ -82,6 +84,7 @@ def loads_inputs(xml: str | os.PathLike[str] | None) -> list[tuple[str, Path]]:
     """("loads", XML) and ("loads data", the force file it names) for an ExternalLoads XML."""
     if xml is None:
         return []
+    # deferred for start-up: lbmsk.io.external_loads 129 ms
     from lbmsk.io.external_loads import external_loads_data_file
 
     inputs = [("loads", Path(xml))]
@@ -125,6 +128,7 @@ def written_by_lbmsk(path: str | os.PathLike[str]) -> bool:
 
 
 def _sidecar_by_lbmsk(path: Path) -> bool:
+    # deferred for start-up: lbmsk.io.tables 108 ms
     from lbmsk.io.tables import sidecar_path
 
     sidecar = sidecar_path(path)

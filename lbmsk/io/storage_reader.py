@@ -306,6 +306,7 @@ def _parse_csv_header(path: Path, lines: list[str]) -> _Header:
 def _merge_sidecar(path: Path, head: _Header) -> None:
     """Header items of a CSV's lbmsk sidecar (as text, the way a Storage header holds them); the
     sidecar's items win over legacy ``# key=value`` lines. Lines of sidecar items are unknown (0)."""
+    # deferred for start-up: lbmsk.io.tables 8 ms
     from lbmsk.io.tables import read_sidecar, sto_header_value
 
     document = read_sidecar(path)

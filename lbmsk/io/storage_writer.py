@@ -56,6 +56,7 @@ def write_storage(
     no file (and no temporary file) is left and an existing file is kept.
     Raises :class:`~lbmsk.errors.MotionFileError` for bad arguments or an unknown extension.
     """
+    # deferred for start-up: lbmsk.io.tables 2 ms
     from lbmsk.io.tables import sto_header_value, write_sidecar
 
     path = Path(path)
@@ -96,6 +97,7 @@ def write_storage(
 def _format_body(times: np.ndarray, values: np.ndarray, separator: str) -> bytes:
     """The data rows: 15 significant digits (fast, :mod:`lbmsk.io.number_format`), unless two times
     would then read back equal; such a table is written in Python's shortest exact form instead."""
+    # deferred for start-up: lbmsk.io.number_format 8 ms
     from lbmsk.io.number_format import format_table
 
     table = np.column_stack([times, values])

@@ -136,6 +136,7 @@ def write_trc(path: str | os.PathLike[str], markers: MarkerTrajectories, units: 
               lab_axes: str = TRC_DEFAULT_LAB_AXES) -> None:
     """Write marker trajectories as a TRC file (missing samples as empty cells), atomically.
     ``lab_axes`` as for :func:`read_trc`: the file's lab frame, so that reading it back round-trips."""
+    # deferred for start-up: lbmsk.io.atomic 7 ms
     from lbmsk.io.atomic import atomic_output
 
     if units not in ("mm", "cm", "m"):

@@ -166,7 +166,7 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     counts, needed = segment_marker_counts(marker_map, visible)
     lanes = default_lanes(n) if lanes is None else int(lanes)
     if lanes > 1 and q0 is None:
-        # deferred for start-up: lbmsk.kinematics.lanes costs 3 ms here
+        # deferred for start-up: lbmsk.kinematics.lanes 3 ms
         from lbmsk.kinematics.lanes import LaneKinematics, solve_in_lanes
 
         lane_kin = LaneKinematics(model, [s.segment for s in marker_map.markers],
@@ -212,7 +212,7 @@ def gaps_message(result: InverseKinematicsResult, limit: int = 3) -> str:
 def motion_from_ik(result: InverseKinematicsResult):
     """The IK result as a :class:`lbmsk.model.motion.Motion`; MarkerFileError naming the first frames
     whose segments lacked markers (a gap is not invented)."""
-    # deferred for start-up: lbmsk.model.motion costs 1 ms here
+    # deferred for start-up: lbmsk.model.motion 2 ms
     from lbmsk.model.motion import Motion
 
     if result.gaps:
@@ -228,7 +228,7 @@ def motion_from_marker_file(model: Model, marker_path: str | Path, subject_marke
                             lab_axes: str | None = None, time_range: tuple[float, float] | None = None,
                             progress: Callable[[int, int], None] | None = None):
     """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion."""
-    # deferred for start-up: lbmsk.io.markers costs 2 ms here
+    # deferred for start-up: lbmsk.io.markers 2 ms
     from lbmsk.io.markers import read_marker_file
 
     markers = read_marker_file(marker_path, lab_axes)

@@ -59,7 +59,7 @@ def fit_frame(kin: MarkerKinematics, ground_p_measured: np.ndarray, weights: np.
     mu, nu = None, 2.0
     converged = False
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 - the count is reported after the loop
         J = (sqrt_w[:, :, None] * jac).reshape(-1, nv)
         H = J.T @ J + reg_matrix
         g = J.T @ r + reg * (q - ref)

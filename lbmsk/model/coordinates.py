@@ -44,7 +44,7 @@ R_R2L_DIAGONAL = (1.0, 1.0, -1.0)
 _SIDE_DIAGONAL = {"r": (1.0, 1.0, 1.0), "l": R_R2L_DIAGONAL}
 
 
-def mirrored(point: "tuple[float, float, float] | Any", side: str) -> tuple[float, float, float]:
+def mirrored(point: tuple[float, float, float] | Any, side: str) -> tuple[float, float, float]:
     """A right-limb point (m, 3 floats) on limb ``side`` (Eq. 1): R_R2L p for "l", p for "r", as pure
     Python floats. The leading 0.0 + makes each component bit-identical to the matrix product
     (``np.eye(3) @ p`` or ``R_R2L @ p``), which turns -0.0 into 0.0."""
@@ -111,7 +111,7 @@ BY_NAME: dict[str, Coordinate] = {c.name: c for c in COORDINATES}
 LOCK_ALIASES: dict[str, tuple[str, ...]] = {"pelvis": PELVIS_NAMES}  # names that stand for several coordinates
 
 
-def locked_coordinates(spec: "str | None", argument: str = "locked") -> list[str]:
+def locked_coordinates(spec: str | None, argument: str = "locked") -> list[str]:
     """The coordinates a lock list names, in the given order without repeats: comma-separated
     coordinate names (or a sequence of them), ``pelvis`` standing for its six coordinates (the
     ``lbmsk simulate --lock`` syntax). Raises :class:`~lbmsk.errors.CoordinateMappingError` for an

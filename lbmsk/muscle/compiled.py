@@ -103,6 +103,7 @@ def equations() -> types.SimpleNamespace:
     """:mod:`lbmsk.muscle.equations` compiled with numba (scalar arguments)."""
     import numba
 
+    # deferred for start-up: lbmsk.muscle.equations 88 ms
     from lbmsk.muscle import equations as E
 
     jit = numba.njit(cache=True, nogil=True, error_model="numpy")

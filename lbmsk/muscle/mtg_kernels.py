@@ -20,10 +20,10 @@ import numpy as np
 from lbmsk.conventions import KERNELS
 from lbmsk.errors import InputError
 from lbmsk.muscle import equations as E
+from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.compiled import kernels as mtg_kernels
 from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import N_JOINTS, MTGParameters
-from lbmsk.muscle.activation import activation_rate
 
 N_MTG = 2 * N_JOINTS  # 28
 

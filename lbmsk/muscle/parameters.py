@@ -56,7 +56,6 @@ from lbmsk.muscle.fields import (
 )
 from lbmsk.resources import constants, parse_float, read_table
 
-
 # Eq. 6's temperature term: a smooth (T - 20) saturating at 0 and 20 degC (reference 30 degC).
 _TEMP_OFFSET_C, _TEMP_SPAN_C, _TEMP_CENTRE_C = 10.0, 20.0, 30.0
 
@@ -328,6 +327,7 @@ def mtg_parameters(subject: Subject, overrides: Mapping[str, Any] | None = None)
     """The 28 active MTGs and 14 passive elements of ``subject`` (both sides), from the packaged
     tables (joints.csv, strength.csv, constants.csv, passive.csv), with ``overrides`` applied
     (see the module docstring for the format). Units: N·m, rad, rad/s, s."""
+    # deferred for start-up: lbmsk.muscle.overrides 2 ms
     from lbmsk.muscle.overrides import apply_overrides, parse_overrides
 
     parsed = parse_overrides(overrides, "overrides")
@@ -402,7 +402,7 @@ def mtg_parameters(subject: Subject, overrides: Mapping[str, Any] | None = None)
     touched = apply_overrides(values, parsed, provenance, source, fields=inputs)
     regression = values["tau0_regression"]
     values["tau0"] = peak_torque(regression, values["side_factor"], values["activity_factor"], values["temperature_factor"])
-    for j, name in enumerate(JOINT_NAMES):
+    for name in JOINT_NAMES:
         for direction in DIRECTIONS:
             parts = [f"{f}:{name}:{direction}" for f in ("tau0_regression", "side_factor", "activity_factor", "temperature_factor")]
             if touched.intersection(parts):

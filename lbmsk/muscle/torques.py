@@ -14,7 +14,6 @@ otherwise (``kernel="numpy"``, also the reference in the tests). See benchmarks/
 from __future__ import annotations
 
 import sys
-
 from typing import Any, NamedTuple
 
 import numpy as np

@@ -32,8 +32,16 @@ import numpy as np
 import scipy.sparse as sp
 
 from lbmsk.optimisation.exact import solve_exact
-from lbmsk.optimisation.osqp_frames import (CAPACITY_FLOOR, SOLVED, fixed_and_free, floored, objective_matrix, objective_values,
-                          separable_duals, solution_from_torques)
+from lbmsk.optimisation.osqp_frames import (
+    CAPACITY_FLOOR,
+    SOLVED,
+    fixed_and_free,
+    floored,
+    objective_matrix,
+    objective_values,
+    separable_duals,
+    solution_from_torques,
+)
 from lbmsk.optimisation.problem import Problem, RateLimits, Solution, SolverError, quiet_stdout
 
 DEFAULT_SETTINGS = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 50000, "verbose": False}

@@ -104,7 +104,7 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     ``dt`` (s, (n - 1,)) for activation and deactivation time constants ``t_act``, ``t_deact`` (s).
     The solution carries ``excitations`` (2, n, m) from Eq. 9's exact inverse. ``max_iter``: per
     DoF, default 300 (ipm) or 3000 (ipopt); ``reserve_penalty``: W."""
-    # deferred for start-up: lbmsk.optimisation.dynamic_ipm costs 4 ms here
+    # deferred for start-up: lbmsk.optimisation.dynamic_ipm 4 ms
     from lbmsk.optimisation.dynamic_ipm import _Data, solve_ipm
 
     start = time.perf_counter()
@@ -130,12 +130,12 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     if method == "ipm":
         p, q, _, iterations, converged = solve_ipm(data, tol=tolerance, max_iter=max_iter)
     else:
-        # deferred for start-up: lbmsk.optimisation.dynamic_ipopt costs 1 ms here
+        # deferred for start-up: lbmsk.optimisation.dynamic_ipopt 1 ms
         from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
 
         p, q, iterations, converged = solve_ipopt(data, t_act, t_deact, tol=tolerance, max_iter=max_iter)
     if not converged.all():
-        # deferred for start-up: lbmsk.model.coordinates costs 3 ms here
+        # deferred for start-up: lbmsk.model.coordinates 3 ms
         from lbmsk.model.coordinates import JOINT_NAMES
 
         names = [JOINT_NAMES[j] if m == len(JOINT_NAMES) else str(j) for j in np.flatnonzero(~converged)]

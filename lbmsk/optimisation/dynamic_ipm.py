@@ -70,7 +70,7 @@ class _Data:
         self.wp, self.wn = np.asarray(weights[0], dtype=float)[:, None], np.asarray(weights[1], dtype=float)[:, None]
         self.cc, self.W, self.eps, self.theta, self.rates = cocontraction, penalty, quadratic, theta, rates
 
-    def subset(self, rows: np.ndarray) -> "_Data":
+    def subset(self, rows: np.ndarray) -> _Data:
         return _Data(self.cp[rows], self.cn[rows], self.tau[rows], self.h[0], (self.wp[rows, 0], self.wn[rows, 0]),
                      self.cc, self.W, self.eps, self.theta, self.rates)
 

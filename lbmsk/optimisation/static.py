@@ -29,6 +29,7 @@ import numpy as np
 
 from lbmsk._version import __version__
 from lbmsk.errors import ArgumentError, ResourceLimitError, refuse_path
+from lbmsk.io.generalized_forces import generalized_forces_from_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, JOINT_SLICE, PELVIS_NAMES, locked_coordinates
 from lbmsk.muscle.activation import excitation_from_activation
 from lbmsk.muscle.parameters import MTGParameters
@@ -131,7 +132,7 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
                         generalized_forces: np.ndarray, *, solver: str = "exact",
                         weights: Mapping[str, float] | float | np.ndarray = 1.0, cocontraction: float = 0.0,
                         rate_limits: bool = False, reserve_weight: float | None = None,
-                        excitation_lowpass_hz: float | None = None, locked: "str | Sequence[str]" = (),
+                        excitation_lowpass_hz: float | None = None, locked: str | Sequence[str] = (),
                         **solver_settings) -> StaticOptimizationResult:
     """Static optimisation of one trial. ``q``, ``qd`` (n, 20) in model coordinates (m, rad, rad/s),
     ``generalized_forces`` (n, 20) from inverse dynamics (N, N*m). ``weights``: per-MTG activation
@@ -139,7 +140,7 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     ``solver="dynamic"`` takes Eq. 9's time constants from ``params`` and the steps from ``time``;
     ``reserve_weight`` is then its reserve penalty W. ``locked``: joint coordinates (names, or
     comma-separated) whose torque is a constraint torque, not the MTGs' (module doc)."""
-    # deferred for start-up: lbmsk.muscle.overrides costs 2 ms here
+    # deferred for start-up: lbmsk.muscle.overrides 2 ms
     from lbmsk.muscle.overrides import per_mtg_array
 
     timing: dict[str, float] = {}
@@ -303,13 +304,8 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     :func:`lbmsk.io.storage_reader.read_storage`) interpolated at the kept frames
     (:func:`lbmsk.io.generalized_forces.generalized_forces_from_storage`). ``motion``: a
     :class:`lbmsk.model.motion.Motion`."""
-    # deferred for start-up: lbmsk.dynamics.inverse costs 124 ms here
+    # deferred for start-up: lbmsk.dynamics.inverse 107 ms, lbmsk.io.storage 2 ms
     from lbmsk.dynamics.inverse import kinematics, window_mask
-
-    # deferred for start-up: lbmsk.io.generalized_forces costs 1 ms here
-    from lbmsk.io.generalized_forces import generalized_forces_from_storage
-
-    # deferred for start-up: lbmsk.io.storage costs 2 ms here
     from lbmsk.io.storage import Storage
 
     refuse_path(motion, "motion", "inputs_from_stored_torques", "lbmsk.io.motion.read_motion(path, model)")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lbmsk.codegen.urdf import urdf_string
 from lbmsk.io.atomic import atomic_write_text
 from lbmsk.model.multibody import Model
-from lbmsk.codegen.urdf import urdf_string
 
 
 def write_urdf(model: Model, path: str | Path) -> Path:

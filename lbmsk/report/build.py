@@ -53,6 +53,7 @@ def _safe(name: str) -> str:
 def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, object]]:
     """(file name, :class:`~lbmsk.report.figures.FigureSpec`) of every figure the trials allow:
     cheap, so that the outputs are known (and checked) before anything is drawn."""
+    # deferred for start-up: lbmsk.report.panels 6 ms
     from lbmsk.report.panels import batch_cycle_figure, cycle_figure, time_figure
 
     several = len(trials) > 1
@@ -70,6 +71,7 @@ def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, object]]:
 
 def render_report(specs: Sequence[tuple[str, object]]) -> list[RenderedFigure]:
     """The figures of :func:`figure_specs` as PNG bytes (nothing is written)."""
+    # deferred for start-up: lbmsk.report.figures 5 ms
     from lbmsk.report.figures import png_bytes, render
 
     out = []
@@ -85,6 +87,7 @@ def report_title(trials: Sequence[TrialData]) -> str:
 
 def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = ()) -> list[Path]:
     """Write the PNGs and ``report.html`` (the same images inlined) atomically; returns the paths."""
+    # deferred for start-up: lbmsk.io.atomic 8 ms, lbmsk.report.html 4 ms
     from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
     from lbmsk.report.html import report_page
 

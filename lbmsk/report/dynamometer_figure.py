@@ -26,6 +26,7 @@ def dynamometer_figure(report, test: str, sweeps: Sequence, title: str = ""):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    # deferred for start-up: lbmsk.experiments.dynamometer 128 ms
     from lbmsk.experiments.dynamometer import direct_curve
 
     dofs = [dof for dof in DOF_CODES if any(BY_NAME[s.coordinate].dof == dof for s in sweeps)]
@@ -65,6 +66,7 @@ def dynamometer_figure(report, test: str, sweeps: Sequence, title: str = ""):
 def dynamometer_pngs(report, title: str = "") -> dict[str, bytes]:
     """PNG bytes of :func:`dynamometer_figure` for each test the report ran, by test name (what
     :func:`lbmsk.outputs.dynamometer.write_dynamometer_report` writes as ``<test>.png``)."""
+    # deferred for start-up: lbmsk.experiments.dynamometer 128 ms
     from lbmsk.experiments.dynamometer import TESTS
 
     figures = {}

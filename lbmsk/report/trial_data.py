@@ -94,7 +94,7 @@ def joint_moments(storage) -> Series:
     """The 14 joint moments (N*m) of an ID table, lbmsk's or OpenSim's (``subtalar_angle`` -> minus
     ``ankle_eversion``: the opensim mapping of :func:`lbmsk.io.generalized_forces.generalized_forces_from_storage`);
     a coordinate the table lacks (OpenSim's ankle_adduction) is left out."""
-    # deferred for start-up: lbmsk.io.generalized_forces costs 1 ms here
+    # deferred for start-up: lbmsk.io.generalized_forces 1 ms
     from lbmsk.io.generalized_forces import generalized_forces_from_storage
 
     forces = generalized_forces_from_storage(storage, storage.time, profile="opensim")
@@ -104,7 +104,7 @@ def joint_moments(storage) -> Series:
 
 
 def activations_table(path: Path) -> Series:
-    # deferred for start-up: lbmsk.io.storage_reader costs 13 ms here
+    # deferred for start-up: lbmsk.io.storage_reader 12 ms
     from lbmsk.io.storage_reader import read_storage
 
     storage = read_storage(path)
@@ -128,13 +128,9 @@ def _recorded(items: Mapping[str, str], key: str, where: Path) -> Path | None:
 def read_joint_angles(motion_path: Path, profile: str):
     """The motion of a file mapped onto lbmsk's coordinates (unmapped ones 0), for its joint angles
     only: any subject maps them, so a stock one is used."""
-    # deferred for start-up: lbmsk.io.motion costs 9 ms here
+    # deferred for start-up: lbmsk.io.motion 13 ms, lbmsk.model.multibody 106 ms, lbmsk.model.subject 14 ms
     from lbmsk.io.motion import read_motion
-
-    # deferred for start-up: lbmsk.model.multibody costs 114 ms here
     from lbmsk.model.multibody import build_model
-
-    # deferred for start-up: lbmsk.model.subject costs 10 ms here
     from lbmsk.model.subject import Subject
 
     with warnings.catch_warnings():  # only joint angles are used: any subject maps them
@@ -147,7 +143,7 @@ def joint_powers(moments: Series, motion, lowpass_hz: float | None) -> Series:
     """Moment x angular velocity (W) of each joint coordinate; the velocity from the motion (a
     :class:`lbmsk.model.motion.Motion`, e.g. :func:`read_joint_angles`) filtered and differentiated as
     inverse dynamics does (:func:`lbmsk.dynamics.inverse.kinematics`)."""
-    # deferred for start-up: lbmsk.dynamics.inverse costs 132 ms here
+    # deferred for start-up: lbmsk.dynamics.inverse 123 ms
     from lbmsk.dynamics.inverse import kinematics
 
     refuse_path(motion, "motion", "joint_powers", "lbmsk.report.trial_data.read_joint_angles(path, profile)")
@@ -172,10 +168,8 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
                reference: Path | None = None, mass_kg: float | None = None, use_recorded: bool = True,
                threshold_n: float = DEFAULT_THRESHOLD_N, min_duration_s: float = DEFAULT_MIN_DURATION_S) -> TrialData:
     """Read one trial's series; raises lbmsk's input errors naming the file for anything unusable."""
-    # deferred for start-up: lbmsk.io.external_loads costs 35 ms here
+    # deferred for start-up: lbmsk.io.external_loads 20 ms, lbmsk.io.storage_reader 12 ms
     from lbmsk.io.external_loads import external_loads_from_files
-
-    # deferred for start-up: lbmsk.io.storage_reader costs 13 ms here
     from lbmsk.io.storage_reader import read_storage
 
     trial = TrialData(name)

@@ -26,10 +26,10 @@ import dataclasses
 
 import numpy as np
 
+from lbmsk.errors import FilterError
 from lbmsk.signal.bspline import derivatives_at, interpolating_coefficients
 from lbmsk.signal.butterworth import butter_lowpass_sos, sosfiltfilt_nopad
 from lbmsk.signal.cubic_spline import cubic_spline_values
-from lbmsk.errors import FilterError
 
 # A time base counts as uniform when no step deviates from the mean by more than this fraction;
 # files printed with few decimals (e.g. 600 Hz at 4 decimals) alternate steps by a few percent.

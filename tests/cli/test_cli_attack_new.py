@@ -6,8 +6,8 @@ from __future__ import annotations
 import shutil
 
 import pytest
-
 from conftest import REPO
+
 from lbmsk.cli.main import main
 
 EXAMPLES = REPO / "data" / "examples"

@@ -18,11 +18,11 @@ def _file(tmp_path, text, name="m.mot"):
 CASES = {
     "truncated header": ("trial\nversion=1\nnRows=4\n", ["endheader"]),
     "missing endheader": ("trial\nversion=1\ninDegrees=yes\ntime\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS) + "\n", ["endheader"]),
-    "non-numeric cell": (HEADER.format(rows=4) + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS[:2] + ["0.02\tabc\t3.0"] + GOOD_ROWS[3:]) + "\n", ["line 10", "hip_flexion_r"]),
+    "non-numeric cell": (HEADER.format(rows=4) + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS[:2] + ["0.02\tabc\t3.0"] + GOOD_ROWS[3:]) + "\n", ["line 10", "hip_flexion_r"]),  # noqa: E501
     "nan": (HEADER.format(rows=4) + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS[:3] + ["0.03\t2.5\tnan"]) + "\n", ["line 11", "knee_angle_r"]),
-    "decreasing time": (HEADER.format(rows=4) + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS[:2] + ["0.005\t2.0\t3.0"] + GOOD_ROWS[3:]) + "\n", ["line 10", "time"]),
+    "decreasing time": (HEADER.format(rows=4) + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS[:2] + ["0.005\t2.0\t3.0"] + GOOD_ROWS[3:]) + "\n", ["line 10", "time"]),  # noqa: E501
     "duplicate column": (HEADER.format(rows=4) + "time\thip_flexion_r\thip_flexion_r\n" + "\n".join(GOOD_ROWS) + "\n", ["hip_flexion_r", "duplicate"]),
-    "unknown unit": (HEADER.format(rows=4).replace("inDegrees=yes", "inDegrees=grad") + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS) + "\n", ["inDegrees"]),
+    "unknown unit": (HEADER.format(rows=4).replace("inDegrees=yes", "inDegrees=grad") + "time\thip_flexion_r\tknee_angle_r\n" + "\n".join(GOOD_ROWS) + "\n", ["inDegrees"]),  # noqa: E501
 }
 
 

@@ -91,10 +91,9 @@ class _nullcontext:
 
 def test_top_level_library_api(tmp_path):
     import numpy as np
+    from conftest import REPO
 
     import lbmsk
-
-    from conftest import REPO
 
     example = REPO / "data" / "examples"
     model = lbmsk.build_model(lbmsk.Subject.from_toml(example / "subject.toml"))

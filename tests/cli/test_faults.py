@@ -8,14 +8,13 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 import lbmsk
 from lbmsk.dynamics import integrators
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.errors import ResourceLimitError, SimulationError
-
-from conftest import REPO
 
 EXAMPLE = REPO / "data" / "examples"
 

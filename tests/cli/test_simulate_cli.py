@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import REPO
-from lbmsk.cli.main import main
+
 from lbmsk.cli.exit_codes import EXIT_SIMULATION_FAILED
+from lbmsk.cli.main import main
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
 

@@ -8,12 +8,11 @@ import re
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from lbmsk.cli.main import main
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.optimisation.static import EXCITATION_TOLERANCE
-
-from conftest import REPO
 
 EXAMPLE = REPO / "data" / "examples"
 

@@ -11,8 +11,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import REPO
+
 from lbmsk.model.info import model_info_text, model_summary, summary_of_model
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject

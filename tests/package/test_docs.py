@@ -9,8 +9,8 @@ import re
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
+
 DOC = REPO / "docs" / "EQUATIONS.md"
 
 _NAME = re.compile(r"`(lbmsk(?:\.[A-Za-z_][A-Za-z0-9_]*)+)`")

@@ -14,9 +14,9 @@ from hypothesis.extra import numpy as hnp
 import lbmsk
 from lbmsk.dynamics.inverse import ExternalWrench
 from lbmsk.errors import ArgumentError, LbmskError, MotionFileError
+from lbmsk.io.motion import read_motion
 from lbmsk.model.motion import Motion
 from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.io.motion import read_motion
 
 N = 20
 

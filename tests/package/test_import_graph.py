@@ -27,7 +27,7 @@ LAYERS: dict[str, int] = {
     "report": 10, "batch": 11, "cli": 12, "examples": 12, "__main__": 12,
 }
 # A deferred import must say why in a comment on its line or the line above: "start-up" and the cost.
-DEFERRAL_NOTE = re.compile(r"#.*start-up")
+DEFERRAL_NOTE = re.compile(r"#.*start-up.*\d+ ms")
 
 
 @dataclass(frozen=True)
@@ -140,18 +140,36 @@ def test_no_import_cycle():
     assert not cycles, cycles
 
 
+def _block_comments(lines: list[str], line: int) -> list[str]:
+    """The comment lines above the block of imports (and blank lines) that ``line`` (1-based) is in."""
+    comments, k = [], line - 2
+    while k >= 0:
+        text = lines[k].strip()
+        if text.startswith("#"):
+            comments.append(text)
+        elif text and not (text.startswith(("import ", "from ")) or text.endswith((",", "(")) or text == ")"
+                           or text[0].isidentifier() and text.rstrip(",").isidentifier()):
+            break
+        k -= 1
+    return comments
+
+
 def test_function_level_imports_say_why():
-    """A deferred import is kept only where it saves start-up time; the comment says so."""
+    """A deferred import is kept only where it saves start-up time; a comment above its block of
+    imports says so and names the module with its measured cost (``lbmsk.x 12 ms``)."""
     undocumented = []
     for path in sorted(PACKAGE.rglob("*.py")):
         lines = path.read_text(encoding="utf-8").splitlines()
         for i in imports_of(path):
             if not i.in_function:
                 continue
-            here, above = lines[i.line - 1], lines[i.line - 2] if i.line >= 2 else ""
-            if not (DEFERRAL_NOTE.search(here) or DEFERRAL_NOTE.search(above)):
+            notes = [c for c in _block_comments(lines, i.line) + [lines[i.line - 1]] if DEFERRAL_NOTE.search(c)]
+            named = any(re.search(rf"{re.escape(i.imported)}\b", c) for c in notes)
+            side_effect = any("side effect" in c for c in _block_comments(lines, i.line))
+            if not (named or side_effect):
                 undocumented.append(f"{i.importer}:{i.line} {i.imported}")
-    assert not undocumented, f"{len(undocumented)} function-level imports without a start-up note:\n" + "\n".join(undocumented)
+    assert not undocumented, f"{len(undocumented)} function-level imports without a start-up note naming them:\n" + "\n".join(
+        sorted(set(undocumented)))
 
 
 @pytest.mark.parametrize("package", sorted(k for k, v in LAYERS.items() if (PACKAGE / k).is_dir()))
@@ -162,7 +180,7 @@ def test_each_package_declares_its_public_api(package):
     names = [t.id for node in tree.body if isinstance(node, (ast.Assign, ast.AnnAssign))
              for t in (node.targets if isinstance(node, ast.Assign) else [node.target]) if isinstance(t, ast.Name)]
     assert "__all__" in names, f"lbmsk.{package}.__init__ has no __all__"
-    public = getattr(__import__(f"lbmsk.{package}", fromlist=["__all__"]), "__all__")
+    public = __import__(f"lbmsk.{package}", fromlist=["__all__"]).__all__
     assert public, f"lbmsk.{package}.__all__ is empty"
     module = __import__(f"lbmsk.{package}", fromlist=list(public))
     for name in public:

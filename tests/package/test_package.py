@@ -13,9 +13,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from conftest import REPO
 
 import lbmsk
-from conftest import REPO
 
 HEAVY = ("osqp", "clarabel", "casadi", "matplotlib", "numba", "ezc3d", "mujoco", "yourdfpy", "trimesh")
 PACKAGE_ROOT = Path(lbmsk.__file__).resolve().parent

@@ -11,7 +11,6 @@ import shlex
 import warnings
 
 import pytest
-
 from conftest import REPO, SHARED_DATA, SHARED_DATA_ENV
 
 README = REPO / "README.md"

@@ -9,8 +9,8 @@ from __future__ import annotations
 import warnings
 
 import pytest
-
 from conftest import shared_data
+
 from lbmsk import Subject
 from lbmsk.kinematics.calibrate import calibrate
 from lbmsk.kinematics.marker_map import read_marker_map

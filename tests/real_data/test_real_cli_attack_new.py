@@ -6,10 +6,9 @@ stderr, exit 2, naming the option, before any work and with nothing written."""
 
 from __future__ import annotations
 
-
 import pytest
-
 from conftest import REPO, shared_data
+
 from lbmsk.cli.main import main
 
 EXAMPLES = REPO / "data" / "examples"

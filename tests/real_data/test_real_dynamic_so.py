@@ -14,17 +14,16 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import REPO, shared_data
 from scipy.integrate import solve_ivp
 
 from lbmsk import Subject
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
-
-from conftest import REPO, shared_data
 
 EXAMPLE = REPO / "data" / "examples"
 T_ACT, T_DEACT = 0.04625, 0.185  # s, the 25-year-old's (t_deact = 4 t_act)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA as SHARED  # noqa: E402
+from conftest import shared_data
 
 from lbmsk.errors import ExternalLoadsWarning
 from lbmsk.io.external_loads import (
@@ -18,7 +20,6 @@ from lbmsk.io.external_loads import (
 )
 from lbmsk.io.storage_reader import read_storage
 
-from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 

@@ -6,9 +6,8 @@ sample on a synthetic force with known crossings, plausible on the real Gait2354
 
 from __future__ import annotations
 
-
-
 from conftest import shared_data
+
 from lbmsk.report.gait_events import gait_events_from_loads
 
 RATE_HZ = 1000.0

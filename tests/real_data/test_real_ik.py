@@ -9,8 +9,8 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-
 from conftest import shared_data
+
 from lbmsk.cli.main import main
 from lbmsk.io.storage_reader import read_storage
 

@@ -5,14 +5,12 @@ Inverse dynamics: exactness against analytic motion, ground reaction forces, rea
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
+from conftest import shared_data
 
 from lbmsk.cli.main import main
 from lbmsk.io.storage_reader import read_storage
-
-from conftest import shared_data
 
 OPENSIM_MOMENTS = ["hip_flexion", "hip_adduction", "knee_angle", "ankle_angle"]
 

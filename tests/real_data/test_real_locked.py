@@ -10,17 +10,16 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from conftest import REPO, shared_data
 
 from lbmsk import Subject
 from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
-
-from conftest import REPO, shared_data
 
 EXAMPLE = REPO / "data" / "examples"
 AAA = ("ankle_adduction_r", "ankle_adduction_l")

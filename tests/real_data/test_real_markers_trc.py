@@ -6,8 +6,8 @@ TRC reader: units, gaps, lab axes, malformed rows (file and line named), the rea
 from __future__ import annotations
 
 import numpy as np
-
 from conftest import shared_data
+
 from lbmsk.io.trc import read_trc
 
 HEADER = ("PathFileType\t4\t(X/Y/Z)\tx.trc\n"

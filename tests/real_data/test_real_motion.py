@@ -6,11 +6,10 @@ Coordinate mapping (lbmsk.io.motion): names, units, the OpenSim profile, pelvis 
 
 import numpy as np
 import pytest
+from conftest import shared_data
 
 from lbmsk.errors import LbmskError
-from lbmsk.io.motion import (GAIT2392_HIP_OFFSET_M, hip_offset_from_osim)
-
-from conftest import shared_data
+from lbmsk.io.motion import GAIT2392_HIP_OFFSET_M, hip_offset_from_osim
 
 
 def test_hip_offset_from_osim_and_errors(tmp_path):

@@ -9,11 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA as SHARED  # noqa: E402
+from conftest import shared_data
 
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
 
-from conftest import SHARED_DATA as SHARED, shared_data  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 

@@ -8,10 +8,9 @@ figure."""
 
 from __future__ import annotations
 
-
 import numpy as np
-
 from conftest import shared_data
+
 from lbmsk.cli.main import main
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.report.trial_data import load_trial

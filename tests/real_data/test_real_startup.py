@@ -13,7 +13,6 @@ import os
 import subprocess
 import sys
 
-
 from conftest import REPO, shared_data
 
 HEAVY = ("numpy", "pinocchio", "scipy.signal", "scipy.interpolate", "scipy.linalg", "scipy.sparse", "osqp", "casadi",

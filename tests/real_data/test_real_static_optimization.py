@@ -7,23 +7,21 @@ from __future__ import annotations
 
 import warnings
 
+import _paper_reference as paper
 import numpy as np
 import pytest
+from conftest import REPO, shared_data
 
 from lbmsk import Subject
 from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
-from lbmsk.model.multibody import build_model
-from lbmsk.io.storage_reader import read_storage
-from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
-from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.optimisation.static import static_optimization
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
-
-from conftest import REPO, shared_data
-
-import _paper_reference as paper
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.optimisation.static import static_optimization
 
 EXAMPLE = REPO / "data" / "examples"
 

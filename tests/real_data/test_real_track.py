@@ -16,16 +16,15 @@ import warnings
 
 import numpy as np
 import pytest
-
 from conftest import REPO, shared_data
 
 pytest.importorskip("casadi")
 
 from lbmsk import Subject  # noqa: E402
 from lbmsk.control.track import solve_tracking, tracking_problem  # noqa: E402
-from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
+from lbmsk.model.multibody import build_model  # noqa: E402
 
 EXAMPLE = REPO / "data" / "examples"
 SQUAT = [str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), "--subject", str(EXAMPLE / "subject.toml")]

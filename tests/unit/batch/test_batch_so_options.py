@@ -9,8 +9,8 @@ import warnings
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from lbmsk import _deprecation
 from lbmsk.batch.manifest import read_manifest
 from lbmsk.batch.markers import fingerprint

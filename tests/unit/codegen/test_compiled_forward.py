@@ -17,9 +17,9 @@ import pytest
 cs = pytest.importorskip("casadi")
 
 from lbmsk.codegen.compiled_forward import StiffExcitationSolver, compiled_excitation_rk4  # noqa: E402
+from lbmsk.codegen.symbolic_aba import aba_expr  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics, simulate  # noqa: E402
 from lbmsk.dynamics.integrators import Integrator, integrate_rk4  # noqa: E402
-from lbmsk.codegen.symbolic_aba import aba_expr  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402

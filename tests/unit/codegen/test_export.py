@@ -16,7 +16,6 @@ import pytest
 cs = pytest.importorskip("casadi")
 
 from lbmsk.cli.main import main
-from lbmsk.errors import LbmskError
 from lbmsk.codegen.export import (
     C_BASENAME,
     LIBRARY_NAME,
@@ -26,10 +25,11 @@ from lbmsk.codegen.export import (
     find_compiler,
     load_functions,
 )
+from lbmsk.codegen.symbolic import FUNCTION_SPECS, symbolic_model
+from lbmsk.errors import LbmskError
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
-from lbmsk.codegen.symbolic import FUNCTION_SPECS, symbolic_model
 
 SUBJECT_FLAGS = ["--sex", "female", "--age", "30", "--height", "1.68", "--mass", "62"]
 CASADI_FILES = [f"{spec.name}.casadi" for spec in FUNCTION_SPECS]

@@ -12,11 +12,8 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
-from lbmsk.dynamics.derivatives import mtg_torque_derivatives, rnea_derivatives
-from lbmsk.errors import LbmskError
-from lbmsk.model.multibody import build_model
-from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.muscle.torques import joint_torque
+import _paper_reference as paper
+
 from lbmsk.codegen.symbolic import (
     SymbolicModel,
     bias_force_expr,
@@ -25,8 +22,11 @@ from lbmsk.codegen.symbolic import (
     require_casadi,
     symbolic_model,
 )
-
-import _paper_reference as paper
+from lbmsk.dynamics.derivatives import mtg_torque_derivatives, rnea_derivatives
+from lbmsk.errors import LbmskError
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import joint_torque
 
 N_RANDOM = 1000
 TOL = 1e-9

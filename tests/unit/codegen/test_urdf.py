@@ -7,11 +7,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from conftest import REPO
 
+from lbmsk.codegen.urdf import PLACEHOLDER_MASS, pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
-from conftest import REPO
-from lbmsk.codegen.urdf import PLACEHOLDER_MASS, pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
 from lbmsk.outputs.urdf import write_urdf
 
 

@@ -18,11 +18,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import REPO
+
+from lbmsk.codegen.urdf import PLACEHOLDER_MASS, urdf_string
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model
-from lbmsk.codegen.urdf import PLACEHOLDER_MASS, urdf_string
 from lbmsk.outputs.urdf import write_urdf
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco not installed (it is in the test extra)")

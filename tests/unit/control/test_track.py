@@ -14,7 +14,6 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import REPO
 
 pytest.importorskip("casadi")
@@ -24,11 +23,11 @@ from lbmsk.cli.main import main  # noqa: E402
 from lbmsk.control.track import solve_tracking, tracking_problem  # noqa: E402
 from lbmsk.control.weights import TrackingWeights, weights_from_toml  # noqa: E402
 from lbmsk.errors import DataFileError  # noqa: E402
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.model.coordinates import COORDINATE_NAMES  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
 
 EXAMPLE = REPO / "data" / "examples"
 SQUAT = [str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), "--subject", str(EXAMPLE / "subject.toml")]
@@ -66,8 +65,8 @@ def synthetic():
     from lbmsk.dynamics.forward import simulate
     from lbmsk.dynamics.integrators import Integrator
     from lbmsk.dynamics.inverse import inverse_dynamics
-    from lbmsk.model.motion import Motion
     from lbmsk.model.coordinates import JOINT_NAMES
+    from lbmsk.model.motion import Motion
     from lbmsk.optimisation.static import static_optimization
 
     subject = Subject.from_toml(EXAMPLE / "subject.toml")

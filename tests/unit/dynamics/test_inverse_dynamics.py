@@ -7,18 +7,17 @@ import math
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from lbmsk.cli.main import main
-from lbmsk.model.coordinates import COORDINATES
 from lbmsk.dynamics.inverse import inverse_dynamics, joint_placements, rnea_frames
-from lbmsk.model.multibody import build_model
-from lbmsk.model.motion import Motion
-from lbmsk.io.storage_reader import read_storage
-from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
-
-from conftest import REPO
+from lbmsk.io.storage_reader import read_storage
+from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.coordinates import COORDINATES
+from lbmsk.model.motion import Motion
+from lbmsk.model.multibody import build_model
 
 SUBJECT_FLAGS = ["--sex", "male", "--age", "25", "--height", "1.80", "--mass", "80"]
 

@@ -8,21 +8,20 @@ import json
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from lbmsk import Subject
 from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.errors import LbmskError
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
-
-from conftest import REPO
 
 EXAMPLE = REPO / "data" / "examples"
 AAA = ("ankle_adduction_r", "ankle_adduction_l")

@@ -5,32 +5,30 @@ from __future__ import annotations
 import functools
 import math
 
+import _paper_reference as paper
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from lbmsk.cli.main import main
 from lbmsk.dynamics.energy import energy
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
-from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available
+from lbmsk.dynamics.inverse import ExternalWrench, inverse_dynamics, rnea_frames
 from lbmsk.dynamics.prescribed_loads import PrescribedLoads
 from lbmsk.dynamics.simulation_inputs import initial_state_from_storage, input_columns, inputs_from_storage
-from lbmsk.muscle.labels import mtg_columns
-from lbmsk.outputs.simulation import simulation_columns, write_simulation
-from lbmsk.cli.main import main
-from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
 from lbmsk.errors import LbmskError, SimulationError
-from lbmsk.dynamics.inverse import ExternalWrench, inverse_dynamics, rnea_frames
-from lbmsk.model.multibody import build_model
-from lbmsk.io.motion import motion_from_storage
+from lbmsk.io.motion import motion_from_storage, read_motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.coordinates import BY_NAME, COORDINATE_NAMES, JOINT_NAMES, PELVIS_NAMES
+from lbmsk.model.multibody import build_model
 from lbmsk.muscle.activation import activation_rate
+from lbmsk.muscle.labels import mtg_columns
+from lbmsk.muscle.mtg_kernels import MTGEvaluator, numba_available
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque, passive_torque
-from lbmsk.io.motion import read_motion
-
-import _paper_reference as paper
+from lbmsk.outputs.simulation import simulation_columns, write_simulation
 
 G = 9.80665
 TIGHT = Integrator(method="DOP853", rtol=1e-11, atol=1e-11, output_dt=1e-2)

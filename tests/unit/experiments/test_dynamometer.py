@@ -5,18 +5,17 @@ from __future__ import annotations
 
 import json
 
+import _paper_reference as paper
 import numpy as np
 import pytest
 
-from lbmsk.experiments import dynamometer as D
 from lbmsk.cli.main import main
-from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import LbmskError
+from lbmsk.experiments import dynamometer as D
+from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
-
-import _paper_reference as paper
 
 
 @pytest.fixture(scope="module")

@@ -12,10 +12,7 @@ import numpy as np
 import pytest
 
 from lbmsk import Subject
-from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.errors import SubjectRangeWarning
-from lbmsk.muscle.parameters import mtg_parameters
-from lbmsk.muscle.torques import optimum_angle
 from lbmsk.experiments.strength import (
     FILES,
     ISOKINETIC_COLUMNS,
@@ -23,6 +20,9 @@ from lbmsk.experiments.strength import (
     PEAK_COLUMNS,
     strength_curves,
 )
+from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.muscle.torques import optimum_angle
 from lbmsk.outputs.strength import write_strength_report
 
 

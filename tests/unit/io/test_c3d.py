@@ -16,6 +16,7 @@ import pytest
 ezc3d = pytest.importorskip("ezc3d", reason="ezc3d not installed (pip install 'lbmsk[c3d]')")
 
 from conftest import REPO  # noqa: E402
+
 from lbmsk.cli.main import main  # noqa: E402
 from lbmsk.errors import InputError, MarkerFileError  # noqa: E402
 from lbmsk.io.c3d import read_c3d_force_plates, read_c3d_markers, read_c3d_plates  # noqa: E402

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA as SHARED  # noqa: E402
 
 from lbmsk.errors import ExternalLoadsError, ExternalLoadsWarning, MotionFileError
 from lbmsk.io.external_loads import (
@@ -19,7 +20,6 @@ from lbmsk.io.external_loads import (
 from lbmsk.io.storage import Storage
 from lbmsk.io.storage_writer import write_storage
 
-from conftest import SHARED_DATA as SHARED  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 

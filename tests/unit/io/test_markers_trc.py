@@ -7,8 +7,8 @@ import pytest
 
 from lbmsk.errors import MarkerFileError
 from lbmsk.io.markers import read_marker_file
-from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.io.trc import read_trc, write_trc
+from lbmsk.model.markers import MarkerTrajectories
 
 HEADER = ("PathFileType\t4\t(X/Y/Z)\tx.trc\n"
           "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n"

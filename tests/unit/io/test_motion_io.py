@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import hashlib
 import contextlib
+import hashlib
 import math
 import os
 import stat
@@ -12,17 +12,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA as SHARED  # noqa: E402
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from lbmsk.errors import ColumnNotFoundError, LbmskError, MotionFileError
 from lbmsk.io import storage_writer as motion_io
 from lbmsk.io.atomic import atomic_output, atomic_write_text
-from lbmsk.errors import ColumnNotFoundError, LbmskError, MotionFileError
 from lbmsk.io.storage import Storage, file_sha256, normalise_label
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.storage_writer import write_storage
 
-from conftest import SHARED_DATA as SHARED  # noqa: E402
 GAIT2354 = SHARED / "opensim_gait2354_walk1"
 GAIT2392 = SHARED / "opensim_gait2392_so"
 

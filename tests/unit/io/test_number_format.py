@@ -9,10 +9,10 @@ from the rules in tests/unit/io/test_tables.py."""
 
 from __future__ import annotations
 
+import _number_format_reference as reference
 import numpy as np
 import pytest
 
-import _number_format_reference as reference
 from lbmsk.io.number_format import format_table
 
 _RNG_SEED = 1616

@@ -173,10 +173,10 @@ def test_sto_header_lines_hold_at_most_one_equals_sign(tmp_path: Path) -> None:
 def test_simulation_header_survives_opensim_parser(tmp_path: Path) -> None:
     from lbmsk.dynamics.forward import simulate
     from lbmsk.dynamics.integrators import Integrator
-    from lbmsk.outputs.simulation import write_simulation
     from lbmsk.examples import EXAMPLE_SUBJECT
     from lbmsk.model.multibody import build_model
     from lbmsk.muscle.parameters import mtg_parameters
+    from lbmsk.outputs.simulation import write_simulation
 
     model = build_model(EXAMPLE_SUBJECT)
     result = simulate(model, "excitation", lambda t: np.zeros((2, 14)), 0.02, params=mtg_parameters(EXAMPLE_SUBJECT),
@@ -198,9 +198,9 @@ def test_simulation_header_survives_opensim_parser(tmp_path: Path) -> None:
 def test_every_csv_lbmsk_writes_loads_with_pandas(tmp_path: Path) -> None:
     from lbmsk.batch.summary import BatchSummary, write_summary
     from lbmsk.batch.trial import TrialResult
-    from lbmsk.experiments import dynamometer as D
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.examples import EXAMPLE_SUBJECT, write_squat_example
+    from lbmsk.experiments import dynamometer as D
     from lbmsk.experiments.strength import strength_curves
     from lbmsk.io.external_loads import read_external_loads
     from lbmsk.io.motion import read_motion

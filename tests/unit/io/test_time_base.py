@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 
 from lbmsk import build_model, inverse_dynamics
-from lbmsk.signal.filtering import printed_decimals, uniform_time_base
-from lbmsk.signal.filtering import spline_derivatives
 from lbmsk.examples import EXAMPLE_SUBJECT, SQUAT_DURATION_S, balancing_ground_reactions, squat_coordinates
-from lbmsk.model.loads import ExternalForce
-from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.motion import read_motion
+from lbmsk.io.storage_writer import write_storage
+from lbmsk.model.loads import ExternalForce
+from lbmsk.signal.filtering import printed_decimals, spline_derivatives, uniform_time_base
 
 HIP = "hip_flexion_r"
 

@@ -8,9 +8,9 @@ import warnings
 
 import numpy as np
 import pytest
-
 from _ik_synthetic import markers_at, synthetic_map
 from conftest import REPO
+
 from lbmsk import Subject
 from lbmsk.errors import MarkerFileError, PlausibilityWarning
 from lbmsk.kinematics.calibrate import calibrate

@@ -3,18 +3,17 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-
 from _ik_synthetic import markers_at, random_trajectory, synthetic_map
+
 from lbmsk.cli.main import main
-from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.trc import write_trc
 from lbmsk.kinematics.ik import inverse_kinematics
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 from lbmsk.kinematics.marker_map import marker_map_toml
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import build_model
 
 SUBJECT_FLAGS = ["--sex", "male", "--age", "25", "--height", "1.8", "--mass", "80"]

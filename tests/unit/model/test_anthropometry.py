@@ -13,8 +13,8 @@ import warnings
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from lbmsk import Subject
 from lbmsk.model.anthropometry import anthropometry, inertia_factor_matrix
 

@@ -6,11 +6,9 @@ import numpy as np
 import pytest
 
 from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
-from lbmsk.model.multibody import build_model
-from lbmsk.io.motion import (motion_from_storage,
-                          pelvis_rotation_matrices, rereference_pelvis)
+from lbmsk.io.motion import motion_from_storage, pelvis_rotation_matrices, rereference_pelvis
 from lbmsk.io.storage import Storage
-
+from lbmsk.model.multibody import build_model
 
 
 @pytest.fixture(scope="module")

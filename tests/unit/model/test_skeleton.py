@@ -5,11 +5,10 @@ import csv
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import REPO
 
 from lbmsk.model.coordinates import COORDINATE_NAMES, R_R2L
 from lbmsk.model.multibody import build_model
-
-from conftest import REPO
 
 
 def _table(name):

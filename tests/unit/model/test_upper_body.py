@@ -7,17 +7,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from conftest import REPO
 
 import lbmsk
 from lbmsk import Subject
-from lbmsk.model.multibody import build_model
 from lbmsk.codegen.urdf import pinocchio_model_from_urdf_string, urdf_coordinate_order, urdf_string
-from lbmsk.outputs.urdf import write_urdf
-from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
-
-from conftest import REPO
+from lbmsk.model.multibody import build_model
+from lbmsk.muscle.parameters import mtg_parameters
+from lbmsk.outputs.urdf import write_urdf
 
 G = 9.80665
 EXAMPLE = REPO / "data" / "examples"

@@ -3,14 +3,13 @@ written next to each equation, against CasADi's AD and central finite difference
 
 from __future__ import annotations
 
+import _paper_reference as paper
 import numpy as np
 import pytest
 
 from lbmsk.muscle import equations as E
 from lbmsk.muscle.compiled import numba_available
 from lbmsk.muscle.parameters import mtg_parameters
-
-import _paper_reference as paper
 
 casadi = pytest.importorskip("casadi")
 

@@ -7,28 +7,27 @@ import itertools
 import math
 import warnings
 
+import _paper_reference as paper
 import numpy as np
 import pytest
 
 from lbmsk import Subject
-from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.errors import DataFileError, LbmskError, SubjectRangeWarning
+from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.muscle.activation import activation_rate, excitation_from_activation
 from lbmsk.muscle.overrides import load_overrides
 from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES, mtg_parameters, peak_torque_regression
 from lbmsk.muscle.torques import (
+    MTGBuffers,
     capacities,
     joint_torque,
     mtg_terms,
-    MTGBuffers,
     optimum_angle,
     passive_torque,
     torque_angle,
     torque_velocity,
 )
 from lbmsk.resources import data_dir
-
-import _paper_reference as paper
 
 KFE_R = JOINT_NAMES.index("knee_angle_r")
 ADPF_R = JOINT_NAMES.index("ankle_angle_r")

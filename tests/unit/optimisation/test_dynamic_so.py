@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import REPO
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
@@ -20,8 +21,6 @@ from lbmsk.muscle.activation import activation_rate
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation import Problem, solve
 from lbmsk.optimisation.static import static_optimization
-
-from conftest import REPO
 
 EXAMPLE = REPO / "data" / "examples"
 T_ACT, T_DEACT = 0.04625, 0.185  # s, the 25-year-old's (t_deact = 4 t_act)

@@ -8,25 +8,23 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import REPO
 from scipy.integrate import solve_ivp
 
 from lbmsk import Subject
 from lbmsk.cli.main import main
 from lbmsk.dynamics.inverse import inverse_dynamics
-from lbmsk.model.multibody import build_model
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES
+from lbmsk.model.multibody import build_model
 from lbmsk.muscle.activation import activation_rate, excitation_from_activation
+from lbmsk.muscle.labels import mtg_columns
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import capacities, passive_torque
 from lbmsk.optimisation import Problem, RateLimits, solve
-from lbmsk.muscle.labels import mtg_columns
 from lbmsk.optimisation.static import activation_rates, static_optimization
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
-
-from conftest import REPO
-
 
 EXAMPLE = REPO / "data" / "examples"
 

@@ -11,8 +11,8 @@ import shutil
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from lbmsk.cli.main import main
 from lbmsk.errors import ArgumentError
 from lbmsk.io.storage_reader import read_storage

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives
 from lbmsk.errors import FilterError
+from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives
 
 RATE = 200.0  # Hz
 
