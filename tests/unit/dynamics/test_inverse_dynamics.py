@@ -188,6 +188,64 @@ def test_parallel_and_fext_methods_agree(model):
     assert done[-1] == (n, n)
 
 
+def test_foot_load_gives_the_hand_computed_moments_with_both_methods(model):
+    """An independent reference for the sign and lever arms of a ground reaction, through the path a
+    trial takes (ExternalForce -> wrenches_from_external_forces -> rnea_frames, both methods): the
+    model at rest in the neutral pose (pelvis 0.95 m up), a vertical force F pushing up on the right
+    foot at a point p ahead of, below and lateral to the ankle. The load's generalized force on a
+    rotation is the moment about its axis, a . ((p - c) x F), with c the joint centre and a its
+    axis in ground (Pinocchio's joint placement and motion subspace, not lbmsk's load code); on a
+    translation it is a . F; the left leg feels nothing. ID's generalized forces are the dynamics
+    minus the loads': tau_loaded - tau_unloaded = -(those). Written out for the sagittal joints
+    (hip, knee, ankle flexion, whose axes are ground Z here): -(p_x - c_x) F_y."""
+    import pinocchio as pin
+
+    from lbmsk.dynamics.inverse import wrenches_from_external_forces
+    from lbmsk.model.loads import ExternalForce
+
+    q0 = _standing_pose(model)
+    pm, pd = model.pin_model, model.pin_data
+    pin.computeJointJacobians(pm, pd, q0)  # runs forwardKinematics too
+    fy = 600.0
+    force = np.array([0.0, fy, 0.0])
+    ankle = pd.oMi[pm.getJointId("ankle_angle_r")].translation.copy()
+    point = ankle + np.array([0.12, -0.04, 0.01])
+    expected = np.zeros(20)
+    for jid in range(1, pm.njoints):
+        name, idx = pm.names[jid], pm.joints[jid].idx_v
+        axis = pin.getJointJacobian(pm, pd, jid, pin.ReferenceFrame.WORLD)[:, idx]
+        if model.body_joint["foot_r"] not in pm.subtrees[jid]:  # the joint does not carry the foot
+            continue
+        if np.linalg.norm(axis[3:]) == 0.0:  # a translation: axis[:3] is its direction
+            expected[model.q_index[name]] = -axis[:3] @ force
+        else:
+            centre = pd.oMi[jid].translation
+            expected[model.q_index[name]] = -axis[3:] @ np.cross(point - centre, force)
+    # by hand: the right leg's joint centres are above one another here, so the three sagittal
+    # lever arms are the 12 cm ahead of the ankle; the vertical force is the pelvis_ty load
+    for name in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r"):
+        jid = pm.getJointId(name)
+        np.testing.assert_allclose(pd.oMi[jid].rotation @ [0, 0, 1], [0, 0, 1], atol=1e-12)
+        np.testing.assert_allclose(expected[model.q_index[name]], -0.12 * fy, rtol=1e-9)
+    assert expected[model.q_index["pelvis_ty"]] == -fy
+    assert not expected[[model.q_index[c.name] for c in COORDINATES if c.name.endswith("_l")]].any()
+
+    t = np.linspace(0.0, 0.1, 11)
+    n = t.size
+    load = ExternalForce("right", "foot_r", t, np.tile(force, (n, 1)), np.tile(point, (n, 1)),
+                         np.zeros((n, 3)), "ground_force_v", "ground_force_p", "ground_torque_")
+    wrenches = wrenches_from_external_forces([load], t, None)
+    q, zero = np.tile(q0, (n, 1)), np.zeros((n, 20))
+    bare = rnea_frames(model, q, zero, zero)
+    for method in ("parallel", "fext"):
+        change = rnea_frames(model, q, zero, zero, wrenches, method=method) - bare
+        np.testing.assert_allclose(change, np.tile(expected, (n, 1)), rtol=1e-9, atol=1e-8, err_msg=method)
+    # with the model at rest, Newton on the whole model: the pelvis_ty force = m g - F_y
+    weight = pin.computeTotalMass(pm) * np.linalg.norm(pm.gravity.linear)
+    loaded = rnea_frames(model, q, zero, zero, wrenches)
+    np.testing.assert_allclose(loaded[:, model.q_index["pelvis_ty"]], weight - fy, rtol=1e-9)
+
+
 def test_bundled_example_is_current_and_balances(tmp_path, model):
     from lbmsk.examples import write_squat_example
 
