@@ -180,6 +180,42 @@ def test_outputs_equal_the_single_commands(trial_set, reference, monkeypatch, tm
                  "-o", str(tmp_path / "t09")]) == 0
     for name in SO_FILES - {"summary.json", MARKER_NAME, "id.sto"}:
         assert (tmp_path / "t09" / name).read_bytes() == (out / "t09" / name).read_bytes(), name
+    # Against an independent reference, Newton on the whole model: the vertical pelvis residual of
+    # each trial's ID is m (a_com,y + g) - F_y (F_y: both feet's vertical ground reactions from the
+    # force file; a_com from the motion file's coordinates through Pinocchio, differenced here).
+    for trial, folder in (("t04", "s1"), ("t09", "s0")):
+        error, weight = _vertical_newton_error(root / folder, out / trial / "id.sto")
+        assert error < 0.01 * weight, (trial, error, weight)
+
+
+def _vertical_newton_error(folder: Path, id_file: Path) -> tuple[float, float]:
+    """max |pelvis_ty_force - (m (a_com,y + g) - F_y)| (N) of an ID output of the squat in ``folder``,
+    and the model's weight m g. The squat's m a_com,y reaches ~10 % of the weight, F_y ~110 %."""
+    import pinocchio as pin
+
+    from lbmsk.io.motion import read_motion
+    from lbmsk.model.multibody import build_model
+
+    model = build_model(Subject.from_toml(folder / "subject.toml"))
+    motion = read_motion(folder / "squat.mot", model)
+    t, q = motion.time, motion.q
+    v = np.gradient(q, t, axis=0)
+    a = np.gradient(v, t, axis=0)
+    pm, pd = model.pin_model, model.pin_data
+    mass, g = pin.computeTotalMass(pm), 9.80665
+    np.testing.assert_allclose(pm.gravity.linear, [0.0, -g, 0.0])  # ground Y up
+    a_com = np.empty(t.size)
+    for k in range(t.size):
+        pin.centerOfMass(pm, pd, q[k], v[k], a[k])
+        a_com[k] = pd.acom[0][1]
+    grf = read_storage(folder / "squat_grf.mot")
+    fy = sum(grf.data[:, grf.column_names.index(f"{prefix}ground_force_vy")] for prefix in ("", "1_"))
+    fy = np.interp(t, grf.time, fy)
+    result = read_storage(id_file)
+    assert np.allclose(result.time, t)
+    residual = result.data[:, result.column_names.index("pelvis_ty_force")]
+    assert fy.min() > 0.5 * mass * g  # the ground pushes up throughout the squat
+    return float(np.abs(residual - (mass * (a_com + g) - fy)).max()), mass * g
 
 
 def _launch(args, **kwargs) -> subprocess.Popen:
