@@ -155,6 +155,9 @@ def test_fifty_trials_three_broken(trial_set, reference, capsys, monkeypatch):
         reserves = np.abs(read_storage(folder / "reserves.sto").data)
         assert float(row["max_reserve_Nm"]) == pytest.approx(reserves.max(), rel=1e-5, abs=1e-9)
         assert row["error"] == ""
+        # and against Newton (an independent reference): the vertical residual is m (a_com,y + g) - F_y
+        error, weight = _vertical_newton_error(root / f"s{int(folder.name[1:]) % 3}", folder / "id.sto")
+        assert error < 0.01 * weight, (folder.name, error, weight)
     _assert_no_partial_files(out)
     assert "nan" in summary["t07"]["error"].lower() and "bad/squat.mot, line" in summary["t07"]["error"]
     assert summary["t23"]["error"] == "missing/squat.mot: file not found"
@@ -212,7 +215,9 @@ def _vertical_newton_error(folder: Path, id_file: Path) -> tuple[float, float]:
     fy = sum(grf.data[:, grf.column_names.index(f"{prefix}ground_force_vy")] for prefix in ("", "1_"))
     fy = np.interp(t, grf.time, fy)
     result = read_storage(id_file)
-    assert np.allclose(result.time, t)
+    frames = np.flatnonzero((t >= result.time[0] - 1e-9) & (t <= result.time[-1] + 1e-9))  # a trial's time range
+    np.testing.assert_allclose(result.time, t[frames], atol=1e-9)
+    a_com, fy = a_com[frames], fy[frames]
     residual = result.data[:, result.column_names.index("pelvis_ty_force")]
     assert fy.min() > 0.5 * mass * g  # the ground pushes up throughout the squat
     return float(np.abs(residual - (mass * (a_com + g) - fy)).max()), mass * g
