@@ -24,7 +24,10 @@ from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
 
+import _paper_reference as paper  # noqa: E402
+
 SUBJECT = Subject("female", 22, 1.68, 61.0)
+PAPER_SUBJECT = paper.SubjectReference(False, 22, 1.68, 61.0)  # Eq. 12 from the tables, nothing from lbmsk
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +83,17 @@ def test_excitation_rhs_is_forward_dynamics(setup):
     system = ForwardDynamics(model, "excitation", lambda t: u, params)
     x = np.concatenate([rng.normal(size=20) * 0.4, rng.normal(size=20), rng.uniform(0.0, 1.0, 28)])
     np.testing.assert_allclose(np.asarray(solver.rhs(x, u.reshape(28))).ravel(), system.rhs(0.0, x), rtol=1e-9, atol=1e-7)
+    # and against an independent reference: qdd = M(q)^-1 (tau - h(q, qd)), tau the paper's Eq. 12 at
+    # the state's activations (a+ then a-, 14 each) on the 14 joints, 0 on the pelvis; M and h by
+    # Pinocchio's crba and nonLinearEffects (no lbmsk MTG code)
+    q, v, a = x[:20], x[20:40], x[40:].reshape(2, 14)
+    tau = np.concatenate([np.zeros(6), PAPER_SUBJECT.joint_torque(a[0], a[1], q[6:], v[6:])])
+    pm, pd = model.pin_model, model.pin_model.createData()
+    mass = pin.crba(pm, pd, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    expected = np.linalg.solve(mass, tau - pin.nonLinearEffects(pm, pd, q, v))
+    qdd = np.asarray(solver.rhs(x, u.reshape(28))).ravel()[20:40]
+    np.testing.assert_allclose(qdd, expected, rtol=1e-8, atol=1e-6 * np.abs(expected).max())
     # the AD Jacobian is the derivative: central differences agree
     jac = np.asarray(solver.jacobian(x, u.reshape(28)))
     h = 1e-6

@@ -31,7 +31,24 @@ from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
 from lbmsk.codegen.symbolic import FUNCTION_SPECS, symbolic_model
 
+import _paper_reference as paper
+
 SUBJECT_FLAGS = ["--sex", "female", "--age", "30", "--height", "1.68", "--mass", "62"]
+# The paper's Eq. 12 for the exported model's subject (the male fixture: 25 y, 1.80 m, 80 kg,
+# right-dominant), written out from the tables in tests/_paper_reference.py: nothing from lbmsk.
+PAPER_SUBJECT = paper.SubjectReference(True, 25, 1.80, 80.0, "right")
+
+
+def _paper_states(seed: int, n: int = 8):
+    """n states (theta, omega, a+, a-), each (14,), spread over and past Table 4's ranges (both signs of
+    omega up to past omega_max) with random activations."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([paper.theta_limits(paper.DOFS[j % 7], True)[0] for j in range(14)])
+    hi = np.array([paper.theta_limits(paper.DOFS[j % 7], True)[1] for j in range(14)])
+    wmax = np.array([paper.omega_max(paper.DOFS[j % 7], "+") for j in range(14)])
+    for _ in range(n):
+        theta = lo - 0.1 * (hi - lo) + 1.2 * (hi - lo) * rng.random(14)
+        yield theta, rng.uniform(-1.2, 1.2, 14) * wmax, rng.random(14), rng.random(14)
 CASADI_FILES = [f"{spec.name}.casadi" for spec in FUNCTION_SPECS]
 
 
@@ -91,6 +108,10 @@ def test_serialised_functions_load_and_agree(exported):
     np.testing.assert_array_equal(loaded["lbmsk_inverse_dynamics"](q, v, a).full(), sym.inverse_dynamics(q, v, a).full())
     th, om, ap, an = q[6:], v[6:], rng.random(14), rng.random(14)
     np.testing.assert_array_equal(loaded["lbmsk_mtg_torque"](th, om, ap, an).full(), sym.mtg_torque(th, om, ap, an).full())
+    # the loaded function is the paper's Eq. 12 (not only the same as the in-memory one)
+    for th, om, ap, an in _paper_states(33):
+        np.testing.assert_allclose(loaded["lbmsk_mtg_torque"](th, om, ap, an).full().ravel(),
+                                   PAPER_SUBJECT.joint_torque(ap, an, th, om), rtol=1e-10, atol=1e-9)
 
 
 def test_compiled_c_code_returns_the_same_values(exported):
@@ -112,6 +133,10 @@ def test_compiled_c_code_returns_the_same_values(exported):
         th, om, ap, an = q[6:] / 3, v[6:] * 2, rng.random(14), rng.random(14)
         np.testing.assert_allclose(eq.mtg_torque(th, om, ap, an), joint_torque(params, ap, an, th, om), rtol=1e-12, atol=1e-10)
     assert worst <= 1e-9
+    # the compiled C function is the paper's Eq. 12 (tests/_paper_reference.py), not only lbmsk's
+    for th, om, ap, an in _paper_states(34):
+        np.testing.assert_allclose(eq.mtg_torque(th, om, ap, an), PAPER_SUBJECT.joint_torque(ap, an, th, om),
+                                   rtol=1e-10, atol=1e-9)
     with pytest.raises(ValueError, match="20 entries"):
         eq.mass_matrix(np.zeros(3))
 
