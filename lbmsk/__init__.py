@@ -14,13 +14,18 @@ Frames are ISB (X anterior, Y superior, Z right), units SI and radians throughou
     result = lbmsk.inverse_dynamics(model, motion, loads, lowpass=6.0)   # ... computations take objects
     write_inverse_dynamics(result, "trial_id.sto")    # ... and lbmsk.outputs writes the results
 
-The pipeline's packages: :mod:`lbmsk.model` (subject, skeleton, Pinocchio model, URDF),
-:mod:`lbmsk.io` (file formats: reading inputs, the Storage and CSV writers), :mod:`lbmsk.muscle`
-(the MTGs, Eqs. 5-9 and 12), :mod:`lbmsk.dynamics` (inverse and forward dynamics),
-:mod:`lbmsk.optimisation` (static optimisation), :mod:`lbmsk.outputs` (one writer per kind of
-result), :mod:`lbmsk.batch` and :mod:`lbmsk.cli`.
+The pipeline's packages, in the order data flows (a package imports only from those before it;
+``tests/package/test_import_graph.py`` keeps it so): :mod:`lbmsk.signal` (filters and splines),
+:mod:`lbmsk.model` (subject, skeleton, Pinocchio model; the Motion, marker and load types),
+:mod:`lbmsk.io` (file formats), :mod:`lbmsk.muscle` (the MTGs, Eqs. 5-9 and 12),
+:mod:`lbmsk.dynamics` (inverse and forward dynamics), :mod:`lbmsk.codegen` (CasADi, C, URDF),
+:mod:`lbmsk.kinematics` (markers to coordinates), :mod:`lbmsk.optimisation` (static optimisation),
+:mod:`lbmsk.experiments` (dynamometer, strength), :mod:`lbmsk.control` (tracking, NMPC),
+:mod:`lbmsk.outputs` (one writer per kind of result), :mod:`lbmsk.report` (figures and HTML),
+:mod:`lbmsk.batch` and :mod:`lbmsk.cli` (the command line and its exit codes).
 """
 
+from lbmsk._lazy import lazy_exports
 from lbmsk._version import __version__
 from lbmsk.errors import LbmskError, SubjectError, SubjectRangeWarning
 
@@ -37,18 +42,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'lbmsk' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [

@@ -1,0 +1,19 @@
+"""Code generated from the model (stage 6): the equations of motion and Eq. 12 as CasADi expressions
+(:mod:`.symbolic`, :mod:`.symbolic_aba`), their export as serialised functions and C code
+(:mod:`.export`), the compiled excitation-driven runs (:mod:`.compiled_forward`,
+:mod:`.compiled_rosenbrock`, :mod:`.cpu_level`) and the URDF description (:mod:`.urdf`,
+:mod:`.urdf_check`). CasADi is needed only for the symbolic parts (``lbmsk[symbolic]``)."""
+
+from lbmsk._lazy import lazy_exports
+
+_EXPORTS = {
+    "SymbolicModel": "lbmsk.codegen.symbolic",
+    "check_urdf": "lbmsk.codegen.urdf_check",
+    "compiled_excitation_rk4": "lbmsk.codegen.compiled_forward",
+    "export_equations": "lbmsk.codegen.export",
+    "load_functions": "lbmsk.codegen.export",
+    "symbolic_model": "lbmsk.codegen.symbolic",
+    "urdf_string": "lbmsk.codegen.urdf",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,4 +1,20 @@
-"""Optimal control with the MTG-driven model (paper §6.2, Eqs. 15-16): the tracking cost and its
-weights (:mod:`.weights`), the bounds (:mod:`.bounds`), the CasADi transcription pieces
-(:mod:`.transcription`) and the tracking dynamic optimisation of a measured trial (:mod:`.track`).
-CasADi is imported only inside the functions that need it."""
+"""Optimal control with the MTG-driven model (stage 8): tracking dynamic optimisation (:mod:`.track`,
+Eqs. 15-16 by trapezoidal collocation, :mod:`.transcription`, :mod:`.node_nlp`), closed-loop NMPC
+(:mod:`.nmpc`, :mod:`.nmpc_ocp`, :mod:`.plant`), their bounds (:mod:`.bounds`) and weights
+(:mod:`.weights`). CasADi and IPOPT/HPIPM are needed (``lbmsk[symbolic]``)."""
+
+from lbmsk._lazy import lazy_exports
+
+_EXPORTS = {
+    "NMPCProblem": "lbmsk.control.nmpc",
+    "NMPCResult": "lbmsk.control.nmpc",
+    "Reference": "lbmsk.control.nmpc",
+    "TrackingProblem": "lbmsk.control.track",
+    "TrackingResult": "lbmsk.control.track",
+    "TrackingWeights": "lbmsk.control.weights",
+    "solve_nmpc": "lbmsk.control.nmpc",
+    "solve_tracking": "lbmsk.control.track",
+    "tracking_problem": "lbmsk.control.track",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

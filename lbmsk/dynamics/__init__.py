@@ -1,0 +1,21 @@
+"""Inverse and forward dynamics (stage 5): motion and loads to generalized forces frame by frame
+(:mod:`.inverse`, RNEA with external wrenches), the paper's four forward levels integrated in time
+(:mod:`.forward`, :mod:`.integrators`, inputs in :mod:`.signals`, :mod:`.simulation_inputs`,
+:mod:`.prescribed_loads`), analytic derivatives (:mod:`.derivatives`), energy (:mod:`.energy`) and
+range-of-motion exits (:mod:`.range_of_motion`). Forces in N, moments in N·m, ground frame."""
+
+from lbmsk._lazy import lazy_exports
+
+_EXPORTS = {
+    "ExternalWrench": "lbmsk.dynamics.inverse",
+    "ForwardDynamics": "lbmsk.dynamics.forward",
+    "Integrator": "lbmsk.dynamics.integrators",
+    "InverseDynamicsResult": "lbmsk.dynamics.inverse",
+    "PrescribedLoads": "lbmsk.dynamics.prescribed_loads",
+    "Signal": "lbmsk.dynamics.signals",
+    "SimulationResult": "lbmsk.dynamics.forward",
+    "inverse_dynamics": "lbmsk.dynamics.inverse",
+    "simulate": "lbmsk.dynamics.forward",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,23 @@
+"""The subject and the model (stage 2): :class:`Subject` (sex, age, height, mass, ...), the scaled
+anthropometry (Tables 2-3, Eqs. 1-3), the kinematic tree (:mod:`.skeleton`), the Pinocchio model
+(:class:`Model`, :func:`build_model`), the coordinates (:mod:`.coordinates`), and the data types the
+pipeline passes between stages: :class:`Motion` (q(t), m and rad), :class:`MarkerTrajectories`
+(m, ground) and :class:`ExternalForce` (N, m, N·m, ground)."""
+
+from lbmsk._lazy import lazy_exports
+
+_EXPORTS = {
+    "COORDINATE_NAMES": "lbmsk.model.coordinates",
+    "ExternalForce": "lbmsk.model.loads",
+    "JOINT_NAMES": "lbmsk.model.coordinates",
+    "MarkerTrajectories": "lbmsk.model.markers",
+    "Model": "lbmsk.model.multibody",
+    "Motion": "lbmsk.model.motion",
+    "Skeleton": "lbmsk.model.skeleton",
+    "Subject": "lbmsk.model.subject",
+    "build_model": "lbmsk.model.multibody",
+    "build_skeleton": "lbmsk.model.skeleton",
+    "model_summary": "lbmsk.model.info",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

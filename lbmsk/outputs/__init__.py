@@ -2,3 +2,20 @@
 inverse kinematics, simulation, tracking, NMPC, strength, dynamometer, URDF) and the provenance
 header they share. Computations return result objects; only this package (and the file formats in
 :mod:`lbmsk.io` it uses) writes files. Nothing below this layer imports it."""
+
+from lbmsk._lazy import lazy_exports
+
+_EXPORTS = {
+    "provenance_header": "lbmsk.outputs.provenance",
+    "write_dynamometer_report": "lbmsk.outputs.dynamometer",
+    "write_inverse_dynamics": "lbmsk.outputs.inverse_dynamics",
+    "write_inverse_kinematics": "lbmsk.outputs.inverse_kinematics",
+    "write_nmpc": "lbmsk.outputs.nmpc",
+    "write_simulation": "lbmsk.outputs.simulation",
+    "write_static_optimization": "lbmsk.outputs.static_optimisation",
+    "write_strength_report": "lbmsk.outputs.strength",
+    "write_tracking": "lbmsk.outputs.tracking",
+    "write_urdf": "lbmsk.outputs.urdf",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
