@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from lbmsk.errors import DataFileError
-from lbmsk.model.coordinates import R_R2L, SIDES, mirrored
+from lbmsk.model.coordinates import SIDES, mirrored
 from lbmsk.model.subject import Subject
 from lbmsk.model.upper_body import UpperBody, upper_body
 from lbmsk.resources import parse_float, read_table
@@ -192,6 +192,8 @@ def _inertia(points: SegmentPoints, subject: Subject) -> np.ndarray:
     """kg*m^2 about the COM in the segment axes (Eq. 2 scaled as Eq. 3; the left limb mirrored)."""
     import numpy as np
 
+    # deferred for start-up: lbmsk.model.coordinates' R_R2L is a numpy array (numpy 95 ms; `lbmsk info` needs none)
+    from lbmsk.model.coordinates import R_R2L
 
     sex = _sex_key(subject)
     inertia = points.mass * points.length**2 * inertia_factor_matrix(_anthropometry_row(points.kind, sex))

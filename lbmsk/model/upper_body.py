@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from lbmsk.errors import DataFileError
-from lbmsk.model.coordinates import R_R2L, mirrored
+from lbmsk.model.coordinates import mirrored
 from lbmsk.resources import parse_float, read_table
 
 if TYPE_CHECKING:
@@ -183,6 +183,8 @@ def upper_body(sex: str, height: float, body_mass: float, lower_body_mass: float
     weigh ``lower_body_mass`` kg."""
     import numpy as np
 
+    # deferred for start-up: lbmsk.model.coordinates' R_R2L is a numpy array (numpy 95 ms; `lbmsk info` needs none)
+    from lbmsk.model.coordinates import R_R2L
 
     remaining, scale, placed = _placed_parts(sex, height, body_mass, lower_body_mass)
     parts = []
