@@ -63,14 +63,24 @@ TINY = 1e-300
 SIDES = ("baseline", "candidate")
 
 # Wall-clock values: JSON keys whose whole value is ignored, CSV columns ignored, stdout patterns masked.
-TIMING_KEYS = frozenset({"timing_s", "wall_time_s", "cpu_seconds", "elapsed_s", "setup_s"})
-TIMING_COLUMNS = frozenset({"seconds"})
+TIMING_KEYS = frozenset({"timing_s", "wall_time_s", "cpu_seconds", "elapsed_s", "setup_s",
+                         # lbmsk nmpc: solve times and what follows from them
+                         "solve_time_s", "cpu_time_s", "real_time_factor"})
+TIMING_COLUMNS = frozenset({"seconds", "solve_s", "eval_s", "qp_s"})  # batch summary; nmpc steps.csv
 WALL_CLOCK_PATTERNS = (
     # lbmsk simulate: "..., 8186 evaluations, 0.79 s (0.253x real time)"
     re.compile(r"\d[\d.]*(?:e[-+]?\d+)? s \(\d[\d.]*(?:e[-+]?\d+)?x real time\)"),
     # lbmsk batch: "...; 0 failed; 1.8 s, 1.66 trials/s; ..."
     re.compile(r"\d[\d.]*(?:e[-+]?\d+)? s, \d[\d.]*(?:e[-+]?\d+)? trials/s"),
+    # lbmsk track: "...: Solve_Succeeded after 35 iterations, 1.9 s; ..."
+    re.compile(r"after \d+ iterations, \d[\d.]*(?:e[-+]?\d+)? s;"),
+    # lbmsk nmpc: "...; solve 1.11 ms median, real-time factor 18 median, 2.93 worst; ..."
+    re.compile(r"solve \d[\d.]*(?:e[-+]?\d+)? ms median, real-time factor \d[\d.]*(?:e[-+]?\d+)? median, \d[\d.]*(?:e[-+]?\d+)? worst"),
 )
+# Embedded PNG figures (plot's report.html): PNGs are not compared (their metadata names the version)
+EMBEDDED_PNG = re.compile(r"data:image/png;base64,[A-Za-z0-9+/=]+")
+# Where each install keeps lbmsk's packaged data (site-packages/lbmsk/_data or an editable checkout's data/)
+PACKAGED_DATA = re.compile(r"\S*?(?:/lbmsk/_data|/data)(?=/markers/|/examples/)")
 TIMESTAMP = re.compile(r"\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(?::\d{2}(?:\.\d+)?)?(?:Z|[+-]\d{2}:?\d{2})?")
 HEX64 = re.compile(r"(?<![0-9a-fA-F])[0-9a-f]{64}(?![0-9a-fA-F])")
 NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?|[-+]?\b(?:inf|nan)\b")
@@ -399,6 +409,12 @@ class Comparer:
             if wall.search(text):
                 text = wall.sub("<WALL-CLOCK>", text)
                 fired.add("wall-clock")
+        if EMBEDDED_PNG.search(text):
+            text = EMBEDDED_PNG.sub("<PNG>", text)
+            fired.add("embedded PNG (not compared, as PNG files)")
+        if PACKAGED_DATA.search(text):
+            text = PACKAGED_DATA.sub("<PACKAGED-DATA>", text)
+            fired.add("install location of lbmsk's packaged data")
         return text, fired
 
     def same_text(self, b: str, c: str, strict: bool = False) -> tuple[bool, set[str], float | None, str]:
