@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import functools
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +68,7 @@ def constants() -> dict[str, float]:
 
 
 def read_toml_table(path: str | Path, what: str, table: str | None = None,
-                    error: type[LbmskError] = LbmskError) -> dict[str, Any]:
+                    error: Callable[[str], LbmskError] = LbmskError) -> dict[str, Any]:
     """A TOML file's ``[table]`` (or its top level when it has none) as a dict; every failure is
     ``error`` with a one-line message naming the file and ``what`` it is (e.g. "subject file")."""
     path = Path(path)

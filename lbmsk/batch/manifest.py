@@ -362,12 +362,12 @@ def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None
         relative = motion.relative_to(base)
         name = "_".join((*relative.parent.parts, relative.stem))
         values: dict[str, tuple[Any, str]] = {"motion": (str(motion), str(motion))}
-        for key, pattern in (("loads", loads_pattern), ("grf", grf_pattern)):
-            if pattern:
+        for key, file_pattern in (("loads", loads_pattern), ("grf", grf_pattern)):
+            if file_pattern:
                 try:
-                    values[key] = (str(motion.parent / pattern.format(stem=motion.stem)), f"--{key}-pattern")
+                    values[key] = (str(motion.parent / file_pattern.format(stem=motion.stem)), f"--{key}-pattern")
                 except (KeyError, IndexError, ValueError) as exc:
-                    raise ManifestError(f"--{key}-pattern '{pattern}': only {{stem}} can be replaced ({exc})") from None
+                    raise ManifestError(f"--{key}-pattern '{file_pattern}': only {{stem}} can be replaced ({exc})") from None
         trials.append(_make_trial(values, cli_defaults, motion.parent, str(motion), default_name=name))
     trials = [dataclasses.replace(t, base_dir=base, where=str(t.motion.relative_to(base))) for t in trials]
     check_names(trials)

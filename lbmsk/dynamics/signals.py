@@ -54,7 +54,7 @@ class Signal:
         if func is not None:
             if time is not None or values is not None:
                 raise ValueError("give either samples (time, values) or a callable, not both")
-            self.func = func
+            self.func: Callable[..., Any] | None = func
             self.time = None
             self.values = None
             self.width = width

@@ -208,9 +208,9 @@ def _format_block(values: np.ndarray, tables: tuple[np.ndarray, np.ndarray], sep
     second, group = _digit_values(n_digits)
     last = _LAST_GROUP.take(group)  # 1 + position of N's last non-zero character; 0: not in the last 4
     if not last.all():
-        index = np.flatnonzero(last == 0) if 4 * np.count_nonzero(last) > 3 * last.size else slice(None)
-        last[index] = np.maximum(_LAST_LOW.take(first[index].astype(np.float64).view(np.int64) >> 52),
-                                 _LAST_HIGH.take(second[index].astype(np.float64).view(np.int64) >> 52))
+        unknown: np.ndarray | slice = np.flatnonzero(last == 0) if 4 * np.count_nonzero(last) > 3 * last.size else slice(None)
+        last[unknown] = np.maximum(_LAST_LOW.take(first[unknown].astype(np.float64).view(np.int64) >> 52),
+                                  _LAST_HIGH.take(second[unknown].astype(np.float64).view(np.int64) >> 52))
     row = _CLASS_ROW.take(e_index)
     row += last
     sign = flat.view(np.int64) >> 63  # -1 where the sign bit is set (-0.0: its row has no "-")
@@ -229,11 +229,11 @@ def _format_block(values: np.ndarray, tables: tuple[np.ndarray, np.ndarray], sep
     words[:, 2] |= second
     if scientific:
         words[:, 3] = _EXPONENT_WORD.take(e_index)
-    for index in np.flatnonzero(slow):  # rare: beyond 1e+-280, subnormal, NaN, inf
-        cell = words[index].view(np.uint8)
+    for k in np.flatnonzero(slow):  # rare: beyond 1e+-280, subnormal, NaN, inf
+        cell = words[k].view(np.uint8)
         cell[:] = 0
-        text = (b"" if index == 0 else end if index % n_cols == 0 else sep) + repr(float(flat[index])).encode("ascii")
-        cell[:len(text)] = np.frombuffer(text, dtype=np.uint8)
+        cell_text = (b"" if k == 0 else end if k % n_cols == 0 else sep) + repr(float(flat[k])).encode("ascii")
+        cell[:len(cell_text)] = np.frombuffer(cell_text, dtype=np.uint8)
     # bytes.translate squeezes out the NULs in one pass in C (numpy's boolean indexing is slower);
     # a bytearray buffer lets numpy write into it directly (no tobytes copy)
     text = buf.translate(None, b"\0")

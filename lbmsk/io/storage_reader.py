@@ -89,7 +89,7 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         head = _parse_storage_header(path, lines)
     lower_items = {key.lower(): key for key in head.items}
 
-    def item(key: str) -> tuple[str, int] | None:
+    def item(key: str) -> tuple[str, int | None] | None:
         original = lower_items.get(key)
         return None if original is None else (head.items[original], head.item_lines[original] or None)
 
@@ -105,7 +105,8 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         stated_units = None  # an unknown unit word: the override decides
     units = stated_units if in_degrees is None else bool(in_degrees)
     if in_degrees is not None and stated_units is not None and bool(in_degrees) != stated_units:
-        line = item("indegrees")[1] if item("indegrees") is not None else None
+        indegrees = item("indegrees")
+        line = indegrees[1] if indegrees is not None else None
         raise MotionFileError(path, f"in_degrees={bool(in_degrees)} contradicts the file's own statement that angles "
                               f"are in {'degrees' if stated_units else 'radians'} (an override is for files that "
                               "do not state their unit)", line=line)
@@ -163,13 +164,14 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         # values equal to ~1e-10): keep the first row of each instant, and say so.
         kept = np.ones(time.size, dtype=bool)
         kept[repeated] = False
-        first = np.maximum.accumulate(np.where(kept, np.arange(time.size), 0))
-        spread = float(np.max(np.abs(values[repeated, 1:] - values[first[repeated], 1:]), initial=0.0))
+        kept_row = np.maximum.accumulate(np.where(kept, np.arange(time.size), 0))
+        spread = float(np.max(np.abs(values[repeated, 1:] - values[kept_row[repeated], 1:]), initial=0.0))
         warnings.warn(f"{path}, line {_row_line(lines, head.label_index + 1, int(repeated[0]))}: {repeated.size} row(s) "
                       f"repeat the time of the row before (largest difference in their values {spread:.3g}); "
                       "keeping the first row of each time", StorageFileWarning, stacklevel=2)
         values = values[kept]
         time = np.ascontiguousarray(values[:, 0])
+    units_item = item("indegrees")
     return Storage(
         path=path,
         name=head.name,
@@ -178,7 +180,7 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         data=np.ascontiguousarray(values[:, 1:]),
         in_degrees=units,
         units_stated=stated_units,
-        units_line=item("indegrees")[1] if item("indegrees") is not None else None,
+        units_line=units_item[1] if units_item is not None else None,
         header=dict(head.items),
         source_labels=source,
         comments=tuple(head.comments),
@@ -324,7 +326,7 @@ def _merge_sidecar(path: Path, head: _Header) -> None:
         head.name = document["name"]
 
 
-def _header_units(path: Path, stated: tuple[str, int] | None, comments: Sequence[str]) -> bool | None:
+def _header_units(path: Path, stated: tuple[str, int | None] | None, comments: Sequence[str]) -> bool | None:
     if stated is not None:
         word = stated[0].strip().lower()
         if word in _TRUE_WORDS:

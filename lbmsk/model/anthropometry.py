@@ -133,14 +133,15 @@ def _right_points(kind: str, subject: Subject) -> SegmentPoints:
     columns = ("M_X", "M_Y", "M_Z") if subject.is_male else ("F_X", "F_Y", "F_Z")
     # Decision 6: the printed male foot COM repeats the female one; use Dumas 2007's.
     com_name = "COM_Dumas2007_recommended" if (kind == "foot" and subject.is_male) else "COM"
-    com = None
+    com: Point | None = None
     landmarks: dict[str, Point] = {}
     provenance = {"mass": row["src_mass"], "length": row["src_length"], "inertia": row["src_r"]}
     for lm in _landmark_rows(kind):
         name = lm["landmark"]
         if (kind, name) in _INCOMPLETE_LANDMARKS or name.startswith("COM") and name != com_name:
             continue
-        position = tuple(parse_float(lm, c, "landmarks.csv") / 100.0 * subject.height for c in columns)
+        x, y, z = (parse_float(lm, c, "landmarks.csv") / 100.0 * subject.height for c in columns)
+        position = (x, y, z)
         src = "/".join(lm[f"src_{c}"] for c in columns)
         if name == com_name:
             com, provenance["com"] = position, src

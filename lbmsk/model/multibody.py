@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -22,7 +23,7 @@ from lbmsk.model.subject import Subject
 
 MAX_THREADS = 8  # for Pinocchio's parallel algorithms
 
-_AXIS_JOINTS = {
+_AXIS_JOINTS: dict[tuple[bool, tuple[float, ...]], Any] = {
     (False, (1.0, 0.0, 0.0)): pin.JointModelRX,
     (False, (0.0, 1.0, 0.0)): pin.JointModelRY,
     (False, (0.0, 0.0, 1.0)): pin.JointModelRZ,

@@ -123,6 +123,7 @@ def build_skeleton(anthro: Anthropometry) -> Skeleton:
             if coord.joint == "pelvis":
                 parent, origin = GROUND, zero3
             elif coord.joint == "hip":
+                assert coord.side is not None  # only the pelvis coordinates have no side
                 parent, origin = "pelvis", anthro.hip_joint_centre(coord.side)
             else:
                 parent = f"{joint_parent[coord.joint]}_{coord.side}"

@@ -142,8 +142,8 @@ def combine(masses, coms, inertias) -> tuple[float, np.ndarray, np.ndarray]:
     masses, coms = list(masses), list(coms)
     total, centre = mass_centre(masses, coms)
     com = np.array(centre)
-    inertia = sum(np.asarray(i, dtype=float) + point_mass_inertia(m, np.asarray(c) - com)
-                  for m, c, i in zip(masses, coms, inertias))
+    inertia = sum((np.asarray(i, dtype=float) + point_mass_inertia(m, np.asarray(c) - com)
+                   for m, c, i in zip(masses, coms, inertias)), np.zeros((3, 3)))
     return total, com, inertia
 
 

@@ -86,7 +86,7 @@ class _Data:
         return (2 * self.wp * p + self.cc * q - 2 * self.eps * s * self.cp,
                 2 * self.wn * q + self.cc * p - 2 * self.eps * s * self.cn, np.full_like(t, self.W))
 
-    def sigmas(self, p, q, t, derivatives=False):
+    def sigmas(self, p, q, t, *, derivatives=False):
         """The ten constraint values (list of (m, n) or (m, n - 1) arrays) and, with ``derivatives``,
         per rate constraint (d sigma / d a_k, d sigma / d a_{k-1}, d2 sigma / d abar2 >= 0)."""
         s = self.reserve(p, q)
@@ -230,9 +230,9 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
     iterations = np.zeros(m, dtype=int)
     converged = np.zeros(m, dtype=bool)
     rows = np.arange(m)
-    x = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION), None] if start is None else list(start) + [None]
+    x: list[np.ndarray] = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION)] if start is None else list(start)
     mu = np.full(m, mu_init)
-    x[2] = _centred_bound(data, x[0], x[1], mu[:, None])
+    x.append(_centred_bound(data, x[0], x[1], mu[:, None]))
     lam = [mu[:, None] / v for v in data.sigmas(*x)]
     n_constraints = sum(l.shape[1] for l in lam)
     values, parts = data.sigmas(*x, derivatives=True)

@@ -129,7 +129,7 @@ def gait_events_from_loads(forces: Sequence, threshold_n: float = DEFAULT_THRESH
         if not mine:
             continue
         time = mine[0].time
-        vertical = sum(np.interp(time, f.time, f.force[:, 1]) for f in mine)
+        vertical = sum((np.interp(time, f.time, f.force[:, 1]) for f in mine), np.zeros(np.shape(time)))
         events[side] = detect_gait_events(time, vertical, side, threshold_n, min_duration_s)
     return events
 
