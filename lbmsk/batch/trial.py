@@ -181,11 +181,11 @@ def _run_trial(task: TrialTask) -> TrialResult:
             pass
         marker = marker_matches(final, fingerprinted[0], expected) if fingerprinted else None
         if marker is not None:
-            metrics = marker.get("metrics", {})
-            return TrialResult(trial.name, "ok", frames=metrics.get("frames"), seconds=0.0,
-                               max_pelvis_residual_N=metrics.get("max_pelvis_residual_N"),
-                               max_pelvis_residual_Nm=metrics.get("max_pelvis_residual_Nm"),
-                               max_reserve_Nm=metrics.get("max_reserve_Nm"), reused=True)
+            marked = marker.get("metrics", {})
+            return TrialResult(trial.name, "ok", frames=marked.get("frames"), seconds=0.0,
+                               max_pelvis_residual_N=marked.get("max_pelvis_residual_N"),
+                               max_pelvis_residual_Nm=marked.get("max_pelvis_residual_Nm"),
+                               max_reserve_Nm=marked.get("max_reserve_Nm"), reused=True)
 
     model = build_model(subject)
     id_result = _inverse_dynamics(trial, model)

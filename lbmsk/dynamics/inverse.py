@@ -153,7 +153,7 @@ def _rotated(columns: list[np.ndarray], axis: np.ndarray, sin: np.ndarray, cos: 
         return out
     skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     local = np.eye(3)[:, :, None] + sin * skew[:, :, None] + (1.0 - cos) * (skew @ skew)[:, :, None]
-    return [sum(columns[a] * local[a, b] for a in range(3)) for b in range(3)]
+    return [sum((columns[a] * local[a, b] for a in range(3)), np.zeros_like(columns[0])) for b in range(3)]
 
 
 def _walk(model: Model, q: np.ndarray, links: set[str], rotate_leaves: bool = True):
@@ -277,7 +277,7 @@ def _world_axis(columns: list[np.ndarray], axis) -> np.ndarray:
     nonzero = np.flatnonzero(axis)
     if nonzero.size == 1 and axis[nonzero[0]] == 1.0:
         return columns[int(nonzero[0])]
-    return sum(columns[b] * axis[b] for b in range(3) if axis[b])
+    return sum((columns[b] * axis[b] for b in range(3) if axis[b]), np.zeros_like(columns[0]))
 
 
 def _check_bodies(model: Model, wrenches: Sequence[ExternalWrench]) -> None:
@@ -356,7 +356,7 @@ def _rnea_fext(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     return tau
 
 
-def window_mask(time: np.ndarray, time_range: tuple[float | None, float | None]) -> np.ndarray:
+def window_mask(time: np.ndarray, time_range: Sequence[float | None]) -> np.ndarray:
     """Frames with t0 <= t <= t1 (s; None for an open end), to within 1e-9 s. The window is taken
     after filtering the whole record, so that its first and last frames are as accurate as the rest."""
     lo, hi = time_range
@@ -389,6 +389,7 @@ def uniform_motion(motion: Motion) -> Motion:
     if base.kind == "exact":
         return motion
     q = motion.q if base.kind == "rounded" else resample(motion.time, motion.q, base.time)
+    assert base.note is not None  # None only for "exact"
     return Motion(base.time, q, source=motion.source, notes=[*motion.notes, base.note],
                   coordinate_names=motion.coordinate_names, unmeasured=motion.unmeasured)
 

@@ -93,6 +93,7 @@ class Signal:
         if self.func is not None:
             return np.array([np.array(self(float(t), None if q is None else q[k], None if qd is None else qd[k]))
                              for k, t in enumerate(times)]).reshape(times.size, -1)
+        assert self.time is not None and self.values is not None  # a sampled signal
         if self.time.size == 1:
             return np.repeat(self.values[:1], times.size, axis=0)
         i = np.clip(np.searchsorted(self.time, times, side="right") - 1, 0, self.time.size - 2)
@@ -105,6 +106,7 @@ class Signal:
         if self.func is not None:
             value = self.func(t, q, qd) if self._stateful else self.func(t)
             return np.asarray(value, dtype=float).reshape(-1)
+        assert self.values is not None  # a sampled signal
         times = self._tlist
         n = len(times)
         if n == 1 or t <= times[0]:

@@ -70,6 +70,7 @@ class StaticOptimizationResult:
         n = max(self.n_frames, 1)
         outside = (self.excitations < -EXCITATION_TOLERANCE) | (self.excitations > 1.0 + EXCITATION_TOLERANCE)
         with_reserve = np.abs(self.reserves) > RESERVE_REPORT_THRESHOLD_NM
+        assert self.constraint_torques is not None  # __post_init__ sets it
         summary = {
             "lbmsk_version": __version__,
             "frames": self.n_frames,

@@ -20,6 +20,7 @@ def _table(sweeps: Sequence[Sweep]) -> str:
     for s in sweeps:
         c = BY_NAME[s.coordinate]
         for i in range(s.angle.size):
+            assert c.side is not None  # swept coordinates are the joints' (hip, knee, ankle), never the pelvis'
             cells = [s.coordinate, c.dof, c.side, s.direction]
             cells += [format(float(v), ".10g") for v in (
                 s.angle_ref[i], s.angle[i], math.degrees(s.angle[i]), s.velocity_ref[i], s.velocity[i], s.measured[i],

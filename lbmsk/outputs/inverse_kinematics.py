@@ -3,6 +3,7 @@ coordinates as an OpenSim motion file and, optionally, the per-frame marker erro
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 
 
 def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, errors_path: str | Path | None,
-                             header: dict[str, str] | None = None) -> None:
+                             header: Mapping[str, object] | None = None) -> None:
     """The coordinates as an OpenSim motion file (angles in degrees, translations in m, lbmsk's
     coordinate names: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
     max error and each marker's distance (m)."""

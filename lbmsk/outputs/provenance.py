@@ -13,7 +13,7 @@ from lbmsk.model.multibody import Model
 
 def provenance_header(model: Model, inputs: Sequence[tuple[str, str | Path]] = (), **items) -> dict[str, object]:
     """Header items recording how a result was made: lbmsk version, subject, inputs and their SHA-256."""
-    header = {"lbmsk_version": __version__, "subject": model.subject.describe()}
+    header: dict[str, object] = {"lbmsk_version": __version__, "subject": model.subject.describe()}
     for role, path in inputs:
         header[f"{role}_file"] = str(path)
         header[f"{role}_sha256"] = file_sha256(path)

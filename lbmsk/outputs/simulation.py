@@ -32,7 +32,7 @@ def simulation_columns(with_activations: bool) -> list[str]:
     return columns + (mtg_columns() if with_activations else [])
 
 
-def write_simulation(result: SimulationResult, path: str | Path, header: Mapping[str, str] | None = None,
+def write_simulation(result: SimulationResult, path: str | Path, header: Mapping[str, object] | None = None,
                      in_degrees: bool = False) -> Path:
     """Write the motion (q, qd and a) atomically as Storage v1 (.sto/.mot) or CSV (.csv): columns
     of :func:`simulation_columns`; radians (``inDegrees=no``) unless ``in_degrees`` (rotations in

@@ -25,7 +25,7 @@ OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "ex
 
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
-                              header: Mapping[str, str] | None = None, *, include_timing: bool = True) -> list[Path]:
+                              header: Mapping[str, object] | None = None, *, include_timing: bool = True) -> list[Path]:
     """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json`` into ``out_dir``,
     each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
     out of ``summary.json`` (byte-identical files for identical inputs)."""
@@ -33,6 +33,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)
     items = dict(header or {})
+    assert result.constraint_torques is not None  # StaticOptimizationResult.__post_init__ sets it
     tables = {
         "activations": (mtg_columns(), interleave(result.activations), "activations (0-1)"),
         "mtg_torques": (mtg_columns(), interleave(result.mtg_torques), "MTG torques in N*m"),

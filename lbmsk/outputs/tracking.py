@@ -60,7 +60,7 @@ def _degrees(q: np.ndarray) -> np.ndarray:
 
 
 
-def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, str] | None = None) -> list[Path]:
+def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, object] | None = None) -> list[Path]:
     """Write the tables and summary.json (module doc) into ``out_dir``: staged in a temporary
     folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
     other set (converged / not converged) that an earlier run left are removed. Returns the paths."""

@@ -38,7 +38,7 @@ def butter_lowpass_sos(order: int, wn: float) -> np.ndarray:
 def _designed(order: int, wn: float) -> np.ndarray:
     """The design itself, once per (order, cutoff): ~2 ms that inverse dynamics would otherwise
     repeat for the coordinates and for every external force of a trial."""
-    wn = np.asarray(wn, dtype=np.float64)
+    wn_f64 = np.asarray(wn, dtype=np.float64)
     # buttap: analog prototype poles on the unit circle
     m = np.arange(-order + 1, order, 2, dtype=np.float64)
     p = -np.exp(1j * np.pi * m / (2 * order))
@@ -46,7 +46,7 @@ def _designed(order: int, wn: float) -> np.ndarray:
     k = 1.0
     # pre-warp (fs = 2) and lp2lp_zpk
     fs = 2.0
-    warped = 2 * fs * np.tan(np.pi * wn / fs)
+    warped = 2 * fs * np.tan(np.pi * wn_f64 / fs)
     wo = float(warped)
     degree = p.shape[0] - z.shape[0]
     z, p, k = wo * z, wo * p, k * wo**degree
@@ -239,7 +239,7 @@ def _sosfilt_python(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarra
     for signal, seq in enumerate(x.T.tolist()):
         for section, (b0, b1, b2, a1, a2) in enumerate(coef):
             z0, z1 = state[section][0][signal], state[section][1][signal]
-            filtered = []
+            filtered: list[float] = []
             append = filtered.append
             for v in seq:
                 y = b0 * v + z0
