@@ -187,7 +187,7 @@ class ForwardDynamics:
         self._joint_tau = np.zeros(N_JOINTS)
         self._zero = np.zeros(_NQ)
         self._all_free = self.n_free == _NQ
-        self._fext = None
+        self._fext: Any = None  # a pin.StdVec_Force with loads
         if self.loads is not None:
             body_joint = model.body_joint
             unknown = [b for b in self.loads.bodies if b not in body_joint]
@@ -202,7 +202,8 @@ class ForwardDynamics:
         self.nfev = 0
         fast = self._fast_rhs()
         if fast is not None:
-            self.rhs_unchecked = fast  # shadows the generic method for this instance
+            # shadows the generic method for this instance (a valid Python pattern mypy does not model)
+            self.rhs_unchecked = fast  # type: ignore[method-assign, assignment]
 
     def _fast_rhs(self) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None:
         """The common case -- nothing locked, no loads, compiled kernels -- as one closure: a kernel
@@ -213,6 +214,7 @@ class ForwardDynamics:
         n = _NQ
         compiled = numba_available() and self.kernel != "numpy"
         if compiled and signal.func is None:  # samples: interpolated inside the compiled kernels
+            assert signal.time is not None and signal.values is not None
             times, values, slopes = signal.time, signal.values, np.ascontiguousarray(signal._slope)
         else:
             times, values, slopes = np.empty(0), np.empty((0, 0)), np.empty((0, 0))
@@ -241,10 +243,11 @@ class ForwardDynamics:
                 out[:n] = v
                 return out
             return rhs
-        if self.evaluator.kernel != "numba" or self.level == "active":
+        ev = self.evaluator
+        assert ev is not None  # every level but torque has one
+        if ev.kernel != "numba" or self.level == "active":
             return None
         terms = simulation_kernels().free_state_terms
-        ev = self.evaluator
         coef = np.concatenate([[ev.t_act, ev.t_deact, float(self.passive), float(self.level == "excitation")],
                                ev._cm.ravel(), ev._cj.ravel()])
         table = np.ascontiguousarray(np.hstack([values, np.vstack([slopes, np.zeros((1, values.shape[1]))])])) \
@@ -261,7 +264,7 @@ class ForwardDynamics:
                 return out
             return rhs
 
-        def rhs(t, x, out):
+        def rhs_signal(t, x, out):
             self.nfev += 1
             q, v = x[:n], x[n: 2 * n]
             terms(x, t, times, table, signal(t, q, v), coef, tau, out)
@@ -270,7 +273,7 @@ class ForwardDynamics:
             out[n: 2 * n] = aba(pm, pd, q, v, tau)
             return out
 
-        return rhs
+        return rhs_signal
 
     # -- state packing --------------------------------------------------------------------
 
@@ -489,8 +492,10 @@ def _check_unit_interval(system: ForwardDynamics) -> None:
         values = system.signal.values
         if values.min() < 0.0 or values.max() > 1.0:
             row, col = np.unravel_index(np.argmax(np.maximum(values - 1.0, -values)), values.shape)
-            raise InputError(f"{system.level} {mtg_columns()[_file_index(col)]} = {values[row, col]:g} at "
-                             f"t = {system.signal.time[row]:g} s is outside [0, 1]")
+            time = system.signal.time
+            assert time is not None  # sampled, as its values are
+            raise InputError(f"{system.level} {mtg_columns()[_file_index(int(col))]} = {values[row, col]:g} at "
+                             f"t = {time[row]:g} s is outside [0, 1]")
 
 
 def _file_index(col: int) -> int:

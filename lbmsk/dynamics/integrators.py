@@ -129,6 +129,7 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
         if i % every == 0:
             times[j], states[j] = t, x
             if record:
+                assert derivs is not None and forces is not None
                 derivs[j], forces[j] = k1, tau
             j += 1
         if axpy is not None:  # fused stage sums: each numpy op costs about as much as the arithmetic
@@ -158,9 +159,11 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
         if not math.isfinite(float(x.sum())):
             system._non_finite(t + h, x, k1)
         if slots.size and np.abs(x[slots]).max() > max_angle_rad:
+            assert max_angle_rad is not None  # no slots without a limit
             raise diverged_error(system, t + h, x, slots, max_angle_rad)
     times[j], states[j] = t_end, x
     if record:
+        assert derivs is not None and forces is not None
         derivs[j] = system.rhs_into(t_end, x, k1)
         forces[j] = tau
         return times, states, derivs, forces
@@ -190,7 +193,7 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
     def turned(t, x):  # a terminal event on accepted steps: > 0 while every rotation is within the limit
         return limit - float(np.abs(x[slots]).max())
 
-    turned.terminal = True
+    turned.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads an event's terminal attribute
     try:
         solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
                              events=turned if slots.size else None,
@@ -201,10 +204,11 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
                               "1e12 N*m?); check the inputs, or try --method Radau, BDF or LSODA") from None
     if solution.status == 1:  # the divergence event ended the run
         t_hit, x_hit = float(solution.t_events[0][0]), solution.y_events[0][0]
+        assert limit is not None  # the event is only given with a limit
         raise diverged_error(system, t_hit, x_hit, slots, limit)
     if not solution.success:
-        reached = solution.t[-1] if solution.t.size else t0
-        raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {reached:.6g} s: {solution.message}")
+        stopped = solution.t[-1] if solution.t.size else t0
+        raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {stopped:.6g} s: {solution.message}")
     states = solution.y.T
     if not np.isfinite(states).all():
         system._non_finite(float(solution.t[np.argmin(np.isfinite(states).all(axis=1))]), states[-1], states[-1])
