@@ -29,6 +29,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,11 @@ from lbmsk.control.plant import Plant, Push
 from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES, PELVIS_NAMES
 from lbmsk.muscle.activation import activation_rate, excitation_from_activation
+
+if TYPE_CHECKING:  # annotations only: no import at run time
+    from lbmsk.control.weights import TrackingWeights
+    from lbmsk.model.multibody import Model
+    from lbmsk.muscle.parameters import MTGParameters
 
 FAILURE_MODES = ("continue", "raise")
 
@@ -64,6 +70,7 @@ class Reference:
         """(q, qd) at times ``t`` (m,), linear interpolation; after the end the last q at rest."""
         t = np.atleast_1d(np.asarray(t, float))
         q = np.stack([np.interp(t, self.time, self.q[:, i]) for i in range(N_COORDINATES)], axis=1)
+        assert self.qd is not None  # __post_init__ sets it
         qd = np.stack([np.interp(t, self.time, self.qd[:, i]) for i in range(N_COORDINATES)], axis=1)
         qd[t > self.time[-1]] = 0.0
         return q, qd
@@ -84,15 +91,15 @@ class NMPCProblem:
     ``duration`` (s) of the run (default: the reference's span); ``weights``
     (:class:`lbmsk.control.weights.TrackingWeights`, default its defaults)."""
 
-    model: object
-    params: object
+    model: Model
+    params: MTGParameters
     reference: Reference
     horizon: float = 0.2
     period: float = 0.01
     nodes: int = 20
     coordinates: Sequence[str] = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
     duration: float | None = None
-    weights: object = None
+    weights: TrackingWeights | None = None
     plant_strength: float = 1.0
     push: Push | None = None
     noise_sd: tuple[float, float] = (0.0, 0.0)

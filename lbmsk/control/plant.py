@@ -146,6 +146,7 @@ class Plant:
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The true (q (20,), qd (20,), a (2, 14)) now."""
         q, qd, a = self.system.unpack(self.x, self._hold)
+        assert a is not None  # the plant runs at the excitation level: activations are states
         return q, qd, a.reshape(2, 14)
 
     def measure(self) -> Measurement:

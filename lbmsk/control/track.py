@@ -136,7 +136,7 @@ class TrackingResult:
     iterations: int
     cost: float
     wall_time_s: float
-    timing: dict[str, float] = dataclasses.field(default_factory=dict)
+    timing: dict[str, Any] = dataclasses.field(default_factory=dict)  # s; "ipopt_stats": IPOPT's own timings and counts
     excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
 
     def tracking_rms(self) -> dict[str, float]:
@@ -204,6 +204,7 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
                               weights or TrackingWeights(), None, tolerance, max_iter,
                               notes=list(ident.notes))
+    assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
     if outside:
         problem.notes.append("the reference leaves Table 4's range of motion at " + ", ".join(
@@ -251,6 +252,7 @@ def _nlp(problem: TrackingProblem):
     sl = T.node_slices()
     weight = problem.body_weight_n
     b = problem.bounds
+    assert b is not None  # TrackingProblem.__post_init__ sets it
     z = cs.SX.sym("z", T.NODE_SIZE)
     q, qd, a, qdd, adot, r = (z[sl[name]] for name, _ in T.NODE_LAYOUT)
     n_w = problem.wrenches.shape[1]
@@ -294,7 +296,7 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     from lbmsk.muscle.activation import excitation_from_activation
 
     cs = require_casadi()
-    timing = dict(problem.timing)
+    timing: dict[str, Any] = dict(problem.timing)  # seconds, and IPOPT's timing statistics
     start = _time.perf_counter()
     nlp, lbx, ubx, lbg, ubg, x0 = _nlp(problem)
     options = {**nlp.options, "print_time": False,
