@@ -31,7 +31,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -292,6 +292,13 @@ class CompiledFunction:
     numpy arrays (vectors (n,), matrices (rows, cols)); a single output is returned alone.
     :meth:`bind` + :meth:`evaluate` evaluate on preallocated arrays without allocating (for
     benchmarks and loops). Not thread-safe: one work buffer per instance."""
+
+    # the library's metadata functions, set in __init__ (ctypes function pointers)
+    _c_n_in: Callable[[], int]
+    _c_n_out: Callable[[], int]
+    _c_sparsity_in: Callable[[int], Any]
+    _c_sparsity_out: Callable[[int], Any]
+    _c_work: Callable[..., int]
 
     def __init__(self, library: ctypes.CDLL, name: str):
         self.name = name

@@ -232,7 +232,7 @@ class _Kinematics:
 
 
 def _tree(skeleton: Skeleton) -> list[int]:
-    joint_of_link = {}
+    joint_of_link: dict[str, int] = {}
     parents = []
     names = tuple(j.coordinate.name for j in skeleton.joints)
     if names != COORDINATE_NAMES:

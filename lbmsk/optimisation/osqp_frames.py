@@ -39,7 +39,7 @@ def floored(capacity: np.ndarray) -> np.ndarray:
 def objective_values(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """P entries per frame and DoF (n, m): (t+, t+), (t+, t-), (t-, t-); OSQP minimises 1/2 t'Pt."""
     c_pos, c_neg = floored(problem.capacity)
-    w_pos, w_neg = problem.weights
+    w_pos, w_neg = np.asarray(problem.weights)  # (2, m): Problem.__post_init__ made it an array
     return 2.0 * w_pos / c_pos**2, problem.cocontraction / (c_pos * c_neg), 2.0 * w_neg / c_neg**2
 
 

@@ -9,11 +9,15 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lbmsk._version import __version__
 from lbmsk.errors import ArgumentError
+
+if TYPE_CHECKING:  # annotations only: matplotlib is imported inside the functions
+    from matplotlib.artist import Artist
 
 PNG_DPI = 100
 LEGEND_COLUMNS = 4
@@ -83,7 +87,7 @@ def render(spec: FigureSpec):
     axes = fig.subplots(rows, columns, squeeze=False, gridspec_kw=dict(
         left=left / width, right=1 - right / width, top=1 - top / height, bottom=bottom / height,
         wspace=gap_w / panel_w, hspace=gap_h / panel_h)).ravel()
-    handles: dict[str, object] = {}
+    handles: dict[str, Artist] = {}
     for ax, (key, title) in zip(axes, panels):
         for curve in (c for c in spec.curves if c.panel == key):
             (line,) = ax.plot(curve.x, curve.y, curve.style, color=curve.color, lw=curve.width, label=curve.label)
