@@ -11,9 +11,13 @@ import dataclasses
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lbmsk.report.cycles import covers
 from lbmsk.report.trial_data import TrialData
+
+if TYPE_CHECKING:  # annotations only: lbmsk.report.figures is imported when drawing
+    from lbmsk.report.figures import FigureSpec
 
 HTML_NAME = "report.html"
 KIND_ORDER = ("moments", "powers", "activations")
@@ -50,14 +54,14 @@ def _safe(name: str) -> str:
     return re.sub(r"[^\w.-]+", "_", name).strip("._") or "trial"
 
 
-def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, object]]:
+def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, FigureSpec]]:
     """(file name, :class:`~lbmsk.report.figures.FigureSpec`) of every figure the trials allow:
     cheap, so that the outputs are known (and checked) before anything is drawn."""
     # deferred for start-up: lbmsk.report.panels 6 ms
     from lbmsk.report.panels import batch_cycle_figure, cycle_figure, time_figure
 
     several = len(trials) > 1
-    specs = []
+    specs: list[tuple[str, FigureSpec]] = []
     for trial in trials:
         prefix = f"{_safe(trial.name)}_" if several else ""
         for kind in KIND_ORDER:
@@ -69,7 +73,7 @@ def figure_specs(trials: Sequence[TrialData]) -> list[tuple[str, object]]:
     return specs
 
 
-def render_report(specs: Sequence[tuple[str, object]]) -> list[RenderedFigure]:
+def render_report(specs: Sequence[tuple[str, FigureSpec]]) -> list[RenderedFigure]:
     """The figures of :func:`figure_specs` as PNG bytes (nothing is written)."""
     # deferred for start-up: lbmsk.report.figures 5 ms
     from lbmsk.report.figures import png_bytes, render

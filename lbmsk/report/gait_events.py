@@ -119,7 +119,7 @@ def detect_gait_events(time: np.ndarray, vertical_force_n: np.ndarray, side: str
                       float(threshold_n), float(min_duration_s))
 
 
-def gait_events_from_loads(forces: Sequence, threshold_n: float = DEFAULT_THRESHOLD_N,
+def gait_events_from_loads(forces: Sequence | None, threshold_n: float = DEFAULT_THRESHOLD_N,
                            min_duration_s: float = DEFAULT_MIN_DURATION_S) -> dict[str, GaitEvents]:
     """Events of each foot that carries a load (:class:`lbmsk.model.loads.ExternalForce` list,
     ``foot_r`` / ``foot_l``; several loads on one foot are summed). Keys: "r", "l"."""

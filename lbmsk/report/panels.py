@@ -27,8 +27,8 @@ KINDS = {"moments": ("joint moment (N·m)", "N·m/kg", "moments", "Joint moments
          "activations": ("activation (0-1)", "", "activations", "MTG activations (static optimisation)")}
 
 
-def _coordinate(label: str) -> tuple[str, str, str]:
-    """(coordinate, side, direction "pos"/"neg"/"") of a series label."""
+def _coordinate(label: str) -> tuple[str, str | None, str]:
+    """(coordinate, side (None for the pelvis), direction "pos"/"neg"/"") of a series label."""
     for direction in ("pos", "neg"):
         if label.endswith(f"_{direction}"):
             name = label[: -len(direction) - 1]
@@ -39,6 +39,7 @@ def _coordinate(label: str) -> tuple[str, str, str]:
 def _style(label: str) -> tuple[str, str, str]:
     """(panel, legend label, colour) of a series column."""
     name, side, direction = _coordinate(label)
+    assert side is not None  # series are of joint coordinates, each on a side
     if direction:
         return BY_NAME[name].dof, f"{SIDE_NAMES[side]} {'+' if direction == 'pos' else '−'} MTG", MTG_COLOURS[side, direction]
     return BY_NAME[name].dof, SIDE_NAMES[side], SIDE_COLOURS[side]

@@ -212,7 +212,9 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
     if loads is not None or grf is not None:
         forces = external_loads_from_files(loads, grf, grf_map)
         trial.events = gait_events_from_loads(forces, threshold_n, min_duration_s)
-        trial.inputs.append(("loads" if loads is not None else "grf", loads if loads is not None else grf))
+        path = loads if loads is not None else grf
+        assert path is not None  # one of the two, by the test above
+        trial.inputs.append(("loads" if loads is not None else "grf", path))
         if not trial.events:
             trial.notes.append("the loads hold no force on foot_r or foot_l: no gait events")
     if reference is not None:
