@@ -14,6 +14,7 @@ import signal
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from lbmsk.cli._common import add_examples, add_renamed_option, add_subject_arguments
 from lbmsk.cli.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE
@@ -116,7 +117,7 @@ class _Progress:
 
     def __init__(self, stream) -> None:
         self.stream = stream
-        self.bar = None
+        self.bar: Any = None  # a tqdm bar once the first trial is done
 
     def __call__(self, done: int, total: int, failed: int, reused: int) -> None:
         from tqdm import tqdm

@@ -296,9 +296,8 @@ def isometric_sweep(model: Model, params: MTGParameters, coordinate: str, direct
                     protocol: Protocol = Protocol()) -> Sweep:
     """Isometric trials at ``angles`` (rad), or that many angles evenly over the joint's ROM."""
     _, k, _ = _mtg_index(coordinate, direction)
-    if isinstance(angles, (int, np.integer)):
-        angles = np.linspace(params.theta_min[k], params.theta_max[k], int(angles))
-    return _sweep("isometric", model, params, coordinate, direction, np.asarray(angles, float), _hold(hold), servo, protocol)
+    grid = np.linspace(params.theta_min[k], params.theta_max[k], int(angles)) if isinstance(angles, (int, np.integer)) else angles
+    return _sweep("isometric", model, params, coordinate, direction, np.asarray(grid, float), _hold(hold), servo, protocol)
 
 
 def isokinetic_sweep(model: Model, params: MTGParameters, coordinate: str, direction: str,

@@ -152,7 +152,7 @@ def _height_estimate(model: Model, placed: MarkerMap, ground_p_model: np.ndarray
             scaled = build_model(dataclasses.replace(model.subject, height=height))
         ratio = height / model.subject.height
         kin = kinematics_for_map(scaled, MarkerMap(tuple(dataclasses.replace(m, position=m.position * ratio)
-                                                         for m in placed.markers)))
+                                                         for m in placed.markers if m.position is not None)))  # all are
         start = pelvis_start(placed, ground_p_measured) if q is None else q
         fit = fit_frame(kin, ground_p_measured, weights, start, lower, upper, regularisation=regularisation)
         q, ground_p_model = fit.q, fit.ground_p_model

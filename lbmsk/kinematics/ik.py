@@ -189,13 +189,13 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
             error[i, visible[i]] = np.linalg.norm(fit.ground_p_model[visible[i]] - measured[i, visible[i]], axis=1)
             if progress is not None and (i % 50 == 0 or i == n - 1):
                 progress(i + 1, n)
-    for i in np.flatnonzero((counts < needed).any(axis=1)):
-        for s in np.flatnonzero(counts[i] < needed):
+    for frame in np.flatnonzero((counts < needed).any(axis=1)):
+        for s in np.flatnonzero(counts[frame] < needed):
             segment = SEGMENTS[s]
-            gaps.append(Gap(int(i), float(markers.time[i]), segment, int(counts[i, s]), int(needed[s])))
-            q_out[i, segment_of == segment] = np.nan
+            gaps.append(Gap(int(frame), float(markers.time[frame]), segment, int(counts[frame, s]), int(needed[s])))
+            q_out[frame, segment_of == segment] = np.nan
             if segment == "pelvis":
-                q_out[i] = np.nan
+                q_out[frame] = np.nan
     rms = np.sqrt(np.nanmean(error**2, axis=1))
     return InverseKinematicsResult(markers.time.copy(), q_out, marker_map.names, error, rms,
                                    np.nanmax(error, axis=1), iterations, gaps, markers.source)

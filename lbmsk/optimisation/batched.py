@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -95,7 +96,8 @@ def solve_qp_batched(problem: Problem, **settings) -> Solution:
     guess = _separable_start(problem).mtg_torques - fixed
     duals = separable_duals(problem, guess, p_pp, p_nn)
     x = np.empty((n, 2, m))
-    solver, solver_frames = None, 0
+    solver: Any = None  # an osqp.OSQP once set up
+    solver_frames = 0
     for first in range(0, n, FRAMES_PER_PROBLEM):
         f = slice(first, min(n, first + FRAMES_PER_PROBLEM))
         size = f.stop - f.start
@@ -169,6 +171,7 @@ def _solve_rate_limited(problem: Problem, options: dict) -> Solution:
     infinite = np.full((n, m), np.inf)
     lower = np.concatenate([np.zeros((n, m)), c_neg, -infinite], axis=1).ravel()
     upper = np.concatenate([c_pos, np.zeros((n, m)), infinite], axis=1).ravel()
+    assert problem.rate_limits is not None  # solve_qp_batched comes here only with rate limits
     G, h = _rate_limit_rows(problem.rate_limits, n, m, 3 * m)
     # The limits act on activations a = t / C: scale the torque columns.
     G = (G @ sp.diags(np.concatenate([1.0 / c_floor[0], 1.0 / c_floor[1], np.ones((n, m))], axis=1).ravel())).tocsc()
