@@ -16,6 +16,8 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
+import _paper_reference as paper  # noqa: E402
+
 from lbmsk.codegen.compiled_forward import StiffExcitationSolver, compiled_excitation_rk4  # noqa: E402
 from lbmsk.codegen.symbolic_aba import aba_expr  # noqa: E402
 from lbmsk.dynamics.forward import ForwardDynamics, simulate  # noqa: E402
@@ -23,8 +25,6 @@ from lbmsk.dynamics.integrators import Integrator, integrate_rk4  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 from lbmsk.model.subject import Subject  # noqa: E402
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
-
-import _paper_reference as paper  # noqa: E402
 
 SUBJECT = Subject("female", 22, 1.68, 61.0)
 PAPER_SUBJECT = paper.SubjectReference(False, 22, 1.68, 61.0)  # Eq. 12 from the tables, nothing from lbmsk

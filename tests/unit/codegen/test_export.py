@@ -15,6 +15,8 @@ import pytest
 
 cs = pytest.importorskip("casadi")
 
+import _paper_reference as paper
+
 from lbmsk.cli.main import main
 from lbmsk.codegen.export import (
     C_BASENAME,
@@ -30,8 +32,6 @@ from lbmsk.errors import LbmskError
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
-
-import _paper_reference as paper
 
 SUBJECT_FLAGS = ["--sex", "female", "--age", "30", "--height", "1.68", "--mass", "62"]
 # The paper's Eq. 12 for the exported model's subject (the male fixture: 25 y, 1.80 m, 80 kg,
