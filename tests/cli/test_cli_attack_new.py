@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 
 import pytest
+from _cli_probe import refused
 from conftest import REPO
 
 from lbmsk.cli.main import main
@@ -14,22 +15,14 @@ EXAMPLES = REPO / "data" / "examples"
 SUBJECT = ["--subject", str(EXAMPLES / "subject.toml")]
 
 
-def _refused(capsys, argv, *needles):
-    capsys.readouterr()
-    assert main([str(a) for a in argv]) == 2, argv
-    err = capsys.readouterr().err
-    assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 def test_ik_errors_file_must_differ_from_the_output(tmp_path, capsys):
     out = tmp_path / "ik.mot"
     for errors in (out, tmp_path / "." / "ik.mot"):
-        _refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors", errors,
+        refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors", errors,
                           "-o", out], "-o", "--errors")
-    _refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors",
+    refused(capsys, ["ik", tmp_path / "walk.trc", *SUBJECT, "--markers", tmp_path / "m.toml", "--errors",
                       tmp_path / "e.toml", "-o", out], "--errors")
     assert list(tmp_path.iterdir()) == []
 
@@ -40,7 +33,7 @@ def test_output_folder_that_is_a_users_file_is_refused_before_the_work(tmp_path,
     mine.write_text("my data\n")
     extra = ["--loads", EXAMPLES / "squat_loads.xml", "--nodes", "3"] if command == "track" else \
         ["--horizon", "0.1", "--period", "0.05"]
-    _refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "-o", mine], "-o", "not a folder")
+    refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "-o", mine], "-o", "not a folder")
     assert mine.read_text() == "my data\n" and sorted(p.name for p in tmp_path.iterdir()) == ["mine.mot"]
 
 
@@ -53,7 +46,7 @@ def test_output_folder_that_is_a_users_file_is_refused_before_the_work(tmp_path,
 ])
 def test_nmpc_bad_numbers_name_the_option(tmp_path, capsys, extra, option):
     out = tmp_path / "out"
-    _refused(capsys, ["nmpc", EXAMPLES / "squat.mot", *SUBJECT, "--horizon", "0.1", "--period", "0.05", *extra,
+    refused(capsys, ["nmpc", EXAMPLES / "squat.mot", *SUBJECT, "--horizon", "0.1", "--period", "0.05", *extra,
                       "-o", out], option)
     assert not out.exists()
 
@@ -63,11 +56,11 @@ def test_plot_refuses_its_input_folder_and_non_finite_thresholds(tmp_path, capsy
     assert main(["id", str(EXAMPLES / "squat.mot"), "--loads", str(EXAMPLES / "squat_loads.xml"), *SUBJECT,
                  "-o", str(trial / "id.sto")]) == 0
     before = sorted(p.name for p in trial.iterdir())
-    _refused(capsys, ["plot", trial, "-o", trial], "input folder")
+    refused(capsys, ["plot", trial, "-o", trial], "input folder")
     assert sorted(p.name for p in trial.iterdir()) == before
     out = tmp_path / "plots"
-    _refused(capsys, ["plot", trial / "id.sto", "--threshold", "inf", "-o", out], "--threshold")
-    _refused(capsys, ["plot", trial / "id.sto", "--min-duration", "inf", "-o", out], "--min-duration")
+    refused(capsys, ["plot", trial / "id.sto", "--threshold", "inf", "-o", out], "--threshold")
+    refused(capsys, ["plot", trial / "id.sto", "--min-duration", "inf", "-o", out], "--min-duration")
     assert not out.exists()
     shutil.rmtree(trial)
 
@@ -92,20 +85,20 @@ def test_output_under_a_file_names_the_output_not_a_temporary_file(tmp_path):
 ])
 def test_track_window_that_is_not_a_time_names_the_option(tmp_path, capsys, window, option):
     out = tmp_path / "out"
-    _refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
+    refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
                       *window, "-o", out], option)
     assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("command", ["track", "nmpc"])
 @pytest.mark.parametrize("text", ["", "# weights to come\n", "[weights]\n"])
-def test_weights_file_without_weights_is_refused(tmp_path, capsys, command, text):
+def test_weights_file_without_weights_isrefused(tmp_path, capsys, command, text):
     weights = tmp_path / "weights.toml"
     weights.write_text(text)
     out = tmp_path / "out"
     extra = ["--loads", EXAMPLES / "squat_loads.xml", "--nodes", "3", "--max-iter", "1"] if command == "track" else \
         ["--horizon", "0.1", "--period", "0.05", "--duration", "0.05", "--max-iter", "1"]
-    _refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "--weights", weights, "-o", out],
+    refused(capsys, [command, EXAMPLES / "squat.mot", *SUBJECT, *extra, "--weights", weights, "-o", out],
              "weights.toml", "holds no weights")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["weights.toml"]
 
@@ -113,6 +106,6 @@ def test_weights_file_without_weights_is_refused(tmp_path, capsys, command, text
 def test_track_compile_without_a_c_compiler_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     out = tmp_path / "out"
-    _refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
+    refused(capsys, ["track", EXAMPLES / "squat.mot", "--loads", EXAMPLES / "squat_loads.xml", *SUBJECT, "--nodes", "3",
                       "--compile", "-o", out], "--compile", "no C compiler")
     assert list(tmp_path.iterdir()) == []

@@ -5,43 +5,22 @@ numpy-free summary behind `info` gives the Pinocchio model's numbers, float for 
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-
 import pytest
-from conftest import REPO
+from _cli_probe import modules_after
 
 from lbmsk.model.info import model_info_text, model_summary, summary_of_model
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject
 
-HEAVY = ("numpy", "pinocchio", "scipy.signal", "scipy.interpolate", "scipy.linalg", "scipy.sparse", "osqp", "casadi",
-         "numba", "lbmsk.optimisation", "lbmsk.batch")
-
-
-def _modules_after(args: list[str]) -> set[str]:
-    """The HEAVY modules loaded by `lbmsk ARGS` in a fresh interpreter (exit code 0 required)."""
-    code = ("import json, sys, runpy\n"
-            f"sys.argv = ['lbmsk', *{args!r}]\n"
-            "try:\n    runpy.run_module('lbmsk', run_name='__main__')\n"
-            "except SystemExit as exc:\n    assert not exc.code, exc.code\n"
-            f"print(json.dumps(sorted(set(sys.modules) & set({list(HEAVY)!r}))), file=sys.stderr)\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO)
-    assert done.returncode == 0, done.stderr
-    return set(json.loads(done.stderr.strip().splitlines()[-1]))
-
 
 def test_help_loads_nothing_heavy():
-    assert _modules_after(["--help"]) == set()
+    assert modules_after(["--help"]) == set()
 
 
 @pytest.mark.parametrize("extra", [[], ["--upper-body"]])
 def test_info_loads_nothing_heavy(extra):
     """Not even numpy (0.15 s of the 0.28 s `lbmsk info` took with it)."""
-    assert _modules_after(["info", "--sex", "female", "--age", "25", "--height", "1.8", "--mass", "75", *extra]) == set()
+    assert modules_after(["info", "--sex", "female", "--age", "25", "--height", "1.8", "--mass", "75", *extra]) == set()
 
 
 @pytest.mark.parametrize("subject", [Subject("male", 25, 1.75, 72.6), Subject("female", 20, 1.65, 58.0, upper_body=True)])

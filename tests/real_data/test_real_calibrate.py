@@ -1,8 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/kinematics/test_calibrate.py that need it.
-
-Calibration on a static trial: technical-marker offsets recovered, residuals, height estimate,
-marker maps (shipped ones load; malformed entries name the marker), missing markers."""
+tests of tests/unit/kinematics/test_calibrate.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,35 +1,23 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/cli/test_cli_attack_new.py that need it.
-
-Hostile input to the newer commands (ik, plot, track, nmpc): each is refused with one line on
-stderr, exit 2, naming the option, before any work and with nothing written."""
+tests of tests/cli/test_cli_attack_new.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 
 import pytest
+from _cli_probe import refused
 from conftest import REPO, shared_data
-
-from lbmsk.cli.main import main
 
 EXAMPLES = REPO / "data" / "examples"
 SUBJECT = ["--subject", str(EXAMPLES / "subject.toml")]
 
 
-def _refused(capsys, argv, *needles):
-    capsys.readouterr()
-    assert main([str(a) for a in argv]) == 2, argv
-    err = capsys.readouterr().err
-    assert err.startswith("lbmsk: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 @pytest.mark.parametrize("window", [("5", "1"), ("nan", "1"), ("100", "200")])
 def test_ik_time_range_without_frames_names_the_option(tmp_path, capsys, window):
     trc = shared_data("opensim_gait2354_walk1", "subject01_walk1.trc")
     out = tmp_path / "ik.mot"
-    _refused(capsys, ["ik", trc, *SUBJECT, "--markers", tmp_path / "unused.toml", "--time-range", *window, "-o", out],
+    refused(capsys, ["ik", trc, *SUBJECT, "--markers", tmp_path / "unused.toml", "--time-range", *window, "-o", out],
              "--time-range")
     assert list(tmp_path.iterdir()) == []
 
@@ -41,7 +29,7 @@ def test_marker_motion_time_range_without_frames_is_refused_before_ik(tmp_path, 
     does not even exist here."""
     folder = shared_data("opensim_gait2354_walk1")
     out = tmp_path / ("id.sto" if command == "id" else "so")
-    _refused(capsys, [command, folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
+    refused(capsys, [command, folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
                       "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--time-range", *window, "-o", out],
              "--time-range", "no frames of", "0 to 2.5 s")
     assert list(tmp_path.iterdir()) == []
@@ -59,7 +47,7 @@ def test_track_marker_motion_window_without_frames_is_refused_before_ik(tmp_path
     IK would read does not exist); a tracking window needs two frames."""
     folder = shared_data("opensim_gait2354_walk1")
     out = tmp_path / "out"
-    _refused(capsys, ["track", folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
+    refused(capsys, ["track", folder / "subject01_walk1.trc", "--markers", tmp_path / "unused.toml",
                       "--loads", folder / "subject01_walk1_grf.xml", *SUBJECT, "--nodes", "3", *window, "-o", out],
              option, said, "0 to 2.5 s")
     assert list(tmp_path.iterdir()) == []

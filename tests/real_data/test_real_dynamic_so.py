@@ -1,12 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/optimisation/test_dynamic_so.py that need it.
-
-The dynamic static optimisation (lbmsk.optimisation.dynamic): activations that Eq. 9 realises.
-
-Checked against computations that do not share its transcription: Eq. 9 integrated by LSODA from
-its excitations, the closed form where no rate binds, the closed-form fastest rise (Lambert W) after
-a torque step, and IPOPT on the same NLP in another formulation (reserve as variables, torque
-balance as equality)."""
+tests of tests/unit/optimisation/test_dynamic_so.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

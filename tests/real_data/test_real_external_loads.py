@@ -1,7 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/io/test_external_loads.py that need it.
-
-ExternalLoads XML, GRF mappings and body-name translation."""
+tests of tests/unit/io/test_external_loads.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,8 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/report/test_gait_events.py that need it.
-
-Gait events from the vertical ground reaction force (lbmsk.report.gait_events): exact to a
-sample on a synthetic force with known crossings, plausible on the real Gait2354 walk."""
+tests of tests/unit/report/test_gait_events.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

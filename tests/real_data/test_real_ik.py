@@ -1,8 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/kinematics/test_ik.py that need it.
-
-Inverse kinematics: Jacobians, recovery of known coordinates from synthetic markers (noise-free and
-1 mm noise), gaps, the command line's bad input, and the real OpenSim walk against OpenSim's IK and ID."""
+tests of tests/unit/kinematics/test_ik.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,7 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/dynamics/test_inverse_dynamics.py that need it.
-
-Inverse dynamics: exactness against analytic motion, ground reaction forces, real OpenSim data."""
+tests of tests/unit/dynamics/test_inverse_dynamics.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,7 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/io/test_markers_trc.py that need it.
-
-TRC reader: units, gaps, lab axes, malformed rows (file and line named), the real OpenSim trials."""
+tests of tests/unit/io/test_markers_trc.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,7 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/model/test_motion.py that need it.
-
-Coordinate mapping (lbmsk.io.motion): names, units, the OpenSim profile, pelvis re-referencing."""
+tests of tests/unit/model/test_motion.py that need it; that file's docstring says what is checked and against what."""
 
 
 import numpy as np

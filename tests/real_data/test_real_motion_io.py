@@ -1,7 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/io/test_motion_io.py that need it.
-
-Storage/CSV reading and writing: header forms, round trips, every parser error, atomic output."""
+tests of tests/unit/io/test_motion_io.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

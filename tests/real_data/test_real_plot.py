@@ -1,10 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/report/test_plot.py that need it.
-
-``lbmsk plot`` (lbmsk.report): cycle averaging against closed forms, joint powers against an
-independent finite difference, the command end to end on the bundled squat (README's first
-command) and on the real Gait2354 walk, the self-contained HTML, bad input, and the dynamometer's
-figure."""
+tests of tests/unit/report/test_plot.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 

@@ -1,25 +1,17 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/optimisation/test_static_optimization.py that need it.
-
-Static optimisation: solvers against the closed form, reconstruction, excitations, rate limits."""
+tests of tests/unit/optimisation/test_static_optimization.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
-
-import warnings
 
 import _paper_reference as paper
 import numpy as np
 import pytest
+from _real_trials import gait2392_inverse_dynamics
 from conftest import REPO, shared_data
 
-from lbmsk import Subject
 from lbmsk.cli.main import main
-from lbmsk.dynamics.inverse import inverse_dynamics
-from lbmsk.io.external_loads import read_external_loads
-from lbmsk.io.motion import read_motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
-from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import static_optimization
 
@@ -32,14 +24,7 @@ def params(male):
 
 
 def test_real_gait2392_static_optimization(tmp_path):
-    folder = shared_data("opensim_gait2392_so")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        subject = Subject("male", 25, 1.75, 72.6)
-    model = build_model(subject)
-    motion = read_motion(folder / "subject01_walk1_Kinematics.sto", model, profile="opensim",
-                         source_model=folder / "subject01_simbody_adjusted_StaticOp.osim")
-    identified = inverse_dynamics(model, motion, read_external_loads(folder / "foot_floor_loads.xml"), lowpass=6.0)
+    subject, model, identified = gait2392_inverse_dynamics()
     params = mtg_parameters(subject)
     args = (params, identified.time, identified.q, identified.qd, identified.generalized_forces)
     exact = static_optimization(*args)

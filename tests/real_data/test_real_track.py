@@ -1,14 +1,5 @@
 """Real OpenSim data (tests/conftest.py's shared_data(): skipped with a reason when absent): the
-tests of tests/unit/control/test_track.py that need it.
-
-lbmsk track (lbmsk.control): the Eq. 15-16 tracking dynamic optimisation.
-
-* the transcription's implicit dynamics equal Pinocchio's RNEA, the loads' J^T w and Eq. 12 (numpy);
-* a motion lbmsk simulated from known excitations (excitation level, in flight) is recovered, and forward-simulating
-  track's own excitations (with its residuals) reproduces its kinematics -- while excitations 20 %
-  off do not (the check can fail);
-* the real Gait2354 walk converges inside Eq. 16's bounds;
-* bad input: one line, exit 2, nothing written; a solver stopped early: exit 3, marked files."""
+tests of tests/unit/control/test_track.py that need it; that file's docstring says what is checked and against what."""
 
 from __future__ import annotations
 
