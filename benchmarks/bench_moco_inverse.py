@@ -135,13 +135,14 @@ def run_lbmsk_cli(folder: Path, window: tuple[float, float], work: Path) -> dict
 
 def run_lbmsk_in_process(folder: Path, window: tuple[float, float]):
     import lbmsk
-    from lbmsk.muscle.mtg import mtg_parameters
+    from lbmsk.io import read_external_loads, read_motion
+    from lbmsk.muscle import mtg_parameters
 
     sub = subject()
     start = time.perf_counter()
     model = lbmsk.build_model(sub)
-    result = lbmsk.inverse_dynamics(model, folder / SO_KINEMATICS, folder / SO_LOADS, None, time_range=window,
-                                    profile="opensim", source_model=folder / SO_MODEL)
+    motion = read_motion(folder / SO_KINEMATICS, model, profile="opensim", source_model=folder / SO_MODEL)
+    result = lbmsk.inverse_dynamics(model, motion, read_external_loads(folder / SO_LOADS), None, time_range=window)
     id_s = time.perf_counter() - start
     so = lbmsk.static_optimization(mtg_parameters(sub), result.time, result.q, result.qd, result.generalized_forces,
                                    solver="dynamic")

@@ -71,6 +71,8 @@ from _opensim import opensim_interpreter, run_opensim_worker
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
 from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.io.external_loads import read_external_loads
+from lbmsk.io.motion import read_motion
 from lbmsk.model.coordinates import JOINT_SLICE, N_COORDINATES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import MTGParameters, mtg_parameters
@@ -147,8 +149,8 @@ def gait_trial(repeats: int) -> dict:
     def run():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the XML's right-foot torque names the left foot (see the README there)
-            return inverse_dynamics(model, GAIT_DIR / GAIT_KINEMATICS, GAIT_DIR / GAIT_LOADS, LOWPASS_HZ,
-                                    profile="opensim", source_model=GAIT_DIR / GAIT_MODEL)
+            motion = read_motion(GAIT_DIR / GAIT_KINEMATICS, model, profile="opensim", source_model=GAIT_DIR / GAIT_MODEL)
+            return inverse_dynamics(model, motion, read_external_loads(GAIT_DIR / GAIT_LOADS), LOWPASS_HZ)
 
     t_id, _, identified = best_of(run, repeats)
     return {"params": mtg_parameters(subject), "identified": identified, "id_s": t_id}
