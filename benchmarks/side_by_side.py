@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -24,6 +25,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+# the shared OpenSim data both checkouts read (their own ../shared may not exist)
+SHARED_DATA = Path(os.environ.get("LBMSK_SHARED_DATA", REPO.parent / "shared" / "data")).resolve()
 
 
 def _get(doc, path: str):
@@ -68,9 +71,13 @@ def numbers(doc, prefix: str = "") -> dict[str, float]:
 
 
 def run_benchmark(checkout: Path, script: str, args: list[str], folder: Path) -> dict[str, float]:
+    """The timing figures of one run; none (and the error on stderr) when the script fails."""
     out = folder / "out.json"
-    subprocess.run([str(checkout / ".venv/bin/python"), str(checkout / "benchmarks" / script), *args, "--json", str(out)],
-                   cwd=checkout, check=True, capture_output=True, text=True)
+    done = subprocess.run([str(checkout / ".venv/bin/python"), str(checkout / "benchmarks" / script), *args, "--json", str(out)],
+                          cwd=checkout, capture_output=True, text=True, env={**os.environ, "LBMSK_SHARED_DATA": str(SHARED_DATA)})
+    if done.returncode != 0:
+        print(f"{checkout}: {script} failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        return {}
     return numbers(json.loads(out.read_text()))
 
 
