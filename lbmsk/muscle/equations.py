@@ -211,7 +211,7 @@ def mtg_part(theta, omega, a, cm, d, j, activation_first=False):
     return tau_theta, tau_omega, c, (c if activation_first else mtg_torque(a, c))
 
 
-def mtg_joint_torque(theta, omega, a_pos, a_neg, cm, cj, j, with_passive=True, activation_first=False):
+def mtg_joint_torque(theta, omega, a_pos, a_neg, cm, cj, j, with_passive=True, activation_first=False, stacked=None):
     """Eq. 12, the MTG joint torque, composed once for every backend:
 
         τ = a+ C+ + a- C- + τp,   C± = τω±(ω) τθ±(θ) τ0±   (Eqs. 7, 8; τp of Eq. 5)
@@ -220,9 +220,19 @@ def mtg_joint_torque(theta, omega, a_pos, a_neg, cm, cj, j, with_passive=True, a
     constants (:data:`TAU0` ..., :data:`PASSIVE_LOW_GAIN` ...) read as ``cm[row, d, j]`` and
     ``cj[row, j]``. Returns ``(pos, neg, passive, torque)``: ``pos``/``neg`` the (τθ, τω, C, a C) of
     :func:`mtg_part` for the "+" and "-" MTG, ``passive`` τp (0.0 when not ``with_passive``, a
-    static option) and ``torque`` τ in N·m."""
-    pos = mtg_part(theta, omega, a_pos, cm, 0, j, activation_first)
-    neg = mtg_part(theta, omega, a_neg, cm, 1, j, activation_first)
+    static option) and ``torque`` τ in N·m.
+
+    ``stacked`` (numpy only): both MTGs' activations as one (2, ...) array, evaluated in one pass
+    over the two directions (``a_pos``/``a_neg`` unused): the same operations per element, half the
+    numpy calls, which is what one frame costs (forward simulation without numba). Left at None
+    (numba, CasADi, frames), the two MTGs are evaluated one after the other."""
+    if stacked is not None:
+        both = mtg_part(theta, omega, stacked, cm, slice(None), j, activation_first)
+        pos = (both[0][0], both[1][0], both[2][0], both[3][0])
+        neg = (both[0][1], both[1][1], both[2][1], both[3][1])
+    else:
+        pos = mtg_part(theta, omega, a_pos, cm, 0, j, activation_first)
+        neg = mtg_part(theta, omega, a_neg, cm, 1, j, activation_first)
     passive = passive_torque(theta, omega, cj[PASSIVE_LOW_GAIN, j], cj[PASSIVE_LOW_OFFSET, j], cj[PASSIVE_HIGH_GAIN, j],
                              cj[PASSIVE_HIGH_OFFSET, j], cj[PASSIVE_DAMPING, j]) if with_passive else 0.0
     return pos, neg, passive, joint_torque(pos[3], neg[3], passive)

@@ -140,7 +140,8 @@ class MTGEvaluator:
             self._mtg(theta, omega, act, self._cm, self._cj, passive, out)
             return
         # Eq. 12 as lbmsk.muscle.torques.mtg_terms(kernel="numpy") for one frame, without its checks and buffers.
-        out[:] = E.mtg_joint_torque(theta, omega, act[:N_JOINTS], act[N_JOINTS:], self._cm, self._cj, Ellipsis, passive)[3]
+        out[:] = E.mtg_joint_torque(theta, omega, None, None, self._cm, self._cj, Ellipsis, passive,
+                                    stacked=act.reshape(2, N_JOINTS))[3]
 
     def torque_and_rate(self, theta: np.ndarray, omega: np.ndarray, a: np.ndarray, u: np.ndarray, passive: bool,
                         tau: np.ndarray, rate: np.ndarray) -> None:
