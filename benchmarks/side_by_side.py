@@ -10,6 +10,10 @@ clock, lower is better) are read from those JSON files by the keys below; the ta
 of the rounds per side and the ratio candidate / baseline (< 1: the candidate is faster). Whole
 commands are timed as a user runs them (``lbmsk id`` / ``lbmsk so`` on the bundled squat, start-up
 included). Standard library only.
+
+Both checkouts' ``lbmsk/`` are byte-compiled first: with ``PYTHONDONTWRITEBYTECODE`` set (as on the
+project's machines) an editable install would otherwise compile every module from source in each
+process, about 0.1 s of every whole-command figure, while a pip-installed baseline has its .pyc.
 """
 
 from __future__ import annotations
@@ -96,6 +100,10 @@ def main() -> int:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     sides = {"baseline": args.baseline.resolve(), "candidate": REPO}
+    for checkout in sides.values():
+        if (checkout / "lbmsk").is_dir():
+            subprocess.run([str(checkout / ".venv/bin/python"), "-m", "compileall", "-q", str(checkout / "lbmsk")],
+                           check=True, capture_output=True)
     results: dict[str, dict[str, dict[str, list[float]]]] = {}
     with tempfile.TemporaryDirectory(prefix="lbmsk-side-") as tmp:
         for round_ in range(args.rounds):
