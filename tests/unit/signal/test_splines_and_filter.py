@@ -25,6 +25,14 @@ import lbmsk  # noqa: E402
 from lbmsk.signal import banded, bspline, butterworth, cubic_spline, filtering  # noqa: E402
 
 RNG = np.random.default_rng(20261216)
+
+
+@pytest.fixture(autouse=True)
+def _same_draws_in_any_order():
+    """Each test draws from a fresh generator: its data do not depend on which tests ran before it
+    in this process (pytest-xdist distributes them differently from run to run)."""
+    global RNG
+    RNG = np.random.default_rng(20261216)
 METHODS = ("python", "numpy", "scipy")
 
 
@@ -140,7 +148,8 @@ def test_banded_solves_are_lapacks_with_pivoting():
     interchanged: the numpy solves equal scipy.linalg.lapack's dgbsv / dgtsv bit for bit, solve
     the system, and report an exactly singular matrix as LAPACK does."""
     for _ in range(30):
-        n, kl, ku = int(RNG.integers(1, 200)), int(RNG.integers(0, 6)), int(RNG.integers(0, 6))
+        # n >= 2: scipy's dgtsv wrapper refuses the empty sub-diagonal of a 1 x 1 system
+        n, kl, ku = int(RNG.integers(2, 200)), int(RNG.integers(0, 6)), int(RNG.integers(0, 6))
         ab = RNG.normal(size=(2 * kl + ku + 1, n))
         rhs = RNG.normal(size=(n, 3))
         _, _, reference, info = lapack.dgbsv(kl, ku, np.asfortranarray(ab), rhs.copy())
