@@ -154,14 +154,17 @@ def test_banded_solves_are_lapacks_with_pivoting():
         rhs = RNG.normal(size=(n, 3))
         _, _, reference, info = lapack.dgbsv(kl, ku, np.asfortranarray(ab), rhs.copy())
         ours, our_info = banded.gbsv(kl, ku, ab, rhs)
-        assert our_info == info == 0
-        np.testing.assert_array_equal(ours, reference)
-        dense = np.zeros((n, n))
-        for i in range(n):
-            for j in range(max(0, i - kl), min(n, i + ku + 1)):
-                dense[i, j] = ab[kl + ku + i - j, j]
-        np.testing.assert_allclose(dense @ ours, rhs, atol=1e-8 * max(1.0, np.abs(ours).max()))
+        # with ku = 0 some of these random bands are exactly singular at the last pivot, for LAPACK
+        # too (e.g. n = 173, kl = 3): the same info, and then no solution to compare
+        assert our_info == info
         dl, d, du = RNG.normal(size=n - 1), RNG.normal(size=n), RNG.normal(size=n - 1)
+        if info == 0:
+            np.testing.assert_array_equal(ours, reference)
+            dense = np.zeros((n, n))
+            for i in range(n):
+                for j in range(max(0, i - kl), min(n, i + ku + 1)):
+                    dense[i, j] = ab[kl + ku + i - j, j]
+            np.testing.assert_allclose(dense @ ours, rhs, atol=1e-8 * max(1.0, np.abs(ours).max()))
         _, _, _, reference, info = lapack.dgtsv(dl, d, du, rhs.copy())
         ours, our_info = banded.gtsv(dl, d, du, rhs)
         assert our_info == info == 0
