@@ -34,7 +34,8 @@ def register(subparsers) -> None:
     p.add_argument("--stiffness", type=float, metavar="NM_PER_RAD", help="minimum servo stiffness (default 5e4 N·m/rad)")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
-                   help="folder (isometric.csv, isokinetic.csv, their PNGs and summary.json there are replaced)")
+                   help="folder (isometric.csv, isokinetic.csv, their PNGs and summary.json; earlier lbmsk outputs are "
+                        "replaced, a file lbmsk did not write never)")
     p.set_defaults(func=run)
     add_examples(p, 'lbmsk dynamometer --subject data/examples/subject.toml --dof KFE --test isometric -o out/dynamometer')
 
@@ -57,8 +58,7 @@ def run(args: argparse.Namespace) -> int:
     servo = Servo() if args.stiffness is None else Servo(min_stiffness=args.stiffness)
     if not servo.min_stiffness > 0:
         raise ArgumentError("--stiffness", "must be > 0")
-    check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)],
-                  replace_own_only=False)
+    check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)])
     subject = subject_from_args(args)
     model = build_model(subject)
     params = mtg_parameters_from_args(args, subject)

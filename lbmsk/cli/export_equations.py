@@ -25,8 +25,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-c", action="store_true", help="serialised CasADi functions and the manifest only (no C code)")
     p.add_argument("--compile", action="store_true", help="also build liblbmsk_equations.so with the system C compiler")
     p.add_argument("--cc", metavar="COMPILER", help="C compiler for --compile (default $CC, else cc/gcc/clang)")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed; the exported files of the same names "
-                   "there are replaced)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder (created if needed; files lbmsk exported there earlier are "
+                   "replaced, a file lbmsk did not write never)")
     p.set_defaults(func=run)
     add_examples(p, 'lbmsk export-equations --subject data/examples/subject.toml --no-c -o out/equations')
 
@@ -45,8 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.codegen.symbolic import require_casadi, symbolic_model
 
     require_casadi()  # the one-line "install lbmsk[symbolic]" error before any other work
-    check_outputs(directory_outputs(args.output, output_names()), [*subject_inputs(args), ("mtg-params", args.mtg_params)],
-                  replace_own_only=False)
+    check_outputs(directory_outputs(args.output, output_names()), [*subject_inputs(args), ("mtg-params", args.mtg_params)])
     subject = subject_from_args(args)
     model = symbolic_model(subject, mtg_parameters_from_args(args, subject))
     result = export_equations(model, args.output, c_code=not args.no_c, compile=args.compile, compiler=args.cc)

@@ -41,6 +41,7 @@ from lbmsk._version import __version__
 from lbmsk.codegen.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
 from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
+from lbmsk.io.output_paths import record_outputs
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
 
 C_BASENAME = "lbmsk_equations"
@@ -264,6 +265,7 @@ def export_equations(source: Any, directory: str | os.PathLike[str], *, params: 
     manifest_path = directory / f"{C_BASENAME}.json"
     atomic_write_text(manifest_path, json.dumps(description, indent=2) + "\n")
     written.append(manifest_path)
+    record_outputs(written)  # C code and .casadi files carry no provenance of their own
     return ExportResult(directory, written, library_path)
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from lbmsk.experiments.dynamometer import COLUMNS, TESTS, DynamometerReport, Sweep
 from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.io.output_paths import record_outputs
 from lbmsk.model.coordinates import BY_NAME
 
 
@@ -52,4 +53,5 @@ def write_dynamometer_report(report: DynamometerReport, out_dir: str | Path,
     path = out / "summary.json"
     atomic_write_text(path, json.dumps(report.summary(), indent=2) + "\n")
     paths.append(path)
+    record_outputs(paths)  # plain CSV tables: recorded, so that only these bytes are ever replaced
     return paths

@@ -10,6 +10,7 @@ import numpy as np
 
 from lbmsk.experiments.strength import StrengthCurves, Table, _direction_names
 from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.io.output_paths import record_outputs
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.subject import Subject
 from lbmsk.muscle.parameters import DIRECTIONS, DOF_CODES
@@ -26,6 +27,7 @@ def write_strength_report(curves: StrengthCurves, subject: Subject, out_dir: str
         atomic_write_text(out / name, table.to_csv())
         paths.append(out / name)
     paths += _plot(curves, subject, out)
+    record_outputs(paths)  # plain CSV and PNG: recorded, so that only these bytes are ever replaced
     return paths
 
 

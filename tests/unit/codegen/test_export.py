@@ -29,6 +29,7 @@ from lbmsk.codegen.export import (
 )
 from lbmsk.codegen.symbolic import FUNCTION_SPECS, symbolic_model
 from lbmsk.errors import LbmskError
+from lbmsk.io.output_paths import OUTPUTS_RECORD
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import joint_torque
@@ -72,7 +73,8 @@ def exported(tmp_path_factory, male):
 def test_export_writes_every_file_with_a_manifest(exported):
     _, sym, result = exported
     names = sorted(p.name for p in result.directory.iterdir())
-    assert names == sorted(CASADI_FILES + [f"{C_BASENAME}.c", f"{C_BASENAME}.h", f"{C_BASENAME}.json", LIBRARY_NAME])
+    # and the record of what lbmsk wrote (C code and .casadi files carry no provenance of their own)
+    assert names == sorted(CASADI_FILES + [f"{C_BASENAME}.c", f"{C_BASENAME}.h", f"{C_BASENAME}.json", LIBRARY_NAME, OUTPUTS_RECORD])
     assert [p.name for p in result.files][-1] == f"{C_BASENAME}.json"
     manifest = json.loads((result.directory / f"{C_BASENAME}.json").read_text())
     assert [f["name"] for f in manifest["functions"]] == [f.name() for f in sym.functions]
@@ -193,14 +195,14 @@ def test_cli_export_equations(tmp_path, capsys):
     out = tmp_path / "eq"
     assert main(["export-equations", *SUBJECT_FLAGS, "-o", str(out)]) == 0
     assert "wrote 7 files" in capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == sorted(CASADI_FILES + [f"{C_BASENAME}.c", f"{C_BASENAME}.h", f"{C_BASENAME}.json"])
+    assert sorted(p.name for p in out.iterdir()) == sorted(CASADI_FILES + [f"{C_BASENAME}.c", f"{C_BASENAME}.h", f"{C_BASENAME}.json", OUTPUTS_RECORD])
     manifest = json.loads((out / f"{C_BASENAME}.json").read_text())
     assert manifest["subject"]["height"] == 1.68
     f = cs.Function.load(str(out / "lbmsk_bias_force.casadi"))
     assert f.name_in() == ["q", "qd"]
     out2 = tmp_path / "eq2"
     assert main(["export-equations", *SUBJECT_FLAGS, "--no-c", "-o", str(out2)]) == 0
-    assert sorted(p.name for p in out2.iterdir()) == sorted(CASADI_FILES + [f"{C_BASENAME}.json"])
+    assert sorted(p.name for p in out2.iterdir()) == sorted(CASADI_FILES + [f"{C_BASENAME}.json", OUTPUTS_RECORD])
 
 
 def test_cli_mtg_overrides_reach_the_export(tmp_path):

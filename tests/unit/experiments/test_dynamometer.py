@@ -12,6 +12,7 @@ import pytest
 from lbmsk.cli.main import main
 from lbmsk.errors import LbmskError
 from lbmsk.experiments import dynamometer as D
+from lbmsk.io.output_paths import OUTPUTS_RECORD
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.multibody import build_model
 from lbmsk.muscle.parameters import mtg_parameters
@@ -126,7 +127,7 @@ def test_cli_dynamometer(tmp_path, capsys):
     assert main(["dynamometer", *subject, "--dof", "KFE,AEI", "--direction", "pos", "--angles", "3", "--velocities", "3",
                  "-o", str(out)]) == 0
     assert "4 sweeps of knee_angle_r, ankle_eversion_r" in capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == sorted(D.FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*D.FILES, OUTPUTS_RECORD])
     bad = tmp_path / "bad"
     assert main(["dynamometer", *subject, "--dof", "ELBOW", "-o", str(bad)]) == 2
     err = capsys.readouterr().err

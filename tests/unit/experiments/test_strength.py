@@ -20,6 +20,7 @@ from lbmsk.experiments.strength import (
     PEAK_COLUMNS,
     strength_curves,
 )
+from lbmsk.io.output_paths import OUTPUTS_RECORD
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.muscle.torques import optimum_angle
@@ -78,7 +79,7 @@ def test_write_strength_report_writes_all_files(subject, tmp_path):
     assert [p.name for p in paths] == list(FILES)
     for path in paths:
         assert path.is_file() and path.stat().st_size > 0
-    assert sorted(os.listdir(out)) == sorted(FILES)  # no temporary files left behind
+    assert sorted(os.listdir(out)) == sorted([*FILES, OUTPUTS_RECORD])  # no temporary files left behind
     for name in ("isometric.png", "isokinetic.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
