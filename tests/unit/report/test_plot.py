@@ -288,7 +288,7 @@ def test_dynamometer_isometric_writes_no_isokinetic_csv(male, tmp_path, capsys):
     out = tmp_path / "dyn"
     assert main(["dynamometer", "--sex", "male", "--age", "25", "--height", "1.8", "--mass", "80", "--dof", "KFE",
                  "--direction", "pos", "--test", "isometric", "--angles", "3", "-o", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["isometric.csv", "isometric.png", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".lbmsk-outputs.json", "isometric.csv", "isometric.png", "summary.json"]
     from PIL import Image
 
     with Image.open(out / "isometric.png") as image:  # one panel: a figure sized for one, not a 2 x 4 grid
