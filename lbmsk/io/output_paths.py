@@ -9,7 +9,6 @@ about to write and the files it reads, before any work; single-file commands cal
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Iterable
@@ -18,6 +17,7 @@ from pathlib import Path
 from lbmsk._version import __version__
 from lbmsk.errors import OutputPathError
 from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.storage import file_sha256
 
 _HEADER_BYTES = 1 << 16  # lbmsk's provenance header sits in a file's first lines
 # Files that carry no provenance of their own (plain CSV tables, C code, serialised CasADi
@@ -102,30 +102,15 @@ def loads_inputs(xml: str | os.PathLike[str] | None) -> list[tuple[str, Path]]:
     return inputs
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _recorded(folder: Path) -> dict[str, str]:
-    """name -> SHA-256 of the files :func:`record_outputs` recorded in ``folder`` (empty if none)."""
+def _recorded(folder: Path) -> dict[str, str] | None:
+    """name -> SHA-256 of the files :func:`record_outputs` recorded in ``folder``; None when the
+    folder has no record of lbmsk's (none, or a user's file of that name)."""
     try:
         document = json.loads((folder / OUTPUTS_RECORD).read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return {}
+        return None
     files = document.get("files") if isinstance(document, dict) and "lbmsk_version" in document else None
-    return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else {}
-
-
-def _is_record(path: Path) -> bool:
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(document, dict) and "lbmsk_version" in document
+    return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else None
 
 
 def record_outputs(paths: Iterable[str | os.PathLike[str]]) -> None:
@@ -136,11 +121,11 @@ def record_outputs(paths: Iterable[str | os.PathLike[str]]) -> None:
         path = Path(path)
         by_folder.setdefault(path.parent, []).append(path)
     for folder, files in by_folder.items():
-        record = folder / OUTPUTS_RECORD
-        if record.exists() and not _is_record(record):
-            continue  # a user's file of that name: kept (the outputs are then not replaceable)
         recorded = _recorded(folder)
-        recorded.update({f.name: _sha256(f) for f in files if f.is_file()})
+        if recorded is None and (folder / OUTPUTS_RECORD).exists():
+            continue  # a user's file of that name: kept (the outputs are then not replaceable)
+        recorded = dict(recorded or {})
+        recorded.update({f.name: file_sha256(f) for f in files if f.is_file()})
         document = {"lbmsk_version": __version__, "note": "files lbmsk wrote here, with their SHA-256",
                     "files": dict(sorted(recorded.items()))}
         atomic_write_text(folder / OUTPUTS_RECORD, json.dumps(document, indent=2) + "\n")
@@ -157,8 +142,8 @@ def written_by_lbmsk(path: str | os.PathLike[str]) -> bool:
             head = stream.read(_HEADER_BYTES).decode("utf-8", errors="replace")
     except OSError:
         return False
-    recorded = _recorded(path.parent).get(path.name)
-    if recorded is not None and path.is_file() and recorded == _sha256(path):
+    recorded = (_recorded(path.parent) or {}).get(path.name)
+    if recorded is not None and path.is_file() and recorded == file_sha256(path):
         return True
     suffix = path.suffix.lower()
     if suffix == ".csv" and _sidecar_by_lbmsk(path):
