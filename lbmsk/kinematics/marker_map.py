@@ -13,7 +13,11 @@ A map has one ``[markers."NAME"]`` table per marker, NAME as the marker file lab
   does not ask for it.
 
 A subject marker file (what ``lbmsk calibrate`` writes) is a map in which every marker has
-``segment`` and ``position`` (m); ``landmark`` stays as a record of where it came from.
+``segment`` and ``position`` (m); ``landmark`` stays as a record of where it came from. Its
+``[subject]`` table is the subject the markers were registered on (with ``[subject.segment_scale]``
+when the segments were scaled from the static trial): the file is also a subject file (``--subject``),
+and a model whose segments differ from that subject's is refused, since the marker places (segment
+frames) belong to the registered geometry.
 """
 
 from __future__ import annotations
@@ -21,17 +25,25 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lbmsk.errors import MarkerFileError
+from lbmsk.errors import MarkerFileError, SubjectError
 from lbmsk.model.skeleton import Skeleton
 from lbmsk.resources import data_dir, read_toml_table
+
+if TYPE_CHECKING:
+    from lbmsk.model.subject import Subject
 
 SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")
 SHIPPED_MAPS = ("gait2354", "plug_in_gait")
 _KEYS = {"landmark", "segment", "position", "position_per_height", "weight", "static"}
+# The model of a command may differ from the registered subject by this much at a landmark (m): the
+# file's numbers are printed to the micrometre, a different height or segment scale moves them by mm.
+GEOMETRY_TOLERANCE_M = 5e-4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,10 +91,13 @@ def shipped_map_path(name: str) -> Path:
     return data_dir() / "markers" / f"{name}.toml"
 
 
-def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: float) -> MarkerMap:
+def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: float, *,
+                    check_subject: bool = True) -> MarkerMap:
     """Read a marker map (or a shipped one by name: 'gait2354', 'plug_in_gait'), resolved for a
     subject: landmarks become (segment, position in m), ``position_per_height`` is scaled by
-    ``height`` (m). Raises :class:`~lbmsk.errors.MarkerFileError` naming the file and marker."""
+    ``height`` (m). Raises :class:`~lbmsk.errors.MarkerFileError` naming the file and marker, and
+    (``check_subject``) when the file records the subject it was registered on ([subject]) and the
+    ``skeleton``'s segments are not that subject's (a different height or segment scale)."""
 
     text = os.fspath(path)
     path = shipped_map_path(text) if text in SHIPPED_MAPS and not Path(text).exists() else Path(text)
@@ -91,10 +106,47 @@ def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: fl
     if not isinstance(table, dict) or not table:
         raise MarkerFileError(path, "no [markers.\"NAME\"] tables (see data/markers/README.md)")
     landmarks = {lm.name: lm for lm in skeleton.landmarks}
+    if check_subject and isinstance(document.get("subject"), dict):
+        check_registered_geometry(path, document["subject"], skeleton)
     specs = []
     for name, entry in table.items():
         specs.append(_spec(path, name, entry, landmarks, height))
     return MarkerMap(tuple(specs), path)
+
+
+def registered_subject(path: str | os.PathLike[str], table: dict) -> Subject:
+    """The subject of a subject marker file's [subject] table (MarkerFileError when it is not one)."""
+    # deferred for start-up: lbmsk.model.subject 37 ms
+    from lbmsk.model.subject import Subject
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # range warnings are for the subject a command is given
+        try:
+            return Subject.from_mapping(table, source=f"{path} [subject]")
+        except SubjectError as exc:
+            raise MarkerFileError(path, f"[subject]: {exc}") from None
+
+
+def check_registered_geometry(path: str | os.PathLike[str], table: dict, skeleton: Skeleton) -> None:
+    """Refuse a model whose landmarks are not those of the subject the markers were registered on."""
+    # deferred for start-up: lbmsk.model.anthropometry 40 ms (pure Python: no numpy model is built)
+    from lbmsk.model.anthropometry import segment_points
+
+    subject = registered_subject(path, table)
+    frames = {lm.name: lm for lm in skeleton.landmarks}
+    for segment in segment_points(subject).values():
+        for name, position in segment.landmarks.items():
+            label = name if segment.side is None else f"{segment.side}_{name}"
+            frame = frames.get(label)
+            if frame is None:
+                continue
+            distance = float(np.linalg.norm(np.asarray(frame.position) - np.asarray(position)))
+            if distance > GEOMETRY_TOLERANCE_M:
+                scale = subject.segment_factor(segment.name)
+                raise MarkerFileError(path, f"its markers are registered on a model of height {subject.height:g} m with "
+                                      f"{segment.name} scaled {scale:.4f}, but this command's model puts {label} "
+                                      f"{1000 * distance:.1f} mm from there: give the subject they were calibrated for "
+                                      f"(--subject {path})")
 
 
 def _toml_error(message: str) -> MarkerFileError:
@@ -148,9 +200,12 @@ def _vector(value: object, fail, key: str) -> np.ndarray:
     return np.array(value, dtype=float)
 
 
-def marker_map_toml(marker_map: MarkerMap, comments: list[str]) -> str:
-    """A subject marker file: every marker with its segment and position (m)."""
+def marker_map_toml(marker_map: MarkerMap, comments: list[str], subject: Subject | None = None) -> str:
+    """A subject marker file: every marker with its segment and position (m); with ``subject``, the
+    subject they are registered on as its [subject] table (the file is then a subject file too)."""
     lines = [f"# {c}" for c in comments] + [""]
+    if subject is not None:
+        lines += [subject.to_toml()]
     for spec in marker_map.markers:
         if spec.position is None:
             raise MarkerFileError(marker_map.source or "marker map", "no position to write", column=spec.name)

@@ -5,6 +5,13 @@ Y superior, Z right; origins: pelvis at LJC, thigh at HJC, leg at KJC, foot at A
 tensors are in kg*m^2 about the segment COM, in the segment axes (Dumas' convention, decision 5).
 The left limb is the mirror of the right one: p_L = R_R2L p_R, I_L = R_R2L I_R R_R2L (Eqs. 1, 3).
 With ``subject.upper_body`` the lumped head, arms and trunk (:mod:`lbmsk.model.upper_body`) come too.
+
+Segment scale factors (``subject.segment_scale``, measured by ``lbmsk calibrate --scale-segments``):
+a segment with factor s has every length of it multiplied by s (its Table 3 length, its Table 2
+landmarks and COM, so the joint centres it carries), keeps the paper's mass (Table 3's % of body
+mass: the mass distribution is the paper's), and gets the inertia of Eq. 2 with the new length,
+I = M (s L)^2 [r^2], i.e. s^2 times the height-scaled tensor (the radii of gyration stay Table 3's
+fractions of the segment length). The upper body stays height-scaled.
 """
 
 from __future__ import annotations
@@ -178,19 +185,35 @@ def _pelvis(subject: Subject) -> SegmentPoints:
     return right
 
 
+def _scaled(segment: SegmentPoints, factor: float) -> SegmentPoints:
+    """The segment with its geometry times ``factor`` and its mass kept (the module doc's rule)."""
+    if factor == 1.0:
+        return segment
+    provenance = {**segment.provenance, "scale": f"static trial x{factor:.4f}"}
+    return dataclasses.replace(
+        segment, length=segment.length * factor, com=_times(segment.com, factor),
+        landmarks={name: _times(p, factor) for name, p in segment.landmarks.items()}, provenance=provenance)
+
+
+def _times(p: Point, factor: float) -> Point:
+    return (p[0] * factor, p[1] * factor, p[2] * factor)
+
+
 def segment_points(subject: Subject) -> dict[str, SegmentPoints]:
     """The 7 segments of a subject (pelvis, then the right and the mirrored left limb) as pure Python
-    floats: masses, lengths, COMs and landmarks, without inertia and without numpy."""
-    segments = {"pelvis": _pelvis(subject)}
+    floats: masses, lengths, COMs and landmarks, without inertia and without numpy; each scaled by
+    the subject's segment scale factor, if any."""
+    segments = {"pelvis": _scaled(_pelvis(subject), subject.segment_factor("pelvis"))}
     for side in SIDES:
         for kind in LIMB_SEGMENTS:
             segment = _sided(_right_points(kind, subject), side)
-            segments[segment.name] = segment
+            segments[segment.name] = _scaled(segment, subject.segment_factor(segment.name))
     return segments
 
 
 def _inertia(points: SegmentPoints, subject: Subject) -> np.ndarray:
-    """kg*m^2 about the COM in the segment axes (Eq. 2 scaled as Eq. 3; the left limb mirrored)."""
+    """kg*m^2 about the COM in the segment axes (Eq. 2 scaled as Eq. 3; the left limb mirrored), with
+    the segment's length (times its scale factor, if any: the module doc's rule)."""
     import numpy as np
 
     # deferred for start-up: lbmsk.model.coordinates' R_R2L is a numpy array (numpy 95 ms; `lbmsk info` needs none)

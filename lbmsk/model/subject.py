@@ -1,7 +1,9 @@
 """The subject whose body the model is scaled to: sex, age, height, mass, side, activity, skin temperature,
-and whether the model carries the upper body.
+whether the model carries the upper body, and (optionally) segment scale factors measured on a static trial.
 
 Units: age in years, height in m, mass in kg, skin temperature in degC, workouts in sessions per week.
+Segment scale factors are dimensionless: a segment's geometry relative to the one its height gives
+(``lbmsk calibrate --scale-segments`` measures them; :mod:`lbmsk.model.anthropometry` applies them).
 """
 
 from __future__ import annotations
@@ -30,7 +32,12 @@ SKIN_TEMP_BOUNDS_C = (0.0, 50.0)
 SKIN_TEMP_VALID_C = (20.0, 40.0)
 
 _ALIASES = {"m": "male", "f": "female", "r": "right", "l": "left", "": "unknown", "none": "unknown"}
-FIELDS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body")
+FIELDS = ("sex", "age", "height", "mass", "dominant", "workouts_per_week", "skin_temperature", "upper_body",
+          "segment_scale")
+# The segments a scale factor can be given for; a limb segment's kind ("thigh") names both sides.
+SCALED_SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")
+# A measured segment this far from its height-scaled size is a marker or map fault, not anatomy.
+SEGMENT_SCALE_BOUNDS = (0.5, 2.0)
 _TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 _FIELD_ALIASES = {"workouts": "workouts_per_week", "skin_temp": "skin_temperature", "dominant_side": "dominant"}
 
@@ -64,6 +71,38 @@ def _check_bounds(field: str, value: float, bounds: tuple[float, float], unit: s
         raise SubjectError(f"subject field '{field}' = {value:g} {unit} is outside the possible range [{low:g}, {high:g}] {unit}")
 
 
+def _segment_scale(value: Any) -> tuple[tuple[str, float], ...]:
+    """The ``segment_scale`` field as sorted (segment, factor) pairs (hashable: the model cache keys on
+    the subject), from a mapping or pairs; a kind ("thigh") sets both sides, a sided name wins over it."""
+    if value is None:
+        return ()
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    else:
+        try:
+            items = [tuple(pair) for pair in value]
+        except TypeError:
+            raise SubjectError(f"subject field 'segment_scale' must be a table of segment = factor, got {value!r}") from None
+    out: dict[str, float] = {}
+    sided: set[str] = set()
+    for item in items:
+        if len(item) != 2:
+            raise SubjectError(f"subject field 'segment_scale' must be a table of segment = factor, got {item!r}")
+        name, factor = str(item[0]).strip(), _number(f"segment_scale.{item[0]}", item[1])
+        names = [name] if name in SCALED_SEGMENTS else [f"{name}_{s}" for s in ("r", "l")]
+        if not set(names) <= set(SCALED_SEGMENTS):
+            raise SubjectError(f"subject field 'segment_scale' has unknown segment '{name}' "
+                               f"(expected one of {', '.join(SCALED_SEGMENTS)}, or thigh/leg/foot for both sides)")
+        _check_bounds(f"segment_scale.{name}", factor, SEGMENT_SCALE_BOUNDS, "(ratio)")
+        for segment in names:
+            if segment in sided and len(names) == 2:
+                continue  # the sided entry wins over the kind
+            out[segment] = factor
+        if len(names) == 1:
+            sided.add(name)
+    return tuple((k, out[k]) for k in SCALED_SEGMENTS if k in out and out[k] != 1.0)
+
+
 def _flag(field: str, value: Any) -> bool:
     """A boolean field: a bool, or the words true/false, yes/no, on/off, 1/0 (for text sources)."""
     if isinstance(value, bool):
@@ -93,6 +132,8 @@ class Subject:
     workouts_per_week: float = 0.0  # sessions per week
     skin_temperature: float | None = None  # degC; None: no temperature factor (decision 9)
     upper_body: bool = False  # add the lumped head, arms and trunk to the pelvis
+    # (segment, factor) pairs, e.g. (("thigh_r", 1.04),): geometry relative to the height-scaled segment
+    segment_scale: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         sex = _ALIASES.get(str(self.sex).strip().lower(), str(self.sex).strip().lower())
@@ -117,9 +158,10 @@ class Subject:
             skin = _number("skin_temperature", self.skin_temperature)
             _check_bounds("skin_temperature", skin, SKIN_TEMP_BOUNDS_C, "degC")
         upper = _flag("upper_body", self.upper_body)
+        scales = _segment_scale(self.segment_scale)
         for name, value in (("sex", sex), ("dominant", dominant), ("age", age), ("height", height),
                             ("mass", mass), ("workouts_per_week", workouts), ("skin_temperature", skin),
-                            ("upper_body", upper)):
+                            ("upper_body", upper), ("segment_scale", scales)):
             object.__setattr__(self, name, value)
         self._warn_outside_reference()
 
@@ -144,6 +186,10 @@ class Subject:
     @property
     def is_male(self) -> bool:
         return self.sex == "male"
+
+    def segment_factor(self, segment: str) -> float:
+        """The scale factor of a segment ("pelvis", "thigh_r", ...): 1 unless ``segment_scale`` sets it."""
+        return dict(self.segment_scale).get(segment, 1.0)
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], source: str = "subject") -> Subject:
@@ -172,7 +218,10 @@ class Subject:
         return cls.from_mapping(table, source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The fields by name; ``segment_scale`` as a {segment: factor} dict (JSON and TOML write it so)."""
+        out = dataclasses.asdict(self)
+        out["segment_scale"] = dict(self.segment_scale)
+        return out
 
     def describe(self) -> str:
         """One line, for file headers and plot titles."""
@@ -181,13 +230,15 @@ class Subject:
             text += f", skin {self.skin_temperature:g} degC"
         if self.upper_body:
             text += ", with upper body"
+        if self.segment_scale:
+            text += ", segments scaled " + " ".join(f"{name} {factor:.4f}" for name, factor in self.segment_scale)
         return text
 
     def to_toml(self) -> str:
         lines = ["[subject]"]
         for key, value in self.to_dict().items():
             # upper_body = false is the default: omitted, so files of the paper's model stay as they were
-            if value is None or (key == "upper_body" and not value):
+            if value is None or (key == "upper_body" and not value) or key == "segment_scale":
                 continue
             if isinstance(value, bool):
                 lines.append(f"{key} = {'true' if value else 'false'}")
@@ -195,4 +246,7 @@ class Subject:
                 lines.append(f'{key} = "{value}"')
             else:
                 lines.append(f"{key} = {value!r}")
+        if self.segment_scale:
+            lines += ["", "[subject.segment_scale]  # geometry relative to the height-scaled segment"]
+            lines += [f"{name} = {factor!r}" for name, factor in self.segment_scale]
         return "\n".join(lines) + "\n"

@@ -135,3 +135,25 @@ def test_scaling_is_linear_in_mass_and_height():
         assert other.length == pytest.approx(1.1 * segment.length, rel=1e-13)
         np.testing.assert_allclose(other.com, 1.1 * segment.com, rtol=1e-13, atol=1e-16)
         np.testing.assert_allclose(other.inertia, 1.3 * 1.1**2 * segment.inertia, rtol=1e-12, atol=1e-18)
+
+
+def test_segment_scale_multiplies_lengths_keeps_masses_and_scales_inertia_with_length_squared():
+    """Issue 23's rule: a segment with factor s has its Table 3 length, Table 2 landmarks and COM
+    times s, the paper's mass, and I = M (s L)^2 [r^2] (Eq. 2 with the new length)."""
+    plain = anthropometry(_subject("male", 30, 1.75, 75.0))
+    scaled_subject = _subject("male", 30, 1.75, 75.0, segment_scale={"thigh": 1.1, "thigh_l": 0.9, "pelvis": 1.05})
+    scaled = anthropometry(scaled_subject)
+    for name, s in (("thigh_r", 1.1), ("thigh_l", 0.9), ("pelvis", 1.05), ("leg_r", 1.0), ("foot_l", 1.0)):
+        a, b = plain.segments[name], scaled.segments[name]
+        assert b.mass == a.mass
+        assert b.length == pytest.approx(s * a.length)
+        np.testing.assert_allclose(b.com, s * a.com)
+        np.testing.assert_allclose(b.inertia, s**2 * a.inertia)
+        for label, p in a.landmarks.items():
+            np.testing.assert_allclose(b.landmarks[label], s * p)
+    # by hand, Table 3 male thigh: L = 24.41 % of height, M = 12.30 % of mass, r_xx = 29 %
+    thigh = scaled.segments["thigh_r"]
+    assert thigh.length == pytest.approx(1.1 * 0.2441 * 1.75)
+    assert thigh.inertia[0, 0] == pytest.approx(0.123 * 75.0 * (1.1 * 0.2441 * 1.75) ** 2 * 0.29**2)
+    assert scaled.hip_joint_centre("r") == pytest.approx(1.05 * plain.hip_joint_centre("r"))
+    assert scaled.segments_mass == pytest.approx(plain.segments_mass)

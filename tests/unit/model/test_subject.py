@@ -102,3 +102,22 @@ def test_upper_body_flag_from_toml_and_round_trip(tmp_path):
 def test_upper_body_flag_must_be_a_boolean(value):
     with pytest.raises(SubjectError, match="'upper_body'"):
         Subject("female", 22, 1.65, 60, upper_body=value)
+
+
+def test_segment_scale_field_validated_and_round_trips(tmp_path):
+    from lbmsk.errors import SubjectError
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        subject = Subject("male", 30, 1.75, 75.0, segment_scale={"leg": 1.02, "leg_l": 0.98, "pelvis": 1.0})
+        assert subject.segment_scale == (("leg_r", 1.02), ("leg_l", 0.98))  # the sided entry wins; 1 is dropped
+        assert subject.segment_factor("leg_r") == 1.02 and subject.segment_factor("thigh_r") == 1.0
+        assert "leg_r 1.0200" in subject.describe()
+        path = tmp_path / "subject.toml"
+        path.write_text(subject.to_toml())
+        assert Subject.from_toml(path) == subject
+        hash(subject)  # the model cache keys on it
+        for value, needle in (({"arm_r": 1.1}, "unknown segment 'arm_r'"), ({"thigh": 3.0}, "segment_scale.thigh"),
+                              ({"thigh": "long"}, "must be a number"), (1.1, "must be a table")):
+            with pytest.raises(SubjectError, match=needle):
+                Subject("male", 30, 1.75, 75.0, segment_scale=value)
