@@ -14,6 +14,8 @@ EXAMPLES = """examples:
   lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml
   lbmsk calibrate static1.trc static2.trc --subject subject.toml --markers gait2354 --scale-segments \\
       -o subject_markers.toml
+  lbmsk calibrate static.trc --subject subject.toml --markers gait2354 --scale-segments --scale-only pelvis,thigh,leg \\
+      -o subject_markers.toml
   lbmsk ik walk.trc --subject subject_markers.toml --markers subject_markers.toml -o walk_ik.mot
   lbmsk calibrate static.c3d --sex female --age 30 --height 1.65 --mass 60 --markers plug_in_gait \\
       --estimate-height --lab-axes y,z,x -o subject_markers.toml
@@ -39,11 +41,13 @@ def register(subparsers) -> None:
                    help="subject marker file (an existing one is replaced only if lbmsk wrote it)")
     p.add_argument("--estimate-height", action="store_true",
                    help="estimate the height from the static trial and warn when it is more than 3 %% from the subject's")
-    p.add_argument("--scale-segments", nargs="?", const="all", metavar="SEGMENTS",
+    p.add_argument("--scale-segments", action="store_true",
                    help="scale pelvis, thighs, legs and feet from the static trial (ASIS distance, hip joint centre to "
                    "knee epicondyles, knee to malleoli, heel to toe tip), keeping the paper's masses; the factors go "
-                   "into the output's [subject.segment_scale] table (segments without their markers stay "
-                   "height-scaled); SEGMENTS: comma-separated, e.g. pelvis,thigh,leg (default all)")
+                   "into the output's [subject.segment_scale] table (segments without their markers stay height-scaled)")
+    p.add_argument("--scale-only", metavar="SEGMENTS",
+                   help="with --scale-segments: only these, comma-separated (e.g. pelvis,thigh,leg; thigh = both sides); "
+                   "the others stay height-scaled")
     p.add_argument("--keep-landmarks", action="store_true",
                    help="keep anatomical markers at the model's landmarks for IK (default: place them as measured)")
     p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP}")
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.model.multibody import build_model
 
     map_path = Path(args.markers)
-    segments = _segments(args.scale_segments)
+    segments = _segments(args.scale_segments, args.scale_only)
     if not isinstance(segments, bool):
         selected_segments(segments)  # an unknown name is refused before any work
     check_toml_output(args.output)
@@ -112,14 +116,14 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _segments(option: str | None) -> bool | list[str]:
-    if option is None:
-        return False
-    if option.strip() == "all":
-        return True
-    names = [name.strip() for name in option.split(",") if name.strip()]
+def _segments(scale: bool, only: str | None) -> bool | list[str]:
+    if only is None:
+        return scale
+    if not scale:
+        raise ArgumentError("--scale-only", "needs --scale-segments")
+    names = [name.strip() for name in only.split(",") if name.strip()]
     if not names:
-        raise ArgumentError("--scale-segments", f"'{option}' names no segment (e.g. pelvis,thigh,leg)")
+        raise ArgumentError("--scale-only", f"'{only}' names no segment (e.g. pelvis,thigh,leg)")
     return names
 
 

@@ -220,7 +220,7 @@ def calibrate(model: Model, static: MarkerTrajectories | Sequence[MarkerTrajecto
                 warnings.warn(f"{scale.segment}: scale factor {scale.factor:.3f} ({scale.definition}: "
                               f"{1000 * (scale.measured or 0.0):.1f} mm measured, {1000 * (scale.model or 0.0):.1f} mm "
                               f"at the height) is more than {100 * SCALE_TOLERANCE:g} % from 1: the markers may sit off "
-                              "their landmarks; check the map, or scale only the other segments", PlausibilityWarning,
+                              "their landmarks; check the map, or scale only the other segments (--scale-only)", PlausibilityWarning,
                               stacklevel=2)
         factors = dict(subject.segment_scale)
         factors.update({s.segment: s.factor for s in scales if s.factor is not None})
@@ -347,7 +347,7 @@ def selected_segments(names: Collection[str]) -> set[str]:
     for name in names:
         chosen = {name} if name in SCALED_SEGMENTS else {s for s in SCALED_SEGMENTS if s.rsplit("_", 1)[0] == name}
         if not chosen:
-            raise ArgumentError("--scale-segments", f"unknown segment '{name}' (expected {', '.join(SCALED_SEGMENTS)}, "
+            raise ArgumentError("--scale-only", f"unknown segment '{name}' (expected {', '.join(SCALED_SEGMENTS)}, "
                                 "or thigh, leg, foot for both sides)")
         out |= chosen
     return out

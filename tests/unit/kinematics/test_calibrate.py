@@ -277,3 +277,19 @@ def test_subject_marker_file_carries_the_scaled_subject_and_refuses_another_geom
     read_marker_map(path, model.skeleton, model.subject.height, check_subject=False)  # calibrate's prior
     path.write_text("# my notes\n" + path.read_text())
     assert not written_by_lbmsk(path)
+
+
+def test_scaled_segments_do_not_depend_on_the_given_height(model):
+    """Scaled from the trial, every segment is its measured size whatever height was given (factor x
+    height-scaled length = the measured distance): the models for 1.80 m and 1.70 m coincide."""
+    static, prior, _, _ = _scaled_trial(model, TRUE_SCALE)
+    short = _quiet_model(dataclasses.replace(model.subject, height=1.70))
+    prior_short = MarkerMap(tuple(dataclasses.replace(m, position=None if m.position is None else m.position * 1.70 / 1.80)
+                                  for m in prior.markers))
+    tall, low = (calibrate(m, static, p, scale_segments=True).subject for m, p in ((model, prior), (short, prior_short)))
+    a, b = _quiet_model(tall).anthropometry.segments, _quiet_model(low).anthropometry.segments
+    for name in a:
+        assert b[name].length == pytest.approx(a[name].length, rel=1e-6), name
+        for label in a[name].landmarks:
+            np.testing.assert_allclose(b[name].landmarks[label], a[name].landmarks[label], atol=1e-6)
+    assert dict(low.segment_scale)["thigh_r"] == pytest.approx(dict(tall.segment_scale)["thigh_r"] * 1.80 / 1.70)
