@@ -164,6 +164,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--markers", type=Path, metavar="SUBJECT_MARKERS.toml",
                         help="subject marker file from 'lbmsk calibrate': MOTION is a .trc/.c3d marker file, "
                         "solved by inverse kinematics first")
+    parser.add_argument("--marker-units", choices=("mm", "cm", "m"),
+                        help="units of a .trc marker MOTION, overriding its header's Units")
     add_loads_arguments(parser)  # with --lab-axes, the lab frame of a marker MOTION and of .c3d force plates
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
@@ -244,7 +246,7 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
     from lbmsk.io.markers import read_marker_file
     from lbmsk.kinematics.ik import motion_from_markers
 
-    markers = read_marker_file(args.motion, args.lab_axes)
+    markers = read_marker_file(args.motion, args.lab_axes, getattr(args, "marker_units", None))
     time_range = window if window is not None else getattr(args, "time_range", None)
     if time_range and any(t is not None for t in time_range) and markers.n_frames:
         try:

@@ -34,6 +34,8 @@ def register(subparsers) -> None:
     p.add_argument("--keep-landmarks", action="store_true",
                    help="keep anatomical markers at the model's landmarks for IK (default: place them as measured)")
     p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP}")
+    p.add_argument("--marker-units", choices=("mm", "cm", "m"),
+                   help="units of a .trc static trial, overriding its header's Units")
     p.set_defaults(func=run)
 
 
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [("static", args.static), ("marker map", map_path), *subject_inputs(args)],
                   replace_own_only=False)
     model = build_model(subject_from_args(args))
-    static = read_marker_file(args.static, args.lab_axes)
+    static = read_marker_file(args.static, args.lab_axes, args.marker_units)
     marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
     result = calibrate(model, static, marker_map, estimate_height=args.estimate_height,
                        register_landmarks=not args.keep_landmarks)

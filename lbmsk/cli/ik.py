@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from lbmsk.cli._common import (
@@ -16,6 +17,10 @@ from lbmsk.cli._common import (
 )
 from lbmsk.conventions import LAB_AXES_HELP
 from lbmsk.errors import ArgumentError
+
+# the defaults (m) of lbmsk.kinematics.ik, repeated so that --help does not import the solver
+DEFAULT_MAX_MARKER_RMS_M = 0.030
+DEFAULT_MAX_MARKER_OFFSET_M = 0.050
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
 EXAMPLES = """examples:
@@ -41,7 +46,47 @@ def register(subparsers) -> None:
     p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP} "
                    "(default: TRC 'x,y,z'; C3D from its header)")
     p.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to solve")
+    add_marker_units_argument(p)
+    fit = p.add_argument_group("fit checks and range of motion (each use is recorded in the output header)")
+    fit.add_argument("--max-marker-rms", type=float, default=1000 * DEFAULT_MAX_MARKER_RMS_M, metavar="MM",
+                     help="a frame whose marker RMS exceeds this is an error (default %(default)g mm)")
+    fit.add_argument("--max-marker-offset", type=float, default=1000 * DEFAULT_MAX_MARKER_OFFSET_M, metavar="MM",
+                     help="a calibrated marker further than this from its landmark is an error (default %(default)g mm)")
+    fit.add_argument("--widen-bound", action="append", default=[], metavar="COORD=DEG",
+                     help="move both range-of-motion bounds of a joint coordinate outward by DEG (repeatable)")
+    fit.add_argument("--free-bound", action="append", default=[], metavar="COORD",
+                     help="remove a joint coordinate's range-of-motion bounds (+-180 deg; repeatable)")
+    fit.add_argument("--lock", action="append", default=[], metavar="COORD=DEG",
+                     help="hold a joint coordinate at DEG, e.g. ankle_adduction_r=0 (repeatable)")
     p.set_defaults(func=run)
+
+
+def add_marker_units_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--marker-units", choices=("mm", "cm", "m"),
+                        help="units of a .trc marker file, overriding its header's Units")
+
+
+def _assignments(values: list[str], option: str) -> dict[str, float]:
+    """{coordinate: rad} from COORD=DEG texts; ArgumentError naming the option."""
+    out: dict[str, float] = {}
+    for text in values:
+        name, sep, number = text.partition("=")
+        try:
+            degrees = float(number)
+        except ValueError:
+            degrees = math.nan
+        if not sep or not name.strip() or not math.isfinite(degrees):
+            raise ArgumentError(option, f"'{text}' must be COORD=DEG, e.g. hip_flexion_r=10")
+        if name.strip() in out:
+            raise ArgumentError(option, f"{name.strip()} is given twice")
+        out[name.strip()] = math.radians(degrees)
+    return out
+
+
+def _check_limit(value: float, option: str) -> float:
+    if not math.isfinite(value) or value <= 0.0:
+        raise ArgumentError(option, f"{value:g} mm must be a positive number")
+    return value / 1000.0
 
 
 def errors_path(args: argparse.Namespace) -> Path:
@@ -54,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.outputs.inverse_kinematics 412 ms, lbmsk.outputs.provenance 262 ms
     from lbmsk.io.markers import read_marker_file
     from lbmsk.io.output_paths import check_distinct_outputs
-    from lbmsk.kinematics.ik import inverse_kinematics, motion_from_ik
+    from lbmsk.kinematics.ik import adjusted_bounds, inverse_kinematics, motion_from_ik
     from lbmsk.kinematics.marker_map import read_marker_map
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.inverse_kinematics import write_inverse_kinematics
@@ -66,19 +111,42 @@ def run(args: argparse.Namespace) -> int:
     check_distinct_outputs([("-o", args.output), ("--errors", errors)])
     check_outputs([args.output, errors], [("markers", args.marker_file), ("subject markers", args.markers),
                                           *subject_inputs(args)])
+    max_rms = _check_limit(args.max_marker_rms, "--max-marker-rms")
+    max_offset = _check_limit(args.max_marker_offset, "--max-marker-offset")
+    widen, fix = _assignments(args.widen_bound, "--widen-bound"), _assignments(args.lock, "--lock")
     model = build_model(subject_from_args(args))
-    markers = read_marker_file(args.marker_file, args.lab_axes)
+    bounds = adjusted_bounds(model, widen, args.free_bound, fix, options=("--widen-bound", "--free-bound", "--lock"))
+    markers = read_marker_file(args.marker_file, args.lab_axes, args.marker_units)
     if args.time_range:
         markers = markers.between(*args.time_range)
         if markers.n_frames == 0:
             raise ArgumentError("--time-range", f"no frames of {args.marker_file} between {args.time_range[0]:g} "
                                 f"and {args.time_range[1]:g} s")
     marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
-    result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"))
+    result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"),
+                                bounds=bounds, max_marker_rms=max_rms, max_marker_offset=max_offset)
     motion_from_ik(result)  # refuses gaps before anything is written
     header = provenance_header(model, [("markers", args.marker_file), ("subject_markers", args.markers)])
+    header.update(fit_header(args, widen, fix))
     write_inverse_kinematics(result, args.output, errors, header)
     print(f"wrote {args.output} and {errors}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"marker RMS mean {1000 * result.marker_rms.mean():.1f} mm, worst frame {1000 * result.marker_rms.max():.1f} mm, "
           f"largest marker error {1000 * result.marker_max.max():.1f} mm")
+    for contact in result.bound_contacts:
+        print(f"on a range-of-motion bound: {contact.describe()} (--widen-bound / --free-bound to let it go)")
     return EXIT_OK
+
+
+def fit_header(args: argparse.Namespace, widen: dict[str, float], fix: dict[str, float]) -> dict[str, object]:
+    """What the run was allowed: the fit limits, and every bound it changed."""
+    items: dict[str, object] = {"ik_max_marker_rms_mm": f"{args.max_marker_rms:g}",
+                                "ik_max_marker_offset_mm": f"{args.max_marker_offset:g}"}
+    if args.marker_units is not None:
+        items["ik_marker_units"] = args.marker_units
+    for name, amount in widen.items():
+        items[f"ik_widen_bound_{name}_deg"] = f"{math.degrees(amount):g}"
+    for name in args.free_bound:
+        items[f"ik_free_bound_{name}"] = "yes"
+    for name, value in fix.items():
+        items[f"ik_lock_{name}_deg"] = f"{math.degrees(value):g}"
+    return items

@@ -22,10 +22,11 @@ def is_marker_file(path: str | Path) -> bool:
     return Path(path).suffix.lower() in MARKER_SUFFIXES
 
 
-def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTrajectories:
+def read_marker_file(path: str | Path, lab_axes: str | None = None, units: str | None = None) -> MarkerTrajectories:
     """Read a .trc or .c3d marker file by its suffix. ``lab_axes`` (see :data:`lbmsk.conventions.LAB_AXES_HELP`) names
     the lab frame: TRC defaults to Y up ('x,y,z', OpenSim's convention); C3D to what
-    :mod:`lbmsk.io.c3d` reads from its header (an explicit spec wins)."""
+    :mod:`lbmsk.io.c3d` reads from its header (an explicit spec wins). ``units`` (mm, cm or m) overrides a
+    TRC header's ``Units``; a C3D file states its own (POINT:UNITS)."""
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -33,9 +34,13 @@ def read_marker_file(path: str | Path, lab_axes: str | None = None) -> MarkerTra
         # deferred for start-up: lbmsk.io.trc 2 ms
         from lbmsk.io.trc import TRC_DEFAULT_LAB_AXES, read_trc
 
-        return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES)
+        return read_trc(path, lab_axes or TRC_DEFAULT_LAB_AXES, units)
     if suffix == ".c3d":
         import importlib
+
+        if units is not None:
+            raise MarkerFileError(path, f"units '{units}': a C3D file states its own units (POINT:UNITS); the "
+                                  "override is for TRC files")
 
         # imported by name, lazily: the C3D reader (and ezc3d) are needed only for C3D files
         try:

@@ -116,6 +116,12 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
     if not labels or labels[0].lower() not in TIME_LABELS:
         first = labels[0] if labels else None
         raise MotionFileError(path, "the first column label must be 'time'", line=label_line, column=first)
+    if "" in labels and head.delimiter is None:
+        # repeated tabs between labels (OpenSim's Storage splits on runs of whitespace): dropped when
+        # the rows hold one value per remaining label
+        first_row = next((line for line in lines[head.label_index + 1:] if line.strip()), "")
+        if len(first_row.split()) == len(labels) - labels.count(""):
+            labels = [label for label in labels if label]
     for position, label in enumerate(labels):
         if not label:
             raise MotionFileError(path, f"empty column label in position {position + 1}", line=label_line)

@@ -17,63 +17,88 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from lbmsk.errors import MarkerFileError
+from lbmsk.errors import MarkerFileError, StorageFileWarning
 from lbmsk.io.lab_axes import ground_R_lab
 from lbmsk.model.markers import MarkerTrajectories
 
 TRC_DEFAULT_LAB_AXES = "x,y,z"  # OpenSim's convention: the TRC lab frame is already Y up
 UNIT_TO_M = {"mm": 1e-3, "millimeters": 1e-3, "cm": 1e-2, "centimeters": 1e-2, "m": 1.0, "meters": 1.0}
+UNITS_HINT = "give the units with --marker-units on the command line, units= in read_trc"
+_SEPARATORS = re.compile(r"[\t ]+")
 
 
 def read_trc(path: str | os.PathLike[str], lab_axes: str = TRC_DEFAULT_LAB_AXES,
              units: str | None = None) -> MarkerTrajectories:
     """Read a TRC file. ``lab_axes``: which lab axis each of ground X, Y, Z is (default 'x,y,z', TRC's
     Y-up frame). ``units`` overrides the header's ``Units`` (mm, cm or m). Raises
-    :class:`~lbmsk.errors.MarkerFileError` naming the file and line for anything unreadable."""
+    :class:`~lbmsk.errors.MarkerFileError` naming the file and line for anything unreadable.
+
+    As tolerant as OpenSim's reader (TRCFileAdapter): lines 2 and 3 are split on runs of tabs or
+    spaces, line 4's empty cells are ignored, CRLF line ends and trailing separators are accepted.
+    A data row is split on tabs (an empty cell is a missing sample); a row without tabs, or one whose
+    tab cells are too many but whose whitespace-separated values are exactly the header's, is split on
+    runs of whitespace. A ``NumFrames`` other than the rows read, a ``NumMarkers`` other than the names
+    on line 4 (trailing names missing: named ``Marker<k>``) are :class:`~lbmsk.errors.StorageFileWarning`."""
     path = Path(path)
     rotation = ground_R_lab(lab_axes, "lab_axes")
     try:
-        with open(path, encoding="utf-8", errors="replace") as stream:
+        with open(path, encoding="utf-8-sig", errors="replace") as stream:
             lines = stream.read().splitlines()
     except FileNotFoundError:
         raise MarkerFileError(path, "marker file not found") from None
+    except IsADirectoryError:
+        raise MarkerFileError(path, "is a folder, not a marker file") from None
     except OSError as exc:
         raise MarkerFileError(path, f"cannot read marker file ({exc.strerror})") from None
-    if len(lines) < 5 or not lines[0].startswith("PathFileType"):
+    if not lines or not lines[0].lstrip().startswith("PathFileType"):
         raise MarkerFileError(path, "not a TRC file (the first line must start with 'PathFileType')", line=1)
-    keys = lines[1].split("\t")
-    values = lines[2].split("\t")
-    header = {k.strip(): v.strip() for k, v in zip(keys, values)}
-    unit_text = (units or header.get("Units", "")).strip().lower()
-    if unit_text not in UNIT_TO_M:
-        raise MarkerFileError(path, f"units '{unit_text}' are not mm, cm or m (give them with units=)", line=3,
-                              column="Units")
-    scale = UNIT_TO_M[unit_text]
+    if len(lines) < 5:
+        raise MarkerFileError(path, f"the TRC header needs 5 lines (file ends at line {len(lines)})", line=len(lines))
+    keys, values = _SEPARATORS.split(lines[1].strip()), _SEPARATORS.split(lines[2].strip())
+    header = {k.lower(): v for k, v in zip(keys, values)}
+    if units is None:
+        if "units" not in header:
+            where = ("line 2 has no 'Units' key" if "units" not in (k.lower() for k in keys) else
+                     f"line 3 holds {len(values)} values for line 2's {len(keys)} keys, none for 'Units'")
+            raise MarkerFileError(path, f"{where} ({UNITS_HINT})", line=3, column="Units")
+        unit_text = header["units"].strip()
+        if unit_text.lower() not in UNIT_TO_M:
+            counts = (f"; line 3 holds {len(values)} values for line 2's {len(keys)} keys, so they may be misaligned"
+                      if len(values) != len(keys) else "")
+            raise MarkerFileError(path, f"Units '{unit_text}' is not mm, cm or m{counts} ({UNITS_HINT})", line=3,
+                                  column="Units")
+    else:
+        unit_text = units.strip()
+        if unit_text.lower() not in UNIT_TO_M:
+            raise MarkerFileError(path, f"units '{units}' given are not mm, cm or m")
+    scale = UNIT_TO_M[unit_text.lower()]
     labels = _labels(path, lines[3])
+    stated = header.get("nummarkers")
+    if stated is not None and stated.isdigit() and int(stated) != len(labels):
+        if int(stated) > len(labels):
+            # trailing names missing (OpenSim refuses the file): the columns are kept under a made-up name
+            added = [f"Marker{k + 1}" for k in range(len(labels), int(stated))]
+            warnings.warn(f"{path}, line 4: NumMarkers is {stated} but line 4 names {len(labels)} markers; "
+                          f"the last {len(added)} are read as {', '.join(added[:3])}{' ...' if len(added) > 3 else ''}",
+                          StorageFileWarning, stacklevel=2)
+            labels += added
+        else:
+            warnings.warn(f"{path}, line 3: NumMarkers is {stated} but line 4 names {len(labels)} markers; "
+                          f"reading {len(labels)}", StorageFileWarning, stacklevel=2)
     n_markers = len(labels)
-    stated = header.get("NumMarkers")
-    if stated is not None and stated.isdigit() and int(stated) != n_markers:
-        raise MarkerFileError(path, f"NumMarkers is {stated} but line 4 names {n_markers} markers", line=3,
-                              column="NumMarkers")
     width = 2 + 3 * n_markers
     times: list[float] = []
     rows: list[list[float]] = []
     for number, line in enumerate(lines[5:], start=6):
         if not line.strip():
             continue
-        cells = line.rstrip("\r\n").split("\t")
-        # Exporters drop trailing empty cells (markers missing at the end of a row): pad those only.
-        while len(cells) > width and cells[-1].strip() == "":
-            cells.pop()
-        # a shorter row may only drop whole trailing markers (missing at the end of the row)
-        if len(cells) > width or len(cells) < 2 or (len(cells) - 2) % 3:
-            raise MarkerFileError(path, f"{len(cells)} cells where the header's {n_markers} markers need {width} "
-                                  "(frame, time, x y z per marker)", line=number)
-        cells = cells + [""] * (width - len(cells))
+        cells = _cells(path, line, width, n_markers, number)
         try:
             time = float(cells[1])
         except ValueError:
@@ -81,8 +106,7 @@ def read_trc(path: str | os.PathLike[str], lab_axes: str = TRC_DEFAULT_LAB_AXES,
         if not math.isfinite(time):
             raise MarkerFileError(path, f"time '{cells[1]}' is not finite", line=number, column="Time")
         row = []
-        for k, cell in enumerate(cells[2:]):
-            text = cell.strip()
+        for k, text in enumerate(cells[2:]):
             if text == "" or text.lower() == "nan":
                 row.append(math.nan)
                 continue
@@ -95,6 +119,10 @@ def read_trc(path: str | os.PathLike[str], lab_axes: str = TRC_DEFAULT_LAB_AXES,
         rows.append(row)
     if not rows:
         raise MarkerFileError(path, "no frames after the header", line=len(lines))
+    frames = header.get("numframes")
+    if frames is not None and frames.isdigit() and int(frames) != len(rows):
+        warnings.warn(f"{path}, line 3: NumFrames is {frames} but the file holds {len(rows)} frames; "
+                      f"reading the {len(rows)}", StorageFileWarning, stacklevel=2)
     lab = np.array(rows, dtype=float).reshape(len(rows), n_markers, 3) * scale
     # a marker is missing as a whole: one NaN component makes all three NaN
     lab[np.isnan(lab).any(axis=2)] = np.nan
@@ -107,11 +135,32 @@ def read_trc(path: str | os.PathLike[str], lab_axes: str = TRC_DEFAULT_LAB_AXES,
     return MarkerTrajectories(time_array, tuple(labels), ground, None, path)
 
 
+def _cells(path: Path, line: str, width: int, n_markers: int, number: int) -> list[str]:
+    """The ``width`` cells of one data row (stripped; '' for a missing sample)."""
+    if "\t" in line:
+        cells = [cell.strip() for cell in line.split("\t")]
+        # exporters end rows with a separator, or drop the empty cells of markers missing at the end
+        while len(cells) > width and cells[-1] == "":
+            cells.pop()
+        if len(cells) > width:
+            spaced = _SEPARATORS.split(line.strip())
+            if len(spaced) == width:  # repeated tabs as one separator, every sample present
+                cells = spaced
+    else:
+        cells = _SEPARATORS.split(line.strip())
+    # a shorter row may only drop whole trailing markers (missing at the end of the row)
+    if len(cells) > width or len(cells) < 2 or (len(cells) - 2) % 3:
+        raise MarkerFileError(path, f"{len(cells)} cells where the header's {n_markers} markers need {width} "
+                              "(frame, time, x y z per marker)", line=number)
+    return cells + [""] * (width - len(cells))
+
+
 def _labels(path: Path, line: str) -> list[str]:
-    cells = line.split("\t")
-    if len(cells) < 3 or cells[0].strip().lower() != "frame#" or cells[1].strip().lower() != "time":
+    cells = [cell.strip() for cell in (line.split("\t") if "\t" in line else _SEPARATORS.split(line.strip()))]
+    cells = [cell for cell in cells if cell]
+    if len(cells) < 2 or cells[0].lower() != "frame#" or cells[1].lower() != "time":
         raise MarkerFileError(path, "line 4 must start with 'Frame#' and 'Time' followed by the marker names", line=4)
-    labels = [cell.strip() for cell in cells[2:] if cell.strip()]
+    labels = cells[2:]
     if not labels:
         raise MarkerFileError(path, "no marker names on line 4", line=4)
     seen: set[str] = set()

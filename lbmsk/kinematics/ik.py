@@ -7,6 +7,14 @@ Gaps are reported, not invented: a frame in which a segment has fewer visible ma
 needs (pelvis 3; thigh and foot 2, their joint centre giving the third point; leg 1, the knee being a
 hinge) has that segment's joint coordinates NaN in the result and an entry in ``gaps``. A frame with no
 visible marker at all is an error naming the file and frame.
+
+A fit that cannot be believed is an error, not a result: a frame whose marker RMS exceeds
+``max_marker_rms`` (default 30 mm; a TRC in mm whose header says m gives metres) or a calibrated
+landmark marker further than ``max_marker_offset`` (default 50 mm) from its landmark raises
+:class:`~lbmsk.errors.MarkerFileError` naming the marker and frame. A coordinate that sits on a range
+bound is reported (:class:`BoundContact`: share of frames, which bound, and how far the markers pull
+beyond it: the frame re-solved with that bound removed); :func:`adjusted_bounds` widens, frees or fixes
+bounds for a run.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lbmsk.errors import MarkerFileError
+from lbmsk.errors import ArgumentError, MarkerFileError
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap, read_marker_map
 from lbmsk.kinematics.solver import fit_frame
@@ -29,6 +37,31 @@ from lbmsk.model.multibody import Model
 PELVIS_TRANSLATION_BOUND_M = 100.0
 MIN_MARKERS = {"pelvis": 3, "thigh": 2, "leg": 1, "foot": 2}
 _JOINT_SEGMENT = {"hip": "thigh", "knee": "leg", "ankle": "foot"}
+DEFAULT_MAX_MARKER_RMS_M = 0.030
+DEFAULT_MAX_MARKER_OFFSET_M = 0.050
+BOUND_TOLERANCE_RAD = 1e-7  # the solver clips onto a bound exactly: a coordinate this close sits on it
+
+
+@dataclasses.dataclass(frozen=True)
+class BoundContact:
+    """A coordinate that sits on one of its range bounds in some frames. ``bound_rad`` the bound;
+    ``frames`` the frame indices; ``share`` of all frames; ``pull_rad`` how far beyond the bound the
+    markers pull in the worst frame (that frame re-solved with the bound removed, in rad, >= 0) and
+    ``pull_time`` its time (s)."""
+
+    coordinate: str
+    side: str  # "lower" or "upper"
+    bound_rad: float
+    frames: tuple[int, ...]
+    share: float
+    pull_rad: float
+    pull_time: float
+
+    def describe(self) -> str:
+        beyond = math.degrees(self.bound_rad) + (-1.0 if self.side == "lower" else 1.0) * math.degrees(self.pull_rad)
+        return (f"{self.coordinate} on its {self.side} bound {math.degrees(self.bound_rad):.1f} deg in "
+                f"{len(self.frames)} frames ({100 * self.share:.0f} %); the markers pull it to {beyond:.1f} deg "
+                f"({math.degrees(self.pull_rad):.1f} deg beyond at {self.pull_time:g} s)")
 
 
 @dataclasses.dataclass
@@ -55,6 +88,7 @@ class InverseKinematicsResult:
     iterations: np.ndarray
     gaps: list[Gap]
     source: Path | None = None
+    bound_contacts: list[BoundContact] = dataclasses.field(default_factory=list)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -72,6 +106,41 @@ def coordinate_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
     upper = model.pin_model.upperPositionLimit.copy()
     lower[:3], upper[:3] = -PELVIS_TRANSLATION_BOUND_M, PELVIS_TRANSLATION_BOUND_M
     lower[3:6], upper[3:6] = -math.pi, math.pi
+    return lower, upper
+
+
+def adjusted_bounds(model: Model, widen: dict[str, float] | None = None, free: list[str] | tuple[str, ...] = (),
+                    fix: dict[str, float] | None = None, *, options: tuple[str, str, str] = ("widen", "free", "fix"),
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`coordinate_bounds` with some joint bounds changed: ``widen`` {coordinate: rad} moves both
+    bounds outward by that much; ``free`` removes them (+-pi); ``fix`` {coordinate: rad} holds the
+    coordinate at that value (lower = upper). ArgumentError naming ``options`` (the argument or
+    command-line option of each) for an unknown or pelvis coordinate, a negative widening, or one
+    coordinate named twice."""
+    lower, upper = coordinate_bounds(model)
+    seen: dict[str, str] = {}
+
+    def index(name: str, option: str) -> int:
+        if name not in COORDINATE_NAMES[6:]:
+            raise ArgumentError(option, f"'{name}' is not a joint coordinate ({', '.join(COORDINATE_NAMES[6:9])}, ...)")
+        if name in seen:
+            raise ArgumentError(option, f"{name} is also given to {seen[name]}")
+        seen[name] = option
+        return COORDINATE_NAMES.index(name)
+
+    for name, amount in (widen or {}).items():
+        i = index(name, options[0])
+        if not math.isfinite(amount) or amount < 0.0:
+            raise ArgumentError(options[0], f"{name}: widening {math.degrees(amount):g} deg must be >= 0")
+        lower[i], upper[i] = max(lower[i] - amount, -math.pi), min(upper[i] + amount, math.pi)
+    for name in free:
+        i = index(name, options[1])
+        lower[i], upper[i] = -math.pi, math.pi
+    for name, value in (fix or {}).items():
+        i = index(name, options[2])
+        if not math.isfinite(value) or abs(value) > math.pi:
+            raise ArgumentError(options[2], f"{name}: {math.degrees(value):g} deg is not within +-180 deg")
+        lower[i] = upper[i] = value
     return lower, upper
 
 
@@ -139,18 +208,26 @@ def default_lanes(n_frames: int) -> int:
 
 def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: MarkerMap, *,
                        q0: np.ndarray | None = None, lanes: int | None = None,
-                       progress: Callable[[int, int], None] | None = None) -> InverseKinematicsResult:
+                       progress: Callable[[int, int], None] | None = None,
+                       bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                       max_marker_rms: float | None = DEFAULT_MAX_MARKER_RMS_M,
+                       max_marker_offset: float | None = DEFAULT_MAX_MARKER_OFFSET_M) -> InverseKinematicsResult:
     """Joint angles of a marker trial with a subject marker map (every marker with a position).
 
     ``lanes``: 1 solves the frames one after the other through Pinocchio (:mod:`.solver`); more cut
     the trial into that many pieces solved together (:mod:`.lanes`); default one lane per
     ``FRAMES_PER_LANE`` frames (a trial under 12 frames is sequential). ``q0`` starts the first frame
-    (sequential only)."""
+    (sequential only). ``bounds`` (lower, upper) in rad/m replace :func:`coordinate_bounds` (see
+    :func:`adjusted_bounds`). ``max_marker_rms`` / ``max_marker_offset`` (m, None: no check): see the
+    module docstring; the result's ``bound_contacts`` lists the coordinates that sit on a bound."""
     marker_map = marker_map.for_motion()
+    if max_marker_offset is not None:
+        check_marker_offsets(model, marker_map, max_marker_offset)
     kin = kinematics_for_map(model, marker_map)
     measured = measured_for_map(markers, marker_map)
     weights = np.array([m.weight for m in marker_map.markers])
-    lower, upper = coordinate_bounds(model)
+    lower, upper = coordinate_bounds(model) if bounds is None else (np.asarray(bounds[0], dtype=float),
+                                                                   np.asarray(bounds[1], dtype=float))
     n, m = measured.shape[0], measured.shape[1]
     visible = ~np.isnan(measured).any(axis=2)
     empty = np.flatnonzero(~visible.any(axis=1))
@@ -197,8 +274,72 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
             if segment == "pelvis":
                 q_out[frame] = np.nan
     rms = np.sqrt(np.nanmean(error**2, axis=1))
-    return InverseKinematicsResult(markers.time.copy(), q_out, marker_map.names, error, rms,
-                                   np.nanmax(error, axis=1), iterations, gaps, markers.source)
+    result = InverseKinematicsResult(markers.time.copy(), q_out, marker_map.names, error, rms,
+                                     np.nanmax(error, axis=1), iterations, gaps, markers.source)
+    if max_marker_rms is not None:
+        check_marker_rms(result, max_marker_rms)
+    result.bound_contacts = bound_contacts(kin, measured, weights, q_out, lower, upper, result.time)
+    return result
+
+
+def check_marker_offsets(model: Model, marker_map: MarkerMap, limit_m: float) -> None:
+    """MarkerFileError naming the first landmark marker of ``marker_map`` placed further than ``limit_m``
+    from its model landmark (a calibration that went wrong, or a marker on the wrong landmark)."""
+    frames = {frame.name: frame for frame in model.skeleton.landmarks}
+    for spec in marker_map.markers:
+        frame = frames.get(spec.landmark or "")
+        if frame is None or spec.position is None or frame.parent != spec.segment:
+            continue
+        offset = float(np.linalg.norm(np.asarray(spec.position) - np.asarray(frame.position)))
+        if offset > limit_m:
+            raise MarkerFileError(marker_map.source or "marker map", f"calibrated marker {spec.name} is "
+                                  f"{1000 * offset:.1f} mm from its landmark {spec.landmark} (limit "
+                                  f"{1000 * limit_m:g} mm: check the static trial and the marker map, or accept "
+                                  "a larger offset with --max-marker-offset MM / max_marker_offset=)", column=spec.name)
+
+
+def check_marker_rms(result: InverseKinematicsResult, limit_m: float) -> None:
+    """MarkerFileError naming the worst frame (time) and its worst marker when a frame's marker RMS
+    exceeds ``limit_m``: such a fit is not a measurement (wrong units, wrong lab axes, another subject)."""
+    over = np.flatnonzero(result.marker_rms > limit_m)
+    if not over.size:
+        return
+    worst = int(over[np.argmax(result.marker_rms[over])])
+    marker = result.marker_names[int(np.nanargmax(result.marker_error[worst]))]
+    raise MarkerFileError(result.source or "marker data", f"{over.size} of {result.time.size} frames fit the "
+                          f"markers with RMS above {1000 * limit_m:g} mm; worst frame {worst + 1} (t = "
+                          f"{result.time[worst]:g} s): RMS {1000 * result.marker_rms[worst]:.1f} mm, marker "
+                          f"{marker} {1000 * np.nanmax(result.marker_error[worst]):.1f} mm off (check the units "
+                          "(--marker-units), lab axes and subject, or accept a larger RMS with --max-marker-rms MM "
+                          "/ max_marker_rms=)", column=marker)
+
+
+def bound_contacts(kin: MarkerKinematics, measured: np.ndarray, weights: np.ndarray, q: np.ndarray,
+                   lower: np.ndarray, upper: np.ndarray, time: np.ndarray) -> list[BoundContact]:
+    """The joint coordinates that sit on a bound, with how far the markers pull beyond it: each such
+    frame is re-solved from its solution with that one bound removed (the others kept)."""
+    contacts = []
+    n = q.shape[0]
+    for j in range(6, q.shape[1]):
+        for side, bound in (("lower", lower), ("upper", upper)):
+            if lower[j] == upper[j]:
+                continue  # a fixed coordinate is held on purpose
+            frames = np.flatnonzero(np.abs(q[:, j] - bound[j]) <= BOUND_TOLERANCE_RAD)
+            if not frames.size:
+                continue
+            freed_lower, freed_upper = lower.copy(), upper.copy()
+            (freed_lower if side == "lower" else freed_upper)[j] = -math.pi if side == "lower" else math.pi
+            pulls = np.array([abs(fit_frame(kin, measured[f], weights, q[f], freed_lower, freed_upper).q[j] - bound[j])
+                              for f in frames])
+            worst = int(np.argmax(pulls))
+            contacts.append(BoundContact(COORDINATE_NAMES[j], side, float(bound[j]), tuple(int(f) for f in frames),
+                                         frames.size / n, float(pulls[worst]), float(time[frames[worst]])))
+    return contacts
+
+
+def bounds_message(result: InverseKinematicsResult) -> str:
+    """One line per coordinate on a bound (empty when none is)."""
+    return "\n".join(contact.describe() for contact in result.bound_contacts)
 
 
 def gaps_message(result: InverseKinematicsResult, limit: int = 3) -> str:

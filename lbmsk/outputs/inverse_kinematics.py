@@ -24,9 +24,12 @@ def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, 
     items = dict(header or {})
     items["marker_rms_mean_m"] = f"{float(np.mean(result.marker_rms)):.6g}"
     items["marker_rms_max_m"] = f"{float(np.max(result.marker_rms)):.6g}"
+    for contact in result.bound_contacts:
+        items[f"ik_bound_{contact.coordinate}_{contact.side}"] = contact.describe()
     write_storage(path, result.time, COORDINATE_NAMES, values, name="lbmsk_ik", in_degrees=True, header=items)
     if errors_path is not None:
         columns = ("marker_rms", "marker_max", *(f"{name}_error" for name in result.marker_names))
         table = np.column_stack([result.marker_rms, result.marker_max, np.nan_to_num(result.marker_error, nan=-1.0)])
+        # the same provenance as the coordinates: lbmsk recognises the file as its own (a re-run replaces it)
         write_storage(errors_path, result.time, columns, table, name="lbmsk_ik_marker_errors", in_degrees=False,
-                      comments=("marker distances in m; -1 where the marker was missing",))
+                      header=items, comments=("marker distances in m; -1 where the marker was missing",))
