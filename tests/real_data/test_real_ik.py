@@ -65,3 +65,117 @@ def test_real_walk_against_opensim(tmp_path, capsys):
           {label: (round(moments[("ours", label)][0], 3), round(moments[("ours", label)][1], 1),
                    round(moments[("osim", label)][0], 3), round(moments[("osim", label)][1], 1))
            for (_, label) in moments if _ == "ours"})
+
+
+# -- issue 23/24: bounds, hip rotation, fit limits, re-runs (the shared walk) ----------------------
+
+def _calibrated(tmp_path):
+    folder = shared_data("opensim_gait2354_walk1")
+    warnings.simplefilter("ignore")
+    subject_markers = tmp_path / "subject01_markers.toml"
+    assert main(["calibrate", str(folder / "subject01_static.trc"), *REAL_SUBJECT, "--markers", "gait2354",
+                 "-o", str(subject_markers)]) == 0
+    return folder, subject_markers
+
+
+def _ik(folder, subject_markers, out, *extra, trc=None):
+    return main(["ik", str(trc or folder / "subject01_walk1.trc"), *REAL_SUBJECT, "--markers", str(subject_markers),
+                 "-o", str(out), *extra])
+
+
+def _header(path) -> str:
+    text = path.read_text()
+    return text[:text.index("endheader")]
+
+
+def test_real_walk_coordinates_on_a_bound_are_reported_and_can_be_widened(tmp_path, capsys):
+    folder, subject_markers = _calibrated(tmp_path)
+    capsys.readouterr()
+    assert _ik(folder, subject_markers, tmp_path / "walk.mot") == 0
+    out = capsys.readouterr().out
+    # hip extension sits on Table 4's -17.9 deg bound in 29 of the 151 frames; OpenSim's IK reaches -21.7 deg
+    line = next(x for x in out.splitlines() if "hip_flexion_r on its lower bound -17.9 deg" in x)
+    assert "in 29 frames (19 %)" in line, line
+    reached = float(line.split("pull it to ")[1].split(" deg")[0])
+    assert reached <= -21.7, line
+    assert "ik_bound_hip_flexion_r_lower=hip_flexion_r on its lower bound" in _header(tmp_path / "walk.mot")
+    assert _ik(folder, subject_markers, tmp_path / "wide.mot", "--widen-bound", "hip_flexion_r=10") == 0
+    out = capsys.readouterr().out
+    assert "hip_flexion_r on its" not in out and "hip_flexion_l on its lower bound" in out
+    header = _header(tmp_path / "wide.mot")
+    assert "ik_widen_bound_hip_flexion_r_deg=10" in header and "ik_bound_hip_flexion_r" not in header
+    wide = read_storage(tmp_path / "wide.mot").column("hip_flexion_r")
+    assert wide.min() < -21.0  # what the bound held back
+    assert _ik(folder, subject_markers, tmp_path / "bad.mot", "--widen-bound", "pelvis_tx=1") == 2
+    assert "--widen-bound: 'pelvis_tx' is not a joint coordinate" in capsys.readouterr().err
+    assert _ik(folder, subject_markers, tmp_path / "bad.mot", "--free-bound", "hip_flexion_r",
+               "--lock", "hip_flexion_r=0") == 2
+    assert "--lock: hip_flexion_r is also given to --free-bound" in capsys.readouterr().err
+
+
+def test_real_walk_hip_rotation_follows_opensim_when_the_ankle_cannot_adduct(tmp_path):
+    """lbmsk's ankle adducts (Table 4, AAA); OpenSim's gait2354 ankle does not. With it free, the foot
+    markers (heel and toe tip, weight 10) turn the foot at the ankle, and hip rotation follows the thigh
+    and shank clusters, which turn opposite to OpenSim's hip rotation; held at 0, the foot's heading
+    comes from the hip, as in OpenSim."""
+    folder, subject_markers = _calibrated(tmp_path)
+    reference = read_storage(folder / "subject01_walk1_ik.mot")
+    window = ["--time-range", "0.4", "1.6"]
+    r = {}
+    for label, extra in (("free", []), ("locked", ["--lock", "ankle_adduction_r=0", "--lock", "ankle_adduction_l=0"])):
+        out = tmp_path / f"{label}.mot"
+        assert _ik(folder, subject_markers, out, *window, *extra) == 0
+        ours = read_storage(out)
+        r[label] = [float(np.corrcoef(ours.column(f"hip_rotation_{s}"), reference.column(f"hip_rotation_{s}"))[0, 1])
+                    for s in ("r", "l")]
+        r[label + "_flexion"] = [float(np.corrcoef(ours.column(f"hip_flexion_{s}"),
+                                                   reference.column(f"hip_flexion_{s}"))[0, 1]) for s in ("r", "l")]
+    np.testing.assert_allclose(r["free"], [-0.20, -0.78], atol=0.05)  # measured: the anti-correlation of issue 23
+    assert min(r["locked"]) >= 0.8, r  # measured 0.965, 0.965
+    assert min(r["free_flexion"] + r["locked_flexion"]) >= 0.99, r
+    assert "ik_lock_ankle_adduction_r_deg=0" in _header(tmp_path / "locked.mot")
+    np.testing.assert_array_equal(read_storage(tmp_path / "locked.mot").column("ankle_adduction_l"), 0.0)
+
+
+def test_real_walk_marker_fit_limits(tmp_path, capsys):
+    folder, subject_markers = _calibrated(tmp_path)
+    # the shared walk passes the defaults (worst frame 13.6 mm)
+    assert _ik(folder, subject_markers, tmp_path / "walk.mot") == 0
+    assert "ik_max_marker_rms_mm=30" in _header(tmp_path / "walk.mot")
+    errors = read_storage(tmp_path / "walk_marker_errors.sto")
+    assert 0.005 < errors.column("marker_rms").max() < 0.03
+    # a TRC in mm whose header says m: today a fit with 727 m marker RMS, written with exit 0
+    lines = (folder / "subject01_walk1.trc").read_text().splitlines()
+    lines[2] = lines[2].replace("\tmm\t", "\tm\t")
+    wrong = tmp_path / "walk_says_m.trc"
+    wrong.write_text("\n".join(lines) + "\n")
+    capsys.readouterr()
+    assert _ik(folder, subject_markers, tmp_path / "m.mot", trc=wrong) == 2
+    err = capsys.readouterr().err
+    assert "151 of 151 frames fit the markers with RMS above 30 mm; worst frame" in err and "--marker-units" in err
+    assert " mm off" in err and ", marker " in err
+    assert not (tmp_path / "m.mot").exists()
+    assert _ik(folder, subject_markers, tmp_path / "m.mot", "--marker-units", "mm", trc=wrong) == 0
+    assert "ik_marker_units=mm" in _header(tmp_path / "m.mot")
+    assert _ik(folder, subject_markers, tmp_path / "m2.mot", "--max-marker-rms", "2e9", trc=wrong) == 0
+    assert "ik_max_marker_rms_mm=2e+09" in _header(tmp_path / "m2.mot")
+    # a calibrated marker 60 mm off its landmark
+    text = subject_markers.read_text()
+    block = text.index('[markers."R.Heel"]')
+    start = text.index("position = [", block) + len("position = [")
+    x = float(text[start:text.index(",", start)])
+    moved = tmp_path / "moved.toml"
+    moved.write_text(text[:start] + f"{x - 0.06:.6f}" + text[text.index(",", start):])
+    capsys.readouterr()
+    assert _ik(folder, moved, tmp_path / "o.mot") == 2
+    err = capsys.readouterr().err
+    assert "column 'R.Heel'" in err and "from its landmark r_CAL (limit 50 mm" in err and "--max-marker-offset" in err
+    assert _ik(folder, moved, tmp_path / "o.mot", "--max-marker-offset", "200") == 0
+    assert "ik_max_marker_offset_mm=200" in _header(tmp_path / "o.mot")
+
+
+def test_real_ik_reruns_onto_its_own_output(tmp_path, capsys):
+    folder, subject_markers = _calibrated(tmp_path)
+    for _ in range(2):  # today the second run refuses walk_marker_errors.sto as "not written by lbmsk"
+        assert _ik(folder, subject_markers, tmp_path / "walk.mot", "--time-range", "0.4", "0.6") == 0
+    assert "lbmsk_version=" in _header(tmp_path / "walk_marker_errors.sto")

@@ -478,3 +478,25 @@ def test_storage_rejects_inconsistent_shapes() -> None:
 
 
 # ------------------------------------------------------------------------------------- real files
+
+
+@pytest.mark.parametrize("case", ["crlf", "trailing_tabs", "repeated_tabs", "repeated_tabs_in_labels", "spaces"])
+def test_storage_separators_as_opensim_reads_them(tmp_path: Path, case: str) -> None:
+    """OpenSim's Storage splits on runs of whitespace: CRLF, trailing and repeated tabs read the same numbers."""
+    lines = ["x", "version=1", "nRows=2", "nColumns=3", "inDegrees=no", "endheader", "time\ta\tb", "0\t1\t2", "0.1\t3\t4"]
+    if case == "crlf":
+        lines = [line + "\r" for line in lines]
+    elif case == "trailing_tabs":
+        lines = lines[:6] + [line + "\t\t" for line in lines[6:]]
+    elif case == "repeated_tabs":
+        lines = lines[:7] + [line.replace("\t", "\t\t") for line in lines[7:]]
+    elif case == "repeated_tabs_in_labels":  # today: empty column label in position 2
+        lines = [line.replace("\t", "\t\t") for line in lines]
+    elif case == "spaces":
+        lines = lines[:6] + [line.replace("\t", "  ") for line in lines[6:]]
+    path = tmp_path / "s.sto"
+    path.write_bytes(("\n".join(lines) + "\n").encode())
+    table = read_storage(path)
+    assert table.column_names == ("a", "b")
+    np.testing.assert_array_equal(table.time, [0.0, 0.1])
+    np.testing.assert_array_equal(table.data, [[1.0, 2.0], [3.0, 4.0]])
