@@ -295,7 +295,7 @@ def check_marker_offsets(model: Model, marker_map: MarkerMap, limit_m: float) ->
             raise MarkerFileError(marker_map.source or "marker map", f"calibrated marker {spec.name} is "
                                   f"{1000 * offset:.1f} mm from its landmark {spec.landmark} (limit "
                                   f"{1000 * limit_m:g} mm: check the static trial and the marker map, or accept "
-                                  "a larger offset with --max-marker-offset MM / max_marker_offset=)", column=spec.name)
+                                  "a larger offset with 'lbmsk ik --max-marker-offset MM', max_marker_offset= in the library)", column=spec.name)
 
 
 def check_marker_rms(result: InverseKinematicsResult, limit_m: float) -> None:
@@ -310,8 +310,8 @@ def check_marker_rms(result: InverseKinematicsResult, limit_m: float) -> None:
                           f"markers with RMS above {1000 * limit_m:g} mm; worst frame {worst + 1} (t = "
                           f"{result.time[worst]:g} s): RMS {1000 * result.marker_rms[worst]:.1f} mm, marker "
                           f"{marker} {1000 * np.nanmax(result.marker_error[worst]):.1f} mm off (check the units "
-                          "(--marker-units), lab axes and subject, or accept a larger RMS with --max-marker-rms MM "
-                          "/ max_marker_rms=)", column=marker)
+                          "(--marker-units), lab axes and subject, or accept a larger RMS with 'lbmsk ik "
+                          "--max-marker-rms MM', max_marker_rms= in the library)", column=marker)
 
 
 def bound_contacts(kin: MarkerKinematics, measured: np.ndarray, weights: np.ndarray, q: np.ndarray,
@@ -367,12 +367,14 @@ def motion_from_ik(result: InverseKinematicsResult):
 
 def motion_from_marker_file(model: Model, marker_path: str | Path, subject_markers: str | Path, *,
                             lab_axes: str | None = None, time_range: tuple[float, float] | None = None,
+                            units: str | None = None,
                             progress: Callable[[int, int], None] | None = None):
-    """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion."""
+    """Read a .trc/.c3d marker file and a subject marker file, run inverse kinematics, return the Motion.
+    ``units`` (mm, cm, m) overrides a TRC header's Units."""
     # deferred for start-up: lbmsk.io.markers 2 ms
     from lbmsk.io.markers import read_marker_file
 
-    markers = read_marker_file(marker_path, lab_axes)
+    markers = read_marker_file(marker_path, lab_axes, units)
     if time_range is not None:
         markers = markers.between(*time_range)
         if markers.n_frames == 0:
