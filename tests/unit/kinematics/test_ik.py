@@ -3,16 +3,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from _ik_synthetic import markers_at, random_trajectory, synthetic_map
 
 from lbmsk.cli.main import main
+from lbmsk.errors import ArgumentError, MarkerFileError
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.io.trc import write_trc
-from lbmsk.kinematics.ik import inverse_kinematics
+from lbmsk.kinematics.ik import adjusted_bounds, inverse_kinematics
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
-from lbmsk.kinematics.marker_map import marker_map_toml
+from lbmsk.kinematics.marker_map import MarkerMap, marker_map_toml
 from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import build_model
 
@@ -96,6 +99,53 @@ def test_a_segment_without_markers_is_reported_not_invented(model):
     hip_r = [model.q_index[f"hip_{dof}_r"] for dof in ("flexion", "adduction", "rotation")]
     assert np.isnan(result.q[4, hip_r]).all()
     assert np.isfinite(np.delete(result.q, 4, axis=0)).all() and np.isfinite(np.delete(result.q[4], hip_r)).all()
+
+
+def test_a_coordinate_held_on_its_bound_is_reported_with_the_markers_pull(model):
+    """Noise-free markers made 0.12 rad beyond hip extension's bound in frames 2-5: IK holds the bound
+    there, and the frames re-solved without it return the true angle, so the pull is 0.12 rad."""
+    marker_map = synthetic_map(model)
+    q = random_trajectory(model, 10, seed=4)
+    j = model.q_index["hip_flexion_r"]
+    lower = model.pin_model.lowerPositionLimit[j]
+    q[2:6, j] = lower - 0.12
+    markers = markers_at(model, marker_map, q, np.arange(10) * 0.01)
+    result = inverse_kinematics(model, markers, marker_map, lanes=1)
+    contacts = {(c.coordinate, c.side): c for c in result.bound_contacts}
+    contact = contacts[("hip_flexion_r", "lower")]
+    assert contact.frames == (2, 3, 4, 5) and contact.share == pytest.approx(0.4)
+    assert contact.bound_rad == pytest.approx(lower) and contact.pull_rad == pytest.approx(0.12, abs=1e-5)
+    assert "-17.9 deg in 4 frames (40 %)" in contact.describe()
+    # widened by 10 deg (0.17 rad), the bound lets the true angle through and nothing is reported
+    bounds = adjusted_bounds(model, widen={"hip_flexion_r": np.radians(10.0)})
+    wide = inverse_kinematics(model, markers, marker_map, lanes=1, bounds=bounds)
+    assert ("hip_flexion_r", "lower") not in {(c.coordinate, c.side) for c in wide.bound_contacts}
+    assert np.abs(wide.q - q).max() < 1e-6
+    # a locked coordinate is held on purpose: at its value, never reported
+    locked = inverse_kinematics(model, markers, marker_map, lanes=1,
+                                bounds=adjusted_bounds(model, fix={"ankle_adduction_l": 0.1}))
+    np.testing.assert_array_equal(locked.q[:, model.q_index["ankle_adduction_l"]], 0.1)
+    assert "ankle_adduction_l" not in {c.coordinate for c in locked.bound_contacts}
+    with pytest.raises(ArgumentError, match="widen: hip_flexion_r: widening -5 deg"):
+        adjusted_bounds(model, widen={"hip_flexion_r": np.radians(-5.0)})
+
+
+def test_a_fit_in_the_wrong_units_is_refused_naming_frame_and_marker(model):
+    marker_map = synthetic_map(model)
+    q = random_trajectory(model, 6, seed=6)
+    markers = markers_at(model, marker_map, q, np.arange(6) * 0.01)
+    assert inverse_kinematics(model, markers, marker_map).marker_rms.max() < 1e-6
+    metres_as_mm = MarkerTrajectories(markers.time, markers.labels, markers.ground_p_markers * 1000.0)
+    with pytest.raises(MarkerFileError, match=r"6 of 6 frames fit the markers with RMS above 30 mm; worst frame \d "
+                       r"\(t = [0-9.]+ s\): RMS \d+\.\d mm, marker \S+ \d+\.\d mm off"):
+        inverse_kinematics(model, metres_as_mm, marker_map)
+    assert inverse_kinematics(model, metres_as_mm, marker_map, max_marker_rms=None).marker_rms.min() > 0.03
+    # a calibrated landmark marker 60 mm from its landmark
+    moved = MarkerMap(tuple(dataclasses.replace(m, position=m.position + [0.06, 0.0, 0.0])
+                            if m.name == "r_CAL_marker" else m for m in marker_map.markers))
+    with pytest.raises(MarkerFileError, match=r"column 'r_CAL_marker'.*is 60\.0 mm from its landmark r_CAL"):
+        inverse_kinematics(model, markers, moved)
+    inverse_kinematics(model, markers, moved, max_marker_offset=0.07)
 
 
 def _files(tmp_path, model, markers: MarkerTrajectories, marker_map):
