@@ -260,7 +260,10 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
             held = "no frames" if kept == 0 else f"{kept} frame{'s' if kept != 1 else ''} (at least {min_frames} needed)"
             raise ArgumentError(window_option, f"{held} of {args.motion} {where} "
                                 f"(it holds {markers.time[0]:g} to {markers.time[-1]:g} s)")
-    return motion_from_markers(model, markers, args.markers, progress=progress_printer("inverse kinematics"))
+    motion = motion_from_markers(model, markers, args.markers, progress=progress_printer("inverse kinematics"))
+    if getattr(args, "marker_units", None) is not None:
+        motion.notes.append(f"marker units {args.marker_units} (--marker-units, overriding the TRC header)")
+    return motion
 
 
 def external_loads_from_args(args: argparse.Namespace):

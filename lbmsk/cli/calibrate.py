@@ -74,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     comments = [f"lbmsk_version={__version__}", f"subject marker file from static trial {args.static}",
                 f"marker map {marker_map.source}", f"subject {model.subject.describe()}",
                 f"static pose RMS residual {1000 * result.pose_rms:.1f} mm"]
+    if args.marker_units is not None:
+        comments.append(f"marker units {args.marker_units} (--marker-units, overriding the TRC header)")
     if result.height_estimate is not None:
         comments.append(f"height estimated from the static trial: {result.height_estimate:.3f} m")
     atomic_write_text(args.output, marker_map_toml(result.marker_map, comments))

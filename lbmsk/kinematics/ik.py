@@ -362,7 +362,8 @@ def motion_from_ik(result: InverseKinematicsResult):
     return Motion(result.time.copy(), result.q.copy(), source=result.source,
                   notes=[f"inverse kinematics of {len(result.marker_names)} markers: marker RMS mean "
                          f"{1000 * float(np.mean(result.marker_rms)):.1f} mm, worst frame "
-                         f"{1000 * float(np.max(result.marker_rms)):.1f} mm"])
+                         f"{1000 * float(np.max(result.marker_rms)):.1f} mm"]
+                  + [f"inverse kinematics: {contact.describe()}" for contact in result.bound_contacts])
 
 
 def motion_from_marker_file(model: Model, marker_path: str | Path, subject_markers: str | Path, *,

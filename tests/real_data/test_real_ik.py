@@ -158,6 +158,15 @@ def test_real_walk_marker_fit_limits(tmp_path, capsys):
     assert _ik(folder, subject_markers, tmp_path / "m.mot", "--marker-units", "mm", trc=wrong) == 0
     assert "ik_marker_units=mm" in _header(tmp_path / "m.mot")
     assert _ik(folder, subject_markers, tmp_path / "m2.mot", "--max-marker-rms", "2e9", trc=wrong) == 0
+    # id reads a marker motion through the same IK: the refusal names an option id has
+    loads = ["--loads", str(folder / "subject01_walk1_grf.xml"), "--time-range", "0.5", "1.5"]
+    capsys.readouterr()
+    assert main(["id", str(wrong), "--markers", str(subject_markers), *loads, *REAL_SUBJECT,
+                 "-o", str(tmp_path / "id.sto")]) == 2
+    assert "(--marker-units)" in capsys.readouterr().err
+    assert main(["id", str(wrong), "--markers", str(subject_markers), "--marker-units", "mm", *loads, *REAL_SUBJECT,
+                 "-o", str(tmp_path / "id.sto")]) == 0
+    assert "marker units mm (--marker-units, overriding the TRC header)" in _header(tmp_path / "id.sto")
     assert "ik_max_marker_rms_mm=2e+09" in _header(tmp_path / "m2.mot")
     # a calibrated marker 60 mm off its landmark
     text = subject_markers.read_text()
