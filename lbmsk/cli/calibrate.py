@@ -51,6 +51,8 @@ def register(subparsers) -> None:
     p.add_argument("--keep-landmarks", action="store_true",
                    help="keep anatomical markers at the model's landmarks for IK (default: place them as measured)")
     p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP}")
+    p.add_argument("--marker-units", choices=("mm", "cm", "m"),
+                   help="units of a .trc static trial, overriding its header's Units")
     p.set_defaults(func=run)
 
 
@@ -82,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                                     for k, path in enumerate(statics)), ("marker map", map_path),
                                   *subject_inputs(args)])
     model = build_model(subject_from_args(args))
-    trials = [read_marker_file(path, args.lab_axes) for path in statics]
+    trials = [read_marker_file(path, args.lab_axes, args.marker_units) for path in statics]
     # the map is a prior here: a subject marker file of another geometry may seed a new calibration
     marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height, check_subject=False)
     result = calibrate(model, trials, marker_map, estimate_height=args.estimate_height,
@@ -94,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
                 + (" (marker places averaged)" if len(statics) > 1 else ""),
                 f"marker map {marker_map.source}", f"subject {subject.describe()}",
                 f"static pose RMS residual {1000 * result.pose_rms:.1f} mm"]
+    if args.marker_units is not None:
+        comments.append(f"marker units {args.marker_units} (--marker-units, overriding the TRC header)")
     if result.height_estimate is not None:
         comments.append(f"height estimated from the static trial: {result.height_estimate:.3f} m "
                         f"(given {model.subject.height:g} m, {100 * (result.height_estimate / model.subject.height - 1):+.1f} %)")
