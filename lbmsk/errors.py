@@ -66,6 +66,11 @@ class ExternalLoadsError(InputError):
     """An ExternalLoads XML file or force mapping that is malformed."""
 
 
+class ImplausibleLoadsError(ExternalLoadsError):
+    """Ground reactions that cannot be this body's on this motion (a COP off the foot it loads, a
+    vertical force down or not the body weight): the message names the option that overrules it."""
+
+
 class CoordinateMappingError(InputError):
     """Motion columns that do not map onto the model's coordinates."""
 

@@ -165,6 +165,7 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
                         help="subject marker file from 'lbmsk calibrate': MOTION is a .trc/.c3d marker file, "
                         "solved by inverse kinematics first")
     add_loads_arguments(parser)  # with --lab-axes, the lab frame of a marker MOTION and of .c3d force plates
+    add_load_check_arguments(parser)
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
@@ -173,6 +174,9 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
                         help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis")
     parser.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
     parser.add_argument("--units", choices=["deg", "rad"], help="angle unit when the file does not say (overrides the header)")
+    parser.add_argument("--allow-small-angles", action="store_true",
+                        help="accept a degrees motion whose every angle stays within 3.2 deg while the pelvis moves "
+                        "(refused otherwise as radians declared as degrees; recorded in the outputs)")
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion (hip offset for pelvis re-referencing)")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
@@ -190,6 +194,37 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
     parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .trc/.c3d marker MOTION and of .c3d force "
                         "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x' (default: x,y,z for a .trc, "
                         "OpenSim's Y-up convention; a .c3d's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
+
+
+# The options that overrule a check of the inputs' physics, as the outputs record them.
+OVERRULE_OPTIONS = ("allow_small_angles", "allow_cop_off_foot", "allow_grf_vs_weight", "allow_lab_axes_conflict",
+                    "free_floating")
+
+
+def add_load_check_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that overrule the checks of the ground reactions against the body and motion."""
+    parser.add_argument("--allow-cop-off-foot", action="store_true",
+                        help="accept a centre of pressure more than 0.3 m from the foot it loads (above 50 N; "
+                        "refused otherwise: swapped feet or a point not in m; recorded in the outputs)")
+    parser.add_argument("--allow-grf-vs-weight", action="store_true",
+                        help="accept a vertical ground reaction that points down or is not the body weight within 25 %% "
+                        "(refused otherwise: forces not in N, a flipped sign or a wrong --mass; recorded in the outputs)")
+    parser.add_argument("--allow-lab-axes-conflict", action="store_true",
+                        help="accept --lab-axes that put a .c3d's markers below the floor, its plates off horizontal or "
+                        "its vertical force off the up axis (refused otherwise; recorded in the outputs)")
+
+
+def load_checks_accepted(args: argparse.Namespace) -> tuple[str, ...]:
+    """The load checks (lbmsk.dynamics.load_plausibility) the command line overrules."""
+    return tuple(name for name, flag in (("cop_off_foot", "allow_cop_off_foot"), ("grf_vs_weight", "allow_grf_vs_weight"))
+                 if getattr(args, flag, False))
+
+
+def overruled_options(args: argparse.Namespace) -> str | None:
+    """The overrule options given (e.g. '--allow-cop-off-foot --free-floating'), for the output
+    header and summary.json; None when none was."""
+    given = [f"--{name.replace('_', '-')}" for name in OVERRULE_OPTIONS if getattr(args, name, False)]
+    return " ".join(given) or None
 
 
 def motion_inputs(args: argparse.Namespace) -> Inputs:
@@ -215,7 +250,7 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     in_degrees = None if args.units is None else args.units == "deg"
     return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
                                in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
-                               source_model=args.source_model)
+                               source_model=args.source_model, allow_small_angles=getattr(args, "allow_small_angles", False))
 
 
 def is_marker_motion(args: argparse.Namespace) -> bool:
@@ -275,7 +310,8 @@ def external_loads_from_args(args: argparse.Namespace):
                  if path is not None and Path(path).suffix.lower() in (".c3d", ".trc")]
     if lab_axes is not None and not lab_files:
         raise ArgumentError("--lab-axes", "applies to a lab file (--grf FILE.c3d, or a .c3d/.trc motion)")
-    return external_loads_from_files(args.loads, args.grf, args.grf_map, lab_axes)
+    return external_loads_from_files(args.loads, args.grf, args.grf_map, lab_axes,
+                                     check_lab_axes=not getattr(args, "allow_lab_axes_conflict", False))
 
 
 def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:
@@ -298,7 +334,8 @@ def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     loads = external_loads_from_args(args)
     time_range = tuple(args.time_range) if args.time_range else None
     result = inverse_dynamics(model, motion, loads, args.lowpass, filter_loads=not args.no_filter_loads,
-                              time_range=time_range, progress=progress_printer("inverse dynamics"))
+                              time_range=time_range, progress=progress_printer("inverse dynamics"),
+                              accept_loads=load_checks_accepted(args))
     return result, loads_provenance(args)
 
 

@@ -13,6 +13,7 @@ from lbmsk.cli._common import (
     check_output_suffix,
     check_outputs,
     motion_inputs,
+    overruled_options,
     run_inverse_dynamics_from_args,
     subject_from_args,
     subject_inputs,
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [*motion_inputs(args), *subject_inputs(args)])
     model = build_model(subject_from_args(args, uses_strength=False))
     result, inputs = run_inverse_dynamics_from_args(args, model)
-    header = provenance_header(model, inputs, profile=args.profile)
+    header = provenance_header(model, inputs, profile=args.profile, overruled=overruled_options(args))
     write_inverse_dynamics(result, args.output, header)
     residual = np.abs(result.pelvis_residuals)
     print(f"wrote {args.output}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "

@@ -23,6 +23,7 @@ from lbmsk.cli._common import (
     loads_provenance,
     motion_inputs,
     mtg_parameters_from_args,
+    overruled_options,
     read_motion_from_args,
     run_inverse_dynamics_from_args,
     subject_from_args,
@@ -113,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
                                  reserve_weight=args.reserve_weight, excitation_lowpass_hz=args.excitation_lowpass,
                                  locked=locked)
     result.timing["inverse_dynamics_s"] = id_seconds
-    header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
+    header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none",
+                               overruled=overruled_options(args))
     if result.locked:
         header["locked"] = locked_note(result.locked, why)
     paths = write_static_optimization(result, args.output, args.format, header)

@@ -18,9 +18,11 @@ from lbmsk.cli._common import (
     check_outputs,
     directory_outputs,
     external_loads_from_args,
+    load_checks_accepted,
     loads_provenance,
     motion_inputs,
     mtg_parameters_from_args,
+    overruled_options,
     read_motion_from_args,
     subject_from_args,
     subject_inputs,
@@ -61,6 +63,9 @@ def register(subparsers) -> None:
     add_subject_arguments(p)
     p.add_argument("--no-upper-body", action="store_true",
                    help="the paper's lower body only (default here: with the upper body, which the measured forces carry)")
+    p.add_argument("--free-floating", action="store_true",
+                   help="track without --loads/--grf (refused otherwise): the pelvis residuals carry the body; recorded "
+                   "in the outputs")
     p.add_argument("--start", type=float, metavar="T0", help="s, first time of the window (or --time-range)")
     p.add_argument("--stop", type=float, metavar="T1", help="s, last time of the window")
     p.add_argument("--nodes", type=int, default=50, metavar="N", help="mesh intervals over the window (default 50)")
@@ -76,6 +81,17 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the tables and summary.json (earlier lbmsk outputs there are replaced)")
     p.set_defaults(func=run)
+
+
+def _free_floating(args: argparse.Namespace) -> bool:
+    """--free-floating, which asks for tracking without ground reactions (and contradicts them)."""
+    loads = args.loads is not None or args.grf is not None
+    if args.free_floating and loads:
+        raise ArgumentError("--free-floating", "contradicts --loads/--grf (a free-floating body has no ground reactions)")
+    if not args.free_floating and not loads:
+        raise ArgumentError("--loads/--grf", "none given: the pelvis residuals would carry the body's weight; give the "
+                            "ground reactions, or --free-floating to track a free-floating body")
+    return bool(args.free_floating)
 
 
 def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | None:
@@ -108,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.outputs.tracking import all_output_names, write_tracking
 
     window = _window(args)
+    _free_floating(args)
     check_output_folder(args.output)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
         # deferred for start-up: lbmsk.codegen.export 136 ms
@@ -141,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda message: print(f"lbmsk track: {message}", file=sys.stderr, flush=True))
     problem = tracking_problem(model, motion, loads, nodes=args.nodes, time_range=window, lowpass=args.lowpass,
                                filter_loads=not args.no_filter_loads, params=params, weights=weights,
-                               tolerance=args.tolerance, max_iter=args.max_iter, progress=say)
+                               tolerance=args.tolerance, max_iter=args.max_iter, progress=say,
+                               free_floating=args.free_floating, accept_loads=load_checks_accepted(args))
     problem.print_level = 5 if args.verbose else 0
     problem.compile = bool(args.compile)
     if args.compile:
@@ -149,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     say(f"IPOPT on {problem.nodes} intervals ({problem.time[0]:g} to {problem.time[-1]:g} s)")
     result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
+                               overruled=overruled_options(args),
                                nodes=problem.nodes)
     paths = write_tracking(result, args.output, args.format, header)
     summary = result.summary()

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any
 
 import numpy as np
@@ -162,13 +162,15 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                      time_range: tuple[float | None, float | None] | None = None,
                      lowpass: float | None = DEFAULT_LOWPASS_HZ, filter_loads: bool = True, params: Any = None,
                      weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
-                     max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None) -> TrackingProblem:
+                     max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
+                     free_floating: bool = False, accept_loads: Collection[str] = ()) -> TrackingProblem:
     """The tracking problem of a trial: ``motion`` and ``external_loads`` as
     :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion; None or a list of
     ExternalForce/ExternalWrench, read from files by :mod:`lbmsk.io`), ``time_range`` (t0, t1) s the
     window, ``nodes`` the mesh intervals N over it; ``params`` MTG parameters (default: the
     model's subject's). Runs inverse dynamics and dynamic static optimisation for the reference
-    and the initial guess (module doc)."""
+    and the initial guess (module doc). Without loads the body floats free (its weight carried by
+    the pelvis residuals): refused unless ``free_floating``. ``accept_loads`` as inverse dynamics takes it."""
     # deferred for start-up: lbmsk.dynamics.inverse 177 ms, lbmsk.muscle.parameters 30 ms, lbmsk.optimisation.static 392 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.muscle.parameters import mtg_parameters
@@ -186,7 +188,12 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     refuse_path(motion, "motion", "tracking_problem", "lbmsk.io.motion.read_motion(path, model)")
     refuse_path(external_loads, "external_loads", "tracking_problem", "lbmsk.io.external_loads.read_external_loads(path)")
     loads = None if external_loads is None else list(external_loads)
-    ident = inverse_dynamics(model, motion, loads, lowpass, filter_loads=filter_loads, time_range=time_range)
+    if not loads and not free_floating:
+        raise ArgumentError("external_loads", "none given: tracking without ground reactions has the pelvis residuals "
+                            "carry the body's weight; give the loads (--loads/--grf), or free_floating=True "
+                            "(--free-floating) to ask for a free-floating body")
+    ident = inverse_dynamics(model, motion, loads, lowpass, filter_loads=filter_loads, time_range=time_range,
+                             accept_loads=accept_loads)
     if ident.time.size < 2:
         raise ArgumentError("time_range", f"keeps {ident.time.size} frame(s) of the motion: tracking needs at least two")
     timing = {"inverse_dynamics_s": _time.perf_counter() - start}

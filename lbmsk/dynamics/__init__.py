@@ -2,7 +2,8 @@
 (:mod:`.inverse`, RNEA with external wrenches), the paper's four forward levels integrated in time
 (:mod:`.forward`, :mod:`.integrators`, inputs in :mod:`.signals`, :mod:`.simulation_inputs`,
 :mod:`.prescribed_loads`), analytic derivatives (:mod:`.derivatives`), energy (:mod:`.energy`) and
-range-of-motion exits (:mod:`.range_of_motion`). Forces in N, moments in N·m, ground frame."""
+range-of-motion exits (:mod:`.range_of_motion`); the ground reactions checked against the body and
+the motion before any of it (:mod:`.load_plausibility`). Forces in N, moments in N·m, ground frame."""
 
 from lbmsk._lazy import lazy_exports
 
@@ -10,10 +11,12 @@ _EXPORTS = {
     "ExternalWrench": "lbmsk.dynamics.inverse",
     "ForwardDynamics": "lbmsk.dynamics.forward",
     "Integrator": "lbmsk.dynamics.integrators",
+    "LoadPlausibility": "lbmsk.dynamics.load_plausibility",
     "InverseDynamicsResult": "lbmsk.dynamics.inverse",
     "PrescribedLoads": "lbmsk.dynamics.prescribed_loads",
     "Signal": "lbmsk.dynamics.signals",
     "SimulationResult": "lbmsk.dynamics.forward",
+    "check_load_plausibility": "lbmsk.dynamics.load_plausibility",
     "inverse_dynamics": "lbmsk.dynamics.inverse",
     "simulate": "lbmsk.dynamics.forward",
 }

@@ -13,7 +13,8 @@ loads failed to explain (the model has no trunk, arms or head, so they are never
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,9 @@ from lbmsk.model.loads import ExternalForce
 from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
 from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
+
+if TYPE_CHECKING:
+    from lbmsk.dynamics.load_plausibility import LoadPlausibility
 
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
 
@@ -82,6 +86,8 @@ class InverseDynamicsResult:
     notes: list[str] = dataclasses.field(default_factory=list)
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
     unmeasured: tuple[str, ...] = ()  # the motion's coordinates its file did not determine (Motion.unmeasured)
+    # The figures of the ground-reaction checks (lbmsk.dynamics.load_plausibility); None without loads.
+    load_checks: LoadPlausibility | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -448,7 +454,8 @@ def inverse_dynamics(model: Model, motion: Motion,
                      external_loads: Sequence[ExternalForce | ExternalWrench] | None = None,
                      lowpass: float | None = DEFAULT_LOWPASS_HZ, *, filter_loads: bool = True,
                      time_range: tuple[float | None, float | None] | None = None,
-                     filter_order: int = DEFAULT_FILTER_ORDER, progress: ProgressCallback | None = None) -> InverseDynamicsResult:
+                     filter_order: int = DEFAULT_FILTER_ORDER, progress: ProgressCallback | None = None,
+                     accept_loads: Collection[str] = ()) -> InverseDynamicsResult:
     """Joint torques of a motion.
 
     ``motion``: a :class:`Motion` (from a file: :func:`lbmsk.io.motion.read_motion`).
@@ -458,6 +465,10 @@ def inverse_dynamics(model: Model, motion: Motion,
     (None or 0: no filter); the loads are filtered at the same cutoff unless ``filter_loads`` is
     False. ``time_range``: (t0, t1) in s, applied after filtering the whole record. Files are not
     read here: a path is an ArgumentError naming the function that reads it.
+    The loads are checked against the body and the motion first
+    (:func:`lbmsk.dynamics.load_plausibility.check_load_plausibility`: COP on the foot, vertical force
+    up and about the body weight); ``accept_loads`` names the checks to overrule ("cop_off_foot",
+    "grf_vs_weight"), each then noted in the result.
     """
     if not isinstance(model, Model):
         raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
@@ -473,9 +484,18 @@ def inverse_dynamics(model: Model, motion: Motion,
         keep = window_mask(time, time_range)
         time, q, qd, qdd = time[keep], q[keep], qd[keep], qdd[keep]
     wrenches = _wrenches(external_loads, time, lowpass if filter_loads else None, filter_order)
+    checks = None
+    notes = list(kin.notes)
+    if external_loads is not None:
+        # deferred for start-up: lbmsk.dynamics.load_plausibility 1 ms (it imports this module)
+        from lbmsk.dynamics.load_plausibility import check_load_plausibility
+
+        checks = check_load_plausibility(model, time, q, [f for f in external_loads if isinstance(f, ExternalForce)],
+                                         accept_loads)
+        notes += [f"check overruled, {note}" for note in checks.notes]
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)
-    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, list(kin.notes),
-                                 unmeasured=tuple(motion.unmeasured))
+    return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, notes,
+                                 unmeasured=tuple(motion.unmeasured), load_checks=checks)
 
 
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:

@@ -250,12 +250,15 @@ def _moment_scale(c3d, channel: int, length_scale: float) -> float:
 
 
 def read_c3d_plates(path: str | os.PathLike[str], ground_R_lab=None, *,
-                    threshold: float = DEFAULT_COP_THRESHOLD_N, point_units: str | None = None) -> list[PlateLoads]:
+                    threshold: float = DEFAULT_COP_THRESHOLD_N, point_units: str | None = None,
+                    check_axes: bool = True) -> list[PlateLoads]:
     """Every force plate of a C3D file: force, centre of pressure and free moment in ground, at
     the analog rate (:class:`lbmsk.io.force_plates.PlateLoads`). ``threshold`` N of normal force
     below which the COP is undefined (force and free moment 0, point at the plate centre).
     MarkerFileError (exit 2) naming the file and plate for a file without plates, a plate type
-    other than 2 or 4, or channels/parameters that do not fit."""
+    other than 2 or 4, or channels/parameters that do not fit. An explicit ``ground_R_lab`` is
+    checked against the data as the file's own convention is (:func:`check_explicit_axes`) unless
+    ``check_axes`` is False."""
     path = Path(path)
     c3d = _open(path)
     scale = _length_scale(path, c3d, point_units)
@@ -297,7 +300,46 @@ def read_c3d_plates(path: str | os.PathLike[str], ground_R_lab=None, *,
         marker_points = np.transpose(np.asarray(c3d["data"]["points"], dtype=float)[:3], (2, 1, 0))
         marker_points = np.where((marker_points == 0).all(axis=2, keepdims=True), np.nan, marker_points)
     rotation = lab_rotation(path, c3d, ground_R_lab, marker_points, corners)
-    return [plate.rotated(rotation) for plate in plates]
+    rotated = [plate.rotated(rotation) for plate in plates]
+    if ground_R_lab is not None and check_axes:
+        check_explicit_axes(path, ground_R_lab, rotation, marker_points, corners, rotated)
+    return rotated
+
+
+def check_explicit_axes(path: Path, spec, rotation: np.ndarray, lab_points: np.ndarray | None,
+                        plate_corners: Sequence[np.ndarray], plates: Sequence[PlateLoads]) -> None:
+    """MarkerFileError when explicit lab axes contradict the file's data, as the file's own wrong
+    convention does (:func:`lab_rotation`): the markers' median height below the floor, a plate whose
+    normal is more than 10 deg off the up axis, or a loaded plate whose force does not point up
+    (its median vertical component below half its median magnitude over the contact samples)."""
+    said = f"--lab-axes {spec!r}" if isinstance(spec, str) else "the given ground_R_lab"
+    option = "(--allow-lab-axes-conflict overrules)"
+    up = rotation[1]  # the lab axis that is ground Y
+    if lab_points is not None:
+        heights = np.asarray(lab_points).reshape(-1, 3) @ up
+        heights = heights[np.isfinite(heights)]
+        if heights.size and np.median(heights) < 0:
+            raise MarkerFileError(path, f"{said} puts the markers below the floor (median height {np.median(heights):.3g} "
+                                  f"in file units, up = lab {_axis_name(up)}) {option}")
+    for number, corners in enumerate(plate_corners, start=1):
+        normal = plate_frame(corners)[0][:, 2]
+        tilt = float(np.degrees(np.arccos(min(1.0, abs(float(normal @ up))))))
+        if tilt > 10.0:
+            raise MarkerFileError(path, f"{said} tilts force plate {number} by {tilt:.0f} deg from horizontal "
+                                  f"(up = lab {_axis_name(up)}) {option}")
+    for plate in plates:
+        if not plate.contact.any():
+            continue
+        force = plate.force[plate.contact]
+        vertical, size = float(np.median(force[:, 1])), float(np.median(np.linalg.norm(force, axis=1)))
+        if vertical < 0.5 * size:
+            raise MarkerFileError(path, f"{said}: force plate {plate.number}'s force is not along the up axis "
+                                  f"(median vertical {vertical:.4g} N of {size:.4g} N; up = lab {_axis_name(up)}) {option}")
+
+
+def _axis_name(vector: np.ndarray) -> str:
+    i = int(np.argmax(np.abs(vector)))
+    return ("-" if vector[i] < 0 else "+") + "xyz"[i]
 
 
 def _cal_matrix(path: Path, c3d, number: int, k: int) -> np.ndarray:
@@ -337,16 +379,17 @@ def parse_plate_map(text: str) -> dict[str, list[int]] | None:
 def read_c3d_force_plates(path: str | os.PathLike[str], ground_R_lab=None,
                           plate_map: Mapping[str, int | Sequence[int]] | str | None = None, *,
                           threshold: float = DEFAULT_COP_THRESHOLD_N, max_distance: float = 0.25,
-                          point_units: str | None = None) -> list[ExternalForce]:
+                          point_units: str | None = None, check_axes: bool = True) -> list[ExternalForce]:
     """The force plates of a C3D file as external loads on the feet (what ``lbmsk id --grf`` applies).
 
     ``plate_map``: body -> plate number(s) (1-based), or its ``--grf-map`` text; None or 'auto':
     each contact (normal force above ``threshold``) goes to the foot whose markers (named as in
     :func:`lbmsk.io.force_plates.foot_marker_labels`) stand nearest the centre of pressure, within
     ``max_distance`` m, so one plate stepped on by both feet is split between them. Force N, point
-    (COP) m, torque (free moment) N*m, all in ground, at the analog rate."""
+    (COP) m, torque (free moment) N*m, all in ground, at the analog rate. ``check_axes``: as
+    :func:`read_c3d_plates`."""
     path = Path(path)
-    plates = read_c3d_plates(path, ground_R_lab, threshold=threshold, point_units=point_units)
+    plates = read_c3d_plates(path, ground_R_lab, threshold=threshold, point_units=point_units, check_axes=check_axes)
     if isinstance(plate_map, str):
         plate_map = parse_plate_map(plate_map)
     if plate_map is not None:
@@ -372,7 +415,7 @@ def read_c3d_force_plates(path: str | os.PathLike[str], ground_R_lab=None,
             for (n, start, stop), b in assignment.items():
                 if n == plate.number and b == body:
                     keep[start:stop] = True
-            forces.append(_external_force(plate, body, keep))
+            forces.append(_external_force(plate, body, keep, path))
     return forces
 
 
@@ -389,7 +432,7 @@ def _mapped(path: Path, plates: list[PlateLoads], plate_map: Mapping[str, int | 
                 raise ArgumentError("plate_map", f"plate {number} is given to two bodies")
             used.add(int(number))
             plate = plates[int(number) - 1]
-            forces.append(_external_force(plate, body, np.ones(plate.time.size, dtype=bool)))
+            forces.append(_external_force(plate, body, np.ones(plate.time.size, dtype=bool), path))
     for plate in plates:
         if plate.number not in used and plate.contact.any():
             warnings.warn(f"{path}: force plate {plate.number} is loaded but not in the plate map; it is not applied",
@@ -397,7 +440,7 @@ def _mapped(path: Path, plates: list[PlateLoads], plate_map: Mapping[str, int | 
     return forces
 
 
-def _external_force(plate: PlateLoads, body: str, keep: np.ndarray) -> ExternalForce:
+def _external_force(plate: PlateLoads, body: str, keep: np.ndarray, path: Path | None = None) -> ExternalForce:
     """The plate's loads on ``body`` where ``keep`` (zero force and free moment, centre point elsewhere)."""
     keep = keep & plate.contact
     force = np.where(keep[:, None], plate.force, 0.0)
@@ -405,4 +448,5 @@ def _external_force(plate: PlateLoads, body: str, keep: np.ndarray) -> ExternalF
     point = np.where(keep[:, None], plate.cop, plate.centre)
     name = f"plate{plate.number}_{body}"
     return ExternalForce(name, body, plate.time.copy(), force, point, torque,
-                         f"plate{plate.number}_force", f"plate{plate.number}_cop", f"plate{plate.number}_free_moment")
+                         f"plate{plate.number}_force", f"plate{plate.number}_cop", f"plate{plate.number}_free_moment",
+                         None if path is None else str(path))

@@ -153,14 +153,16 @@ def external_loads_data_file(xml_path: str | os.PathLike[str]) -> Path | None:
 
 
 def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: str | os.PathLike[str] | None = None,
-                              grf_map: str | None = None, lab_axes: str | None = None) -> list[ExternalForce] | None:
+                              grf_map: str | None = None, lab_axes: str | None = None,
+                              check_lab_axes: bool = True) -> list[ExternalForce] | None:
     """The external loads of a trial, as ``lbmsk id`` and ``lbmsk batch`` choose them: an
     ExternalLoads XML (``loads``, with the data file it names), or a force file (``grf``) applied
     with ``grf_map`` (the ``--grf-map`` text, :func:`parse_grf_map`) or, without one, the mapping
     :func:`default_grf_mapping` detects; None when neither file is given (no external loads).
     A ``.c3d`` force file's plates are read by :func:`lbmsk.io.c3d.read_c3d_force_plates`: ``grf_map``
     is then ``foot_r=1;foot_l=2`` (plate numbers) or ``auto`` (the default: by foot markers) and
-    ``lab_axes`` the lab frame (default: the file's screen convention, when unambiguous).
+    ``lab_axes`` the lab frame (default: the file's screen convention, when unambiguous), checked
+    against the file's data unless ``check_lab_axes`` is False.
     Raises :class:`~lbmsk.errors.ExternalLoadsError` for both files, or a map without a force file."""
     if loads is not None and grf is not None:
         raise ExternalLoadsError(f"give an ExternalLoads XML ({loads}) or a force file ({grf}), not both")
@@ -170,7 +172,7 @@ def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: 
         # deferred for start-up: lbmsk.io.c3d 9 ms
         from lbmsk.io.c3d import read_c3d_force_plates
 
-        return read_c3d_force_plates(grf, lab_axes, grf_map)
+        return read_c3d_force_plates(grf, lab_axes, grf_map, check_axes=check_lab_axes)
     if grf is not None:
         storage = read_storage(grf)
         mapping = parse_grf_map(grf_map) if grf_map else default_grf_mapping(storage)
@@ -254,6 +256,7 @@ def _make_force(
         force_identifier=ids[0],
         point_identifier=ids[1],
         torque_identifier=ids[2],
+        source=str(storage.path) if storage.path is not None else None,
     )
 
 

@@ -92,11 +92,13 @@ def pelvis_rotation_matrices(tilt: np.ndarray, list_: np.ndarray, rotation: np.n
 
 def motion_from_storage(storage, model: Model, *, profile: str = "none", missing: str = "error",
                         in_degrees: bool | None = None, source_hip_offset: Sequence[float] | None = None,
-                        source_model: str | Path | None = None) -> Motion:
+                        source_model: str | Path | None = None, allow_small_angles: bool = False) -> Motion:
     """Map a :class:`lbmsk.io.storage.Storage` onto the model's coordinates (see the module doc).
 
     ``missing``: "error" (a missing coordinate lists them all) or "zero". ``in_degrees`` overrides
-    the file's header; a file that states no unit and no override is an error.
+    the file's header; a file that states no unit and no override is an error. Angles in degrees
+    that all stay within +-3.2 deg while the pelvis moves are radians declared as degrees: a
+    MotionFileError unless ``allow_small_angles`` (then noted in the motion).
     """
     if profile not in PROFILES:
         raise ArgumentError("profile", f"unknown profile '{profile}' (expected one of {', '.join(PROFILES)})")
@@ -120,8 +122,11 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     used: set[str] = set()
     unmeasured: list[str] = []
     angle_scale = math.pi / 180.0 if degrees else 1.0
+    mapped_angles: list[str] = []
     for coord in BY_NAME.values():
         source, sign = coord.name, 1.0
+        if not coord.translational and coord.name in columns:
+            mapped_angles.append(coord.name)
         if coord.name not in columns and profile == "opensim":
             if coord.dof == "AEI" and f"subtalar_angle_{coord.side}" in columns:
                 source, sign = f"subtalar_angle_{coord.side}", -1.0
@@ -134,6 +139,8 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         if source not in columns:
             absent.append(coord.name)
             continue
+        if source != coord.name and not coord.translational:
+            mapped_angles.append(coord.name)
         used.add(source)
         values = storage.data[:, columns[source]]
         q[:, coord.index] = sign * values * (1.0 if coord.translational else angle_scale)
@@ -161,6 +168,10 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         q[:, :3] = rereference_pelvis(q, hip_source, model.anthropometry.hip_joint_centre("r"))
         notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
                      f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
+    if degrees:
+        note = check_angles_not_radians(q, mapped_angles, storage, allow_small_angles)
+        if note:
+            notes.append(note)
     check_plausible_angles(q, storage.time, model, path)
     return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured))
 
@@ -170,6 +181,36 @@ IMPOSSIBLE_ANGLE_RAD = 2.0 * math.pi
 # How far beyond Table 4's range of motion an angle may go before it is reported (measurement
 # error and soft-tissue artefact put real data a little outside the population ROM).
 ROM_MARGIN_RAD = math.radians(30.0)
+
+
+# Radians read as degrees: a walk's or squat's joints swing by 0.3-2 rad, which read as degrees are
+# 0.3-2 "deg"; no real movement keeps every joint within 3.2 deg (pi rad as degrees) while the pelvis travels.
+SMALL_ANGLE_LIMIT_DEG = 3.2
+MOVING_PELVIS_M = 0.05  # range of the pelvis translation above which the body is moving, not posed
+
+
+def check_angles_not_radians(q: np.ndarray, angles: Sequence[str], storage, allow: bool = False) -> str | None:
+    """MotionFileError (naming file, header line, the largest angle's column and value) when every
+    rotational coordinate mapped from a degrees file (``angles``, q in rad) stays within
+    +-``SMALL_ANGLE_LIMIT_DEG`` while the pelvis translates by more than ``MOVING_PELVIS_M``:
+    radians declared as degrees. With ``allow`` the same text is returned as a note instead."""
+    if len(angles) < 3 or q.shape[0] < 2:
+        return None
+    index = [BY_NAME[name].index for name in angles]
+    values = np.degrees(np.abs(q[:, index]))
+    largest = float(values.max())
+    travel = float(np.linalg.norm(np.ptp(q[:, :3], axis=0)))
+    if largest > SMALL_ANGLE_LIMIT_DEG or travel <= MOVING_PELVIS_M:
+        return None
+    frame, column = np.unravel_index(int(np.argmax(values)), values.shape)
+    name = angles[int(column)]
+    statement = "inDegrees=yes" if storage.units_line else "the angles are in degrees"
+    message = (f"every angle stays within {SMALL_ANGLE_LIMIT_DEG:g} deg (largest {name} = {largest:.3g} deg at frame "
+               f"{int(frame)}) while the pelvis moves {travel:.3g} m: are radians declared as degrees ({statement})?")
+    if not allow:
+        raise MotionFileError(storage.path, f"{message} (--allow-small-angles overrules)", line=storage.units_line,
+                              column=name)
+    return f"check overruled, --allow-small-angles: {message}"
 
 
 def check_plausible_angles(q: np.ndarray, time: np.ndarray, model: Model, source: object = None) -> None:

@@ -19,7 +19,7 @@ class ExternalForce:
     ground) is None when the load has no point identifier (OpenSim then applies it at the body's
     origin). ``torque`` (N*m, (n, 3), in ground; the free moment for a force plate) is None when
     the load has no torque identifier. The identifiers are the column-name prefixes the data came
-    from (columns ``<identifier>x``, ``y``, ``z``).
+    from (columns ``<identifier>x``, ``y``, ``z``); ``source`` the file they were read from (or None).
     """
 
     name: str
@@ -31,3 +31,4 @@ class ExternalForce:
     force_identifier: str | None
     point_identifier: str | None
     torque_identifier: str | None
+    source: str | None = None  # the data file the load was read from, for messages
