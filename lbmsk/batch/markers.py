@@ -70,7 +70,8 @@ def fingerprint(task: TrialTask, subject) -> tuple[str, dict]:
                     "source_hip_offset": list(trial.source_hip_offset) if trial.source_hip_offset else None,
                     **({"cocontraction": trial.cocontraction, "excitation_lowpass": trial.excitation_lowpass,
                         "reserve_weight": trial.reserve_weight} if so else {}),
-                    **({"lab_axes": trial.lab_axes} if trial.lab_axes else {})},
+                    **({"lab_axes": trial.lab_axes} if trial.lab_axes else {}),
+                    **({"overrule": list(task.overrule)} if task.overrule else {})},
         "inputs": {role: {"file": relative(path, trial.base_dir), "sha256": file_sha256(path)} for role, path in files},
     }
     digest = hashlib.sha256(json.dumps(document, sort_keys=True).encode()).hexdigest()

@@ -107,7 +107,7 @@ def _check_outputs(tasks: Sequence[TrialTask], out: Path, inputs: Sequence[tuple
 def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps: Sequence[str] = ("id",),
               solver: str = "exact", fmt: str = "sto", workers: int | None = None, resume: bool = False,
               overwrite: bool = False, scheduler: str | None = None, progress: ProgressCallback | None = None,
-              inputs: Sequence[tuple[str, str | os.PathLike[str]]] = (),
+              inputs: Sequence[tuple[str, str | os.PathLike[str]]] = (), overrule: Sequence[str] = (),
               trial_function: Callable[[TrialTask], TrialResult] = run_trial) -> BatchSummary:
     """Run ``trials`` and write ``OUTDIR/<trial>/`` and ``OUTDIR/summary.csv``; returns the summary.
 
@@ -118,7 +118,8 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
     (and recompute the others). ``overwrite``: recompute every trial, replacing earlier results.
     Without either, earlier results in OUTDIR are an :class:`~lbmsk.errors.OutputPathError`; with
     either, only lbmsk's own files are replaced (see :mod:`lbmsk.batch.outputs`). ``inputs``:
-    further (role, path) input files (the manifest) that no output may be.
+    further (role, path) input files (the manifest) that no output may be. ``overrule``: the checks
+    of the inputs' physics to overrule in every trial (:class:`~lbmsk.batch.trial.TrialTask`).
     ``progress(done, total, failed, reused)`` is called after each trial. ``trial_function``:
     a picklable top-level replacement for :func:`~lbmsk.batch.trial.run_trial` (tests, instrumentation).
     Ctrl-C stops the workers, removes partial files, writes the summary and raises
@@ -146,7 +147,7 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
         from lbmsk.batch.dask_engine import import_dask
 
         import_dask()  # a missing dask is a bad-input error before anything is touched
-    tasks = [TrialTask(t, str(out), steps, solver, fmt, resume) for t in trials]
+    tasks = [TrialTask(t, str(out), steps, solver, fmt, resume, tuple(overrule)) for t in trials]
     _check_outputs(tasks, out, [*[(role, Path(path)) for role, path in inputs], *batch_inputs(trials)])
     if out.is_dir():  # checked before the lock file is made: a refused batch leaves OUTDIR as it was
         check_staging(out)

@@ -43,6 +43,9 @@ class TrialTask:
     solver: str = "exact"
     fmt: str = "sto"
     resume: bool = False
+    # Checks of the inputs' physics overruled for every trial: "small_angles" (radians declared as
+    # degrees) and the load checks of lbmsk.dynamics.load_plausibility ("cop_off_foot", "grf_vs_weight").
+    overrule: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass
@@ -188,7 +191,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                max_reserve_Nm=marked.get("max_reserve_Nm"), reused=True)
 
     model = build_model(subject)
-    id_result = _inverse_dynamics(trial, model)
+    id_result = _inverse_dynamics(trial, model, task.overrule)
     inputs = input_files(trial)
     relative_inputs = {f"{role}_file": relative(path, trial.base_dir) for role, path in inputs}
     residual = np.abs(id_result.pelvis_residuals)
@@ -204,14 +207,16 @@ def _run_trial(task: TrialTask) -> TrialResult:
     digest, document = fingerprinted or fingerprint(task, subject)
     stage = new_stage(out_dir, trial.name)
     try:
-        header = {**provenance_header(model, inputs, profile=trial.profile), **relative_inputs}
+        overruled = " ".join(OVERRULE_OPTIONS[name] for name in task.overrule) or None
+        header = {**provenance_header(model, inputs, profile=trial.profile, overruled=overruled), **relative_inputs}
         write_inverse_dynamics(id_result, stage / f"{ID_STEM}.{task.fmt}", header)
         if so_result is not None:
             # deferred for start-up: lbmsk.optimisation.static 467 ms, lbmsk.outputs.static_optimisation 392 ms
             from lbmsk.optimisation.static import UNMEASURED_REASON, locked_note
             from lbmsk.outputs.static_optimisation import write_static_optimization
 
-            so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none"),
+            so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none",
+                                             overruled=overruled),
                          **relative_inputs}
             if so_result.locked:  # the line `lbmsk so` writes for its default lock
                 so_header["locked"] = locked_note(so_result.locked, UNMEASURED_REASON)
@@ -227,7 +232,11 @@ def _run_trial(task: TrialTask) -> TrialResult:
                        max_pelvis_residual_Nm=metrics["max_pelvis_residual_Nm"], max_reserve_Nm=metrics["max_reserve_Nm"])
 
 
-def _inverse_dynamics(trial: Trial, model):
+OVERRULE_OPTIONS = {"small_angles": "--allow-small-angles", "cop_off_foot": "--allow-cop-off-foot",
+                    "grf_vs_weight": "--allow-grf-vs-weight"}
+
+
+def _inverse_dynamics(trial: Trial, model, overrule: tuple[str, ...] = ()):
     """As ``lbmsk id`` runs it (the same library calls), without progress output."""
     # deferred for start-up: lbmsk.dynamics.inverse 268 ms, lbmsk.io.external_loads 201 ms, lbmsk.io.motion 158 ms
     # deferred for start-up: lbmsk.io.storage_reader 130 ms
@@ -245,10 +254,10 @@ def _inverse_dynamics(trial: Trial, model):
     else:
         motion = motion_from_storage(read_storage(trial.motion), model, profile=trial.profile, missing=trial.missing,
                                      in_degrees=in_degrees, source_hip_offset=trial.source_hip_offset,
-                                     source_model=trial.source_model)
+                                     source_model=trial.source_model, allow_small_angles="small_angles" in overrule)
     loads = external_loads_from_files(trial.loads, trial.grf, trial.grf_map)
     return inverse_dynamics(model, motion, loads, trial.lowpass, filter_loads=trial.filter_loads,
-                            time_range=trial.time_range)
+                            time_range=trial.time_range, accept_loads=[n for n in overrule if n != "small_angles"])
 
 
 def solver_of(task: TrialTask) -> str:

@@ -201,7 +201,7 @@ OVERRULE_OPTIONS = ("allow_small_angles", "allow_cop_off_foot", "allow_grf_vs_we
                     "free_floating")
 
 
-def add_load_check_arguments(parser: argparse.ArgumentParser) -> None:
+def add_load_check_arguments(parser: argparse.ArgumentParser, lab_axes: bool = True) -> None:
     """The options that overrule the checks of the ground reactions against the body and motion."""
     parser.add_argument("--allow-cop-off-foot", action="store_true",
                         help="accept a centre of pressure more than 0.3 m from the foot it loads (above 50 N; "
@@ -209,6 +209,8 @@ def add_load_check_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-grf-vs-weight", action="store_true",
                         help="accept a vertical ground reaction that points down or is not the body weight within 25 %% "
                         "(refused otherwise: forces not in N, a flipped sign or a wrong --mass; recorded in the outputs)")
+    if not lab_axes:
+        return
     parser.add_argument("--allow-lab-axes-conflict", action="store_true",
                         help="accept --lab-axes that put a .c3d's markers below the floor, its plates off horizontal or "
                         "its vertical force off the up axis (refused otherwise; recorded in the outputs)")

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from lbmsk.cli._common import add_examples, add_renamed_option, add_subject_arguments
+from lbmsk.cli._common import add_examples, add_load_check_arguments, add_renamed_option, add_subject_arguments
 from lbmsk.cli.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PARTIAL_FAILURE
 from lbmsk.conventions import SO_SOLVERS
 from lbmsk.errors import ArgumentError
@@ -72,6 +72,9 @@ def register(subparsers) -> None:
     source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motions (pelvis re-referencing)")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
+    p.add_argument("--allow-small-angles", action="store_true",
+                   help="accept degrees motions whose every angle stays within 3.2 deg (see lbmsk id --help)")
+    add_load_check_arguments(p, lab_axes=False)
     add_subject_arguments(p, required=False)
     p.set_defaults(func=run)
     add_examples(p, "lbmsk batch data/examples/squat.mot --loads-pattern '{stem}_loads.xml' --subject data/examples/subject.toml --steps id,so --workers 1 -o out/batch",  # noqa: E501
@@ -93,6 +96,13 @@ def _defaults_from_args(args: argparse.Namespace) -> dict:
     if args.source_hip_offset:
         values["source_hip_offset"] = list(args.source_hip_offset)
     return {key: (str(value) if isinstance(value, Path) else value) for key, value in values.items() if value is not None}
+
+
+def _overrule(args: argparse.Namespace) -> tuple[str, ...]:
+    """The checks of the inputs' physics the options overrule in every trial (lbmsk.batch.trial.TrialTask)."""
+    flags = (("small_angles", args.allow_small_angles), ("cop_off_foot", args.allow_cop_off_foot),
+             ("grf_vs_weight", args.allow_grf_vs_weight))
+    return tuple(name for name, given in flags if given)
 
 
 def _trials(args: argparse.Namespace):
@@ -177,7 +187,8 @@ def run(args: argparse.Namespace) -> int:
         with _sigterm_as_interrupt():
             summary = run_batch(trials, args.output, steps=steps, solver=args.solver, fmt=args.format,
                                 workers=args.workers, resume=args.resume, overwrite=args.overwrite,
-                                scheduler=args.scheduler, progress=progress, inputs=inputs)
+                                scheduler=args.scheduler, progress=progress, inputs=inputs,
+                                overrule=_overrule(args))
     except BatchInterrupted as exc:
         if progress is not None:
             progress.close()

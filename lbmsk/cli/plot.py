@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-from lbmsk.cli._common import EXIT_OK, check_outputs
+from lbmsk.cli._common import EXIT_OK, add_load_check_arguments, check_outputs, load_checks_accepted
 from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_S
 from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
 from lbmsk.errors import ArgumentError, OutputPathError
@@ -50,6 +50,7 @@ def register(subparsers) -> None:
                    help=f"vertical force of foot contact (default {DEFAULT_THRESHOLD_N:g} N)")
     p.add_argument("--min-duration", type=float, default=DEFAULT_MIN_DURATION_S, metavar="S",
                    help=f"shortest contact or flight phase that counts (default {DEFAULT_MIN_DURATION_S:g} s)")
+    add_load_check_arguments(p, lab_axes=False)
     p.add_argument("--no-recorded", action="store_true", help="do not use the motion and force files the headers record")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the PNGs and report.html (earlier lbmsk figures there are replaced)")
@@ -94,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     trials = [load_trial(t.name, t.id_path, args.so if args.so is not None else t.so_dir, motion=args.motion,
                          loads=args.loads, grf=args.grf, grf_map=args.grf_map, reference=args.reference,
                          mass_kg=args.mass, use_recorded=not args.no_recorded, threshold_n=args.threshold,
-                         min_duration_s=args.min_duration) for t in found]
+                         min_duration_s=args.min_duration, accept_loads=load_checks_accepted(args)) for t in found]
     specs = figure_specs(trials)
     outputs = [args.output / name for name, _ in specs] + [args.output / "report.html"]
     check_outputs(outputs, [item for trial in trials for item in trial.inputs] + explicit)

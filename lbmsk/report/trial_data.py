@@ -14,7 +14,7 @@ import dataclasses
 import json
 import re
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +139,24 @@ def read_joint_angles(motion_path: Path, profile: str):
         return read_motion(motion_path, model, profile=profile, missing="zero")
 
 
+def _checked_loads(forces, motion, mass_kg: float | None, accept: Sequence[str]) -> list[str]:
+    """Notes of the load checks on the plotted trial (a stock subject of the header's mass places the
+    feet; without a mass the loads are not judged against body weight)."""
+    # deferred for start-up: lbmsk.dynamics.load_plausibility 290 ms, lbmsk.model.multibody 106 ms, lbmsk.model.subject 14 ms
+    from lbmsk.dynamics.load_plausibility import check_load_plausibility
+    from lbmsk.model.multibody import build_model
+    from lbmsk.model.subject import Subject
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = build_model(Subject("male", 25.0, 1.80, mass_kg or 78.0))
+    if mass_kg is None:
+        result = check_load_plausibility(model, motion.time, motion.q, forces, {*accept, "grf_vs_weight"})
+        notes = [n for n in result.notes if not n.startswith("--allow-grf-vs-weight")]
+        return [*(f"check overruled, {n}" for n in notes), "no body mass: ground reactions not checked against body weight"]
+    return [f"check overruled, {n}" for n in check_load_plausibility(model, motion.time, motion.q, forces, accept).notes]
+
+
 def joint_powers(moments: Series, motion, lowpass_hz: float | None) -> Series:
     """Moment x angular velocity (W) of each joint coordinate; the velocity from the motion (a
     :class:`lbmsk.model.motion.Motion`, e.g. :func:`read_joint_angles`) filtered and differentiated as
@@ -166,8 +184,11 @@ def _lowpass(items: Mapping[str, str]) -> float | None:
 def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = None, *, motion: Path | None = None,
                loads: Path | None = None, grf: Path | None = None, grf_map: str | None = None,
                reference: Path | None = None, mass_kg: float | None = None, use_recorded: bool = True,
-               threshold_n: float = DEFAULT_THRESHOLD_N, min_duration_s: float = DEFAULT_MIN_DURATION_S) -> TrialData:
-    """Read one trial's series; raises lbmsk's input errors naming the file for anything unusable."""
+               threshold_n: float = DEFAULT_THRESHOLD_N, min_duration_s: float = DEFAULT_MIN_DURATION_S,
+               accept_loads: Sequence[str] = ()) -> TrialData:
+    """Read one trial's series; raises lbmsk's input errors naming the file for anything unusable.
+    With both a motion and loads, the loads are checked against them
+    (:func:`lbmsk.dynamics.load_plausibility.check_load_plausibility`; ``accept_loads`` overrules, noted)."""
     # deferred for start-up: lbmsk.io.external_loads 20 ms, lbmsk.io.storage_reader 12 ms
     from lbmsk.io.external_loads import external_loads_from_files
     from lbmsk.io.storage_reader import read_storage
@@ -199,6 +220,7 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
         motion = _recorded(items, "motion_file", where)
         if motion is None and "motion_file" in items and trial.moments is not None:
             trial.notes.append(f"motion {items['motion_file']} (from the header) not found: no powers (give --motion)")
+    angles = None
     if motion is not None and trial.moments is not None:
         angles = read_joint_angles(motion, items.get("profile", "none"))
         trial.powers = joint_powers(trial.moments, angles, _lowpass(items))
@@ -211,6 +233,8 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
             trial.notes.append(f"force file {named} (from the header) not found: no gait events (give --grf or --loads)")
     if loads is not None or grf is not None:
         forces = external_loads_from_files(loads, grf, grf_map)
+        if angles is not None and forces:
+            trial.notes += _checked_loads(forces, angles, trial.mass_kg, accept_loads)
         trial.events = gait_events_from_loads(forces, threshold_n, min_duration_s)
         path = loads if loads is not None else grf
         assert path is not None  # one of the two, by the test above
