@@ -492,7 +492,7 @@ def inverse_dynamics(model: Model, motion: Motion,
 
         checks = check_load_plausibility(model, time, q, [f for f in external_loads if isinstance(f, ExternalForce)],
                                          accept_loads)
-        notes += [f"check overruled, {note}" for note in checks.notes]
+        notes += list(checks.notes)
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)
     return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, notes,
                                  unmeasured=tuple(motion.unmeasured), load_checks=checks)

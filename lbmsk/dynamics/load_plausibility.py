@@ -12,7 +12,9 @@ Two checks, each overruled by its own name in ``accept`` (the CLI's ``--allow-*`
   summed vertical force reaches 10 % of body weight somewhere and stays under 10 body weights
   (forces in kN or mN); and where the plates carry both feet (each foot loaded somewhere, the sum
   above 50 N in 90 % of the frames) its mean over the trial is body weight (subject mass x g) within
-  25 %. A single-plate trial, or a window with flight phases, is not judged by its mean.
+  25 % (or, for the lower-body model without its upper body, that model's weight within 25 %, noted:
+  lbmsk's synthetic loads balance it; a real body's do not). A single-plate trial, or a window with
+  flight phases, is not judged by its mean.
 
 The figures (worst COP-foot distance, mean vertical force over body weight) are returned as a
 :class:`LoadPlausibility`, whose ``notes`` say what was overruled."""
@@ -23,8 +25,8 @@ import dataclasses
 from collections.abc import Collection, Sequence
 
 import numpy as np
+import pinocchio as pin
 
-from lbmsk.dynamics.inverse import joint_placements
 from lbmsk.errors import ArgumentError, ImplausibleLoadsError
 from lbmsk.model.loads import ExternalForce
 from lbmsk.model.multibody import Model
@@ -73,12 +75,20 @@ def foot_segments(model: Model, time: np.ndarray, q: np.ndarray, bodies: Sequenc
                   at: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Ground positions (m) of each foot's heel (CAL) and toe (TTII) at times ``at`` (s), each (k, 3):
     forward kinematics at the motion's frames (``time`` (n,), ``q`` (n, 20)), interpolated linearly."""
-    joint_of = {joint.child: joint.coordinate.name for joint in model.skeleton.joints}
-    wanted = {body: joint_of[body] for body in bodies}
-    placements = joint_placements(model, q, list(wanted.values()))
+    # Pinocchio's forward kinematics, frame by frame (the tree lbmsk.dynamics.inverse.joint_placements
+    # walks vectorised; that module imports this one): the foot's joint frame is the foot's frame.
+    pm, data = model.pin_model, model.pin_model.createData()
+    joints = {body: model.body_joint[body] for body in bodies}
+    rotations = {body: np.empty((time.size, 3, 3)) for body in bodies}
+    origins = {body: np.empty((time.size, 3)) for body in bodies}
+    for k in range(time.size):
+        pin.forwardKinematics(pm, data, q[k])
+        for body, jid in joints.items():
+            rotations[body][k] = data.oMi[jid].rotation
+            origins[body][k] = data.oMi[jid].translation
     out = {}
-    for body, joint in wanted.items():
-        rotation, origin = placements[joint]
+    for body in bodies:
+        rotation, origin = rotations[body], origins[body]
         landmarks = model.anthropometry.segments[body].landmarks
         ends = []
         for name in (HEEL, TOE):
@@ -122,7 +132,7 @@ def check_load_plausibility(model: Model, time: np.ndarray, q: np.ndarray, loads
             raise ImplausibleLoadsError(f"{message} ({option} overrules)")
         if check not in overruled:
             overruled.append(check)
-        notes.append(f"{option}: {message}")
+        notes.append(f"check overruled, {option}: {message}")
 
     on_feet = [load for load in loads if load.body.startswith("foot_")]
     if not on_feet or time.size == 0:
@@ -191,7 +201,15 @@ def check_load_plausibility(model: Model, time: np.ndarray, q: np.ndarray, loads
     both = {"foot_r", "foot_l"} <= loaded_bodies
     if both and np.mean(vertical > CONTACT_FORCE_N) >= BOTH_FEET_FRAME_SHARE:
         ratio = float(np.mean(vertical)) / weight
-        if abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE:
+        # The paper's lower-body model (no upper body) weighs 50.8 % / 54.8 % of the body: loads made
+        # to balance it (lbmsk's synthetic examples) are let through, with a note that says so.
+        model_share = float(model.total_mass) / float(model.subject.mass)
+        if abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE and model_share < 1.0 - BODY_WEIGHT_TOLERANCE \
+                and abs(ratio / model_share - 1.0) <= BODY_WEIGHT_TOLERANCE:
+            notes.append(f"{where}the feet's mean vertical force is {ratio:.3g} body weights of {mass}, "
+                         f"{ratio / model_share:.3g} times the weight of the lower-body model ({model_share:.1%} of it): "
+                         "loads for the model without its upper body, not for a whole body")
+        elif abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE:
             refuse("grf_vs_weight", f"{where}the feet's mean vertical force ({columns}) is {ratio * weight:.4g} N over "
                    f"{time[0]:g} to {time[-1]:g} s, {ratio:.3g} times the body weight of {mass} "
                    f"(expected within {BODY_WEIGHT_TOLERANCE:.0%}): forces not in N, a flipped sign, or the wrong mass?")

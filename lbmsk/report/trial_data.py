@@ -152,9 +152,9 @@ def _checked_loads(forces, motion, mass_kg: float | None, accept: Sequence[str])
         model = build_model(Subject("male", 25.0, 1.80, mass_kg or 78.0))
     if mass_kg is None:
         result = check_load_plausibility(model, motion.time, motion.q, forces, {*accept, "grf_vs_weight"})
-        notes = [n for n in result.notes if not n.startswith("--allow-grf-vs-weight")]
-        return [*(f"check overruled, {n}" for n in notes), "no body mass: ground reactions not checked against body weight"]
-    return [f"check overruled, {n}" for n in check_load_plausibility(model, motion.time, motion.q, forces, accept).notes]
+        notes = [n for n in result.notes if not n.startswith("check overruled, --allow-grf-vs-weight")]
+        return [*notes, "no body mass: ground reactions not checked against body weight"]
+    return list(check_load_plausibility(model, motion.time, motion.q, forces, accept).notes)
 
 
 def joint_powers(moments: Series, motion, lowpass_hz: float | None) -> Series:

@@ -105,8 +105,9 @@ def test_id_does_not_warn_but_strength_does(tmp_path, capsys):
     examples = REPO / "data" / "examples"
     with warnings.catch_warnings():
         warnings.simplefilter("always", SubjectRangeWarning)
+        # OLD_TALL's mass is not the squat's (issue 24's check refuses it): overruled, the warning is the point here
         assert main(["id", str(examples / "squat.mot"), "--loads", str(examples / "squat_loads.xml"), *OLD_TALL,
-                     "-o", str(tmp_path / "id.sto")]) == 0
+                     "--allow-grf-vs-weight", "-o", str(tmp_path / "id.sto")]) == 0
         assert _range_warnings(capsys) == []
         assert main(["strength", *OLD_TALL, "-o", str(tmp_path / "strength")]) == 0
     assert len(_range_warnings(capsys)) == 3  # age, height and mass: the warning is not gone, only placed

@@ -78,7 +78,7 @@ def test_track_transcription_derivatives_equal_casadis(tmp_path):
     q[:, 1] = 0.95
     q[:, 6] = 0.3 * np.sin(6 * t)
     q[:, 9] = -0.4 * t
-    problem = tr.tracking_problem(model, Motion(t, q), None, nodes=3, lowpass=None)
+    problem = tr.tracking_problem(model, Motion(t, q), None, nodes=3, lowpass=None, free_floating=True)
     nlp, lbx, ubx, _, _, x_guess = tr._nlp(problem)
     rng = np.random.default_rng(5)
     x0 = np.clip(x_guess + 0.01 * rng.normal(size=lbx.size), lbx, ubx)

@@ -81,7 +81,8 @@ def synthetic():
         u[direction, :, JOINT_NAMES.index(name)] += amplitude * pulse
     reference = simulate(model, "excitation", (t, u), DURATION, t0=0.0, q0=q0, a0=u[:, 0], params=params,
                          integrator=Integrator("rk4", dt=5e-4, output_dt=0.01))
-    problem = tracking_problem(model, Motion(reference.time, reference.q), None, nodes=15, lowpass=None, params=params)
+    problem = tracking_problem(model, Motion(reference.time, reference.q), None, nodes=15, lowpass=None, params=params,
+                               free_floating=True)
     return model, params, reference, solve_tracking(problem)
 
 

@@ -155,7 +155,7 @@ def test_force_plates_type_2_and_4_read_back_to_the_known_loads(c3d_file):
 
 
 def test_type_4_calibration_matrix_matters_and_agrees_with_ezc3d(c3d_file, tmp_path):
-    plates = read_c3d_plates(c3d_file, np.eye(3))  # lab frame
+    plates = read_c3d_plates(c3d_file, np.eye(3), check_axes=False)  # lab frame (not ground: the check would refuse it)
     reference = ezc3d.c3d(str(c3d_file), extract_forceplat_data=True)["data"]["platform"]
     for plate, ref in zip(plates, reference):
         k = plate.contact
@@ -166,7 +166,7 @@ def test_type_4_calibration_matrix_matters_and_agrees_with_ezc3d(c3d_file, tmp_p
     c3d = ezc3d.c3d(str(c3d_file))
     c3d["parameters"]["FORCE_PLATFORM"]["TYPE"]["value"] = [2, 2]  # raw type-4 channels read as type 2
     c3d.write(str(raw))
-    assert np.abs(read_c3d_plates(raw, np.eye(3))[1].force - plates[1].force).max() > 10.0
+    assert np.abs(read_c3d_plates(raw, np.eye(3), check_axes=False)[1].force - plates[1].force).max() > 10.0
 
 
 def test_plates_assigned_to_feet_by_their_markers(c3d_file):
@@ -253,7 +253,9 @@ def test_id_takes_the_c3d_plates_like_a_grf_file(c3d_file, tmp_path):
     outputs = {}
     for name, extra in (("mot", ["--grf", str(grf)]), ("c3d", ["--grf", str(c3d_file), "--lab-axes", LAB_AXES])):
         outputs[name] = tmp_path / f"id_{name}.sto"
-        assert main(["id", str(motion), *FLAGS, "--no-filter-loads", *extra, "-o", str(outputs[name])]) == 0
+        # the synthetic motion does not stand on the synthetic plates (issue 24's check of that is not this test's)
+        assert main(["id", str(motion), *FLAGS, "--no-filter-loads", "--allow-cop-off-foot", "--allow-grf-vs-weight", *extra,
+                     "-o", str(outputs[name])]) == 0
     a, b = (read_storage(outputs[name]) for name in ("mot", "c3d"))
     assert a.column_names == b.column_names
     np.testing.assert_allclose(b.data, a.data, atol=1e-3)
@@ -271,7 +273,7 @@ def test_real_qualisys_file():
     with pytest.raises(MarkerFileError, match="below the floor"):
         read_c3d_markers(QUALISYS)
     axes = "x,z,-y"
-    plates = read_c3d_plates(QUALISYS, np.eye(3))
+    plates = read_c3d_plates(QUALISYS, np.eye(3), check_axes=False)
     reference = ezc3d.c3d(str(QUALISYS), extract_forceplat_data=True)["data"]["platform"]
     for plate, ref in zip(plates, reference):  # ezc3d's own force-plate module, in the lab frame
         k = plate.contact
