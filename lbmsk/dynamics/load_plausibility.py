@@ -206,7 +206,8 @@ def check_load_plausibility(model: Model, time: np.ndarray, q: np.ndarray, loads
         model_share = float(model.total_mass) / float(model.subject.mass)
         if abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE and model_share < 1.0 - BODY_WEIGHT_TOLERANCE \
                 and abs(ratio / model_share - 1.0) <= BODY_WEIGHT_TOLERANCE:
-            notes.append(f"{where}the feet's mean vertical force is {ratio:.3g} body weights of {mass}, "
+            # no file path in a note: the same trial run from another folder (batch) writes the same header
+            notes.append(f"the feet's mean vertical force ({columns}) is {ratio:.3g} body weights of {mass}, "
                          f"{ratio / model_share:.3g} times the weight of the lower-body model ({model_share:.1%} of it): "
                          "loads for the model without its upper body, not for a whole body")
         elif abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE:

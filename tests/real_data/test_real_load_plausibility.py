@@ -303,3 +303,25 @@ def test_batch_marks_the_trial_failed_and_the_overrule_is_recorded(tmp_path, cap
     assert "load 'right' on foot_l" in summary and "--allow-cop-off-foot" in summary
     assert _main([*batch, "--allow-cop-off-foot", "-o", tmp_path / "forced"]) == 0
     assert _header(tmp_path / "forced" / "walk" / "id.sto")["overruled"] == "--allow-cop-off-foot"
+
+
+def test_track_records_free_floating_in_its_header_items():
+    from lbmsk.cli._common import overruled_options
+    from lbmsk.cli.main import build_parser
+
+    args = build_parser().parse_args(["track", "walk.mot", "--free-floating", "--allow-small-angles", "-o", "out"])
+    assert overruled_options(args) == "--allow-small-angles --free-floating"
+    assert overruled_options(build_parser().parse_args(["track", "walk.mot", "--loads", "x.xml", "-o", "out"])) is None
+
+
+def test_so_records_the_overrule_in_summary_json(tmp_path):
+    import json
+
+    folder = shared_data(WALK)
+    xml = _loads_xml(tmp_path / "swapped.xml", folder / "subject01_walk1_grf.mot", right="calcn_l", left="calcn_r")
+    out = tmp_path / "so"
+    assert _main(["so", *_walk_args(folder)[1:], "--loads", xml, "--mass", MASS, "--time-range", "0.6", "0.7",
+                  "--allow-cop-off-foot", "-o", out]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["inputs"]["overruled"] == "--allow-cop-off-foot"
+    assert _header(out / "activations.sto")["overruled"] == "--allow-cop-off-foot"
