@@ -228,7 +228,7 @@ PERTURBATIONS = st.fixed_dictionaries({
 })
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(perturbation=PERTURBATIONS)
 def test_unit_sign_and_foot_perturbations_never_pass_silently(walk, perturbation):
     """Every combination other than the identity is refused. None is physically indistinguishable
