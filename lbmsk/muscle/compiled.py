@@ -17,9 +17,10 @@ The packed constants (:attr:`lbmsk.muscle.parameters.MTGParameters.coefficients`
 low_gain, low_offset, high_gain, high_offset, c, their rows named in
 :mod:`lbmsk.muscle.equations` (``TAU0``, ``ANGLE_P1``, ...). Activations ``act`` (2 m,) = a.reshape(2 m).
 
-numba's on-disk cache is keyed on each kernel's own source file: after editing equations.py
-during development, delete the ``*.nbi``/``*.nbc`` files under lbmsk/ (an installed release is
-unaffected: its files all change together).
+Every function here is cached on disk by :mod:`lbmsk.muscle.kernel_cache`, keyed on the sources of
+the equations and of the kernels and on the parameters' layout (numba's own cache is keyed on
+each function's file only, so an edited equations.py ran its old kernels); without a writable
+cache folder they are compiled in memory.
 """
 
 from __future__ import annotations
@@ -101,18 +102,17 @@ _KERNEL_NAMES = ("_k_mtg_torque", "_k_activation_rate", "_k_excitation_terms", "
 @functools.cache
 def equations() -> types.SimpleNamespace:
     """:mod:`lbmsk.muscle.equations` compiled with numba (scalar arguments)."""
-    import numba
-
-    # deferred for start-up: lbmsk.muscle.equations 88 ms
+    # deferred for start-up: lbmsk.muscle.equations 88 ms, lbmsk.muscle.kernel_cache 1 ms
     from lbmsk.muscle import equations as E
+    from lbmsk.muscle.kernel_cache import njit
 
-    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-    # Eq. 12's composition takes the packed arrays: inlined (Numba IR) into each loop, so that no
-    # call passes arrays (their reference counts) or returns its tuple of terms per joint.
-    inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def jit(f):
+        return njit(f, nogil=True, error_model="numpy")
 
     def wrap(f):
-        return inline(f) if f.__name__ in _INLINED else jit(f)
+        # Eq. 12's composition takes the packed arrays: inlined (Numba IR) into each loop, so that no
+        # call passes arrays (their reference counts) or returns its tuple of terms per joint.
+        return njit(f, nogil=True, error_model="numpy", inline="always") if f.__name__ in _INLINED else jit(f)
 
     return E.bind({"maximum": jit(_maximum), "exp": math.exp, "where": jit(_where)}, wrap=wrap)
 
@@ -125,6 +125,9 @@ def kernels() -> types.SimpleNamespace:
     """The loops of this module, compiled (or loaded from numba's on-disk cache)."""
     import numba
 
+    # deferred for start-up: lbmsk.muscle.kernel_cache 1 ms
+    from lbmsk.muscle.kernel_cache import njit
+
     eq = equations()
     module = globals()
     for name in ("mtg_joint_torque", "activation_rate"):
@@ -132,5 +135,5 @@ def kernels() -> types.SimpleNamespace:
     # Callees first, so that each caller finds the compiled version under its global name.
     for name in _KERNEL_NAMES:
         if not isinstance(module[name], numba.core.registry.CPUDispatcher):
-            module[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(module[name])
+            module[name] = njit(module[name], nogil=True, error_model="numpy")
     return types.SimpleNamespace(**{name.removeprefix("_k_"): module[name] for name in _KERNEL_NAMES})

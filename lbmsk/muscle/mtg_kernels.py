@@ -103,13 +103,16 @@ def simulation_kernels() -> types.SimpleNamespace:
     lerp_table, free_state_terms, axpy, rk4_update."""
     import numba
 
+    # deferred for start-up: lbmsk.muscle.kernel_cache 1 ms
+    from lbmsk.muscle.kernel_cache import njit
+
     mtg = mtg_kernels()
     module = globals()
     module["_k_mtg_torque"], module["_k_activation_rate"] = mtg.mtg_torque, mtg.activation_rate
     # Callees first, so that each caller finds the compiled version under its global name.
     for name in ("_k_lerp", "_k_lerp_table", "_k_axpy", "_k_rk4_update", "_k_free_state_terms"):
         if not isinstance(module[name], numba.core.registry.CPUDispatcher):
-            module[name] = numba.njit(cache=True, nogil=True)(module[name])
+            module[name] = njit(module[name], nogil=True)
     return types.SimpleNamespace(
         mtg_torque=mtg.mtg_torque, activation_rate=mtg.activation_rate, excitation_terms=mtg.excitation_terms,
         **{name.removeprefix("_k_"): module[name]
