@@ -44,7 +44,8 @@ def register(subparsers) -> None:
                    help="comma-separated joint coordinates whose torque is a constraint torque, not muscle work "
                         "(written to constraint_torques; their MTGs get no target). Default: the coordinates the motion "
                         "does not determine (--profile opensim: ankle_adduction_r,ankle_adduction_l); 'none': lock nothing")
-    p.add_argument("--cocontraction", type=float, default=0.0, metavar="C", help="weight of a+ a- (> 0 penalises, < 0 rewards; qp solvers)")
+    p.add_argument("--cocontraction", type=float, default=0.0, metavar="C",
+                   help="weight of a+ a- in each frame's cost (> 0 penalises, < 0 rewards; solvers qp, qp-batched and dynamic)")
     p.add_argument("--weights", type=Path, metavar="FILE.toml", help="per-MTG activation weights: [weights] 'knee_angle_r:+' = 2.0, 'KFE' = 1.5, ...")
     p.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve as large as the DoF's peak capacity, "
                    "in fully active MTGs (default 1e3)")

@@ -1,8 +1,8 @@
 """The 28 muscle torque generators (stage 4): the paper's equations written once, backend-generic
 (:mod:`.equations`: Eqs. 5-9 and the Eq. 12 composition ``mtg_joint_torque``), the subject's
 parameters with provenance (:mod:`.parameters`, :mod:`.fields`, :mod:`.overrides`), the numpy API
-(:mod:`.torques`, :mod:`.activation`), the numba kernels (:mod:`.compiled`, :mod:`.mtg_kernels`) and
-the per-MTG column names (:mod:`.labels`). Torques in N·m, angles in rad."""
+(:mod:`.torques`, :mod:`.activation`), the numba kernels (:mod:`.compiled`, :mod:`.mtg_kernels`) with their on-disk cache keyed on the
+equations' source (:mod:`.kernel_cache`) and the per-MTG column names (:mod:`.labels`). Torques in N·m, angles in rad."""
 
 from lbmsk._lazy import lazy_exports
 

@@ -47,6 +47,18 @@ Solvers (measured on the 1500-frame trial on the shared 2-core machine):
   IPOPT, the independent reference (the tests compare the two). Built once per number of frames
   with the data as parameters and reused for every DoF: 2.3 s of set-up, then 1.4-10 s per DoF
   (53-323 iterations), about 60 s for the trial.
+
+Large reserve weights (issue 24): the multipliers of active constraints grow like W, so their
+lambda / sigma in the Newton matrix like W^2 / mu, and from W ~ 1e4 (1e5 on the squat) the
+banded Cholesky's cancellation exceeds the matrix's small part (lambda / sigma ~ 1e17 against
+2 w ~ 2): "not positive definite" in floating point, though it is in exact arithmetic. Those
+DoFs (:class:`.dynamic_ipm.Breakdown`), and any that does not converge in ``max_iter``, are handed
+to IPOPT (LDL^T with pivoting) and named in the settings (``ipopt_dofs``); DoFs whose KKT error
+stalls at rounding level within IPOPT's acceptable tolerance are accepted as IPOPT does
+(``acceptable_dofs``). Capping lambda / sigma
+(a dual regularisation of 1e-8 or 1e-10) instead stalls every DoF at 300 iterations. Measured
+side by side over W = 1 ... 1e6 on the squat, the Gait2354 walk and the 1500-frame Gait2392 trial:
+see benchmarks/README or the report of issue 24.
 """
 
 from __future__ import annotations
@@ -127,28 +139,57 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
     data = _Data(cap[0].T / peak[:, None], cap[1].T / peak[:, None], problem.target.T / peak[:, None], dt, w,
                  problem.cocontraction, reserve_penalty, RESERVE_QUADRATIC, THETA, rate_function(t_act, t_deact))
     setup = time.perf_counter() - start
+    # deferred for start-up: lbmsk.model.coordinates 3 ms
+    from lbmsk.model.coordinates import JOINT_NAMES
+
+    def names(mask):
+        return [JOINT_NAMES[j] if m == len(JOINT_NAMES) else str(j) for j in np.flatnonzero(mask)]
+
+    handed_over: list[str] = []
+    acceptable_dofs: list[str] = []
     if method == "ipm":
-        p, q, _, iterations, converged = solve_ipm(data, tol=tolerance, max_iter=max_iter)
+        p, q, _, iterations, converged, broken, acceptable = solve_ipm(data, tol=tolerance, max_iter=max_iter)
+        acceptable_dofs = names(acceptable)
+        broken |= ~converged
+        if broken.any():
+            # DoFs whose Newton matrix the banded Cholesky cannot factorise, or that stall at
+            # rounding level (large reserve weights): IPOPT's LDL^T with pivoting solves the same
+            # NLP from the closed form
+            handed_over = names(broken)
+            if not _ipopt_available():
+                raise SolverError(f"the dynamic solver's Newton matrix lost positive definiteness (reserve weight {reserve_penalty:g}) for "
+                                  f"{', '.join(handed_over)}; IPOPT would solve them: pip install 'lbmsk[symbolic]', or lower the reserve weight")
+            # deferred for start-up: lbmsk.optimisation.dynamic_ipopt 1 ms
+            from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
+
+            p_b, q_b, it_b, conv_b = solve_ipopt(data.subset(broken), t_act, t_deact, tol=tolerance,
+                                                 max_iter=DEFAULT_MAX_ITER["ipopt"])
+            p[broken], q[broken], iterations[broken], converged[broken] = p_b, q_b, it_b, conv_b
     else:
         # deferred for start-up: lbmsk.optimisation.dynamic_ipopt 1 ms
         from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
 
         p, q, iterations, converged = solve_ipopt(data, t_act, t_deact, tol=tolerance, max_iter=max_iter)
     if not converged.all():
-        # deferred for start-up: lbmsk.model.coordinates 3 ms
-        from lbmsk.model.coordinates import JOINT_NAMES
-
-        names = [JOINT_NAMES[j] if m == len(JOINT_NAMES) else str(j) for j in np.flatnonzero(~converged)]
-        raise SolverError(f"the dynamic solver ({method}) did not converge in {max_iter} iterations for {', '.join(names)}")
+        raise SolverError(f"the dynamic solver ({method}) did not converge in {max_iter} iterations for {', '.join(names(~converged))}")
     activations = np.clip(np.stack([p.T, q.T]), 0.0, 1.0)
     reserves = data.reserve(p, q).T * peak
     solution = Solution(problem, activations, reserves, "dynamic", time.perf_counter() - start,
                         settings={"method": method, "tolerance": tolerance, "max_iter": max_iter,
                                   "reserve_penalty": reserve_penalty, "transcription": "implicit midpoint",
-                                  "iterations": [int(i) for i in iterations], "setup_s": setup},
+                                  "iterations": [int(i) for i in iterations], "setup_s": setup,
+                                  "ipopt_dofs": handed_over, "acceptable_dofs": acceptable_dofs},
                         status="solved")
     solution.excitations = excitations_from_backward_differences(activations, dt, t_act, t_deact)
     return solution
+
+
+def _ipopt_available() -> bool:
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def excitations_from_backward_differences(activations: np.ndarray, dt: np.ndarray, t_act: float, t_deact: float) -> np.ndarray:

@@ -60,6 +60,12 @@ KAPPA_SIGMA = 1e10  # dual safeguard: lambda within [mu / (K sigma), K mu / sigm
 MU_FACTOR, MU_POWER = 0.2, 1.5  # IPOPT monotone: mu <- max(tol / 10, min(0.2 mu, mu^1.5))
 MU_INIT = 100.0  # with START_ACTIVATION: 30-64 iterations on the trial (10 to 1000: the same +-10 %)
 START_ACTIVATION = 0.3  # the interior start, every activation (0.1-0.5: the same +-10 %)
+# IPOPT's acceptable termination (acceptable_tol, acceptable_iter): a DoF whose scaled KKT error
+# stays within 1e-6 for 15 iterations has converged as far as rounding lets it. With reserve
+# weights >= 1e5 the dual residual sums terms of size W, and its floor (measured: 1e-5, scaled
+# 3e-9, on ankle_eversion_r of the 1500-frame trial at W = 1e5, the cost constant to 11 digits for
+# 160 iterations) lies above the default tolerance 1e-9.
+ACCEPTABLE_TOLERANCE, ACCEPTABLE_ITERATIONS = 1e-6, 15
 
 
 class _Data:
@@ -145,6 +151,18 @@ def _reduced_matrix(data: _Data, lam, ratio, parts, curvature: bool) -> np.ndarr
     return ab
 
 
+class Breakdown(ArithmeticError):
+    """The Newton matrix of one DoF (``row``, in the DoFs still iterating) is not positive
+    definite in floating point even without H_L's curvature (it is in exact arithmetic: a sum of
+    positive semi-definite terms and 2 w I). Happens when active constraints' lambda / sigma reach
+    ~1e16 times the activation weights -- reserve weights >= 1e4 (lambda ~ W, so lambda / sigma ~ W^2 / mu)
+    -- and the cancellation in eliminating their rank-one terms exceeds the matrix's small part."""
+
+    def __init__(self, row: int):
+        super().__init__(f"the Newton matrix of DoF row {row} is not positive definite in floating point")
+        self.row = row
+
+
 class _Newton:
     """The factorised Newton matrix (banded Cholesky), with H_L's curvature when the matrix stays
     positive definite with it; solves for (dp, dq, dt) from right-hand sides (-grad phi)."""
@@ -160,8 +178,8 @@ class _Newton:
             self.factor, info = dpbtrf(_reduced_matrix(data, lam, self.ratio, parts, curvature).reshape(3, -1), lower=0)
             if info == 0:
                 break
-        else:
-            raise FloatingPointError("the convexified Newton matrix is not positive definite")
+        else:  # info: the first column (1-based) whose pivot is not positive; 2 n columns per DoF
+            raise Breakdown((info - 1) // (2 * data.tau.shape[1]))
 
     def solve(self, rhs):
         from scipy.linalg.lapack import dpbtrs
@@ -223,12 +241,16 @@ def _centred_bound(data: _Data, p, q, mu):
 
 
 def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: float = MU_INIT):
-    """Solve every DoF; returns (p, q, t) ((m, n) each), iterations and convergence per DoF.
-    Converged DoFs leave the iteration (the arrays shrink to the others)."""
+    """Solve every DoF; returns (p, q, t) ((m, n) each), iterations, convergence, breakdown
+    (:class:`Breakdown`) and convergence to the acceptable level only (:data:`ACCEPTABLE_TOLERANCE`)
+    per DoF. Converged and broken-down DoFs leave the iteration (the arrays shrink to the others)."""
     m, n = data.tau.shape
     out = [np.empty((m, n)) for _ in range(3)]
     iterations = np.zeros(m, dtype=int)
     converged = np.zeros(m, dtype=bool)
+    broken = np.zeros(m, dtype=bool)
+    acceptable = np.zeros(m, dtype=bool)  # converged to ACCEPTABLE_TOLERANCE only
+    streak = np.zeros(m, dtype=int)  # consecutive iterations within ACCEPTABLE_TOLERANCE
     rows = np.arange(m)
     x: list[np.ndarray] = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION)] if start is None else list(start)
     mu = np.full(m, mu_init)
@@ -241,8 +263,11 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
         dual = _max_abs([g - l for g, l in zip(grad, _weighted_gradient(data, lam, parts))])
         sd = np.maximum(100.0, sum(l.sum(axis=1) for l in lam) / n_constraints) / 100.0  # IPOPT's s_d
         products = [l * v for l, v in zip(lam, values)]
-        done = np.maximum(dual, _max_abs(products)) / sd <= tol
+        error = np.maximum(dual, _max_abs(products)) / sd
+        streak[rows] = np.where(error <= ACCEPTABLE_TOLERANCE, streak[rows] + 1, 0)
+        done = (error <= tol) | (streak[rows] >= ACCEPTABLE_ITERATIONS)
         if done.any():
+            acceptable[rows[done & (error > tol)]] = True
             for target, v in zip(out, x):
                 target[rows[done]] = v[done]
             converged[rows[done]] = True
@@ -260,7 +285,21 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
             if not ready.any():
                 break
             mu = np.where(ready, np.maximum(tol / 10, np.minimum(MU_FACTOR * mu, mu ** MU_POWER)), mu)
-        newton = _Newton(data, lam, values, parts)
+        while True:
+            try:
+                newton = _Newton(data, lam, values, parts)
+                break
+            except Breakdown as failed:  # that DoF leaves the iteration (not converged, broken)
+                keep = np.arange(rows.size) != failed.row
+                broken[rows[~keep]] = True
+                for target, v in zip(out, x):
+                    target[rows[~keep]] = v[~keep]
+                if not keep.any():
+                    return out[0], out[1], out[2], iterations, converged, broken, acceptable
+                rows, mu, sd, dual = rows[keep], mu[keep], sd[keep], dual[keep]
+                data = data.subset(keep)
+                x, lam, values, grad, products = ([v[keep] for v in group] for group in (x, lam, values, grad, products))
+                parts = [tuple(v[keep] for v in part) for part in parts]
         targets = [np.broadcast_to(mu[:, None], v.shape) for v in values]
         rhs, dx, ds, dls = newton.direction(grad, lam, values, targets)
         slope = sum((r * d).sum(axis=1) for r, d in zip(rhs, dx))  # -grad phi . dx >= 0
@@ -286,10 +325,24 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
         # dual step, fraction to boundary
         alpha_d = _max_step(lam, dls, tau)
         values, parts = data.sigmas(*x, derivatives=True)
-        lam = [np.clip(l + alpha_d[:, None] * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
-               for l, dl, v in zip(lam, dls, values)]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = [np.clip(l + alpha_d[:, None] * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
+                   for l, dl, v in zip(lam, dls, values)]
         iterations[rows] += 1
+        # a slack that rounds to 0 (t - |s| below the resolution of t when mu / W is ~1e-16 of the
+        # reserve) ends the barrier method for that DoF: broken, as a Newton matrix that fails
+        interior = np.logical_and.reduce([(v > 0.0).all(axis=1) & np.isfinite(l).all(axis=1) for v, l in zip(values, lam)])
+        if not interior.all():
+            broken[rows[~interior]] = True
+            for target, v in zip(out, x):
+                target[rows[~interior]] = v[~interior]
+            if not interior.any():
+                return out[0], out[1], out[2], iterations, converged, broken, acceptable
+            rows, mu = rows[interior], mu[interior]
+            data = data.subset(interior)
+            x, lam, values = ([v[interior] for v in group] for group in (x, lam, values))
+            parts = [tuple(v[interior] for v in part) for part in parts]
     else:
         for target, v in zip(out, x):
             target[rows] = v
-    return out[0], out[1], out[2], iterations, converged
+    return out[0], out[1], out[2], iterations, converged, broken, acceptable

@@ -67,6 +67,24 @@ def test_slow_torques_equal_exact():
     assert dynamic.equality_error < 1e-9
 
 
+@pytest.mark.parametrize("cocontraction", [-1.8, 1.0])
+def test_cocontraction_has_the_qp_solvers_meaning(cocontraction):
+    """c a+ a- in each frame's cost (--cocontraction): where no rate bound binds the dynamic
+    solution is the frame-by-frame one of the qp solver with the same c, and a reward beyond -2 |C-| / C+ (here -1.33 and -1.71) co-contracts,
+    unlike c = 0."""
+    n = 401
+    t = np.arange(n) * 1e-3
+    capacity = np.stack([np.tile([120.0, 60.0], (n, 1)), np.tile([-80.0, -70.0], (n, 1))])
+    target = np.column_stack([120.0 * (0.30 + 0.05 * np.sin(2 * np.pi * t)), -70.0 * (0.50 + 0.10 * np.cos(2 * np.pi * t))])
+    dynamic = solve(Problem(capacity, target, cocontraction=cocontraction), "dynamic", dt=np.diff(t), t_act=T_ACT, t_deact=T_DEACT)
+    qp = solve(Problem(capacity, target, cocontraction=cocontraction), "qp")
+    np.testing.assert_allclose(dynamic.activations, qp.activations, atol=1e-3)
+    plain = _dynamic(capacity, target, np.diff(t))
+    pair = np.minimum(dynamic.activations[0], dynamic.activations[1]).min()
+    assert (pair > 0.05) if cocontraction < 0 else (pair < 1e-3)
+    assert np.minimum(plain.activations[0], plain.activations[1]).max() < 1e-3
+
+
 def test_torque_step_needs_a_reserve_only_around_the_step():
     """A step from 10 % to 60 % of capacity at t = 0.2 s is faster than Eq. 9: the reserve covers it
     around the step only (both signs cost alike, so the solution centres the rise on the step:
