@@ -157,8 +157,9 @@ def solve_dynamic(problem: Problem, dt: np.ndarray, t_act: float, t_deact: float
             # NLP from the closed form
             handed_over = names(broken)
             if not _ipopt_available():
-                raise SolverError(f"the dynamic solver's Newton matrix lost positive definiteness (reserve weight {reserve_penalty:g}) for "
-                                  f"{', '.join(handed_over)}; IPOPT would solve them: pip install 'lbmsk[symbolic]', or lower the reserve weight")
+                raise SolverError(f"the dynamic solver's interior-point method failed at reserve weight {reserve_penalty:g} for "
+                                  f"{', '.join(handed_over)} (Newton matrix not positive definite in floating point, or no convergence "
+                                  f"in {max_iter} iterations); IPOPT would solve them: pip install 'lbmsk[symbolic]', or lower the reserve weight")
             # deferred for start-up: lbmsk.optimisation.dynamic_ipopt 1 ms
             from lbmsk.optimisation.dynamic_ipopt import solve_ipopt
 

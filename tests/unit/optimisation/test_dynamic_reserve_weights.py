@@ -13,6 +13,8 @@ import pytest
 from conftest import REPO, shared_data
 
 from lbmsk import Subject
+from lbmsk.cli.main import main
+from lbmsk.errors import SolverError
 from lbmsk.dynamics.inverse import inverse_dynamics
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
@@ -21,8 +23,6 @@ from lbmsk.muscle import equations as E
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.dynamic import THETA
 from lbmsk.optimisation.static import static_optimization
-
-pytest.importorskip("casadi")  # the DoFs the banded Newton matrix cannot take go to IPOPT
 
 EXAMPLE = REPO / "data" / "examples"
 WEIGHTS = (1.0, 10.0, 1e2, 1e3, 1e4, 1e5, 1e6)
@@ -51,6 +51,7 @@ TRIALS = {"squat": _squat, "gait2354_walk": _walk}
 
 @pytest.fixture(scope="module", params=list(TRIALS))
 def sweep(request):
+    pytest.importorskip("casadi")  # the DoFs the banded Newton matrix cannot take go to IPOPT
     subject, identified = TRIALS[request.param]()
     params = mtg_parameters(subject)
     results: dict[float, object] = {}
@@ -90,3 +91,18 @@ def test_reserves_shrink_as_the_weight_grows(sweep):
     for low, high in zip(totals, totals[1:]):
         assert high <= low * (1.0 + 1e-3) + 1e-6, totals  # local minima differ by < 0.1 %
     assert totals[-1] < 0.5 * totals[0], totals  # and a weight of 1 leaves far more to the reserves
+
+
+def test_without_ipopt_a_breakdown_is_a_solver_failure(monkeypatch, tmp_path, capsys):
+    """Without CasADi the DoFs the banded method cannot take are named, with the remedy (exit 3)."""
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module("lbmsk.optimisation.dynamic"), "_ipopt_available", lambda: False)
+    subject, identified = _squat()
+    with pytest.raises(SolverError, match=r"reserve weight 1e\+06 for hip_adduction_r, .*pip install 'lbmsk\[symbolic\]'"):
+        static_optimization(mtg_parameters(subject), identified.time, identified.q, identified.qd, identified.generalized_forces,
+                            solver="dynamic", reserve_weight=1e6)
+    code = main(["so", str(EXAMPLE / "squat.mot"), "--loads", str(EXAMPLE / "squat_loads.xml"), "--subject", str(EXAMPLE / "subject.toml"),
+                 "--solver", "dynamic", "--reserve-weight", "1e6", "-o", str(tmp_path / "so")])
+    assert code == 3
+    assert "lower the reserve weight" in capsys.readouterr().err
