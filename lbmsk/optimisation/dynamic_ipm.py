@@ -66,6 +66,9 @@ START_ACTIVATION = 0.3  # the interior start, every activation (0.1-0.5: the sam
 # 3e-9, on ankle_eversion_r of the 1500-frame trial at W = 1e5, the cost constant to 11 digits for
 # 160 iterations) lies above the default tolerance 1e-9.
 ACCEPTABLE_TOLERANCE, ACCEPTABLE_ITERATIONS = 1e-6, 15
+# A DoF still not converged after this many iterations at the smallest mu has stalled at rounding
+# level (W = 1e6 on the 1500-frame trial: 300 iterations without progress): it leaves as broken.
+STALLED_ITERATIONS = 40
 
 
 class _Data:
@@ -251,6 +254,7 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
     broken = np.zeros(m, dtype=bool)
     acceptable = np.zeros(m, dtype=bool)  # converged to ACCEPTABLE_TOLERANCE only
     streak = np.zeros(m, dtype=int)  # consecutive iterations within ACCEPTABLE_TOLERANCE
+    at_floor = np.zeros(m, dtype=int)  # consecutive iterations at the smallest mu
     rows = np.arange(m)
     x: list[np.ndarray] = [np.full((m, n), START_ACTIVATION), np.full((m, n), START_ACTIVATION)] if start is None else list(start)
     mu = np.full(m, mu_init)
@@ -329,9 +333,11 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
             lam = [np.clip(l + alpha_d[:, None] * dl, mu[:, None] / (KAPPA_SIGMA * v), KAPPA_SIGMA * mu[:, None] / v)
                    for l, dl, v in zip(lam, dls, values)]
         iterations[rows] += 1
+        at_floor[rows] = np.where(mu <= tol / 10, at_floor[rows] + 1, 0)
         # a slack that rounds to 0 (t - |s| below the resolution of t when mu / W is ~1e-16 of the
         # reserve) ends the barrier method for that DoF: broken, as a Newton matrix that fails
         interior = np.logical_and.reduce([(v > 0.0).all(axis=1) & np.isfinite(l).all(axis=1) for v, l in zip(values, lam)])
+        interior &= at_floor[rows] < STALLED_ITERATIONS  # stalled at rounding level: broken too
         if not interior.all():
             broken[rows[~interior]] = True
             for target, v in zip(out, x):
