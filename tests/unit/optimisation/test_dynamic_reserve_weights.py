@@ -14,8 +14,8 @@ from conftest import REPO, shared_data
 
 from lbmsk import Subject
 from lbmsk.cli.main import main
-from lbmsk.errors import SolverError
 from lbmsk.dynamics.inverse import inverse_dynamics
+from lbmsk.errors import SolverError
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 from lbmsk.model.multibody import build_model
