@@ -57,8 +57,10 @@ to IPOPT (LDL^T with pivoting) and named in the settings (``ipopt_dofs``); DoFs 
 stalls at rounding level within IPOPT's acceptable tolerance are accepted as IPOPT does
 (``acceptable_dofs``). Capping lambda / sigma
 (a dual regularisation of 1e-8 or 1e-10) instead stalls every DoF at 300 iterations. Measured
-side by side over W = 1 ... 1e6 on the squat, the Gait2354 walk and the 1500-frame Gait2392 trial:
-see benchmarks/README or the report of issue 24.
+on the loaded shared machine, 1500-frame trial: W <= 1e3 all DoFs by this method, 1.2-1.8 s (IPOPT
+alone 22-195 s, the same objective to 9 digits); W = 1e4 2 DoFs to IPOPT, 12-21 s (IPOPT alone
+654 s); W = 1e5 2 to IPOPT, 3 acceptable, 23 s; W = 1e6 5 to IPOPT, 11 min. The bundled squat and
+the Gait2354 walk: 0.1-3.8 s for every W (IPOPT alone 0.7-2.4 s).
 """
 
 from __future__ import annotations
