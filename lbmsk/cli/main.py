@@ -10,6 +10,7 @@ Warnings (e.g. a subject outside the paper's reference range) print one line
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -73,10 +74,31 @@ def error_message(exc: BaseException) -> str:
     return message(exc)
 
 
+# Option values that begin with '-' by design: argparse takes '--lab-axes -x,y,-z' for an option
+# followed by another option (-x) and stops with "expected one argument".
+_DASHED_VALUE_OPTIONS = {"--lab-axes": re.compile(r"^[+-]?[xyz](,[+-]?[xyz])*$", re.IGNORECASE)}
+
+
+def joined_dashed_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--lab-axes -x,y,-z`` written ``--lab-axes=-x,y,-z``, the form argparse reads."""
+    out: list[str] = []
+    items = list(argv)
+    k = 0
+    while k < len(items):
+        pattern = _DASHED_VALUE_OPTIONS.get(items[k])
+        if pattern is not None and k + 1 < len(items) and items[k + 1].startswith("-") and pattern.match(items[k + 1]):
+            out.append(f"{items[k]}={items[k + 1]}")
+            k += 2
+            continue
+        out.append(items[k])
+        k += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(joined_dashed_values(sys.argv[1:] if argv is None else argv))
     if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse
 
         tune_allocator()

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.errors import InputError
 from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import Model
@@ -33,6 +34,8 @@ def check_urdf(path: str | Path, model: Model, samples: int = 5, seed: int = 0) 
     mass, mass matrix and gravity torques at ``samples`` random configurations equal ``model``'s
     within :data:`TOLERANCE` (joints matched by name; gravity from the file's ``<mujoco>`` element)."""
 
+    _validate.integer(samples, "samples", 1, 10_000)
+    _validate.integer(seed, "seed", 0)
     yourdfpy, mujoco = require_checkers()
     path = Path(path)
     lines, ok = [], True

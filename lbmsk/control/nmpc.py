@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.control.plant import Plant, Push
 from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES, PELVIS_NAMES
@@ -79,6 +80,10 @@ class Reference:
 # Intervals over one horizon: every control step solves a QP of this size; beyond it a run would
 # take hours or exhaust memory (a horizon of 1e9 s at a 0.05 s period asked for 2e10).
 MAX_NODES = 1000
+# Beyond these a plant or a sensor is not a perturbation of the controller's model but another
+# thing (and 1e300 overflowed the noise to inf): peak torques x100; noise SDs of 180 deg, 5730 deg/s.
+MAX_PLANT_STRENGTH = 100.0
+MAX_NOISE_SD = (math.pi, 100.0)
 
 
 @dataclasses.dataclass
@@ -131,8 +136,13 @@ class NMPCProblem:
             raise ArgumentError("coordinates", "lists a coordinate twice")
         if self.on_failure not in FAILURE_MODES:
             raise ArgumentError("on_failure", f"must be one of {', '.join(FAILURE_MODES)}, got {self.on_failure!r}")
-        if int(self.max_iter) < 1 or int(self.first_iter) < 1:
-            raise ArgumentError("max_iter", "the iteration budgets must be >= 1")
+        _validate.integer(self.max_iter, "max_iter", 1)
+        _validate.integer(self.first_iter, "first_iter", 1)
+        _validate.positive(self.plant_strength, "plant_strength", high=MAX_PLANT_STRENGTH)
+        if len(self.noise_sd) != 2:
+            raise ArgumentError("noise_sd", f"must be (angle SD rad, velocity SD rad/s), got {self.noise_sd!r}")
+        _validate.non_negative(self.noise_sd[0], "noise_sd angle", "rad", high=MAX_NOISE_SD[0])
+        _validate.non_negative(self.noise_sd[1], "noise_sd velocity", "rad/s", high=MAX_NOISE_SD[1])
         span = float(self.reference.time[-1] - self.reference.time[0])
         duration = span if self.duration is None else float(self.duration)
         if not math.isfinite(duration):

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.control.bounds import Bounds
 from lbmsk.control.bounds import bounds as eq16_bounds
 from lbmsk.control.weights import TrackingWeights
@@ -95,6 +96,8 @@ class TrackingProblem:
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        self.tolerance = _validate.positive(self.tolerance, "tolerance", high=1.0)
+        self.max_iter = _validate.integer(self.max_iter, "max_iter", 1)
         n = self.time.size
         if n < MIN_NODES + 1:
             raise ArgumentError("nodes", f"need at least {MIN_NODES} intervals, got {n - 1}")
@@ -178,6 +181,9 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
         raise ArgumentError("nodes", f"must be an integer from {MIN_NODES} to {MAX_NODES}, got {nodes!r}")
     if weights is not None and not isinstance(weights, TrackingWeights):
         raise ArgumentError("weights", f"must be TrackingWeights (lbmsk.control.weights), got {type(weights).__name__}")
+    # checked before the inverse dynamics and static optimisation they would otherwise wait for
+    _validate.positive(tolerance, "tolerance", high=1.0)
+    _validate.integer(max_iter, "max_iter", 1)
     params = mtg_parameters(model.subject) if params is None else params
     say = progress or (lambda message: None)
     start = _time.perf_counter()

@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.errors import ArgumentError, DataFileError
+from lbmsk import _validate
+from lbmsk.errors import DataFileError
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, N_COORDINATES
 
 ANGLE_SCALE_RAD = math.radians(1.0)  # sθ of a rotation
@@ -86,15 +87,9 @@ class TrackingWeights:
     def __post_init__(self) -> None:
         for name in ("tracking", "velocity"):
             value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (N_COORDINATES,)).copy()
-            bad = np.flatnonzero(~(np.isfinite(value) & (value >= 0.0)))
-            if bad.size:
-                raise ArgumentError(f"weights.{name}", f"{value[bad[0]]:g} for {COORDINATE_NAMES[bad[0]]} (weights must be finite and >= 0)")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, _validate.weights(value, f"weights.{name}", COORDINATE_NAMES))
         for name in ("activation", "activation_rate", "residual"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0.0):
-                raise ArgumentError(f"weights.{name}", f"must be a finite number >= 0, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, _validate.weight(getattr(self, name), f"weights.{name}"))
 
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], source: str = "weights") -> TrackingWeights:
@@ -128,8 +123,8 @@ class TrackingWeights:
 
 
 def _number(value: Any, source: str, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0.0):
-        raise DataFileError(f"{source}: '{field}' must be a finite number >= 0, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and 0.0 <= value <= _validate.MAX_WEIGHT):
+        raise DataFileError(f"{source}: '{field}' must be a finite number from 0 to {_validate.MAX_WEIGHT:g}, got {value!r}")
     return float(value)
 
 

@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from lbmsk import _validate
 from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, refuse_path
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
@@ -359,7 +360,7 @@ def _rnea_fext(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
 def window_mask(time: np.ndarray, time_range: Sequence[float | None]) -> np.ndarray:
     """Frames with t0 <= t <= t1 (s; None for an open end), to within 1e-9 s. The window is taken
     after filtering the whole record, so that its first and last frames are as accurate as the rest."""
-    lo, hi = time_range
+    lo, hi = _validate.time_range(time_range)
     lo = -np.inf if lo is None else lo
     hi = np.inf if hi is None else hi
     keep = (time >= lo - 1e-9) & (time <= hi + 1e-9)
@@ -462,6 +463,9 @@ def inverse_dynamics(model: Model, motion: Motion,
     if not isinstance(model, Model):
         raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
     lowpass = _lowpass_argument(lowpass)
+    filter_order = _validate.filter_order(filter_order)
+    if time_range is not None:
+        time_range = _validate.time_range(time_range)
     refuse_path(motion, "motion", "inverse_dynamics", "lbmsk.io.motion.read_motion(path, model)")
     if not isinstance(motion, Motion):
         raise ArgumentError("motion", f"must be a Motion (lbmsk.io.motion.read_motion or motion_from_storage), "

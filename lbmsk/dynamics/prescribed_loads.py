@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.dynamics.signals import Signal
 from lbmsk.errors import InputError, refuse_path
 
@@ -21,10 +22,13 @@ class PrescribedLoads:
     :meth:`from_external_forces`."""
 
     def __init__(self, time: np.ndarray, wrenches: Sequence[Any]):
-        self.time = np.asarray(time, dtype=float)
+        self.time = _validate.finite_array(time, "time", ndim=1, min_rows=1, unit="s")
+        if np.any(np.diff(self.time) <= 0.0):
+            raise InputError("prescribed loads: time must increase strictly")
         per_body: dict[str, np.ndarray] = {}
         for w in wrenches:
             data = np.hstack([np.asarray(w.force, float), np.asarray(w.moment, float)])
+            _validate.finite_array(data, f"external wrench on {w.body}")
             if data.shape != (self.time.size, 6):
                 raise InputError(f"external wrench on {w.body}: force and moment must be ({self.time.size}, 3) each")
             per_body[w.body] = per_body.get(w.body, 0.0) + data

@@ -45,6 +45,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from lbmsk import _validate
 from lbmsk.dynamics.forward import simulate
 from lbmsk.dynamics.integrators import Integrator
 from lbmsk.errors import InputError
@@ -70,9 +71,18 @@ class Servo:
     min_stiffness: float = 5.0e4
     damping_ratio: float = 1.0
 
+    def __post_init__(self) -> None:
+        _validate.positive(self.bandwidth_hz, "servo.bandwidth_hz", "Hz")
+        _validate.positive(self.min_stiffness, "servo.min_stiffness", "N*m/rad")
+        _validate.positive(self.damping_ratio, "servo.damping_ratio")
+
     def gains(self, inertia: float) -> tuple[float, float]:
         stiffness = max(self.min_stiffness, inertia * (2.0 * math.pi * self.bandwidth_hz) ** 2)
         return stiffness, 2.0 * self.damping_ratio * math.sqrt(stiffness * inertia)
+
+
+# Trials per sweep: each is a stiff simulation of ~0.1 s (a 1e6-angle sweep would run for days).
+MAX_SWEEP_POINTS = 1000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +100,13 @@ class Protocol:
     min_lead_s: float = 0.02
     max_lead_s: float = 0.05
     integrator: Integrator = Integrator(method="LSODA", rtol=1e-6, atol=1e-8)
+
+    def __post_init__(self) -> None:
+        for name in ("ramp_s", "hold_s", "min_lead_s", "max_lead_s"):
+            _validate.positive(getattr(self, name), f"protocol.{name}", "s")
+        _validate.positive(self.settle_periods, "protocol.settle_periods")
+        if self.max_lead_s < self.min_lead_s:
+            raise InputError(f"protocol: max_lead_s {self.max_lead_s:g} s is below min_lead_s {self.min_lead_s:g} s")
 
 
 @dataclasses.dataclass
@@ -338,8 +355,8 @@ def run_dynamometer(model: Model, params: MTGParameters | None = None, coordinat
     for test in tests:
         if test not in TESTS:
             raise InputError(f"unknown dynamometer test '{test}' (expected isometric or isokinetic)")
-    if n_angles < 1 or n_velocities < 1:
-        raise InputError("a sweep needs at least one angle and one velocity")
+    _validate.integer(n_angles, "n_angles", 1, MAX_SWEEP_POINTS)
+    _validate.integer(n_velocities, "n_velocities", 1, MAX_SWEEP_POINTS)
     hold_q = _hold(hold)
     jobs = [(test, c, d) for test in tests for c in coordinates for d in directions]
     for _, c, d in jobs:

@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.model.coordinates import BY_NAME, JOINT_NAMES
 from lbmsk.model.subject import Subject
 from lbmsk.muscle.parameters import DIRECTIONS, MTGParameters, mtg_parameters
@@ -99,13 +100,15 @@ def _direction_names() -> dict[tuple[str, str], str]:
     return {(r["dof"], r["direction_sign"].strip()): r["direction_name"] for r in read_table("joints.csv")}
 
 
+MAX_POINTS = 100_000  # per curve: 28 curves x 2 tables x 1e5 rows is already a 10 MB CSV
+
+
 def strength_curves(subject: Subject, n_points: int = 91, params: MTGParameters | None = None,
                     overrides: Mapping[str, Any] | None = None) -> StrengthCurves:
     """Peak torques and the isometric (vs angle) and isokinetic (vs velocity) curves at full
     activation, ``n_points`` per curve, both sides; ``params`` defaults to ``mtg_parameters(subject,
     overrides)``. See the module docstring for the columns."""
-    if n_points < 2:
-        raise ValueError(f"n_points must be >= 2, got {n_points}")
+    n_points = _validate.integer(n_points, "n_points", 2, MAX_POINTS)
     p = params if params is not None else mtg_parameters(subject, overrides)
     names = _direction_names()
 

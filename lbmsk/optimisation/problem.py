@@ -35,7 +35,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from lbmsk.errors import InputError, SolverError  # noqa: F401  (SolverError re-exported)
+from lbmsk import _validate
+from lbmsk.errors import ArgumentError, InputError, SolverError  # noqa: F401  (SolverError re-exported)
 from lbmsk.muscle import equations as E
 
 DEFAULT_RESERVE_WEIGHT = 1e3  # relative to the DoF's peak capacity, with rate limits only
@@ -52,6 +53,15 @@ class RateLimits:
     dt: np.ndarray  # s, (n - 1,)
     t_act: float  # s
     t_deact: float  # s
+
+    def __post_init__(self) -> None:
+        dt = _validate.finite_array(self.dt, "rate_limits.dt", ndim=1, unit="s")
+        if np.any(dt <= 0.0):
+            k = int(np.flatnonzero(dt <= 0.0)[0])
+            raise ArgumentError("rate_limits.dt", f"{dt[k]:g} s at step {k} (time steps must be > 0)")
+        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "t_act", _validate.positive(self.t_act, "rate_limits.t_act", "s"))
+        object.__setattr__(self, "t_deact", _validate.positive(self.t_deact, "rate_limits.t_deact", "s"))
 
     def rise_bound(self, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """Largest a_{k+1} reachable from a_k = a (u = 1): a + dt ȧ(u = 1, a) of Eq. 9."""
@@ -89,7 +99,9 @@ class Problem:
         target = np.asarray(self.target, dtype=float)
         if target.ndim != 2 or capacity.shape != (2,) + target.shape:
             raise InputError(f"capacity {capacity.shape} and target {target.shape} must be (2, n, m) and (n, m)")
-        weights = np.broadcast_to(np.asarray(self.weights, dtype=float), (2, target.shape[1])).copy()
+        weights = np.broadcast_to(_validate.weights(self.weights, "weights", zero=False), (2, target.shape[1])).copy()
+        _validate.weight(self.reserve_weight, "reserve_weight", zero=False)
+        _validate.real(self.cocontraction, "cocontraction")
         if not (np.all(np.isfinite(capacity)) and np.all(np.isfinite(target))):
             raise InputError("static optimisation inputs contain NaN or inf")
         if np.any(capacity[0] < 0) or np.any(capacity[1] > 0):

@@ -27,6 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk._version import __version__
 from lbmsk.errors import ArgumentError, ResourceLimitError, refuse_path
 from lbmsk.io.generalized_forces import generalized_forces_from_storage
@@ -157,6 +158,11 @@ def static_optimization(params: MTGParameters, time: np.ndarray, q: np.ndarray, 
     else:
         weight_array = per_mtg_array(weights, 1.0, "weights")
     _check_weights(weight_array)
+    _validate.real(cocontraction, "cocontraction")
+    if reserve_weight is not None:
+        _validate.weight(reserve_weight, "reserve_weight", zero=False)
+    if excitation_lowpass_hz is not None:
+        _validate.non_negative(excitation_lowpass_hz, "excitation_lowpass_hz", "Hz")
     limits = None
     dynamic = solver == "dynamic"
     if dynamic:
@@ -259,7 +265,7 @@ def _checked_inputs(params, time, q, qd, generalized_forces):
 
 
 # Weights outside this range make the QP's Hessian so ill-conditioned that the solvers report nonsense.
-MAX_WEIGHT = 1e6
+MAX_WEIGHT = _validate.MAX_WEIGHT
 
 
 def _check_weights(weights: np.ndarray) -> None:

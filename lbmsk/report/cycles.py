@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lbmsk import _validate
 from lbmsk.errors import ArgumentError
 
 N_POINTS = 101  # 0, 1, ..., 100 % of the cycle
@@ -66,7 +67,8 @@ def mean_sd(curves: Sequence[np.ndarray]) -> CycleAverage:
 def average_cycles(time: np.ndarray, values: np.ndarray, cycles: Sequence[tuple[float, float]],
                    n_points: int = N_POINTS) -> CycleAverage | None:
     """Mean and SD across the cycles (t0, t1) that the samples cover; None if none is covered."""
-    time = np.asarray(time, dtype=float)
+    _validate.integer(n_points, "n_points", 2)
+    time = _validate.finite_array(time, "time", ndim=1, unit="s")
     inside = [(t0, t1) for t0, t1 in cycles if covers(time, t0, t1)]
     if not inside:
         return None

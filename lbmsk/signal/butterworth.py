@@ -22,16 +22,17 @@ import functools
 
 import numpy as np
 
+from lbmsk._validate import filter_order, real
+
 
 def butter_lowpass_sos(order: int, wn: float) -> np.ndarray:
     """Second-order sections (n_sections, 6) of a digital Butterworth low-pass of ``order`` with
     cutoff ``wn`` as a fraction of the Nyquist frequency (0 < wn < 1); scipy's
     ``butter(order, wn, btype="low", output="sos")``."""
-    if not 0.0 < float(wn) < 1.0:
-        raise ValueError("Digital filter critical frequencies must be 0 < Wn < 1")
-    if int(order) != order or order < 1:
-        raise ValueError("Filter order must be a positive integer")
-    return _designed(int(order), float(wn)).copy()
+    order = filter_order(order, "order")
+    wn = real(wn, "wn", low=0.0, high=1.0, low_open=True, high_open=True,
+              what="a cutoff between 0 and 1 (a fraction of the Nyquist frequency)")
+    return _designed(order, wn).copy()
 
 
 @functools.lru_cache(maxsize=64)

@@ -26,6 +26,7 @@ import dataclasses
 
 import numpy as np
 
+from lbmsk._validate import filter_order, finite_array, integer, positive
 from lbmsk.errors import FilterError
 from lbmsk.signal.bspline import derivatives_at, interpolating_coefficients
 from lbmsk.signal.butterworth import butter_lowpass_sos, sosfiltfilt_nopad
@@ -37,17 +38,24 @@ UNIFORM_STEP_TOLERANCE = 0.1
 PAD_CUTOFF_PERIODS = 6.0
 MIN_FILTER_SAMPLES = 6  # the end fits need a few samples
 FIT_CUTOFF_PERIODS = 0.25
+# Below this fraction of the Nyquist frequency the design's poles crowd z = 1: at 1e-6 the walk's
+# 60 Hz record already drifts by 3 %, at 1e-8 the initial-condition solve is singular (LinAlgError).
+MIN_CUTOFF_FRACTION = 1e-5
 
 
 def sample_rate(time: np.ndarray) -> float:
     """Hz, from the mean step of a strictly increasing time vector."""
-    time = np.asarray(time, dtype=float)
+    time = finite_array(time, "time", ndim=1, unit="s")
     if time.size < 2:
         raise FilterError("at least two samples are needed for a sample rate")
+    if not time[-1] > time[0]:
+        raise FilterError(f"time runs from {time[0]:g} to {time[-1]:g} s: no sample rate (time must increase)")
     return (time.size - 1) / (time[-1] - time[0])
 
 
 def is_uniform(time: np.ndarray, tolerance: float = UNIFORM_STEP_TOLERANCE) -> bool:
+    time = finite_array(time, "time", ndim=1, min_rows=2, unit="s")
+    tolerance = positive(tolerance, "tolerance")
     steps = np.diff(time)
     mean = steps.mean()
     return bool(np.all(np.abs(steps - mean) <= tolerance * mean))
@@ -91,7 +99,7 @@ def uniform_time_base(time: np.ndarray) -> TimeBase:
     magnitude. A column whose largest distance from the uniform grid t0 + k (t_end - t0)/(n - 1) is
     within half a unit of its last printed decimal is that grid ("rounded"); a larger distance is
     real jitter ("irregular"); a distance below 1e-9 of a step is used as read ("exact")."""
-    time = np.asarray(time, dtype=float)
+    time = finite_array(time, "time", ndim=1, unit="s")
     n = time.size
     if n < 3:
         return TimeBase(time, "exact")
@@ -114,12 +122,15 @@ def uniform_time_base(time: np.ndarray) -> TimeBase:
 
 def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.ndarray:
     """Values at ``new_time`` by cubic interpolation (linear when there are fewer than 4 samples)."""
+    time = finite_array(time, "time", ndim=1, min_rows=1, unit="s")
     values = np.asarray(values, dtype=float)
+    if values.shape[:1] != time.shape:
+        raise FilterError(f"resample: {time.size} times and {values.shape[0] if values.ndim else 0} rows of values")
+    new_time = finite_array(new_time, "new_time", unit="s")
     if time.size < 4:
         return np.stack([np.interp(new_time, time, col) for col in values.reshape(time.size, -1).T], axis=1).reshape(
             (new_time.size,) + values.shape[1:])
-    new_time = np.asarray(new_time, dtype=float)
-    if np.isnan(new_time).any() or np.isnan(time).any() or np.any(np.diff(time) <= 0):
+    if np.any(np.diff(time) <= 0):
         from scipy import interpolate  # scipy's own checks and messages for input it would refuse
 
         return interpolate.CubicSpline(time, values, axis=0)(new_time)
@@ -131,12 +142,17 @@ def resample(time: np.ndarray, values: np.ndarray, new_time: np.ndarray) -> np.n
 def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: int = 4) -> np.ndarray:
     """Zero-lag Butterworth low-pass along axis 0; ``cutoff_hz`` None or 0 returns a copy."""
     values = np.asarray(values, dtype=float)
+    order = filter_order(order, "order")
     if not cutoff_hz:
         return values.copy()
+    rate_hz = positive(rate_hz, "rate_hz", "Hz")
     nyquist = 0.5 * rate_hz
     if not 0.0 < cutoff_hz < nyquist:  # also rejects NaN
         raise FilterError(f"low-pass cutoff {cutoff_hz:g} Hz must lie between 0 and the Nyquist frequency "
                           f"{nyquist:g} Hz of data sampled at {rate_hz:g} Hz (or turn the filter off with 0)")
+    if cutoff_hz < MIN_CUTOFF_FRACTION * nyquist:
+        raise FilterError(f"low-pass cutoff {cutoff_hz:g} Hz is below {MIN_CUTOFF_FRACTION:g} of the Nyquist frequency {nyquist:g} Hz "
+                          f"(data sampled at {rate_hz:g} Hz): the filter cannot be designed that narrow (or turn it off with 0)")
     if values.shape[0] < MIN_FILTER_SAMPLES:
         raise FilterError(f"{values.shape[0]} samples are too few to low-pass filter (at least {MIN_FILTER_SAMPLES}; "
                           "or turn the filter off with 0)")
@@ -178,7 +194,7 @@ def spline_derivatives(time: np.ndarray, values: np.ndarray, degree: int = 5) ->
     """(values, first derivative, second derivative) at the samples, from an interpolating spline."""
     time = np.asarray(time, dtype=float)
     values = np.asarray(values, dtype=float)
-    degree = min(degree, time.size - 1)
+    degree = min(integer(degree, "degree", 2, 7), time.size - 1)
     if degree < 2:
         raise FilterError("at least three frames are needed for accelerations")
     if time.ndim != 1 or time.size != values.shape[0] or np.any(np.diff(time) <= 0):

@@ -2,7 +2,7 @@
 a function-level import only where deferring it saves measured start-up time (said in a comment).
 
 Layers, lowest first (a module imports only from its own package or from lower layers):
-foundations (``lbmsk._version``, ``errors``, ``conventions``, ``resources``, ``_deprecation``) <
+foundations (``lbmsk._version``, ``errors``, ``conventions``, ``resources``, ``_deprecation``, ``_validate``) <
 ``signal`` < ``model`` < ``io`` < ``muscle`` < ``dynamics`` < ``codegen`` < ``kinematics`` =
 ``optimisation`` < ``experiments`` = ``control`` < ``outputs`` < ``report`` < ``batch`` < ``cli`` =
 ``examples``. Imports under ``if TYPE_CHECKING:`` are annotations only and not counted.
@@ -21,7 +21,7 @@ import lbmsk
 
 PACKAGE = Path(lbmsk.__file__).resolve().parent
 LAYERS: dict[str, int] = {
-    "lbmsk": 0, "_version": 0, "_lazy": 0, "errors": 0, "conventions": 0, "resources": 0, "_deprecation": 0,
+    "lbmsk": 0, "_version": 0, "_lazy": 0, "errors": 0, "conventions": 0, "resources": 0, "_deprecation": 0, "_validate": 0,
     "signal": 1, "model": 2, "io": 3, "muscle": 4, "dynamics": 5, "codegen": 6,
     "kinematics": 7, "optimisation": 7, "experiments": 8, "control": 8, "outputs": 9,
     "report": 10, "batch": 11, "cli": 12, "examples": 12, "__main__": 12,
