@@ -122,6 +122,16 @@ class StorageFileWarning(UserWarning):
     ``datarows`` other than the rows the file holds, as in several of OpenSim's own examples)."""
 
 
+class ForeignInputWarning(UserWarning):
+    """An input made for another subject or trial, used as given (a subject marker file calibrated
+    for someone else); the message says whose and how well it fits."""
+
+
+class TimeRangeWarning(UserWarning):
+    """A time range that reaches beyond the data: the frames inside it are kept, and the message
+    names the range actually kept."""
+
+
 class PlausibilityWarning(UserWarning):
     """A value no human body produces (an angle far outside the range of motion, an excitation
     outside [0, 1]); the result is computed but should not be believed without a look."""

@@ -248,7 +248,7 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
     time_range = window if window is not None else getattr(args, "time_range", None)
     if time_range and any(t is not None for t in time_range) and markers.n_frames:
         try:
-            kept = int(window_mask(markers.time, tuple(time_range)).sum())  # the window inverse dynamics takes after filtering
+            kept = int(window_mask(markers.time, tuple(time_range), warn=False).sum())  # the window inverse dynamics takes after filtering
         except InputError:
             kept = 0
         if kept < min_frames:
@@ -276,6 +276,13 @@ def external_loads_from_args(args: argparse.Namespace):
     if lab_axes is not None and not lab_files:
         raise ArgumentError("--lab-axes", "applies to a lab file (--grf FILE.c3d, or a .c3d/.trc motion)")
     return external_loads_from_files(args.loads, args.grf, args.grf_map, lab_axes)
+
+
+def check_lock_option(spec: str | None, default: str) -> None:
+    """Refuse an empty ``--lock`` ('' or ','), which would otherwise lock nothing without a word;
+    ``default`` says what leaving the option out does."""
+    if spec is not None and not spec.replace(",", "").strip():
+        raise ArgumentError("--lock", f"is empty ({spec!r}): name the coordinates to lock (e.g. pelvis,knee_angle_r){default}")
 
 
 def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:

@@ -52,10 +52,11 @@ def check_toml_output(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # deferred for start-up: lbmsk.io.atomic 18 ms, lbmsk.io.markers 161 ms, lbmsk.kinematics.calibrate 273 ms
+    # deferred for start-up: lbmsk.io.atomic 18 ms, lbmsk.io.markers 161 ms, lbmsk.io.result_origin 1 ms, lbmsk.kinematics.calibrate 273 ms
     # deferred for start-up: lbmsk.kinematics.marker_map 183 ms, lbmsk.model.multibody 250 ms
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.io.markers import read_marker_file
+    from lbmsk.io.result_origin import SUBJECT_KEY, subject_sha256
     from lbmsk.kinematics.calibrate import calibrate
     from lbmsk.kinematics.marker_map import marker_map_toml, read_marker_map
     from lbmsk.model.multibody import build_model
@@ -71,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
                        register_landmarks=not args.keep_landmarks)
     comments = [f"lbmsk_version={__version__}", f"subject marker file from static trial {args.static}",
                 f"marker map {marker_map.source}", f"subject {model.subject.describe()}",
+                f"{SUBJECT_KEY}={subject_sha256(model.subject)}",
                 f"static pose RMS residual {1000 * result.pose_rms:.1f} mm"]
     if result.height_estimate is not None:
         comments.append(f"height estimated from the static trial: {result.height_estimate:.3f} m")

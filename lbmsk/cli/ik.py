@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import warnings
 from pathlib import Path
 
 from lbmsk.cli._common import (
@@ -15,7 +16,7 @@ from lbmsk.cli._common import (
     subject_inputs,
 )
 from lbmsk.conventions import LAB_AXES_HELP
-from lbmsk.errors import ArgumentError
+from lbmsk.errors import ArgumentError, ForeignInputWarning
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
 EXAMPLES = """examples:
@@ -48,6 +49,22 @@ def errors_path(args: argparse.Namespace) -> Path:
     return args.errors if args.errors is not None else args.output.with_name(f"{args.output.stem}_marker_errors.sto")
 
 
+def _warn_other_subject(path: Path, subject, result) -> None:
+    """ForeignInputWarning, with the fit's RMS, for a subject marker file that ``lbmsk calibrate``
+    wrote for another subject (its segment-frame marker positions are that body's)."""
+    # deferred for start-up: lbmsk.io.result_origin 1 ms, lbmsk.kinematics.marker_map 0 ms (run() loaded it)
+    from lbmsk.io.result_origin import subject_sha256
+    from lbmsk.kinematics.marker_map import calibrated_subject
+
+    description, digest = calibrated_subject(path)
+    other = digest != subject_sha256(subject) if digest else description is not None and description != subject.describe()
+    if other:
+        warnings.warn(f"{path} was calibrated for another subject ('{description or digest}', not '{subject.describe()}'): "
+                      f"its markers fit this one with RMS {1000 * result.marker_rms.mean():.1f} mm mean, "
+                      f"{1000 * result.marker_rms.max():.1f} mm worst frame (calibrate this subject's static trial)",
+                      ForeignInputWarning, stacklevel=2)
+
+
 def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.io.markers 204 ms, lbmsk.io.output_paths 3 ms, lbmsk.kinematics.ik 397 ms
     # deferred for start-up: lbmsk.kinematics.marker_map 218 ms, lbmsk.model.multibody 242 ms
@@ -76,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
     result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"))
     motion_from_ik(result)  # refuses gaps before anything is written
+    _warn_other_subject(args.markers, model.subject, result)
     header = provenance_header(model, [("markers", args.marker_file), ("subject_markers", args.markers)])
     write_inverse_kinematics(result, args.output, errors, header)
     print(f"wrote {args.output} and {errors}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "

@@ -45,7 +45,7 @@ DEFAULT_COORDINATES = "hip_flexion_r,knee_angle_r,ankle_angle_r"
 EXAMPLES = """examples:
   lbmsk nmpc swing.mot --sex male --age 25 --height 1.8 --mass 80 --horizon 0.2 --period 0.01 -o nmpc_out
   lbmsk nmpc swing.mot --subject s.toml --horizon 0.2 --period 0.01 --plant-strength 0.8 -o weak
-  lbmsk nmpc swing.mot --subject s.toml --horizon 0.2 --period 0.01 --push leg_r,0,0,40,0.2,0.3 -o pushed
+  lbmsk nmpc swing.mot --subject s.toml --horizon 0.2 --period 0.01 --push leg_r,40,0,0,0.2,0.3 -o pushed
   lbmsk nmpc knee.mot --subject s.toml --coordinates knee_angle_r --horizon 0.3 --period 0.01 --nodes 15 -o knee"""
 
 
@@ -111,6 +111,13 @@ def parse_noise(spec: str | None) -> tuple[float, float]:
     if len(values) not in (1, 2) or any(not (math.isfinite(v) and v >= 0.0) for v in values):
         raise ArgumentError("--noise", f"'{spec}': expected one or two numbers >= 0")
     sd, sdv = values[0], values[1] if len(values) == 2 else 10.0 * values[0]
+    # deferred for start-up: lbmsk.control.nmpc 0 ms (run() loaded it already)
+    from lbmsk.control.nmpc import MAX_NOISE_SD
+
+    limits = [math.degrees(limit) for limit in MAX_NOISE_SD]
+    if sd > limits[0] or sdv > limits[1]:
+        raise ArgumentError("--noise", f"'{spec}': at most {limits[0]:g} deg on the angles and {limits[1]:g} deg/s on the "
+                            f"velocities (got {sd:g} and {sdv:g}): beyond that it is not sensor noise")
     return (math.radians(sd), math.radians(sdv))
 
 
@@ -131,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
 
     # deferred for start-up: lbmsk.control.nmpc 299 ms, lbmsk.control.weights 146 ms, lbmsk.io.motion 134 ms
     # deferred for start-up: lbmsk.model.multibody 281 ms, lbmsk.outputs.nmpc 193 ms
-    from lbmsk.control.nmpc import MAX_NODES, NMPCProblem, Reference, solve_nmpc
+    from lbmsk.control.nmpc import MAX_NODES, MAX_PLANT_STRENGTH, NMPCProblem, Reference, solve_nmpc
     from lbmsk.control.weights import weights_from_toml
     from lbmsk.io.motion import read_reference_motion
     from lbmsk.model.multibody import build_model
@@ -153,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
         raise ArgumentError("--duration", f"must be a positive number of seconds, got {args.duration:g}")
     if args.max_iter < 1:
         raise ArgumentError("--max-iter", f"must be >= 1, got {args.max_iter}")
+    if not (math.isfinite(args.plant_strength) and 0.0 < args.plant_strength <= MAX_PLANT_STRENGTH):
+        raise ArgumentError("--plant-strength", f"must be > 0 and at most {MAX_PLANT_STRENGTH:g}, got {args.plant_strength:g}")
     coordinates = _coordinates(args.coordinates)
     push = parse_push(args.push) if args.push else None
     noise = parse_noise(args.noise)
@@ -172,7 +181,12 @@ def run(args: argparse.Namespace) -> int:
                           plant_strength=args.plant_strength, push=push, noise_sd=noise, seed=args.seed,
                           max_iter=args.max_iter, compile=args.compile,
                           on_failure="raise" if args.on_failure == "stop" else "continue")
-    problem.check()
+    try:
+        problem.check()
+    except ArgumentError as exc:  # the library's argument, as the option that gave it
+        if exc.argument != "push":
+            raise
+        raise ArgumentError("--push", str(exc).removeprefix("push: ")) from None
     result = solve_nmpc(problem, progress=progress_printer("nmpc", "steps"))
     inputs = {"reference": str(args.reference), "plant_strength": args.plant_strength, "push": args.push,
               "noise_deg": args.noise, "seed": args.seed, "max_iter": args.max_iter, "weights": str(args.weights) if args.weights else None}

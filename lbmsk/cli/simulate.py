@@ -12,6 +12,7 @@ from lbmsk.cli._common import (
     add_loads_arguments,
     add_renamed_option,
     add_subject_arguments,
+    check_lock_option,
     check_output_suffix,
     check_outputs,
     external_loads_from_args,
@@ -111,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         raise ArgumentError("--max-angle", f"must be >= 0 deg (0: no limit), got {args.max_angle:g}")
     integrator = Integrator(method=args.method, rtol=args.rtol, atol=args.atol, dt=args.dt, output_dt=args.output_dt,
                             max_angle_rad=math.radians(args.max_angle) if args.max_angle else None)
+    check_lock_option(args.lock, ", or leave --lock out to lock nothing")
     locked = locked_coordinates(args.lock, "--lock")
     subject = subject_from_args(args, uses_strength=args.level in ("activation", "excitation"))
     model = build_model(subject)

@@ -18,6 +18,7 @@ from lbmsk.cli._common import (
     add_motion_arguments,
     add_renamed_option,
     add_subject_arguments,
+    check_lock_option,
     check_outputs,
     directory_outputs,
     loads_provenance,
@@ -36,7 +37,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("so", help="static optimisation: inverse dynamics, then MTG activations and excitations")
     add_motion_arguments(p)
     add_subject_arguments(p)
-    p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles)")
+    p.add_argument("--torques", type=Path, metavar="ID.sto", help="start from a stored inverse-dynamics result (the motion still gives the angles); "
+                   "refused when its header names another motion or subject (SHA-256)")
+    p.add_argument("--foreign-torques", action="store_true",
+                   help="use --torques although its header names another motion or subject (recorded in the outputs' header)")
     p.add_argument("--solver", choices=list(SO_SOLVERS), default="exact", help="default exact (closed form)")
     # 0.1's tangent-line rate limits: superseded by --solver dynamic (Eq. 9 exactly), which it now runs
     add_renamed_option(p, "--rate-limits", "--solver", "solver", const="dynamic")
@@ -75,8 +79,9 @@ def _load_weights(path: Path | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    # deferred for start-up: lbmsk.io.storage_reader 142 ms, lbmsk.model.multibody 277 ms, lbmsk.optimisation.static 500 ms
+    # deferred for start-up: lbmsk._validate 1 ms, lbmsk.io.storage_reader 142 ms, lbmsk.model.multibody 277 ms, lbmsk.optimisation.static 500 ms
     # deferred for start-up: lbmsk.outputs.provenance 192 ms, lbmsk.outputs.static_optimisation 455 ms
+    from lbmsk import _validate
     from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.multibody import build_model
     from lbmsk.optimisation.static import inputs_from_stored_torques, locked_note, static_optimization
@@ -89,6 +94,14 @@ def run(args: argparse.Namespace) -> int:
         raise ArgumentError("--reserve-weight", "applies with --solver dynamic only (otherwise reserves are the exact shortfall)")
     if args.torques is not None and (args.loads is not None or args.grf is not None):
         raise ArgumentError("--torques", "already holds the joint torques: drop --loads / --grf")
+    _validate.real(args.cocontraction, "--cocontraction")
+    if args.reserve_weight is not None:
+        _validate.weight(args.reserve_weight, "--reserve-weight", zero=False)
+    if args.excitation_lowpass is not None:
+        _validate.non_negative(args.excitation_lowpass, "--excitation-lowpass", "Hz")
+    if args.foreign_torques and args.torques is None:
+        raise ArgumentError("--foreign-torques", "goes with --torques ID.sto")
+    check_lock_option(args.lock, ", 'none' to lock nothing, or leave --lock out to lock the coordinates the motion does not determine")
     check_outputs(output_files(args.output, args.format),
                   [*motion_inputs(args), *subject_inputs(args), ("torques", args.torques),
                    ("mtg-params", args.mtg_params), ("weights", args.weights)])
@@ -100,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     if args.torques is not None:
         motion = read_motion_from_args(args, model)
         torques = read_storage(args.torques)
+        foreign = _foreign_torques(args, torques, model.subject)
         t, q, qd, tau = inputs_from_stored_torques(motion, torques, args.lowpass, args.time_range, profile=args.profile)
         inputs = [*loads_provenance(args), ("torques", args.torques)]
         unmeasured = motion.unmeasured
@@ -114,12 +128,27 @@ def run(args: argparse.Namespace) -> int:
                                  locked=locked)
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none")
+    if args.torques is not None and foreign:
+        header["foreign_torques"] = f"--foreign-torques: {'; '.join(foreign)}"
     if result.locked:
         header["locked"] = locked_note(result.locked, why)
     paths = write_static_optimization(result, args.output, args.format, header)
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
           + so_report(result))
     return EXIT_OK
+
+
+def _foreign_torques(args: argparse.Namespace, torques, subject) -> list[str]:
+    """What the --torques header records that differs from this motion and subject: refused
+    (exit 2, one line) unless --foreign-torques, then returned for the outputs' header."""
+    # deferred for start-up: lbmsk.io.result_origin 1 ms, lbmsk.io.storage 1 ms
+    from lbmsk.io.result_origin import origin_conflicts
+    from lbmsk.io.storage import file_sha256
+
+    conflicts = origin_conflicts(torques.header, motion_sha256=file_sha256(args.motion), subject=subject)
+    if conflicts and not args.foreign_torques:
+        raise ArgumentError("--torques", f"{args.torques}: {'; '.join(conflicts)} (--foreign-torques uses it anyway)")
+    return conflicts
 
 
 def _locked(spec: str | None, unmeasured) -> tuple[list[str], str]:

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lbmsk import _validate
-from lbmsk.control.plant import Plant, Push
+from lbmsk.control.plant import Plant, Push, _PushTorque
 from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES, N_COORDINATES, N_JOINT_COORDINATES, PELVIS_NAMES
 from lbmsk.muscle.activation import activation_rate, excitation_from_activation
@@ -149,6 +149,35 @@ class NMPCProblem:
             raise ArgumentError("duration", f"must be a finite number of seconds, got {duration:g}")
         if not duration >= self.period:
             raise ArgumentError("duration", f"{duration:g} s is shorter than one control period ({self.period:g} s)")
+        if self.push is not None:
+            self._check_push(float(self.reference.time[0]), duration)
+
+    def _check_push(self, t0: float, duration: float) -> None:
+        """ArgumentError for a push that cannot act: its interval misses the run, or its wrench does
+        no work on the tracked coordinates at the reference's poses over the interval (a force along
+        the axis of every free joint: the held joints take it all, and the run would be the
+        unpushed one, byte for byte)."""
+        push = self.push
+        assert push is not None
+        steps = int(math.floor(duration / self.period + 1e-9))
+        t_end = t0 + steps * self.period
+        if push.t_end <= t0 or push.t_start >= t_end:
+            raise ArgumentError("push", f"acts from {push.t_start:g} to {push.t_end:g} s, outside the run ({t0:g} to {t_end:g} s): "
+                                "it would change nothing (times are the reference's)")
+        if push.body not in self.model.body_joint:
+            raise ArgumentError("push", f"unknown body '{push.body}' (bodies: {', '.join(self.model.body_joint)})")
+        times = np.linspace(max(push.t_start, t0), min(push.t_end, t_end), 5)
+        q, _ = self.reference.at(times)
+        free = [COORDINATE_NAMES.index(c) for c in self.coordinates]
+        held = np.setdiff1d(np.arange(N_COORDINATES), free)
+        q[:, held] = self.reference.q[0, held]  # as the plant holds them
+        torque = _PushTorque(self.model, push)
+        work = max(float(np.abs(torque(push.t_start, pose, np.zeros(N_COORDINATES))[free]).max()) for pose in q)
+        scale = float(np.linalg.norm(push.force)) * 1.0 + float(np.linalg.norm(push.moment))  # N*m for a 1 m lever
+        if work <= 1e-9 * scale:
+            raise ArgumentError("push", f"force {tuple(push.force)} N, moment {tuple(push.moment)} N*m on {push.body} does no work "
+                                f"on the tracked coordinates ({', '.join(self.coordinates)}): the held joints take it all "
+                                "and the run would be the unpushed one (push across a free joint's axis)")
 
 
 @dataclasses.dataclass

@@ -13,6 +13,7 @@ loads failed to explain (the model has no trunk, arms or head, so they are never
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -20,7 +21,7 @@ import pinocchio as pin
 
 from lbmsk import _validate
 from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
-from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, refuse_path
+from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, TimeRangeWarning, refuse_path
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.model.loads import ExternalForce
 from lbmsk.model.motion import Motion
@@ -357,15 +358,23 @@ def _rnea_fext(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     return tau
 
 
-def window_mask(time: np.ndarray, time_range: Sequence[float | None]) -> np.ndarray:
+def window_mask(time: np.ndarray, time_range: Sequence[float | None], warn: bool = True) -> np.ndarray:
     """Frames with t0 <= t <= t1 (s; None for an open end), to within 1e-9 s. The window is taken
-    after filtering the whole record, so that its first and last frames are as accurate as the rest."""
+    after filtering the whole record, so that its first and last frames are as accurate as the rest.
+    A range that reaches more than half a frame beyond the record is clipped to it, saying so
+    (``warn``: a :class:`~lbmsk.errors.TimeRangeWarning` naming the range kept); one that misses it
+    entirely is refused."""
     lo, hi = _validate.time_range(time_range)
     lo = -np.inf if lo is None else lo
     hi = np.inf if hi is None else hi
     keep = (time >= lo - 1e-9) & (time <= hi + 1e-9)
     if not keep.any():
         raise InputError(f"time range {lo:g} to {hi:g} s is outside the motion ({time[0]:g} to {time[-1]:g} s)")
+    half_step = 0.5 * (time[-1] - time[0]) / max(time.size - 1, 1)
+    if warn and (lo < time[0] - half_step or hi > time[-1] + half_step):
+        kept = time[keep]
+        warnings.warn(f"time range {lo:g} to {hi:g} s reaches beyond the motion ({time[0]:g} to {time[-1]:g} s): "
+                      f"kept {kept[0]:g} to {kept[-1]:g} s ({kept.size} frames)", TimeRangeWarning, stacklevel=2)
     return keep
 
 

@@ -3,7 +3,7 @@
 converted once, columns mapped onto the model's coordinates), ExternalLoads and GRF files
 (:mod:`.external_loads`), markers (:mod:`.trc`, :mod:`.c3d`, :mod:`.markers`) and force plates
 (:mod:`.force_plates`), atomic writes (:mod:`.atomic`) and the rules that protect a user's files
-(:mod:`.output_paths`). Readers return the :mod:`lbmsk.model` data types."""
+(:mod:`.output_paths`) or are used for another trial (:mod:`.result_origin`). Readers return the :mod:`lbmsk.model` data types."""
 
 from lbmsk._lazy import lazy_exports
 

@@ -174,7 +174,9 @@ def external_loads_from_files(loads: str | os.PathLike[str] | None = None, grf: 
     if grf is not None:
         storage = read_storage(grf)
         mapping = parse_grf_map(grf_map) if grf_map else default_grf_mapping(storage)
-        return external_forces_from_storage(storage, mapping)
+        forces = external_forces_from_storage(storage, mapping)
+        _warn_unmapped(storage, mapping, forces)
+        return forces
     if grf_map:
         raise ExternalLoadsError("a GRF map needs a force file to apply it to (--grf FILE)")
     return None
@@ -216,6 +218,24 @@ def _warn_other_side(where: object, owner: str, applied_to: str, ids: Sequence[s
                 ExternalLoadsWarning,
                 stacklevel=3,
             )
+
+
+def _warn_unmapped(storage: Storage, mapping: Mapping[str, Sequence[str | None]], forces: Sequence[ExternalForce]) -> None:
+    """ExternalLoadsWarning when the file holds ground-reaction forces (of a known naming) that the
+    mapping leaves out, saying which and that the foot without a load carries none."""
+    columns = set(storage.column_names)
+    used = {spec[0] for spec in mapping.values() if spec}
+    unused = [force for naming in KNOWN_GRF_NAMINGS for force, _, _ in naming.values()
+              if force not in used and all(f"{force}{axis}" in columns for axis in "xyz")]
+    if not unused:
+        return
+    loaded = sorted({force.body for force in forces})
+    unloaded = [foot for foot in ("foot_r", "foot_l") if foot not in loaded]
+    where = storage.path if storage.path is not None else f"storage '{storage.name}'"
+    feet = f"; {' and '.join(unloaded)} carr{'y' if len(unloaded) > 1 else 'ies'} no load" if unloaded else ""
+    warnings.warn(f"{where}: the GRF map applies loads to {', '.join(loaded)} only: the file's "
+                  f"{', '.join(f'{force}x/y/z' for force in unused)} are not applied{feet} (map them to apply them)",
+                  ExternalLoadsWarning, stacklevel=3)
 
 
 def _vector(storage: Storage, prefix: str) -> tuple[np.ndarray | None, list[str]]:

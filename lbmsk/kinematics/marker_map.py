@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.errors import MarkerFileError
+from lbmsk.io.result_origin import SUBJECT_KEY
 from lbmsk.model.skeleton import Skeleton
 from lbmsk.resources import data_dir, read_toml_table
 
@@ -95,6 +96,25 @@ def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: fl
     for name, entry in table.items():
         specs.append(_spec(path, name, entry, landmarks, height))
     return MarkerMap(tuple(specs), path)
+
+
+def calibrated_subject(path: str | os.PathLike[str]) -> tuple[str | None, str | None]:
+    """(subject description, SHA-256 of its fields) that ``lbmsk calibrate`` wrote in a subject
+    marker file's leading comments; (None, None) for a file without them (a marker map)."""
+    description = digest = None
+    try:
+        with open(path, encoding="utf-8") as stream:
+            for line in stream:
+                if not line.startswith("#"):
+                    break
+                text = line[1:].strip()
+                if text.startswith(f"{SUBJECT_KEY}="):
+                    digest = text.partition("=")[2].strip()
+                elif text.startswith("subject ") and not text.startswith("subject marker file"):
+                    description = text[len("subject "):].strip()
+    except (OSError, UnicodeDecodeError):
+        return None, None
+    return description, digest
 
 
 def _toml_error(message: str) -> MarkerFileError:

@@ -168,8 +168,9 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
                reference: Path | None = None, mass_kg: float | None = None, use_recorded: bool = True,
                threshold_n: float = DEFAULT_THRESHOLD_N, min_duration_s: float = DEFAULT_MIN_DURATION_S) -> TrialData:
     """Read one trial's series; raises lbmsk's input errors naming the file for anything unusable."""
-    # deferred for start-up: lbmsk.io.external_loads 20 ms, lbmsk.io.storage_reader 12 ms
+    # deferred for start-up: lbmsk.io.external_loads 20 ms, lbmsk.io.result_origin 1 ms, lbmsk.io.storage_reader 12 ms
     from lbmsk.io.external_loads import external_loads_from_files
+    from lbmsk.io.result_origin import origin_differences
     from lbmsk.io.storage_reader import read_storage
 
     trial = TrialData(name)
@@ -186,8 +187,12 @@ def load_trial(name: str, id_path: Path | None = None, so_dir: Path | None = Non
             raise MotionFileError(so_dir, "has no activations.sto or activations.csv (an lbmsk so output folder)")
         trial.activations = activations_table(table)
         trial.inputs.append(("activations", table))
+        so_items = metadata(table, read_storage(table))
         if where is None:
-            items, where = metadata(table, read_storage(table)), table
+            items, where = so_items, table
+        elif differences := origin_differences(items, so_items):
+            raise ArgumentError("--so", f"{so_dir} does not go with {id_path}: they come from different trials "
+                                f"({'; '.join(differences)})")
     if trial.moments is None and trial.activations is None:
         raise ArgumentError("input", f"trial '{name}': nothing to plot (no ID table, no activations)")
     trial.mass_kg = mass_kg if mass_kg is not None else body_mass_from_metadata(items)
