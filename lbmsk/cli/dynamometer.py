@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from lbmsk.cli._common import (
@@ -31,7 +32,7 @@ def register(subparsers) -> None:
     p.add_argument("--test", choices=["isometric", "isokinetic", "both"], default="both", help="which sweeps (default both)")
     p.add_argument("--angles", type=int, default=13, metavar="N", help="isometric angles over the ROM (default 13)")
     p.add_argument("--velocities", type=int, default=11, metavar="N", help="isokinetic velocities over ±|ωmax| (default 11)")
-    p.add_argument("--stiffness", type=float, metavar="NM_PER_RAD", help="minimum servo stiffness (default 5e4 N·m/rad)")
+    p.add_argument("--stiffness", type=float, metavar="NM_PER_RAD", help="minimum servo stiffness (default 5e4 N·m/rad, at most 1e10)")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
                    help="folder (isometric.csv, isokinetic.csv, their PNGs and summary.json; earlier lbmsk outputs are "
@@ -43,7 +44,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.experiments.dynamometer 297 ms, lbmsk.model.multibody 248 ms
     # deferred for start-up: lbmsk.outputs.dynamometer 312 ms, lbmsk.report.dynamometer_figure 196 ms
-    from lbmsk.experiments.dynamometer import FILES, TESTS, Servo, resolve_coordinates, run_dynamometer
+    from lbmsk.experiments.dynamometer import FILES, MAX_SERVO_STIFFNESS, TESTS, Servo, resolve_coordinates, run_dynamometer
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.dynamometer import write_dynamometer_report
     from lbmsk.report.dynamometer_figure import dynamometer_pngs
@@ -55,9 +56,9 @@ def run(args: argparse.Namespace) -> int:
     coordinates = resolve_coordinates(dofs, sides)
     directions = {"pos": ("+",), "neg": ("-",), "both": ("+", "-")}[args.direction]
     tests = TESTS if args.test == "both" else (args.test,)
+    if args.stiffness is not None and not (math.isfinite(args.stiffness) and 0.0 < args.stiffness <= MAX_SERVO_STIFFNESS):
+        raise ArgumentError("--stiffness", f"must be > 0 and at most {MAX_SERVO_STIFFNESS:g} N*m/rad, got {args.stiffness:g}")
     servo = Servo() if args.stiffness is None else Servo(min_stiffness=args.stiffness)
-    if not servo.min_stiffness > 0:
-        raise ArgumentError("--stiffness", "must be > 0")
     check_outputs(directory_outputs(args.output, FILES), [*subject_inputs(args), ("mtg-params", args.mtg_params)])
     subject = subject_from_args(args)
     model = build_model(subject)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -195,9 +196,16 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
 
     turned.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads an event's terminal attribute
     try:
-        solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
-                             events=turned if slots.size else None,
-                             rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+        # LSODA's own warnings (e.g. "repeated convergence failures") go into the error of a failed
+        # run instead of being printed as lbmsk's; a run that succeeds despite them needs no word.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
+                                 events=turned if slots.size else None,
+                                 rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+        for item in caught:
+            if not issubclass(item.category, UserWarning) or "lsoda" not in str(item.message).lower():
+                warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
     except _BudgetExhausted:
         raise SimulationError(f"solve_ivp ({integrator.method}) reached only t = {reached[0]:.6g} s of {t_end:g} s in "
                               f"{budget:,} evaluations: the system is stiff or diverging (inputs of "
@@ -207,8 +215,11 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
         assert limit is not None  # the event is only given with a limit
         raise diverged_error(system, t_hit, x_hit, slots, limit)
     if not solution.success:
-        stopped = solution.t[-1] if solution.t.size else t0
-        raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {stopped:.6g} s: {solution.message}")
+        reached_t = np.asarray(solution.t, dtype=float)  # a list when the method failed on its first step
+        stopped = float(reached_t[-1]) if reached_t.size else t0
+        said = "; ".join(" ".join(str(item.message).split()) for item in caught if "lsoda" in str(item.message).lower())
+        raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {stopped:.6g} s: {solution.message}"
+                              + (f" ({said})" if said else ""))
     states = solution.y.T
     if not np.isfinite(states).all():
         system._non_finite(float(solution.t[np.argmin(np.isfinite(states).all(axis=1))]), states[-1], states[-1])

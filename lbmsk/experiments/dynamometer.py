@@ -60,6 +60,11 @@ COLUMNS = ("coordinate", "dof", "side", "direction", "angle_ref_rad", "angle_rad
 FILES = ("isometric.csv", "isokinetic.csv", "isometric.png", "isokinetic.png", "summary.json")
 
 
+# Beyond this the trial is too stiff for LSODA: the knee's sweep deviates from the direct MTG
+# evaluation by 2e-6 % at 1e10 N*m/rad, 0.24 % at 1e12, and at 1e300 the integrator fails.
+MAX_SERVO_STIFFNESS = 1e10
+
+
 @dataclasses.dataclass(frozen=True)
 class Servo:
     """The dynamometer arm's PD position servo on the tested coordinate.
@@ -73,7 +78,7 @@ class Servo:
 
     def __post_init__(self) -> None:
         _validate.positive(self.bandwidth_hz, "servo.bandwidth_hz", "Hz")
-        _validate.positive(self.min_stiffness, "servo.min_stiffness", "N*m/rad")
+        _validate.positive(self.min_stiffness, "servo.min_stiffness", "N*m/rad", high=MAX_SERVO_STIFFNESS)
         _validate.positive(self.damping_ratio, "servo.damping_ratio")
 
     def gains(self, inertia: float) -> tuple[float, float]:
