@@ -168,7 +168,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
-    parser.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep (after filtering)")
+    parser.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep (after filtering; "
+                        "a range beyond the data is clipped to it, with a warning)")
     parser.add_argument("--profile", choices=["none", "opensim"], default="none",
                         help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis")
     parser.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
@@ -188,7 +189,8 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
                         "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns); "
                         "for a .c3d: plate numbers, foot_r=1;foot_l=2, or 'auto' (default: by foot markers)")
     parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .trc/.c3d marker MOTION and of .c3d force "
-                        "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x' (default: x,y,z for a .trc, "
+                        "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x', or '-x,y,-z' with a '-' flipping an axis "
+                        "(default: x,y,z for a .trc, "
                         "OpenSim's Y-up convention; a .c3d's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
 
 
