@@ -171,7 +171,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lowpass", type=float, default=DEFAULT_LOWPASS_HZ, metavar="HZ",
                         help="low-pass cutoff for coordinates and loads (default 6; 0: off)")
     parser.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
-    parser.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep (after filtering)")
+    parser.add_argument("--time-range", type=float, nargs=2, metavar=("T0", "T1"), help="s, frames to keep (after filtering; "
+                        "a range beyond the data is clipped to it, with a warning)")
     parser.add_argument("--profile", choices=["none", "opensim"], default="none",
                         help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis")
     parser.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
@@ -194,7 +195,8 @@ def add_loads_arguments(parser: argparse.ArgumentParser, what: str = "") -> None
                         "(default: detect OpenSim's ground_force_*/1_ground_force_* or right_/left_foot_* columns); "
                         "for a .c3d: plate numbers, foot_r=1;foot_l=2, or 'auto' (default: by foot markers)")
     parser.add_argument("--lab-axes", metavar="AXES", help="lab frame of a .trc/.c3d marker MOTION and of .c3d force "
-                        "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x' (default: x,y,z for a .trc, "
+                        "plates: which lab axis each of ground X, Y (up), Z is, e.g. 'y,z,x', or '-x,y,-z' with a '-' flipping an axis "
+                        "(default: x,y,z for a .trc, "
                         "OpenSim's Y-up convention; a .c3d's POINT:X_SCREEN/Y_SCREEN when unambiguous)")
 
 
@@ -287,7 +289,7 @@ def read_marker_motion_from_args(args: argparse.Namespace, model, window: tuple[
     time_range = window if window is not None else getattr(args, "time_range", None)
     if time_range and any(t is not None for t in time_range) and markers.n_frames:
         try:
-            kept = int(window_mask(markers.time, tuple(time_range)).sum())  # the window inverse dynamics takes after filtering
+            kept = int(window_mask(markers.time, tuple(time_range), warn=False).sum())  # the window inverse dynamics takes after filtering
         except InputError:
             kept = 0
         if kept < min_frames:
@@ -319,6 +321,13 @@ def external_loads_from_args(args: argparse.Namespace):
         raise ArgumentError("--lab-axes", "applies to a lab file (--grf FILE.c3d, or a .c3d/.trc motion)")
     return external_loads_from_files(args.loads, args.grf, args.grf_map, lab_axes,
                                      check_lab_axes=not getattr(args, "allow_lab_axes_conflict", False))
+
+
+def check_lock_option(spec: str | None, default: str) -> None:
+    """Refuse an empty ``--lock`` ('' or ','), which would otherwise lock nothing without a word;
+    ``default`` says what leaving the option out does."""
+    if spec is not None and not spec.replace(",", "").strip():
+        raise ArgumentError("--lock", f"is empty ({spec!r}): name the coordinates to lock (e.g. pelvis,knee_angle_r){default}")
 
 
 def loads_provenance(args: argparse.Namespace) -> list[tuple[str, Path]]:

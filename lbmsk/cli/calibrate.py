@@ -64,12 +64,13 @@ def check_toml_output(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # deferred for start-up: lbmsk.io.atomic 18 ms, lbmsk.io.markers 161 ms, lbmsk.io.output_paths 2 ms
+    # deferred for start-up: lbmsk.io.atomic 18 ms, lbmsk.io.markers 161 ms, lbmsk.io.output_paths 2 ms, lbmsk.io.result_origin 1 ms
     # deferred for start-up: lbmsk.kinematics.calibrate 273 ms
     # deferred for start-up: lbmsk.kinematics.marker_map 183 ms, lbmsk.model.multibody 250 ms
     from lbmsk.io.atomic import atomic_write_text
     from lbmsk.io.markers import read_marker_file
     from lbmsk.io.output_paths import TOML_STAMP
+    from lbmsk.io.result_origin import SUBJECT_KEY, subject_sha256
     from lbmsk.kinematics.calibrate import calibrate, selected_segments
     from lbmsk.kinematics.marker_map import marker_map_toml, read_marker_map
     from lbmsk.model.multibody import build_model
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 f"subject marker file from static trial{'s' if len(statics) > 1 else ''} {sources}"
                 + (" (marker places averaged)" if len(statics) > 1 else ""),
                 f"marker map {marker_map.source}", f"subject {subject.describe()}",
+                f"{SUBJECT_KEY}={subject_sha256(subject)}",
                 f"static pose RMS residual {1000 * result.pose_rms:.1f} mm"]
     if args.marker_units is not None:
         comments.append(f"marker units {args.marker_units} (--marker-units, overriding the TRC header)")

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lbmsk.errors import MarkerFileError, SubjectError
+from lbmsk.io.result_origin import SUBJECT_KEY
 from lbmsk.model.skeleton import Skeleton
 from lbmsk.resources import data_dir, read_toml_table
 
@@ -147,6 +148,25 @@ def check_registered_geometry(path: str | os.PathLike[str], table: dict, skeleto
                                       f"{segment.name} scaled {scale:.4f}, but this command's model puts {label} "
                                       f"{1000 * distance:.1f} mm from there: give the subject they were calibrated for "
                                       f"(--subject {path})")
+
+
+def calibrated_subject(path: str | os.PathLike[str]) -> tuple[str | None, str | None]:
+    """(subject description, SHA-256 of its fields) that ``lbmsk calibrate`` wrote in a subject
+    marker file's leading comments; (None, None) for a file without them (a marker map)."""
+    description = digest = None
+    try:
+        with open(path, encoding="utf-8") as stream:
+            for line in stream:
+                if not line.startswith("#"):
+                    break
+                text = line[1:].strip()
+                if text.startswith(f"{SUBJECT_KEY}="):
+                    digest = text.partition("=")[2].strip()
+                elif text.startswith("subject ") and not text.startswith("subject marker file"):
+                    description = text[len("subject "):].strip()
+    except (OSError, UnicodeDecodeError):
+        return None, None
+    return description, digest
 
 
 def _toml_error(message: str) -> MarkerFileError:
