@@ -310,10 +310,17 @@ def check_output_suffix(path: Path, suffixes: tuple[str, ...], option: str = "-o
         raise ArgumentError(option, f"{path}: output must end in {', '.join(suffixes)}")
 
 
-def check_output_folder(path: Path, option: str = "-o") -> None:
-    """Before any work: an output folder must not be an existing file (a user's file is never replaced)."""
+def check_output_folder(path: Path, option: str = "-o", *, writable: bool = False) -> None:
+    """Before any work: an output folder must not be an existing file (a user's file is never
+    replaced); with ``writable``, files must be writable there (or the folder creatable), so that a
+    long computation never ends in a write that cannot be done."""
     if path.exists() and not path.is_dir():
         raise ArgumentError(option, f"{path}: exists and is not a folder")
+    if writable:
+        # deferred for start-up: lbmsk.io.atomic 3 ms
+        from lbmsk.io.atomic import check_writable
+
+        check_writable(path)
 
 
 def check_outputs(outputs: Iterable[str | os.PathLike[str]], inputs: Inputs, *, replace_own_only: bool = True) -> None:

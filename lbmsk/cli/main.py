@@ -9,15 +9,24 @@ Warnings (e.g. a subject outside the paper's reference range) print one line
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import signal
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from lbmsk._version import __version__
 from lbmsk.cli._common import Parser
 from lbmsk.cli.allocator import tune_allocator
-from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PARTIAL_FAILURE, EXIT_RESOURCES, exit_code_for
+from lbmsk.cli.exit_codes import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_PARTIAL_FAILURE,
+    EXIT_RESOURCES,
+    exit_code_for,
+    out_of_memory,
+)
 from lbmsk.errors import LbmskError
 
 # Command modules, in the order of ``lbmsk --help``.
@@ -73,6 +82,30 @@ def error_message(exc: BaseException) -> str:
     return message(exc)
 
 
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, a job scheduler's stop) is handled as Ctrl-C: the staged outputs are
+    dropped and the command exits 130. The earlier handler comes back afterwards."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM here
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _out_of_memory_message(exc: BaseException) -> str:
+    detail = "" if type(exc) is MemoryError and not str(exc) else f" ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
+    return f"out of memory{detail}: free memory, or ask for less (fewer frames, nodes, workers or threads)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
     parser = build_parser()
@@ -81,17 +114,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         tune_allocator()
     try:
-        return int(args.func(args))
+        with _sigterm_as_interrupt():
+            return int(args.func(args))
     except KeyboardInterrupt:
         print("lbmsk: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except LbmskError as exc:  # the class decides the exit code (ResourceLimitError: 5, SolverError: 3, ...)
         return _error(error_message(exc), exit_code_for(exc))
-    except MemoryError:
-        return _error("out of memory", EXIT_RESOURCES)
-    except OSError as exc:  # a file that cannot be read or written
+    except MemoryError as exc:
+        return _error(_out_of_memory_message(exc), EXIT_RESOURCES)
+    except OSError as exc:  # a file that cannot be read or written (or ENOMEM: out of memory)
+        if out_of_memory(exc):
+            return _error(_out_of_memory_message(exc), EXIT_RESOURCES)
         return _error(error_message(exc), EXIT_BAD_INPUT)
     except Exception as exc:  # noqa: BLE001 - a bug: one line, not a traceback
+        if out_of_memory(exc):  # std::bad_alloc or a failed thread creation in a C++ library
+            return _error(_out_of_memory_message(exc), EXIT_RESOURCES)
         return _error(error_message(exc), EXIT_PARTIAL_FAILURE)
 
 

@@ -37,8 +37,10 @@ EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weig
   residual = 1.0          # per (1 % body weight) squared
   [weights.coordinates]
   knee_angle_r = 2.0
-exit codes: 0 converged, 2 bad input (nothing written), 3 IPOPT did not converge (the last iterate
-is written as <stem>_not_converged.sto, summary.json says "not converged").
+exit codes: 0 converged, 2 bad input or an output folder that cannot be written (nothing written,
+checked before solving), 3 IPOPT did not converge (the last iterate is written as
+<stem>_not_converged.sto and summary_not_converged.json, beside an earlier converged result, which
+is kept), 5 out of memory or a full disk (nothing written), 130 interrupted (nothing written).
 
 examples:
   # the bundled squat (lbmsk's own example files in data/examples), 0.5 s at 25 nodes
@@ -74,7 +76,8 @@ def register(subparsers) -> None:
                         "time for a subject, then cached in $LBMSK_CACHE_DIR or ~/.cache/lbmsk/nlp)")
     p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
-                   help="folder of the tables and summary.json (earlier lbmsk outputs there are replaced)")
+                   help="folder of the tables and summary.json (an earlier lbmsk result there is replaced by a converged "
+                        "one; a run that does not converge writes *_not_converged files beside it)")
     p.set_defaults(func=run)
 
 
@@ -108,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.outputs.tracking import all_output_names, write_tracking
 
     window = _window(args)
-    check_output_folder(args.output)
+    check_output_folder(args.output, writable=True)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
         # deferred for start-up: lbmsk.codegen.export 136 ms
         from lbmsk.codegen.export import find_compiler
@@ -156,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
             f"{result.wall_time_s:.1f} s; tracking RMS max {summary['tracking_rms_max_deg']:.2f} deg, "
             f"max residual force {summary['max_residual_force_percent_body_weight']:.2f} % body weight")
     if not result.success:
-        raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line}")
+        raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line} "
+                          "(the *_not_converged files; an earlier converged result there is kept)")
     print("wrote " + line)
     for note in summary["notes"]:
         print(f"  note: {note}")

@@ -40,7 +40,7 @@ import numpy as np
 from lbmsk._version import __version__
 from lbmsk.codegen.symbolic import FUNCTION_SPECS, SPECS_BY_NAME, SymbolicModel, require_casadi, symbolic_model
 from lbmsk.errors import InputError
-from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
+from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text, staged_outputs, staged_path
 from lbmsk.io.output_paths import record_outputs
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
 
@@ -252,20 +252,21 @@ def export_equations(source: Any, directory: str | os.PathLike[str], *, params: 
         if library_bytes is not None:
             description["library"] = LIBRARY_NAME
     written: list[Path] = []
-    for name, data in files.items():
-        path = directory / name
-        atomic_write_bytes(path, data)
-        written.append(path)
     library_path = None
-    if library_bytes is not None:
-        library_path = directory / LIBRARY_NAME
-        atomic_write_bytes(library_path, library_bytes)
-        os.chmod(library_path, 0o755)
-        written.append(library_path)
-    manifest_path = directory / f"{C_BASENAME}.json"
-    atomic_write_text(manifest_path, json.dumps(description, indent=2) + "\n")
-    written.append(manifest_path)
-    record_outputs(written)  # C code and .casadi files carry no provenance of their own
+    with staged_outputs():  # every file (and the record) appears together, or none (a full disk, Ctrl-C)
+        for name, data in files.items():
+            path = directory / name
+            atomic_write_bytes(path, data)
+            written.append(path)
+        if library_bytes is not None:
+            library_path = directory / LIBRARY_NAME
+            atomic_write_bytes(library_path, library_bytes)
+            os.chmod(staged_path(library_path), 0o755)
+            written.append(library_path)
+        manifest_path = directory / f"{C_BASENAME}.json"
+        atomic_write_text(manifest_path, json.dumps(description, indent=2) + "\n")
+        written.append(manifest_path)
+        record_outputs(written)  # C code and .casadi files carry no provenance of their own
     return ExportResult(directory, written, library_path)
 
 

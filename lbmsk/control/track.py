@@ -28,9 +28,13 @@ per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import signal
+import sys
+import threading
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -62,6 +66,66 @@ CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
               "acceptable_compl_inf_tol": 1e-6, "acceptable_obj_change_tol": 1e-7}
 _M = N_JOINT_COORDINATES
+# IPOPT's statuses when its callbacks were stopped: CasADi turns a KeyboardInterrupt in a callback
+# into a C++ exception that IPOPT reports as "NonIpopt_Exception_Thrown" (measured: CasADi 3.8.2,
+# its IPOPT 3.14), or, from an intermediate callback, "User_Requested_Stop" (lbmsk installs none).
+INTERRUPTED = ("User_Requested_Stop",)
+
+
+@contextlib.contextmanager
+def _interrupts_seen() -> Iterator[list[int]]:
+    """Record SIGINT and SIGTERM that reach a Python handler while the block runs, each then
+    handled as before (Python's SIGINT handler raises KeyboardInterrupt, which CasADi swallows into
+    an IPOPT status; ``lbmsk`` handles SIGTERM alike): IPOPT's return is then known to be an
+    interruption, not a failure. Outside the main thread, records nothing (handlers are set only there)."""
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    previous: dict[int, Callable[..., Any]] = {}
+
+    def record(signum, frame):
+        seen.append(signum)
+        previous[signum](signum, frame)  # e.g. Python's SIGINT handler: raises KeyboardInterrupt
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        current = signal.getsignal(signum)
+        if callable(current):  # a Python handler (default or ignored signals stay as they are)
+            previous[signum] = current
+            signal.signal(signum, record)
+    stderr = sys.stderr
+    sys.stderr = _DropInterruptWarning(stderr)
+    try:
+        yield seen
+    finally:
+        sys.stderr = stderr
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+class _DropInterruptWarning:
+    """sys.stderr without CasADi's line ``CasADi - <time> WARNING("KeyboardInterruptException") ...``
+    (written in many pieces): an interrupted ``lbmsk track`` says so in one line of its own."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self._held: str | None = None  # a CasADi line until its newline
+
+    def write(self, text: str) -> int:
+        if self._held is None and not text.startswith("CasADi"):
+            return self._stream.write(text)
+        self._held = (self._held or "") + text
+        if "\n" in self._held:
+            line, self._held = self._held, None
+            if "KeyboardInterruptException" not in line:
+                self._stream.write(line)
+        return len(text)
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 @dataclasses.dataclass
@@ -306,11 +370,14 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     solver = cs.nlpsol("lbmsk_track", "ipopt", nlp.nlp, options)
     timing["build_s"] = _time.perf_counter() - start
     start = _time.perf_counter()
-    solution = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    with _interrupts_seen() as interrupted:
+        solution = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     timing["solve_s"] = _time.perf_counter() - start
     stats = solver.stats()
     timing["ipopt_stats"] = {k: v for k, v in stats.items() if k.startswith("t_wall") or k.startswith("n_call")}
     status = str(stats.get("return_status", "unknown"))
+    if interrupted or status in INTERRUPTED:  # Ctrl-C or SIGTERM that IPOPT swallowed: not a solver failure
+        raise KeyboardInterrupt(f"IPOPT interrupted ({status})")
     success = status in CONVERGED
     x = np.asarray(solution["x"]).reshape(T.NODE_SIZE, -1, order="F")
     sl = T.node_slices()

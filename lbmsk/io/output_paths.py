@@ -16,7 +16,7 @@ from pathlib import Path
 
 from lbmsk._version import __version__
 from lbmsk.errors import OutputPathError
-from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.atomic import atomic_write_text, staged_path
 from lbmsk.io.storage import file_sha256
 
 _HEADER_BYTES = 1 << 16  # lbmsk's provenance header sits in a file's first lines
@@ -125,7 +125,8 @@ def record_outputs(paths: Iterable[str | os.PathLike[str]]) -> None:
         if recorded is None and (folder / OUTPUTS_RECORD).exists():
             continue  # a user's file of that name: kept (the outputs are then not replaceable)
         recorded = dict(recorded or {})
-        recorded.update({f.name: file_sha256(f) for f in files if f.is_file()})
+        # inside a staged_outputs block the files are still in their staging folder: hashed there
+        recorded.update({f.name: file_sha256(staged_path(f)) for f in files if staged_path(f).is_file()})
         document = {"lbmsk_version": __version__, "note": "files lbmsk wrote here, with their SHA-256",
                     "files": dict(sorted(recorded.items()))}
         atomic_write_text(folder / OUTPUTS_RECORD, json.dumps(document, indent=2) + "\n")

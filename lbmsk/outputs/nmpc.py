@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk._version import __version__
-from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.muscle.labels import interleave, mtg_columns
@@ -37,7 +37,8 @@ def _degrees_scale() -> np.ndarray:
 
 def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = None,
                inputs: Mapping[str, object] | None = None) -> list[Path]:
-    """Write :data:`OUTPUT_NAMES` into ``out_dir`` (atomic files); returns their paths."""
+    """Write :data:`OUTPUT_NAMES` into ``out_dir``, staged and moved in together
+    (:func:`lbmsk.io.atomic.staged_outputs`); returns their paths."""
     out = Path(out_dir)
     items = {"lbmsk_version": __version__, "controller": "NMPC, Eq. 15 under Eq. 16 (lbmsk.control.nmpc)",
              "period_s": f"{result.period:g}", "horizon_s": f"{result.horizon:g}", "nodes": str(result.nodes),
@@ -46,20 +47,21 @@ def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = N
     scale = _degrees_scale()
     speeds = [c + "_speed" for c in COORDINATE_NAMES]
     a = result.a.transpose(1, 0, 2)  # (2, K+1, 14)
-    write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + mtg_columns(),
-                  np.hstack([result.q * scale, result.qd * scale, interleave(a)]), name="lbmsk nmpc trajectory",
-                  in_degrees=True, header={**items, "units": "s; m and m/s (pelvis_t*), deg and deg/s; activations 0-1"})
-    u = result.u.transpose(1, 0, 2)
-    write_storage(out / "controls.sto", result.time[:-1], mtg_columns(), interleave(u), name="lbmsk nmpc excitations",
-                  header={**items, "units": "excitations 0-1, each held from its time for one period"})
-    write_storage(out / "reference.sto", result.time, list(COORDINATE_NAMES), result.q_ref * scale,
-                  name="lbmsk nmpc reference", in_degrees=True, header={**items, "units": "s; m (pelvis_t*), deg"})
-    codes = sorted(set(result.status))
-    steps = np.column_stack([result.solve_s, result.eval_s, result.qp_s, result.iterations, result.success.astype(float),
-                             result.violation, [codes.index(s) for s in result.status]])
-    write_storage(out / "steps.csv", result.time[:-1], ["solve_s", "eval_s", "qp_s", "iterations", "success",
-                                                        "violation", "status_code"], steps, name="lbmsk nmpc steps",
-                  header={**items, "status_codes": "; ".join(f"{i}={s}" for i, s in enumerate(codes))})
-    summary = {"lbmsk_version": __version__, **result.summary(), "inputs": dict(inputs or {})}
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str) + "\n")
+    with staged_outputs():  # all five or none (a full disk, Ctrl-C)
+        write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + mtg_columns(),
+                      np.hstack([result.q * scale, result.qd * scale, interleave(a)]), name="lbmsk nmpc trajectory",
+                      in_degrees=True, header={**items, "units": "s; m and m/s (pelvis_t*), deg and deg/s; activations 0-1"})
+        u = result.u.transpose(1, 0, 2)
+        write_storage(out / "controls.sto", result.time[:-1], mtg_columns(), interleave(u), name="lbmsk nmpc excitations",
+                      header={**items, "units": "excitations 0-1, each held from its time for one period"})
+        write_storage(out / "reference.sto", result.time, list(COORDINATE_NAMES), result.q_ref * scale,
+                      name="lbmsk nmpc reference", in_degrees=True, header={**items, "units": "s; m (pelvis_t*), deg"})
+        codes = sorted(set(result.status))
+        steps = np.column_stack([result.solve_s, result.eval_s, result.qp_s, result.iterations, result.success.astype(float),
+                                 result.violation, [codes.index(s) for s in result.status]])
+        write_storage(out / "steps.csv", result.time[:-1], ["solve_s", "eval_s", "qp_s", "iterations", "success",
+                                                            "violation", "status_code"], steps, name="lbmsk nmpc steps",
+                      header={**items, "status_codes": "; ".join(f"{i}={s}" for i, s in enumerate(codes))})
+        summary = {"lbmsk_version": __version__, **result.summary(), "inputs": dict(inputs or {})}
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str) + "\n")
     return [out / name for name in OUTPUT_NAMES]

@@ -5,15 +5,12 @@ replaced as a set."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 from lbmsk.conventions import generalized_force_label
 from lbmsk.errors import InputError
-from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.io.tables import sidecar_path
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
@@ -26,9 +23,10 @@ OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "ex
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
                               header: Mapping[str, object] | None = None, *, include_timing: bool = True) -> list[Path]:
-    """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json`` into ``out_dir``,
-    each atomically; returns the paths. ``include_timing=False`` leaves the run-dependent timings
-    out of ``summary.json`` (byte-identical files for identical inputs)."""
+    """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json``
+    into ``out_dir``, staged and moved in together (:func:`lbmsk.io.atomic.staged_outputs`);
+    returns the paths. ``include_timing=False`` leaves the run-dependent timings out of
+    ``summary.json`` (byte-identical files for identical inputs)."""
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)
@@ -49,27 +47,17 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         items["locked"] = locked_note(result.locked)
     # Write the whole set into a temporary folder beside the target, then move each file in: a
     # failure anywhere leaves the target as it was (no partial set of results).
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        staged = []
+    written = []
+    with staged_outputs():  # the set appears whole or not at all (a full disk, Ctrl-C, a folder in the way)
         for stem in OUTPUT_STEMS:
             labels, data, what = tables[stem]
-            path = staging / f"{stem}.{fmt}"
+            path = out / f"{stem}.{fmt}"
             write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
                           header={**items, "contents": what, "solver": result.solution.solver})
             if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
-                staged.append(sidecar_path(path))
-            staged.append(path)
+                written.append(sidecar_path(path))
+            written.append(path)
         summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
-        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
-        staged.append(staging / "summary.json")
-        out.mkdir(parents=True, exist_ok=True)
-        blocked = [str(out / path.name) for path in staged if (out / path.name).is_dir()]
-        if blocked:  # checked before moving anything, so that the set is replaced whole or not at all
-            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
-        for path in staged:
-            os.replace(path, out / path.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return [out / path.name for path in staged]
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        written.append(out / "summary.json")
+    return written

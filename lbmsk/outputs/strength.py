@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk.experiments.strength import StrengthCurves, Table, _direction_names
-from lbmsk.io.atomic import atomic_output, atomic_write_text
+from lbmsk.io.atomic import atomic_output, atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import record_outputs
 from lbmsk.model.coordinates import JOINT_NAMES
 from lbmsk.model.subject import Subject
@@ -22,12 +22,13 @@ def write_strength_report(curves: StrengthCurves, subject: Subject, out_dir: str
     and isokinetic.png into ``out_dir`` (created if needed); returns their paths in that order."""
     out = Path(out_dir)
     paths = []
-    for table, name in ((curves.peak_torques, "peak_torques.csv"), (curves.isometric, "isometric.csv"),
-                        (curves.isokinetic, "isokinetic.csv")):
-        atomic_write_text(out / name, table.to_csv())
-        paths.append(out / name)
-    paths += _plot(curves, subject, out)
-    record_outputs(paths)  # plain CSV and PNG: recorded, so that only these bytes are ever replaced
+    with staged_outputs():  # the five files (and the record) appear together or not at all
+        for table, name in ((curves.peak_torques, "peak_torques.csv"), (curves.isometric, "isometric.csv"),
+                            (curves.isokinetic, "isokinetic.csv")):
+            atomic_write_text(out / name, table.to_csv())
+            paths.append(out / name)
+        paths += _plot(curves, subject, out)
+        record_outputs(paths)  # plain CSV and PNG: recorded, so that only these bytes are ever replaced
     return paths
 
 

@@ -1,7 +1,8 @@
 """``lbmsk track``'s outputs: the tables (OpenSim Storage or CSV) and summary.json.
 
 Files in the output folder (stems in :data:`OUTPUT_STEMS`; a result that did not converge writes
-``<stem>_not_converged.<ext>`` instead, and summary.json says ``"status": "not converged"``):
+``<stem>_not_converged.<ext>`` and ``summary_not_converged.json`` instead, beside an earlier
+converged result, which it never replaces; its summary says ``"status": "not converged"``):
 
 * ``kinematics`` -- the tracked q at the nodes, degrees for rotations and m for the pelvis
   translations, ``inDegrees=yes`` like OpenSim's IK output (columns: lbmsk's coordinate names);
@@ -17,9 +18,6 @@ Files in the output folder (stems in :data:`OUTPUT_STEMS`; a result that did not
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,7 +27,8 @@ import numpy as np
 from lbmsk.control.track_summary import summary
 from lbmsk.conventions import generalized_force_label
 from lbmsk.errors import InputError
-from lbmsk.io.atomic import atomic_write_text
+from lbmsk.io.atomic import atomic_write_text, staged_outputs
+from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
@@ -41,13 +40,15 @@ SUMMARY = "summary.json"
 
 
 def output_names(fmt: str, converged: bool) -> list[str]:
-    """The file names of one result set (``fmt`` "sto" or "csv")."""
+    """The file names of one result set (``fmt`` "sto" or "csv"); the not-converged set has names
+    of its own throughout, so that it never lands on a converged result."""
     suffix = "" if converged else NOT_CONVERGED_SUFFIX
-    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [SUMMARY]
+    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [f"summary{suffix}.json"]
 
 
 def all_output_names(fmt: str) -> list[str]:
-    """Both sets (a converged run removes an earlier run's not-converged files, and the reverse)."""
+    """Both sets (a converged run removes an earlier run's not-converged files; a run that does not
+    converge leaves an earlier converged set as it is)."""
     return list(dict.fromkeys(output_names(fmt, True) + output_names(fmt, False)))
 
 
@@ -61,14 +62,15 @@ def _degrees(q: np.ndarray) -> np.ndarray:
 
 
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, object] | None = None) -> list[Path]:
-    """Write the tables and summary.json (module doc) into ``out_dir``: staged in a temporary
-    folder beside it, then moved in, so that a failure leaves the folder as it was. Files of the
-    other set (converged / not converged) that an earlier run left are removed. Returns the paths."""
+    """Write the tables and summary (module doc) into ``out_dir``: staged in a folder inside it
+    (:func:`lbmsk.io.atomic.staged_outputs`), then moved in together, so that a failure (a full
+    disk, Ctrl-C) leaves the folder as it was. A converged result removes the not-converged files an
+    earlier run left; a result that did not converge touches only its own ``*_not_converged``
+    files. Returns the paths."""
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)
     items = {**dict(header or {}), "solver_status": "converged" if result.success else f"NOT CONVERGED ({result.status})"}
-    suffix = "" if result.success else NOT_CONVERGED_SUFFIX
     joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
     pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
     tables = {
@@ -81,29 +83,17 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        staged = []
-        for stem in OUTPUT_STEMS:
+    names = output_names(fmt, result.success)
+    finals = [out / name for name in names]
+    with staged_outputs() as staged:
+        for stem, final in zip(OUTPUT_STEMS, finals):
             labels, data, degrees, what = tables[stem]
-            path = staging / f"{stem}{suffix}.{fmt}"
-            write_storage(path, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
+            write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
                           header={**items, "contents": what})
-            staged.append(path)
         text = json.dumps({**summary(result), "inputs": {k: v for k, v in items.items() if k != "solver_status"}}, indent=2)
-        atomic_write_text(staging / SUMMARY, text + "\n")
-        staged.append(staging / SUMMARY)
-        out.mkdir(parents=True, exist_ok=True)
-        blocked = [str(out / p.name) for p in staged if (out / p.name).is_dir()]
-        if blocked:
-            raise InputError(f"{blocked[0]}: is a folder, cannot write an output file there")
-        for path in staged:
-            os.replace(path, out / path.name)
-        for name in set(all_output_names(fmt)) - {p.name for p in staged}:
-            stale = out / name
-            if stale.is_file():
-                stale.unlink()  # the other set, an earlier lbmsk run's (check_outputs cleared it)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return [out / p.name for p in staged]
+        atomic_write_text(finals[-1], text + "\n")
+        if result.success:
+            for stale in with_sidecars(out / name for name in all_output_names(fmt) if name not in names):
+                if stale.is_file():
+                    staged.remove(stale)  # the other set, an earlier lbmsk run's (check_outputs cleared it)
+    return finals

@@ -90,18 +90,20 @@ def report_title(trials: Sequence[TrialData]) -> str:
 
 
 def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = ()) -> list[Path]:
-    """Write the PNGs and ``report.html`` (the same images inlined) atomically; returns the paths."""
+    """Write the PNGs and ``report.html`` (the same images inlined), staged and moved in together
+    (all or none: a full disk or Ctrl-C leaves no figure behind); returns the paths."""
     # deferred for start-up: lbmsk.io.atomic 8 ms, lbmsk.report.html 4 ms
-    from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text
+    from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text, staged_outputs
     from lbmsk.report.html import report_page
 
     out = Path(out_dir)
     paths = []
-    for figure in figures:
-        atomic_write_bytes(out / figure.file_name, figure.png)
-        paths.append(out / figure.file_name)
-    atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes))
-    paths.append(out / HTML_NAME)
+    with staged_outputs():
+        for figure in figures:
+            atomic_write_bytes(out / figure.file_name, figure.png)
+            paths.append(out / figure.file_name)
+        atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes))
+        paths.append(out / HTML_NAME)
     return paths
 
 

@@ -127,12 +127,14 @@ def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
     code = main(["track", *SQUAT, "--start", "0.5", "--stop", "0.6", "--nodes", "4", "--max-iter", "2", "-o", str(out)])
     err = capsys.readouterr().err
     assert code == 3 and "did not converge" in err
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary_not_converged.json").read_text())
     assert summary["status"] == "not converged" and summary["iterations"] == 2
+    assert not (out / "summary.json").exists()
     assert (out / "kinematics_not_converged.sto").is_file() and not (out / "kinematics.sto").exists()
     code = main(["track", *SQUAT, "--start", "0.5", "--stop", "0.6", "--nodes", "4", "-o", str(out)])
     assert code == 0
     assert not (out / "kinematics_not_converged.sto").exists()  # the earlier, marked set is gone
+    assert not (out / "summary_not_converged.json").exists()
     kin = read_storage(out / "kinematics.sto")
     assert kin.in_degrees and kin.time.size == 5
     ref = read_storage(out / "reference_kinematics.sto")
