@@ -143,9 +143,10 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
         raise OutputPathError(f"{out}: exists and is not a folder")
     if scheduler is not None:
         # deferred for start-up: lbmsk.batch.dask_engine 8 ms
-        from lbmsk.batch.dask_engine import import_dask
+        from lbmsk.batch.dask_engine import check_scheduler, import_dask
 
-        import_dask()  # a missing dask is a bad-input error before anything is touched
+        import_dask()  # a missing dask, or no scheduler at the address, is a bad-input error before anything is touched
+        check_scheduler(scheduler)
     tasks = [TrialTask(t, str(out), steps, solver, fmt, resume) for t in trials]
     _check_outputs(tasks, out, [*[(role, Path(path)) for role, path in inputs], *batch_inputs(trials)])
     if out.is_dir():  # checked before the lock file is made: a refused batch leaves OUTDIR as it was
