@@ -167,4 +167,4 @@ def test_report_failure_leaves_no_temporary_files(subject, tmp_path, monkeypatch
     monkeypatch.setattr(module, "_plot", broken)
     with pytest.raises(RuntimeError):
         write_strength_report(strength_curves(subject, n_points=7), subject, tmp_path)
-    assert sorted(os.listdir(tmp_path)) == ["isokinetic.csv", "isometric.csv", "peak_torques.csv"]
+    assert sorted(os.listdir(tmp_path)) == []  # the tables go with the figures: all or nothing (issue 24)
