@@ -44,7 +44,7 @@ EPILOG = """exit codes:
        replace a user's data (an input, or a file lbmsk did not write)
   3    an optimisation solver failed or did not converge
   4    a simulation diverged or left the model's range
-  5    out of memory, or a request beyond the documented limits
+  5    out of memory (or threads), a full disk, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
 Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
 
