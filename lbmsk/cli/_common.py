@@ -174,7 +174,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
     parser.add_argument("--units", choices=["deg", "rad"], help="angle unit when the file does not say (overrides the header)")
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion (hip offset for pelvis re-referencing)")
+    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion: its joints map the coordinates (any names "
+                        "and sign conventions) onto lbmsk's through the segments both models share")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
 

@@ -69,7 +69,7 @@ def register(subparsers) -> None:
     p.add_argument("--missing", choices=["error", "zero"], help="what to do with absent coordinates")
     p.add_argument("--units", choices=["deg", "rad"], help="angle unit when a file does not say")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motions (pelvis re-referencing)")
+    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motions (maps their coordinates through its joints)")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
     add_subject_arguments(p, required=False)

@@ -29,6 +29,7 @@ import numpy as np
 from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
 from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
 from lbmsk.model.motion import Motion
+from lbmsk.model.source_model import SourceModel
 
 if TYPE_CHECKING:
     from lbmsk.model.multibody import Model
@@ -112,6 +113,10 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     degrees = storage.in_degrees if in_degrees is None else in_degrees
     if degrees is None:
         raise MotionFileError(path, "the file does not say whether angles are in degrees or radians: pass --units deg or --units rad")
+    if source_model is not None:
+        if source_hip_offset is not None:
+            raise ArgumentError("source_hip_offset", "give source_model or source_hip_offset, not both")
+        return motion_from_source_model(storage, model, source_model, degrees, missing)
     columns = {name: i for i, name in enumerate(storage.column_names)}
     n = storage.time.size
     q = np.zeros((n, N_COORDINATES))
@@ -148,21 +153,52 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         notes.append(f"ignored columns: {', '.join(ignored)}")
         if unexpected and profile == "opensim":
             notes.append(f"unrecognised columns (ignored): {', '.join(unexpected)}")
-    if profile == "opensim" or source_hip_offset is not None or source_model is not None:
+    if profile == "opensim" or source_hip_offset is not None:
         if source_hip_offset is not None:
             hip_source = np.asarray(source_hip_offset, dtype=float)
             if hip_source.shape != (3,) or not np.all(np.isfinite(hip_source)):
                 raise ArgumentError("source_hip_offset", f"must be three finite numbers (m), got {source_hip_offset!r}")
             origin = "given offset"
-        elif source_model is not None:
-            hip_source, origin = hip_offset_from_osim(source_model), str(source_model)
         else:
             hip_source, origin = GAIT2392_HIP_OFFSET_M, "Gait2392 generic"
         q[:, :3] = rereference_pelvis(q, hip_source, model.anthropometry.hip_joint_centre("r"))
         notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
                      f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
     check_plausible_angles(q, storage.time, model, path)
+    if profile == "opensim":
+        check_sign_conventions(q, storage.time, model, path, unmeasured)
     return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured))
+
+
+def motion_from_source_model(storage, model: Model, source_model: str | Path | SourceModel, in_degrees: bool,
+                             missing: str = "error") -> Motion:
+    """Map a storage of a source model's coordinates onto lbmsk's through the source model's
+    segments (:mod:`lbmsk.model.source_mapping`): whatever the names and sign conventions."""
+    # deferred for start-up: lbmsk.io.osim_model 20 ms, lbmsk.model.source_mapping 5 ms
+    from lbmsk.io.osim_model import read_osim_model
+    from lbmsk.model.source_mapping import map_source_coordinates
+
+    source = source_model if isinstance(source_model, SourceModel) else read_osim_model(source_model)
+    angle_scale = math.pi / 180.0 if in_degrees else 1.0
+    values = {}
+    for i, name in enumerate(storage.column_names):
+        coord = source.coordinates.get(name)
+        if coord is not None:
+            values[name] = storage.data[:, i] * (angle_scale if coord.rotational else 1.0)
+    if not values:
+        raise CoordinateMappingError(f"{storage.path}: no column names a coordinate of the source model {source.source} "
+                                     f"(columns: {', '.join(storage.column_names[:8])}{', ...' if len(storage.column_names) > 8 else ''})")
+    anthropometry = model.anthropometry
+    mapping = map_source_coordinates(source, values, {s: anthropometry.hip_joint_centre(s) for s in ("r", "l")}, missing)
+    ignored = [name for name in storage.column_names if name not in values]
+    notes = list(mapping.notes)
+    if ignored:
+        notes.append(f"columns that are not coordinates of the source model (ignored): {', '.join(ignored)}")
+    unused = sorted(set(values) - set(mapping.counterparts) - set(mapping.constant))
+    if unused:
+        notes.append(f"source coordinates that move no segment lbmsk maps (ignored): {', '.join(unused)}")
+    check_plausible_angles(mapping.q, storage.time, model, storage.path)
+    return Motion(storage.time.copy(), mapping.q, source=storage.path, notes=notes, unmeasured=mapping.unmeasured)
 
 
 # An angle beyond any joint's reach: the data are in degrees labelled radians, or corrupt.
@@ -198,6 +234,54 @@ def check_plausible_angles(q: np.ndarray, time: np.ndarray, model: Model, source
                           f"is more than 30 deg outside the range of motion [{math.degrees(lower[coord.index]):.0f}, "
                           f"{math.degrees(upper[coord.index]):.0f}] deg ({outside.size} frames in all)",
                           PlausibilityWarning, stacklevel=3)
+
+
+# A name-mapped coordinate this far beyond Table 4's range in more than this share of frames is an
+# error, not measurement noise: the source model's sign convention differs (Rajagopal's knee_angle is
+# + in flexion, lbmsk's + in extension). Real walks stay within a few degrees of the range.
+SIGN_MARGIN_RAD = math.radians(10.0)
+SIGN_SHARE = 0.05
+
+
+def check_sign_conventions(q: np.ndarray, time: np.ndarray, model: Model, source: object = None,
+                           skip: Sequence[str] = ()) -> None:
+    """CoordinateMappingError when a name-mapped joint coordinate is beyond its Table 4 range by
+    more than ``SIGN_MARGIN_RAD`` (10 deg) in more than ``SIGN_SHARE`` (5 %) of the frames, naming the
+    coordinate, how far, how often and the likely sign convention (the remedy: --source-model)."""
+    # deferred for start-up: lbmsk.resources 1 ms
+    from lbmsk.resources import read_table
+
+    lower, upper = model.pin_model.lowerPositionLimit, model.pin_model.upperPositionLimit
+    words = {(row["dof"], row["direction_sign"]): row["direction_name"].lower() for row in read_table("joints.csv")}
+    found = []
+    for coord in BY_NAME.values():
+        if coord.translational or coord.joint == "pelvis" or coord.name in skip:
+            continue
+        lo, hi = lower[coord.index], upper[coord.index]
+
+        def beyond(values: np.ndarray) -> np.ndarray:
+            return np.maximum(np.maximum(lo - values, values - hi), 0.0)  # noqa: B023 (used at once)
+
+        values = q[:, coord.index]
+        out = beyond(values)
+        share = float(np.mean(out > SIGN_MARGIN_RAD)) if values.size else 0.0
+        if share > SIGN_SHARE:
+            flipped = float(np.mean(beyond(-values) > SIGN_MARGIN_RAD))
+            found.append((coord, float(np.max(out)), share, flipped < share, lo, hi))
+    if not found:
+        return
+    coord, worst, share, flips, lo, hi = found[0]
+    joint = coord.name.rsplit("_", 1)[0].replace("_angle", "").replace("_", " ")
+    if flips:
+        hint = (f"the source model's {joint} is probably + in {words.get((coord.dof, '-'), 'the other direction')} "
+                f"(lbmsk: + in {words.get((coord.dof, '+'), '?')})")
+    else:
+        hint = f"is {coord.name} the source model's {words.get((coord.dof, '+'), '?')} angle?"
+    others = "".join(f"; also {c.name} ({math.degrees(w):.0f} deg, {s:.0%})" for c, w, s, *_ in found[1:])
+    raise CoordinateMappingError(
+        f"{source or 'motion'}: {coord.name} is {math.degrees(worst):.0f} deg beyond its range "
+        f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] deg in {share:.0%} of frames: {hint}; "
+        f"give --source-model MODEL.osim{others}")
 
 
 def rereference_pelvis(q: np.ndarray, hip_source_right: np.ndarray, hip_ours_right: np.ndarray) -> np.ndarray:

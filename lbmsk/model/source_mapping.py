@@ -1,0 +1,203 @@
+"""lbmsk's coordinates from an OpenSim model's, through the segments both models share.
+
+Names do not say what a coordinate does: ``knee_angle_r`` is + in flexion in Rajagopal-family
+models and + in extension in Gait2354/2392 (and lbmsk). So the source model poses its own
+segments with its own joints (:meth:`lbmsk.model.source_model.SourceModel.pose`): pelvis, femur,
+tibia and calcaneus (talus in between), and lbmsk's coordinates are the relative rotations of the
+matching lbmsk segments (pelvis, thigh, leg, foot), decomposed in lbmsk's sequences (body-fixed
+Z-X-Y for the pelvis, hips and ankles with the README's axis signs; the knee's one Z rotation):
+
+    ground_R_lbmsk_b(t) = ground_R_source_b(t) @ ground_R_source_b(reference)^T
+
+The reference is the pose where both models have every coordinate at zero, except the source
+coordinates that are constant over the trial: those are a fixed offset of their segment (OpenSim's
+IK of Gait2354 holds ``subtalar_angle`` at 5-15 deg), taken into the reference so that they are
+never rotated into another lbmsk axis; their lbmsk counterpart is locked (``unmeasured``). Each
+source coordinate's counterpart and sign come from the model, as the lbmsk coordinate that moves
+most per unit of it at the reference pose. An lbmsk coordinate that no varying source coordinate
+drives (``ankle_adduction`` for models with a one-axis ankle) is unmeasured as well: static
+optimisation locks it and reports its constraint torque. The pelvis translation puts lbmsk's
+hip-centre mid-point on the source's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from lbmsk.errors import CoordinateMappingError
+from lbmsk.model.coordinates import BY_NAME, COORDINATES, N_COORDINATES, SIDES
+from lbmsk.model.source_model import SourceModel
+
+__all__ = ["CONSTANT_TOLERANCE_RAD", "SourceMapping", "map_source_coordinates", "source_segment_bodies", "zxy_angles"]
+
+# A source coordinate whose peak-to-peak over the trial is below this is a fixed offset (IK files
+# print 6-8 digits; a locked coordinate repeats one value exactly).
+CONSTANT_TOLERANCE_RAD = math.radians(1e-3)
+_PERTURBATION = 1e-5  # rad or m, for the counterpart of each source coordinate at the reference pose
+_SEGMENT_BODIES = {"pelvis": ("pelvis",), "thigh": ("femur_{s}", "femur{s}"), "leg": ("tibia_{s}", "tibia{s}"),
+                   "foot": ("calcn_{s}", "calcn{s}", "foot_{s}")}
+
+
+@dataclasses.dataclass
+class SourceMapping:
+    """q (n, 20) in lbmsk's order (m, rad), notes for the output header, the lbmsk coordinates no
+    varying source coordinate drives, each source coordinate's (lbmsk counterpart, gain), and the
+    lbmsk segments' orientations in ground (n, 3, 3) the decomposition came from."""
+
+    q: np.ndarray
+    notes: list[str]
+    unmeasured: tuple[str, ...]
+    counterparts: dict[str, tuple[str, float]]
+    constant: dict[str, float]
+    segment_rotations: dict[str, np.ndarray]
+
+
+def source_segment_bodies(source: SourceModel) -> dict[str, str]:
+    """lbmsk segment name (``pelvis``, ``thigh_r``, ...) -> the source body it matches."""
+    out: dict[str, str] = {}
+    for segment, patterns in _SEGMENT_BODIES.items():
+        for side in ((None,) if segment == "pelvis" else SIDES):
+            label = segment if side is None else f"{segment}_{side}"
+            names = [p.format(s=side) for p in patterns]
+            found = next((n for n in names if n in source.joints), None)
+            if found is None:
+                raise CoordinateMappingError(f"{source.source}: no body for lbmsk's {label} (looked for {', '.join(names)})")
+            out[label] = found
+    return out
+
+
+def zxy_angles(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, b, c) with R = Rz(a) Rx(b) Ry(c), for R of shape (n, 3, 3); rad."""
+    b = np.arcsin(np.clip(R[:, 2, 1], -1.0, 1.0))
+    a = np.arctan2(-R[:, 0, 1], R[:, 1, 1])
+    c = np.arctan2(-R[:, 2, 0], R[:, 2, 2])
+    return a, b, c
+
+
+def _sign(coordinate: str) -> float:
+    axis = BY_NAME[coordinate].axis
+    return float(axis[int(np.argmax(np.abs(axis)))])
+
+
+def _lbmsk_q(rotations: Mapping[str, np.ndarray], hip_mid_source: np.ndarray, hip_mid_lbmsk: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """q (n, 20) from the lbmsk segments' ground orientations and the source hip mid-point (ground, m)."""
+    n = rotations["pelvis"].shape[0]
+    q = np.zeros((n, N_COORDINATES))
+    pelvis = rotations["pelvis"]
+    q[:, 3], q[:, 4], q[:, 5] = zxy_angles(pelvis)
+    q[:, :3] = hip_mid_source - pelvis @ hip_mid_lbmsk
+    knee_off_axis: dict[str, np.ndarray] = {}
+    for side in SIDES:
+        hip = np.swapaxes(pelvis, 1, 2) @ rotations[f"thigh_{side}"]
+        knee = np.swapaxes(rotations[f"thigh_{side}"], 1, 2) @ rotations[f"leg_{side}"]
+        ankle = np.swapaxes(rotations[f"leg_{side}"], 1, 2) @ rotations[f"foot_{side}"]
+        for joint, R in (("hip", hip), ("ankle", ankle)):
+            names = [c.name for c in COORDINATES if c.joint == joint and c.side == side]
+            for name, angle in zip(names, zxy_angles(R)):
+                q[:, BY_NAME[name].index] = angle / _sign(name)
+        knee_name = f"knee_angle_{side}"
+        theta = np.arctan2(knee[:, 1, 0] - knee[:, 0, 1], knee[:, 0, 0] + knee[:, 1, 1])  # best rotation about Z
+        q[:, BY_NAME[knee_name].index] = theta / _sign(knee_name)
+        c, s = np.cos(theta), np.sin(theta)
+        residual_trace = c * (knee[:, 0, 0] + knee[:, 1, 1]) + s * (knee[:, 1, 0] - knee[:, 0, 1]) + knee[:, 2, 2]
+        knee_off_axis[side] = np.arccos(np.clip((residual_trace - 1.0) / 2.0, -1.0, 1.0))
+    return q, knee_off_axis
+
+
+def _map(source: SourceModel, bodies: Mapping[str, str], values: Mapping[str, np.ndarray], n: int,
+         reference: Mapping[str, dict[str, tuple[np.ndarray, np.ndarray]]], hip_mid_lbmsk: np.ndarray):
+    posed = source.pose(values, list(bodies.values()), n)
+    rotations = {segment: posed[body][0] @ reference[body][0][0].T for segment, body in bodies.items()}
+    hips = []
+    for side in SIDES:
+        joint = source.joints[bodies[f"thigh_{side}"]]
+        R, p = posed[joint.child]
+        hips.append(p + R @ joint.child_p_M)  # the femur's rotation centre (frame M) in ground
+    q, off_axis = _lbmsk_q(rotations, 0.5 * (hips[0] + hips[1]), hip_mid_lbmsk)
+    return q, off_axis, rotations
+
+
+def map_source_coordinates(source: SourceModel, values: Mapping[str, np.ndarray], hip_centres_lbmsk: Mapping[str, np.ndarray],
+                           missing: str = "error") -> SourceMapping:
+    """Map source coordinate values (name -> (n,), rad or m) onto lbmsk's q (module doc).
+    ``hip_centres_lbmsk``: side -> lbmsk's hip joint centre in its pelvis frame (m). A source
+    coordinate that moves a mapped segment, is free in the model and absent from ``values`` is an
+    error (``missing="error"``) or held at its default (``"zero"``)."""
+    bodies = source_segment_bodies(source)
+    n = next(iter(values.values())).shape[0] if values else 1
+    relevant: list[str] = []
+    for body in bodies.values():
+        for joint in source.path_to_ground(body):
+            for axis in joint.axes:
+                if axis.coordinate is not None and axis.coordinate not in relevant:
+                    relevant.append(axis.coordinate)
+    coupled = {c.dependent: c.independent for c in source.couplers}
+    notes: list[str] = []
+    absent = [c for c in relevant if c not in values and c not in coupled and not source.coordinates.get(c, _FREE).locked]
+    if absent and missing == "error":
+        raise CoordinateMappingError(f"{source.source}: the motion has no column for {', '.join(absent)}, which move(s) "
+                                     "the segments lbmsk maps (use --missing zero to hold them at the model's default)")
+    if absent:
+        notes.append(f"absent from the motion, held at the source model's default: {', '.join(absent)}")
+    given = {c: np.asarray(values[c], dtype=float) for c in relevant if c in values}
+    constant = {c: float(v[0]) for c, v in given.items() if float(np.ptp(v)) <= CONSTANT_TOLERANCE_RAD}
+    varying = [c for c in given if c not in constant]
+    # The reference pose: zeros, constant coordinates at their value, absent ones at their default.
+    base = {c: 0.0 for c in given} | constant
+    base |= {c: source.coordinates[c].default for c in absent if c in source.coordinates}
+    reference_values = {c: np.array([v]) for c, v in base.items()}
+    reference = source.pose(reference_values, list(bodies.values()), 1)
+    hip_mid_lbmsk = 0.5 * (np.asarray(hip_centres_lbmsk["r"], dtype=float) + np.asarray(hip_centres_lbmsk["l"], dtype=float))
+    # Counterparts: perturb each given coordinate at the reference pose.
+    probe = list(given)
+    perturbed = {c: np.full(len(probe) + 1, v) for c, v in base.items()}
+    for k, c in enumerate(probe):
+        perturbed[c][k + 1] += _PERTURBATION
+    q_probe, _, _ = _map(source, bodies, perturbed, len(probe) + 1, reference, hip_mid_lbmsk)
+    gains = (q_probe[1:] - q_probe[0]) / _PERTURBATION
+    counterparts: dict[str, tuple[str, float]] = {}
+    for k, c in enumerate(probe):
+        rotational = source.coordinates[c].rotational if c in source.coordinates else True
+        candidates = [coord for coord in COORDINATES if coord.translational != rotational]
+        best = max(candidates, key=lambda coord: abs(gains[k, coord.index]))
+        if abs(gains[k, best.index]) > 1e-3:
+            counterparts[c] = (best.name, float(gains[k, best.index]))
+    driven = {counterparts[c][0] for c in varying if c in counterparts}
+    fixed = {counterparts[c][0] for c in constant if c in counterparts}
+    unmeasured = tuple(coord.name for coord in COORDINATES
+                       if not coord.translational and coord.joint != "pelvis" and coord.name not in driven)
+    trial_values = dict(given) | {c: np.full(n, v) for c, v in base.items() if c not in given}
+    q, off_axis, rotations = _map(source, bodies, trial_values, n, reference, hip_mid_lbmsk)
+    name = source.name
+    plain = [c for c in varying if c in counterparts and counterparts[c][0] == c and abs(counterparts[c][1] - 1.0) < 0.01]
+    mapped = [f"{c} -> {gain:+.2f} {lbmsk}" for c, (lbmsk, gain) in counterparts.items() if c in varying and c not in plain]
+    notes.insert(0, f"coordinates mapped through the segments of source model {name} ({source.source}): "
+                 f"{'; '.join(mapped) or 'no renaming or sign change'}"
+                 f"{f'; {len(plain)} others one to one' if plain and mapped else ''} (gains at the reference pose)")
+    for c, value in constant.items():
+        target = counterparts.get(c, ("none", 0.0))[0]
+        shown = math.degrees(value) if source.coordinates.get(c, _FREE).rotational else value
+        notes.append(f"{c} is constant ({shown:.4g}{' deg' if source.coordinates.get(c, _FREE).rotational else ' m'}): "
+                     f"a fixed offset of the source segment, its counterpart {target} locked")
+    free = [u for u in unmeasured if u not in fixed]
+    if free:
+        notes.append(f"no source coordinate drives {', '.join(free)}: locked (their torque is a constraint torque)")
+    for side, angle in off_axis.items():
+        worst = float(np.max(angle)) if angle.size else 0.0
+        if worst > math.radians(0.5):
+            notes.append(f"knee_angle_{side}: the source knee turns up to {math.degrees(worst):.1f} deg off lbmsk's "
+                         "knee axis (not represented: lbmsk's knee has one DoF)")
+    return SourceMapping(q, notes, unmeasured, counterparts, constant, rotations)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Free:
+    locked: bool = False
+    rotational: bool = True
+
+
+_FREE = _Free()
