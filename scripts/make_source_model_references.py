@@ -201,7 +201,8 @@ def provenance(name: str, case: dict, osim) -> str:
     caveat = ("\nThe generic model is not scaled to the subject (marker RMS about 8 cm): ik.mot is a walk in the\n"
               "model's conventions for testing the mapping, not an accurate reconstruction of the trial.\n"
               if "trc" in case else "")
-    source = case.get("ik") or f"OpenSim {osim.__version__} IK of {case['trc']} (setup {case['ik_setup']}, generic model with the marker set {case.get('markers')})"
+    source = case.get("ik") or (f"OpenSim {osim.__version__} IK of {case['trc']} (setup {case['ik_setup']}, "
+                                f"generic model with the marker set {case.get('markers')})")
     return f"""# {name}: {case['title']}
 
 Excerpts of files from {REPOSITORY} at commit {COMMIT} (the repository states no licence: test

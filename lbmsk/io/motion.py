@@ -164,9 +164,9 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
         q[:, :3] = rereference_pelvis(q, hip_source, model.anthropometry.hip_joint_centre("r"))
         notes.append(f"pelvis translation re-referenced to the lumbar joint centre (source right hip at "
                      f"{hip_source[0]:.4f} {hip_source[1]:.4f} {hip_source[2]:.4f} m, {origin})")
-    check_plausible_angles(q, storage.time, model, path)
     if profile == "opensim":
         check_sign_conventions(q, storage.time, model, path, unmeasured)
+    check_plausible_angles(q, storage.time, model, path)
     return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured))
 
 
@@ -246,8 +246,9 @@ SIGN_SHARE = 0.05
 def check_sign_conventions(q: np.ndarray, time: np.ndarray, model: Model, source: object = None,
                            skip: Sequence[str] = ()) -> None:
     """CoordinateMappingError when a name-mapped joint coordinate is beyond its Table 4 range by
-    more than ``SIGN_MARGIN_RAD`` (10 deg) in more than ``SIGN_SHARE`` (5 %) of the frames, naming the
-    coordinate, how far, how often and the likely sign convention (the remedy: --source-model)."""
+    more than ``SIGN_MARGIN_RAD`` (10 deg) in more than ``SIGN_SHARE`` (5 %) of the frames while its
+    negation is not (a reversed sign convention), naming the coordinate, how far, how often and the
+    likely convention (the remedy: --source-model)."""
     # deferred for start-up: lbmsk.resources 1 ms
     from lbmsk.resources import read_table
 
@@ -260,23 +261,22 @@ def check_sign_conventions(q: np.ndarray, time: np.ndarray, model: Model, source
         lo, hi = lower[coord.index], upper[coord.index]
 
         def beyond(values: np.ndarray) -> np.ndarray:
-            return np.maximum(np.maximum(lo - values, values - hi), 0.0)  # noqa: B023 (used at once)
+            return np.maximum(np.maximum(lo - values, values - hi), 0.0)  # noqa: B023 (called at once)
 
         values = q[:, coord.index]
         out = beyond(values)
         share = float(np.mean(out > SIGN_MARGIN_RAD)) if values.size else 0.0
-        if share > SIGN_SHARE:
-            flipped = float(np.mean(beyond(-values) > SIGN_MARGIN_RAD))
-            found.append((coord, float(np.max(out)), share, flipped < share, lo, hi))
+        # Only a reversed sign convention is an error: with the sign flipped the values fit the range.
+        # A motion beyond the population range the other way (running hips pass Table 4's -18 deg of
+        # extension) keeps check_plausible_angles' warning.
+        if share > SIGN_SHARE and float(np.mean(beyond(-values) > SIGN_MARGIN_RAD)) <= SIGN_SHARE:
+            found.append((coord, float(np.max(out)), share, lo, hi))
     if not found:
         return
-    coord, worst, share, flips, lo, hi = found[0]
+    coord, worst, share, lo, hi = found[0]
     joint = coord.name.rsplit("_", 1)[0].replace("_angle", "").replace("_", " ")
-    if flips:
-        hint = (f"the source model's {joint} is probably + in {words.get((coord.dof, '-'), 'the other direction')} "
-                f"(lbmsk: + in {words.get((coord.dof, '+'), '?')})")
-    else:
-        hint = f"is {coord.name} the source model's {words.get((coord.dof, '+'), '?')} angle?"
+    hint = (f"the source model's {joint} is probably + in {words.get((coord.dof, '-'), 'the other direction')} "
+            f"(lbmsk: + in {words.get((coord.dof, '+'), '?')})")
     others = "".join(f"; also {c.name} ({math.degrees(w):.0f} deg, {s:.0%})" for c, w, s, *_ in found[1:])
     raise CoordinateMappingError(
         f"{source or 'motion'}: {coord.name} is {math.degrees(worst):.0f} deg beyond its range "

@@ -16,8 +16,7 @@ import numpy as np
 
 from lbmsk.errors import MotionFileError
 from lbmsk.model.osim_functions import Constant, Linear, Multiplier, OsimFunction, Polynomial, Spline
-from lbmsk.model.source_model import (GROUND, SourceCoordinate, SourceCoupler, SourceJoint, SourceModel,
-                                      TransformAxis, body_fixed_xyz)
+from lbmsk.model.source_model import GROUND, SourceCoordinate, SourceCoupler, SourceJoint, SourceModel, TransformAxis, body_fixed_xyz
 
 __all__ = ["read_osim_model"]
 
@@ -159,6 +158,7 @@ def read_osim_model(path: str | Path) -> SourceModel:
     joints: dict[str, SourceJoint] = {}
     coordinates: dict[str, SourceCoordinate] = {}
     joint_set = model.find("JointSet/objects")
+    elements: list[tuple[ET.Element, str | None]]
     if joint_set is not None:  # OpenSim 4
         elements = [(j, None) for j in joint_set if j.tag in JOINT_KINDS]
     else:  # OpenSim 3: <Body><Joint><CustomJoint> under the BodySet

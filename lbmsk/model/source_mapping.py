@@ -109,7 +109,7 @@ def _lbmsk_q(rotations: Mapping[str, np.ndarray], hip_mid_source: np.ndarray, hi
 
 
 def _map(source: SourceModel, bodies: Mapping[str, str], values: Mapping[str, np.ndarray], n: int,
-         reference: Mapping[str, dict[str, tuple[np.ndarray, np.ndarray]]], hip_mid_lbmsk: np.ndarray):
+         reference: Mapping[str, tuple[np.ndarray, np.ndarray]], hip_mid_lbmsk: np.ndarray):
     posed = source.pose(values, list(bodies.values()), n)
     rotations = {segment: posed[body][0] @ reference[body][0][0].T for segment, body in bodies.items()}
     hips = []
