@@ -2,7 +2,7 @@
 (:mod:`.storage`, :mod:`.storage_reader`, :mod:`.storage_writer`), motions (:mod:`.motion`: degrees
 converted once, columns mapped onto the model's coordinates), ExternalLoads and GRF files
 (:mod:`.external_loads`), markers (:mod:`.trc`, :mod:`.c3d`, :mod:`.markers`) and force plates
-(:mod:`.force_plates`), atomic writes (:mod:`.atomic`) and the rules that protect a user's files
+(:mod:`.force_plates`), OpenSim models' kinematic trees (:mod:`.osim_model`), atomic writes (:mod:`.atomic`) and the rules that protect a user's files
 (:mod:`.output_paths`). Readers return the :mod:`lbmsk.model` data types."""
 
 from lbmsk._lazy import lazy_exports
@@ -16,6 +16,7 @@ _EXPORTS = {
     "read_external_loads": "lbmsk.io.external_loads",
     "read_marker_file": "lbmsk.io.markers",
     "read_motion": "lbmsk.io.motion",
+    "read_osim_model": "lbmsk.io.osim_model",
     "read_storage": "lbmsk.io.storage_reader",
     "read_trc": "lbmsk.io.trc",
     "write_storage": "lbmsk.io.storage_writer",

@@ -7,11 +7,18 @@ profile adds what OpenSim gait models (Gait2354, Gait2392, Rajagopal) need:
 - ``subtalar_angle_s`` -> ``ankle_eversion_s`` with the sign flipped (subtalar + is inversion);
 - ``ankle_adduction_s`` has no counterpart: zero, reported;
 - ``mtp_angle_*``, ``lumbar_*``, ``*_beta`` and arm coordinates are reported as ignored;
+- a coordinate beyond Table 4's range by more than 10 deg in more than 5 % of frames, where its
+  negation is not, is refused (:func:`check_sign_conventions`): the source model's sign convention
+  differs (Rajagopal's knee_angle is + in flexion);
 - the pelvis translation is re-referenced from the source model's pelvis origin to ours (the lumbar
   joint centre) by aligning the mid-point of the hip joint centres:
   p_ours = p_source + ground_R_pelvis (hip_mid_source - hip_mid_ours), both hip mid-points in
   their pelvis frames (m). The source offset comes from ``source_hip_offset``, a ``.osim`` file, or
   Gait2392's generic (-0.0707, -0.0661, +-0.0835) m.
+
+With ``source_model`` (a ``.osim`` file or a :class:`lbmsk.model.source_model.SourceModel`) names do
+not matter: the source model poses its own segments and lbmsk's coordinates are their relative
+rotations (:mod:`lbmsk.model.source_mapping`), whatever the profile.
 """
 
 from __future__ import annotations

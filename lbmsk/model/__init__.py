@@ -1,6 +1,8 @@
 """The subject and the model (stage 2): :class:`Subject` (sex, age, height, mass, ...), the scaled
 anthropometry (Tables 2-3, Eqs. 1-3), the kinematic tree (:mod:`.skeleton`), the Pinocchio model
-(:class:`Model`, :func:`build_model`), the coordinates (:mod:`.coordinates`), and the data types the
+(:class:`Model`, :func:`build_model`), the coordinates (:mod:`.coordinates`), an OpenSim source
+model's joints and posing (:class:`SourceModel`) and the mapping of its coordinates onto lbmsk's
+(:func:`map_source_coordinates`), and the data types the
 pipeline passes between stages: :class:`Motion` (q(t), m and rad), :class:`MarkerTrajectories`
 (m, ground) and :class:`ExternalForce` (N, m, N·m, ground)."""
 
@@ -14,9 +16,11 @@ _EXPORTS = {
     "Model": "lbmsk.model.multibody",
     "Motion": "lbmsk.model.motion",
     "Skeleton": "lbmsk.model.skeleton",
+    "SourceModel": "lbmsk.model.source_model",
     "Subject": "lbmsk.model.subject",
     "build_model": "lbmsk.model.multibody",
     "build_skeleton": "lbmsk.model.skeleton",
+    "map_source_coordinates": "lbmsk.model.source_mapping",
     "model_summary": "lbmsk.model.info",
 }
 __all__ = sorted(_EXPORTS)
