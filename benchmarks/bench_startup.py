@@ -13,7 +13,8 @@ average is printed before and after (other jobs slow both sides, not necessarily
 
 - lbmsk: ``<this interpreter> -m lbmsk id walk_ik.mot --loads walk_grf.xml --profile opensim
   --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 -o OUT``
-  with this repository first on PYTHONPATH, byte-compiled first (``compileall``, as an installed
+  with this repository first on PYTHONPATH (the source model maps the coordinates; the same command
+  without ``--source-model``, mapping by name, is timed alongside), byte-compiled first (``compileall``, as an installed
   package is), or ``--lbmsk CMD`` to time an installed executable.
 - OpenSim: ``<opensim python> -c "import opensim; opensim.InverseDynamicsTool(SETUP).run()"`` on
   a copy of ``subject01_Setup_InverseDynamics.xml`` (and of its ExternalLoads XML) whose file
@@ -105,7 +106,8 @@ def main() -> int:
         subprocess.run([sys.executable, "-m", "compileall", "-q", str(REPO / "lbmsk")], check=True)
     subject = ["--sex", SUBJECT["sex"], "--age", f"{SUBJECT['age']:g}", "--height", f"{SUBJECT['height']:g}",
                "--mass", f"{SUBJECT['mass']:g}"]
-    times: dict[str, list[float]] = {"lbmsk id": [], "opensim InverseDynamicsTool": [], "lbmsk --help": [], "lbmsk info": []}
+    times: dict[str, list[float]] = {"lbmsk id": [], "lbmsk id (name mapping)": [], "opensim InverseDynamicsTool": [],
+                                     "lbmsk --help": [], "lbmsk info": []}
     cpu: dict[str, list[float]] = {name: [] for name in times}
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
@@ -114,7 +116,9 @@ def main() -> int:
                       "--profile", "opensim", "--source-model", str(trial / "subject01_simbody.osim"), *subject,
                       "-o", str(folder / "lbmsk_id.sto")]
         osim_command = [python, "-c", OPENSIM_SCRIPT, str(opensim_setup(trial, folder))] if python else None
-        commands = {"lbmsk id": id_command, "opensim InverseDynamicsTool": osim_command,
+        # the same without --source-model: the coordinates mapped by name (issue 23's cost of the mapping)
+        names_command = [c for c in id_command if c not in ("--source-model", str(trial / "subject01_simbody.osim"))]
+        commands = {"lbmsk id": id_command, "lbmsk id (name mapping)": names_command, "opensim InverseDynamicsTool": osim_command,
                     "lbmsk --help": [*lbmsk, "--help"], "lbmsk info": [*lbmsk, "info", *subject]}
         for name, command in commands.items():  # warm the page cache once, untimed
             if command:
@@ -144,6 +148,9 @@ def main() -> int:
         result["ratio_lbmsk_over_opensim"] = ratio
         result["cpu_ratio_lbmsk_over_opensim"] = cpu_ratio
         print(f"lbmsk id / OpenSim whole process: wall {ratio:.2f}x, CPU {cpu_ratio:.2f}x (target <= 1.0, aim 0.75)")
+        names_ratio = medians["lbmsk id (name mapping)"] / medians["opensim InverseDynamicsTool"]
+        result["ratio_name_mapping_over_opensim"] = names_ratio
+        print(f"lbmsk id without --source-model / OpenSim: wall {names_ratio:.2f}x")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1), encoding="utf-8")
     return 0
