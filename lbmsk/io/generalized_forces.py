@@ -3,24 +3,35 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from lbmsk.errors import MotionFileError
 from lbmsk.model.coordinates import COORDINATES
 
 
-def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "none") -> np.ndarray:
+def generalized_forces_from_storage(storage, time: np.ndarray, profile: str = "none",
+                                    counterparts: Mapping[str, tuple[str, float]] | None = None) -> np.ndarray:
     """(n, 20) generalized forces at ``time`` from a stored inverse-dynamics result (columns
     ``<coordinate>_moment`` / ``<coordinate>_force``), linearly interpolated. The 14 joint columns
     are required; absent pelvis columns are zero (no residuals known). With ``profile="opensim"``
     an OpenSim gait-model result maps as its motion does: ankle_eversion = -subtalar_angle (so its
-    moment is minus the subtalar moment), ankle_adduction (no counterpart) 0."""
+    moment is minus the subtalar moment), ankle_adduction (no counterpart) 0. ``counterparts``
+    (``Motion.counterparts`` of a motion mapped through its source model: lbmsk coordinate ->
+    (source coordinate, gain)) maps each column from its source coordinate's, divided by the gain
+    (Rajagopal's knee_angle_r_moment, + in flexion, becomes minus lbmsk's knee_angle_r_moment)."""
     columns = {name: i for i, name in enumerate(storage.column_names)}
     out = np.zeros((time.size, len(COORDINATES)))
     missing = []
     for c in COORDINATES:
         label, sign = (f"{c.name}_force" if c.translational else f"{c.name}_moment"), 1.0
-        if label not in columns and profile == "opensim" and c.joint == "ankle":
+        if counterparts:
+            if c.name not in counterparts:
+                continue  # no source coordinate: unmeasured, locked
+            source, gain = counterparts[c.name]
+            label, sign = (f"{source}_force" if c.translational else f"{source}_moment"), 1.0 / gain
+        elif label not in columns and profile == "opensim" and c.joint == "ankle":
             if c.dof == "AEI" and f"subtalar_angle_{c.side}_moment" in columns:
                 label, sign = f"subtalar_angle_{c.side}_moment", -1.0
             elif c.dof == "AAA":

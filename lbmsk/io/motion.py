@@ -205,7 +205,9 @@ def motion_from_source_model(storage, model: Model, source_model: str | Path | S
     if unused:
         notes.append(f"source coordinates that move no segment lbmsk maps (ignored): {', '.join(unused)}")
     check_plausible_angles(mapping.q, storage.time, model, storage.path)
-    return Motion(storage.time.copy(), mapping.q, source=storage.path, notes=notes, unmeasured=mapping.unmeasured)
+    counterparts = {target: (name, gain) for name, (target, gain) in mapping.counterparts.items()}
+    return Motion(storage.time.copy(), mapping.q, source=storage.path, notes=notes, unmeasured=mapping.unmeasured,
+                  counterparts=counterparts)
 
 
 # An angle beyond any joint's reach: the data are in degrees labelled radians, or corrupt.

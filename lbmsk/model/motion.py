@@ -37,6 +37,10 @@ class Motion:
     # Coordinates the file does not determine (the mapping set them to 0, e.g. ankle_adduction_r/_l
     # under the opensim profile): their joint torque is a constraint torque, not muscle work.
     unmeasured: tuple[str, ...] = ()
+    # Mapped through a source model (lbmsk.model.source_mapping): lbmsk coordinate -> (source
+    # coordinate, gain dq_lbmsk/dq_source at the reference pose), so that the source model's stored
+    # generalized forces map too (tau_lbmsk = tau_source / gain, by virtual power).
+    counterparts: dict[str, tuple[str, float]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.time = _numbers(self.time, "motion time")

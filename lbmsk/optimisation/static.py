@@ -318,4 +318,4 @@ def inputs_from_stored_torques(motion, torques, lowpass_hz: float | None,
     if time_range:
         keep = window_mask(t, tuple(time_range))
         t, q, qd = t[keep], q[keep], qd[keep]
-    return t, q, qd, generalized_forces_from_storage(torques, t, profile=profile)
+    return t, q, qd, generalized_forces_from_storage(torques, t, profile=profile, counterparts=getattr(motion, "counterparts", None))

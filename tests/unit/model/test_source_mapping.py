@@ -144,3 +144,25 @@ def test_absent_coordinate_is_an_error_naming_it():
         map_source_coordinates(source, values, {"r": np.zeros(3), "l": np.zeros(3)})
     held = map_source_coordinates(source, values, {"r": np.zeros(3), "l": np.zeros(3)}, missing="zero")
     assert any("hip_rotation_l" in note for note in held.notes)
+
+
+def test_stored_opensim_torques_map_through_the_counterparts():
+    """`lbmsk so --torques` of OpenSim's Rajagopal ID: each lbmsk torque is its source coordinate's
+    divided by the gain, so the knee moments change sign and match lbmsk's own ID of the trial."""
+    from lbmsk.optimisation.static import inputs_from_stored_torques
+
+    source = read_osim_model(DATA / "osim_rajagopal" / "model.osim")
+    model = build_model(_subject("osim_rajagopal", source))
+    motion = read_motion(DATA / "osim_rajagopal" / "ik.mot", model, profile="opensim", source_model=source)
+    stored = read_storage(DATA / "osim_rajagopal" / "opensim_id.sto")
+    t, _, _, tau = inputs_from_stored_torques(motion, stored, 6.0, None)
+    knee = stored.data[:, stored.column_names.index("knee_angle_r_moment")]
+    gain = motion.counterparts["knee_angle_r"][1]
+    np.testing.assert_allclose(tau[:, BY_NAME["knee_angle_r"].index], np.interp(t, stored.time, knee) / gain)
+    assert gain < 0 and np.all(tau[:, BY_NAME["ankle_adduction_r"].index] == 0.0)
+    ours = inverse_dynamics(model, motion, read_external_loads(DATA / "osim_rajagopal" / "loads.xml"), lowpass=6.0,
+                            filter_loads=False).generalized_forces
+    inner = slice(10, -10)
+    for name in ("knee_angle_r", "knee_angle_l"):
+        column = BY_NAME[name].index
+        assert np.corrcoef(tau[inner, column], ours[inner, column])[0, 1] > 0.95, name
