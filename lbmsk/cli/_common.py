@@ -181,7 +181,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
                         help="accept a degrees motion whose every angle stays within 3.2 deg while the pelvis moves "
                         "(refused otherwise as radians declared as degrees; recorded in the outputs)")
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion (hip offset for pelvis re-referencing)")
+    source.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion: its joints map the coordinates (any names "
+                        "and sign conventions) onto lbmsk's through the segments both models share")
     source.add_argument("--source-hip-offset", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="m, right hip centre in the source pelvis frame (pelvis re-referencing)")
 
