@@ -7,7 +7,12 @@ uniform mesh of ``nodes`` intervals that satisfy Eqs. 10-14 with the loads presc
 Eq. 16's bounds (:mod:`lbmsk.control.bounds`) and minimise Eq. 15 (:mod:`lbmsk.control.weights`).
 Six pelvis residual actuators (forces along ground X, Y, Z; moments about the pelvis axes) close
 the balance where the loads and the model disagree; their cost keeps them small. Joint reserves
-are off: every joint torque comes from the MTGs (Eq. 12).
+are off: every joint torque comes from the MTGs (Eq. 12). ``locked`` coordinates (those the motion
+does not determine, :attr:`lbmsk.model.motion.Motion.unmeasured`, as ``lbmsk so`` locks them) are
+held at their reference mean with q̇ = q̈ = 0, never rotated into another axis; the torque that holds
+them is their MTGs' (reported). An ideal constraint torque, as ``so`` uses, would be an actuator the
+cost does not see: measured on the shared walk it grew to 45 N·m at ankle eversion where static
+optimisation's lock needs 3 N·m, so the MTGs hold the joint instead.
 
 Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
 
@@ -158,6 +163,7 @@ class TrackingProblem:
     parallel: bool = True
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
+    locked: tuple[str, ...] = ()  # joint coordinates held at their reference mean (module doc)
 
     def __post_init__(self) -> None:
         self.tolerance = _validate.positive(self.tolerance, "tolerance", high=1.0)
@@ -206,6 +212,11 @@ class TrackingResult:
     timing: dict[str, Any] = dataclasses.field(default_factory=dict)  # s; "ipopt_stats": IPOPT's own timings and counts
     excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
 
+    def max_locked_torques(self) -> dict[str, float]:
+        """Peak |joint torque| (N·m, its MTGs') that holds each locked coordinate."""
+        return {name: float(np.abs(self.joint_torques[:, COORDINATE_NAMES.index(name) - 6]).max(initial=0.0))
+                for name in self.problem.locked}
+
     def tracking_rms(self) -> dict[str, float]:
         """RMS of q - q_ref per coordinate over the nodes: degrees for rotations, m for translations."""
         err = self.q - self.problem.q_ref
@@ -230,14 +241,17 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                      lowpass: float | None = DEFAULT_LOWPASS_HZ, filter_loads: bool = True, params: Any = None,
                      weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
                      max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
-                     free_floating: bool = False, accept_loads: Collection[str] = ()) -> TrackingProblem:
+                     free_floating: bool = False, accept_loads: Collection[str] = (),
+                     locked: Collection[str] | None = None) -> TrackingProblem:
     """The tracking problem of a trial: ``motion`` and ``external_loads`` as
     :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion; None or a list of
     ExternalForce/ExternalWrench, read from files by :mod:`lbmsk.io`), ``time_range`` (t0, t1) s the
     window, ``nodes`` the mesh intervals N over it; ``params`` MTG parameters (default: the
     model's subject's). Runs inverse dynamics and dynamic static optimisation for the reference
     and the initial guess (module doc). Without loads the body floats free (its weight carried by
-    the pelvis residuals): refused unless ``free_floating``. ``accept_loads`` as inverse dynamics takes it."""
+    the pelvis residuals): refused unless ``free_floating``. ``accept_loads`` as inverse dynamics takes it.
+    ``locked``: joint coordinates held at their reference mean (default: those the motion does not
+    determine, ``motion.unmeasured``; ``()`` locks nothing)."""
     # deferred for start-up: lbmsk.dynamics.inverse 177 ms, lbmsk.muscle.parameters 30 ms, lbmsk.optimisation.static 392 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.muscle.parameters import mtg_parameters
@@ -272,7 +286,12 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     bodies, wrenches = _node_wrenches(loads, t, lowpass if filter_loads else None)
     say("dynamic static optimisation (initial guess)")
     start = _time.perf_counter()
-    so = static_optimization(params, ident.time, ident.q, ident.qd, ident.generalized_forces, solver="dynamic")
+    lock = tuple(getattr(motion, "unmeasured", ())) if locked is None else tuple(locked)
+    unknown = [name for name in lock if name not in COORDINATE_NAMES[6:]]
+    if unknown:
+        raise ArgumentError("locked", f"not joint coordinates: {', '.join(unknown)}")
+    so = static_optimization(params, ident.time, ident.q, ident.qd, ident.generalized_forces, solver="dynamic",
+                             locked=lock)
     timing["initial_guess_so_s"] = _time.perf_counter() - start
     a_frames = np.concatenate([so.activations[0], so.activations[1]], axis=1)  # (n, 28)
     a = np.clip(_window(ident.time, a_frames, t), 0.0, 1.0)
@@ -280,12 +299,19 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
              "adot": np.gradient(a, t, axis=0), "r": _window(ident.time, ident.generalized_forces[:, :6], t)}
     problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
                               weights or TrackingWeights(), None, tolerance, max_iter,
-                              notes=list(ident.notes))
+                              notes=list(ident.notes), locked=lock)
     assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
     if outside:
         problem.notes.append("the reference leaves Table 4's range of motion at " + ", ".join(
             f"{name} (by {np.degrees(v):.1f} deg)" for name, v in outside.items()) + ": tracking stops at the bound")
+    if lock:
+        problem.notes.append("locked (held at the reference mean by their MTGs, as the motion does not "
+                             "determine them): " + ", ".join(lock))
+        index = [COORDINATE_NAMES.index(name) for name in lock]
+        problem.guess["q"][:, index] = problem.q_ref[:, index].mean(axis=0)
+        problem.guess["qd"][:, index] = 0.0
+        problem.guess["qdd"][:, index] = 0.0
     problem.guess["q"] = problem.bounds.clip_q(problem.guess["q"])
     problem.guess["qd"] = problem.bounds.clip_qd(problem.guess["qd"])
     problem.guess["adot"] = np.clip(problem.guess["adot"], problem.bounds.rate_lower, problem.bounds.rate_upper)
@@ -358,6 +384,12 @@ def _nlp(problem: TrackingProblem):
     upper = np.concatenate([b.q_upper, b.qd_upper, np.ones(T.N_MTG), np.full(N_COORDINATES, np.inf),
                             np.full(T.N_MTG, b.rate_upper), np.full(T.N_RESIDUALS, np.inf)])
     lbx, ubx = np.tile(lower, n1), np.tile(upper, n1)
+    for name in problem.locked:  # q = its reference mean, q̇ = q̈ = 0; its MTGs hold it
+        i = COORDINATE_NAMES.index(name)
+        held = float(np.clip(problem.q_ref[:, i].mean(), b.q_lower[i], b.q_upper[i]))
+        for offset, value in ((sl["q"].start, held), (sl["qd"].start, 0.0), (sl["qdd"].start, 0.0)):
+            lbx[offset + i::T.NODE_SIZE] = value
+            ubx[offset + i::T.NODE_SIZE] = value
     x0 = np.vstack([problem.guess[name].T for name, _ in T.NODE_LAYOUT])
     x0 = np.clip(x0.ravel("F"), lbx, ubx)
     return nlp, lbx, ubx, lbg, ubg, x0

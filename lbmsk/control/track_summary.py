@@ -50,6 +50,8 @@ def summary(result: Any) -> dict[str, Any]:
         "max_residual_force_percent_body_weight": float(100.0 * np.abs(res[:, :3]).max() / bw),
         "activation_range": [float(result.activations.min()), float(result.activations.max())],
         "excitation_outside_0_1_before_clipping": result.excitation_clip,
+        "locked": list(problem.locked),
+        "max_locked_torque_Nm": result.max_locked_torques(),
         "weights": problem.weights.to_dict(),
         "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
     }

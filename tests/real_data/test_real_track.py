@@ -15,6 +15,7 @@ from lbmsk import Subject  # noqa: E402
 from lbmsk.control.track import solve_tracking, tracking_problem  # noqa: E402
 from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
+from lbmsk.model.coordinates import COORDINATE_NAMES
 from lbmsk.model.multibody import build_model  # noqa: E402
 
 EXAMPLE = REPO / "data" / "examples"
@@ -47,3 +48,19 @@ def test_walk_converges_within_bounds():
         assert rms[name] < 5.0, (name, rms[name])
     summary = result.summary()
     assert summary["max_residual_force_percent_body_weight"] < 25.0, summary["residuals"]
+    # the coordinates the source model does not move (its constant subtalar) are locked, as lbmsk so
+    # locks them: held still, their torque reported; the ground reaction's own moment about the ankle
+    # adduction axis is 10-14 N*m in this walk (static optimisation's lock measures 10.8 / 10.9 N*m)
+    # the coordinates the source model does not move (its constant subtalar) are locked, as lbmsk so
+    # locks them: held still at their reference mean, never rotated into another axis, and the torque
+    # that holds them (their MTGs') reported; static optimisation's lock of the same window needs
+    # 3-15 N*m (measured)
+    assert set(problem.locked) == set(motion.unmeasured) >= {"ankle_adduction_r", "ankle_adduction_l"}
+    peaks = summary["max_locked_torque_Nm"]
+    assert set(peaks) == set(problem.locked)
+    for name in problem.locked:
+        i = COORDINATE_NAMES.index(name)
+        assert np.ptp(result.q[:, i]) < 1e-9 and np.abs(result.qd[:, i]).max() < 1e-9, name
+        assert abs(result.q[0, i] - problem.q_ref[:, i].mean()) < 1e-9, name
+        assert 0.5 < peaks[name] < 40.0, (name, peaks)
+        assert np.allclose(peaks[name], np.abs(result.joint_torques[:, i - 6]).max()), name
