@@ -203,6 +203,15 @@ def motion_from_source_model(storage, model: Model, source_model: str | Path | S
         coord = source.coordinates.get(name)
         if coord is not None:
             values[name] = storage.data[:, i] * (angle_scale if coord.rotational else 1.0)
+    for name, value in values.items():  # before posing: rotation matrices wrap angles, hiding the unit
+        if not source.coordinates[name].rotational:
+            continue
+        wild = np.flatnonzero(np.abs(value) > IMPOSSIBLE_ANGLE_RAD)
+        if wild.size:
+            k = int(wild[0])
+            raise MotionFileError(storage.path, f"{name} = {math.degrees(value[k]):.4g} deg at frame {k} "
+                                  f"(t = {storage.time[k]:g} s) is beyond any joint's reach (|angle| > 360 deg): "
+                                  "are degrees labelled as radians, or is the frame corrupt?", column=name)
     if not values:
         raise CoordinateMappingError(f"{storage.path}: no column names a coordinate of the source model {source.source} "
                                      f"(columns: {', '.join(storage.column_names[:8])}{', ...' if len(storage.column_names) > 8 else ''})")
