@@ -12,8 +12,8 @@ Two checks, each overruled by its own name in ``accept`` (the CLI's ``--allow-*`
   summed vertical force reaches 10 % of body weight somewhere and stays under 10 body weights
   (forces in kN or mN); and where the plates carry both feet (each foot loaded somewhere, the sum
   above 50 N in 90 % of the frames) its mean over the trial is body weight (subject mass x g) within
-  25 % (or, for the lower-body model without its upper body, that model's weight within 25 %, noted:
-  lbmsk's synthetic loads balance it; a real body's do not). A single-plate trial, or a window with
+  25 %, whether or not the model carries the upper body (measured loads carry the whole body; loads
+  made for the lower-body model alone are refused too). A single-plate trial, or a window with
   flight phases, is not judged by its mean.
 
 The figures (worst COP-foot distance, mean vertical force over body weight) are returned as a
@@ -201,16 +201,10 @@ def check_load_plausibility(model: Model, time: np.ndarray, q: np.ndarray, loads
     both = {"foot_r", "foot_l"} <= loaded_bodies
     if both and np.mean(vertical > CONTACT_FORCE_N) >= BOTH_FEET_FRAME_SHARE:
         ratio = float(np.mean(vertical)) / weight
-        # The paper's lower-body model (no upper body) weighs 50.8 % / 54.8 % of the body: loads made
-        # to balance it (lbmsk's synthetic examples) are let through, with a note that says so.
-        model_share = float(model.total_mass) / float(model.subject.mass)
-        if abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE and model_share < 1.0 - BODY_WEIGHT_TOLERANCE \
-                and abs(ratio / model_share - 1.0) <= BODY_WEIGHT_TOLERANCE:
-            # no file path in a note: the same trial run from another folder (batch) writes the same header
-            notes.append(f"the feet's mean vertical force ({columns}) is {ratio:.3g} body weights of {mass}, "
-                         f"{ratio / model_share:.3g} times the weight of the lower-body model ({model_share:.1%} of it): "
-                         "loads for the model without its upper body, not for a whole body")
-        elif abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE:
+        # Measured ground reactions carry the whole body, whether or not the model has its upper body
+        # (the paper's lower-body model weighs 50.8 % / 54.8 % of it): a mass entered in lb instead of
+        # kg (x2.2) puts the loads near that share, so they are refused like any other mismatch.
+        if abs(ratio - 1.0) > BODY_WEIGHT_TOLERANCE:
             refuse("grf_vs_weight", f"{where}the feet's mean vertical force ({columns}) is {ratio * weight:.4g} N over "
                    f"{time[0]:g} to {time[-1]:g} s, {ratio:.3g} times the body weight of {mass} "
                    f"(expected within {BODY_WEIGHT_TOLERANCE:.0%}): forces not in N, a flipped sign, or the wrong mass?")

@@ -49,7 +49,7 @@ def squat(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("squat")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        write_squat_example(folder, Subject("male", 24, 1.80, 78.0))
+        write_squat_example(folder, Subject("male", 24, 1.80, 78.0, upper_body=True))  # whole-body loads
     return folder
 
 

@@ -43,8 +43,10 @@ PACKAGE_PARENT = str(Path(lbmsk.__file__).resolve().parents[1])
 def _subjects():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return [Subject("male", 24, 1.80, 78.0, dominant="right"), Subject("female", 22, 1.65, 60.0),
-                Subject("male", 25, 1.75, 72.0, dominant="left", workouts_per_week=3)]
+        # the loads are the whole body's (upper_body=True), as measured ones are: the checks refuse others
+        return [Subject("male", 24, 1.80, 78.0, dominant="right", upper_body=True),
+                Subject("female", 22, 1.65, 60.0, upper_body=True),
+                Subject("male", 25, 1.75, 72.0, dominant="left", workouts_per_week=3, upper_body=True)]
 
 
 def _manifest_rows(subjects):
@@ -52,12 +54,12 @@ def _manifest_rows(subjects):
     for i in range(N_TRIALS):
         k = i % 3
         row = {"trial": f"t{i:02d}", "motion": f"s{k}/squat.mot", "loads": f"s{k}/squat_loads.xml",
-               "subject": "", "sex": "", "age": "", "height": "", "mass": "", "lowpass": "", "t0": "", "t1": ""}
+               "subject": "", "sex": "", "age": "", "height": "", "mass": "", "upper_body": "", "lowpass": "", "t0": "", "t1": ""}
         if i % 2 == 0:
             row["subject"] = f"s{k}/subject.toml"
         else:
             s = subjects[k]
-            row.update(sex=s.sex, age=f"{s.age:g}", height=f"{s.height:g}", mass=f"{s.mass:g}")
+            row.update(sex=s.sex, age=f"{s.age:g}", height=f"{s.height:g}", mass=f"{s.mass:g}", upper_body="yes")
         row["lowpass"] = ["", "8", "10", "0"][i % 4]
         if i % 5 == 0:
             row["t0"], row["t1"] = "0.2", "1.8"
@@ -178,7 +180,7 @@ def test_outputs_equal_the_single_commands(trial_set, reference, monkeypatch, tm
     assert main(["id", "s1/squat.mot", "--loads", "s1/squat_loads.xml", "--subject", "s1/subject.toml",
                  "-o", str(tmp_path / "t04.sto")]) == 0
     assert (tmp_path / "t04.sto").read_bytes() == (out / "t04" / "id.sto").read_bytes()
-    s0 = ["--sex", "male", "--age", "24", "--height", "1.8", "--mass", "78"]  # t09's columns
+    s0 = ["--sex", "male", "--age", "24", "--height", "1.8", "--mass", "78", "--upper-body"]  # t09's columns
     assert main(["so", "s0/squat.mot", "--loads", "s0/squat_loads.xml", *s0, "--lowpass", "8",
                  "-o", str(tmp_path / "t09")]) == 0
     for name in SO_FILES - {"summary.json", MARKER_NAME, "id.sto"}:

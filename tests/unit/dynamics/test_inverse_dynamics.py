@@ -116,7 +116,8 @@ def test_static_standing_balances_and_cop_offset_gives_lever_arm_moment(tmp_path
     motion = tmp_path / "stand.mot"
     write_storage(motion, t, model.coordinate_names, q, in_degrees=False)
     out = tmp_path / "stand_id.sto"
-    assert main(["id", str(motion), "--grf", str(grf), *SUBJECT_FLAGS, "-o", str(out)]) == 0
+    # the loads balance the lower-body model alone (an exact zero residual): not a whole body's, overruled
+    assert main(["id", str(motion), "--grf", str(grf), *SUBJECT_FLAGS, "--allow-grf-vs-weight", "-o", str(out)]) == 0
     tau = read_storage(out).data
     assert np.abs(tau[:, :3]).max() < 1e-6 * weight
     assert np.abs(tau[:, 3:6]).max() < 1e-6 * weight  # moments too: the force acts below the COM
@@ -126,7 +127,7 @@ def test_static_standing_balances_and_cop_offset_gives_lever_arm_moment(tmp_path
     grf2 = tmp_path / "grf2.mot"
     _grf_file(grf2, t, {"": (half, below_com + [offset, 0, 0]), "1_": (half, below_com)})
     out2 = tmp_path / "stand_id2.sto"
-    assert main(["id", str(motion), "--grf", str(grf2), *SUBJECT_FLAGS, "-o", str(out2)]) == 0
+    assert main(["id", str(motion), "--grf", str(grf2), *SUBJECT_FLAGS, "--allow-grf-vs-weight", "-o", str(out2)]) == 0
     tau2 = read_storage(out2).data
     ankle = model.q_index["ankle_angle_r"]
     np.testing.assert_allclose(tau2[:, ankle] - tau[:, ankle], -weight / 2 * offset, rtol=1e-9)

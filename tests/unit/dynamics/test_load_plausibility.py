@@ -69,8 +69,10 @@ def test_single_plate_trial_not_judged_by_its_mean(model):
     assert check_load_plausibility(model, t, q, one).mean_vertical_over_weight is None
 
 
-def test_loads_for_the_lower_body_model_pass_with_a_note(model):
-    share = model.total_mass / model.subject.mass  # 0.508: lbmsk's synthetic loads balance this
+def test_loads_for_the_lower_body_model_alone_are_refused(model):
+    # a mass in lb instead of kg (x2.2) makes real loads look like the lower-body model's 50.8 % share
+    share = model.total_mass / model.subject.mass
     t, q, loads = _standing(model, share)
-    figures = check_load_plausibility(model, t, q, loads)
-    assert figures.overruled == () and any("lower-body model" in note for note in figures.notes)
+    with pytest.raises(ImplausibleLoadsError, match="times the body weight"):
+        check_load_plausibility(model, t, q, loads)
+    assert check_load_plausibility(model, t, q, loads, accept=["grf_vs_weight"]).overruled == ("grf_vs_weight",)
