@@ -37,6 +37,7 @@ from pathlib import Path
 from lbmsk.batch.manifest import SUMMARY_NAME
 from lbmsk.batch.markers import MARKER_NAME, read_marker, sha256
 from lbmsk.errors import OutputPathError
+from lbmsk.io.atomic import fsync_dir
 
 STAGING_NAME = ".staging"
 STAGING_MARK = ".lbmsk-staging"
@@ -118,17 +119,6 @@ def clean_staging(out_dir: Path) -> None:
         (staging / STAGING_MARK).unlink()
     with contextlib.suppress(OSError):
         staging.rmdir()
-
-
-def fsync_dir(path: Path) -> None:
-    if os.name != "posix":
-        return
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def user_files(trial_dir: Path, marker: dict) -> list[Path]:

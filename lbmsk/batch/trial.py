@@ -23,9 +23,10 @@ from typing import Any
 
 from lbmsk.batch.manifest import Trial, input_files
 from lbmsk.batch.markers import MARKER_NAME, fingerprint, marker_document, marker_matches, relative, sha256
-from lbmsk.batch.outputs import commit, fsync_dir, new_stage
+from lbmsk.batch.outputs import commit, new_stage
 from lbmsk.conventions import SO_SOLVERS
 from lbmsk.errors import ArgumentError, LbmskError, ManifestError, SubjectRangeWarning
+from lbmsk.io.atomic import fsync_dir
 
 STEPS = ("id", "so")
 FORMATS = ("sto", "csv")

@@ -9,10 +9,7 @@ before any work (exit 2), as does an output that is one of the inputs.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import signal
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -144,21 +141,6 @@ class _Progress:
             self.bar.close()
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (a job scheduler's stop, ``kill``) stops the batch as cleanly as Ctrl-C."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -184,11 +166,11 @@ def run(args: argparse.Namespace) -> int:
     trials, inputs = _trials(args)
     progress = _Progress(sys.stderr) if sys.stderr.isatty() else None
     try:
-        with _sigterm_as_interrupt():
-            summary = run_batch(trials, args.output, steps=steps, solver=args.solver, fmt=args.format,
-                                workers=args.workers, resume=args.resume, overwrite=args.overwrite,
-                                scheduler=args.scheduler, progress=progress, inputs=inputs,
-                                overrule=_overrule(args))
+        # SIGTERM arrives as KeyboardInterrupt (lbmsk.cli.main): stopped as cleanly as Ctrl-C
+        summary = run_batch(trials, args.output, steps=steps, solver=args.solver, fmt=args.format,
+                            workers=args.workers, resume=args.resume, overwrite=args.overwrite,
+                            scheduler=args.scheduler, progress=progress, inputs=inputs,
+                            overrule=_overrule(args))
     except BatchInterrupted as exc:
         if progress is not None:
             progress.close()

@@ -138,7 +138,8 @@ def _mkdirs(folder: Path) -> list[Path]:
     return created
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (POSIX), so that the renames into it survive a power cut; a no-op elsewhere."""
     if os.name != "posix":
         return
     with contextlib.suppress(OSError):
@@ -258,7 +259,7 @@ class StagedOutputs:
                 raise _write_error(failed or (done[-1][0] if done else (finals or self._removals)[0]), exc) from None
             raise
         for folder in self._stages:
-            _fsync_dir(folder)
+            fsync_dir(folder)
         self._done = True
         self._cleanup()
         return finals
