@@ -183,7 +183,8 @@ def run_lbmsk(folder: Path, nodes: int, compile: bool = True) -> tuple[dict, obj
     out = {"nodes": nodes, "status": result.status, "iterations": result.iterations, "setup_s": setup,
            "build_s": result.timing["build_s"], "solve_s": result.timing["solve_s"],
            "total_s": setup + result.wall_time_s, "tracking_rms": {k: v for k, v in summary["tracking_rms"].items() if k != "unit"},
-           "residual_rms": {k: [v["rms"], v["rms_percent_body_weight"]] for k, v in summary["residuals"].items()}}
+           "residual_rms": {k: [v["rms"], v.get("rms_percent_body_weight", v.get("rms_percent_body_weight_height"))]
+                            for k, v in summary["residuals"].items() if k != "reference"}}
     return out, result
 
 

@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     # deferred for start-up: lbmsk.model.multibody 238 ms, lbmsk.outputs.inverse_dynamics 282 ms
-    # deferred for start-up: lbmsk.outputs.provenance 254 ms
+    # deferred for start-up: lbmsk.outputs.provenance 254 ms, lbmsk.dynamics.residual_report 1 ms
+    from lbmsk.dynamics.residual_report import residual_figures, residual_line
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
     from lbmsk.outputs.provenance import provenance_header
@@ -51,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     residual = np.abs(result.pelvis_residuals)
     print(f"wrote {args.output}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"max pelvis residual {residual[:, :3].max():.1f} N, {residual[:, 3:].max():.1f} N*m")
+    print(f"  {residual_line(residual_figures(result.pelvis_residuals, model))}")
     for note in result.notes:
         print(f"  note: {note}")
     return EXIT_OK

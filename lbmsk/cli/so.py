@@ -83,7 +83,9 @@ def _load_weights(path: Path | None):
 def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk._validate 1 ms, lbmsk.io.storage_reader 142 ms, lbmsk.model.multibody 277 ms, lbmsk.optimisation.static 500 ms
     # deferred for start-up: lbmsk.outputs.provenance 192 ms, lbmsk.outputs.static_optimisation 455 ms
+    # deferred for start-up: lbmsk.dynamics.residual_report 1 ms
     from lbmsk import _validate
+    from lbmsk.dynamics.residual_report import residual_figures
     from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.multibody import build_model
     from lbmsk.optimisation.static import inputs_from_stored_torques, locked_note, static_optimization
@@ -135,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
         header["foreign_torques"] = f"--foreign-torques: {'; '.join(foreign)}"
     if result.locked:
         header["locked"] = locked_note(result.locked, why)
-    paths = write_static_optimization(result, args.output, args.format, header)
+    residuals = residual_figures(result.residuals, model)
+    paths = write_static_optimization(result, args.output, args.format, header,
+                                      summary_extra={"pelvis_residuals": residuals})
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
           + so_report(result))
     return EXIT_OK

@@ -1,6 +1,7 @@
 """The summary of a tracking result (:class:`lbmsk.control.track.TrackingResult`, ``lbmsk track``'s
 summary.json): tracking RMS per coordinate (degrees, or m for translations), residual RMS and peaks
-(N, N*m and % body weight), solver status, iterations, wall time, weights and notes."""
+(forces in N and % body weight, moments in N*m and % body weight x height:
+:mod:`lbmsk.dynamics.residual_report`), solver status, iterations, wall time, weights and notes."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from lbmsk._version import __version__
+from lbmsk.dynamics.residual_report import residual_figures
 from lbmsk.model.coordinates import PELVIS_NAMES
 
 ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
@@ -16,19 +18,13 @@ ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.A
                    "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")
 
 
-def _rms(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.mean(x ** 2, axis=0))
-
-
 def summary(result: Any) -> dict[str, Any]:
     """The summary.json contents of a :class:`lbmsk.control.track.TrackingResult`."""
     problem = result.problem
     bw = problem.body_weight_n
     res = result.residuals
-    rms, peak = _rms(res), np.abs(res).max(axis=0)
-    residual = {name: {"rms": float(rms[i]), "peak": float(peak[i]), "unit": "N" if i < 3 else "N*m",
-                       "rms_percent_body_weight": float(100.0 * rms[i] / bw), "peak_percent_body_weight": float(100.0 * peak[i] / bw)}
-                for i, name in enumerate(PELVIS_NAMES)}
+    # forces in % body weight, moments in % body weight x height (lbmsk.dynamics.residual_report)
+    residual = residual_figures(res, problem.model)
     tracking = result.tracking_rms()
     stats = {k: v for k, v in result.timing.items() if k != "ipopt_stats"}
     return {
@@ -47,7 +43,8 @@ def summary(result: Any) -> dict[str, Any]:
         "tracking_rms": {"unit": "deg (rotations), m (pelvis translations)", **tracking},
         "tracking_rms_max_deg": max(v for k, v in tracking.items() if k not in PELVIS_NAMES[:3]),
         "residuals": residual,
-        "max_residual_force_percent_body_weight": float(100.0 * np.abs(res[:, :3]).max() / bw),
+        "max_residual_force_percent_body_weight": float(100.0 * np.abs(res[:, :3]).max()
+                                                        / residual["reference"]["body_weight_N"]),
         "activation_range": [float(result.activations.min()), float(result.activations.max())],
         "excitation_outside_0_1_before_clipping": result.excitation_clip,
         "locked": list(problem.locked),

@@ -18,6 +18,8 @@ _EXPORTS = {
     "SimulationResult": "lbmsk.dynamics.forward",
     "check_load_plausibility": "lbmsk.dynamics.load_plausibility",
     "inverse_dynamics": "lbmsk.dynamics.inverse",
+    "residual_figures": "lbmsk.dynamics.residual_report",
+    "residual_line": "lbmsk.dynamics.residual_report",
     "simulate": "lbmsk.dynamics.forward",
 }
 __all__ = sorted(_EXPORTS)

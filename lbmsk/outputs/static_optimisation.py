@@ -22,11 +22,13 @@ OUTPUT_STEMS = ("activations", "mtg_torques", "passive_torques", "reserves", "ex
 
 
 def write_static_optimization(result: StaticOptimizationResult, out_dir: str | Path, fmt: str = "sto",
-                              header: Mapping[str, object] | None = None, *, include_timing: bool = True) -> list[Path]:
+                              header: Mapping[str, object] | None = None, *, include_timing: bool = True,
+                              summary_extra: Mapping[str, object] | None = None) -> list[Path]:
     """Write the seven tables (``.sto`` Storage v1 or ``.csv`` + JSON sidecar) and ``summary.json``
     into ``out_dir``, staged and moved in together (:func:`lbmsk.io.atomic.staged_outputs`);
     returns the paths. ``include_timing=False`` leaves the run-dependent timings out of
-    ``summary.json`` (byte-identical files for identical inputs)."""
+    ``summary.json`` (byte-identical files for identical inputs); ``summary_extra`` adds entries to
+    it (e.g. the pelvis residuals in % body weight, which need the subject)."""
     if fmt not in ("sto", "csv"):
         raise InputError(f"output format must be 'sto' or 'csv', got '{fmt}'")
     out = Path(out_dir)
@@ -57,7 +59,7 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
             if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
                 written.append(sidecar_path(path))
             written.append(path)
-        summary = {**result.summary(include_timing=include_timing), "inputs": dict(items)}
+        summary = {**result.summary(include_timing=include_timing), **dict(summary_extra or {}), "inputs": dict(items)}
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
         written.append(out / "summary.json")
     return written
