@@ -136,6 +136,29 @@ def _screen_axis(path: Path, name: str, text: str) -> np.ndarray:
     return vector
 
 
+MAX_PLATE_TILT_DEG = 10.0  # a force plate's normal this far off the up axis: the axes are wrong
+
+
+def _median_height(lab_points: np.ndarray | None, up: np.ndarray) -> float | None:
+    """Median height of the finite marker samples along ``up`` (file units), None without markers."""
+    if lab_points is None:
+        return None
+    heights = np.asarray(lab_points).reshape(-1, 3) @ up
+    heights = heights[np.isfinite(heights)]
+    return float(np.median(heights)) if heights.size else None
+
+
+def _tilted_plate(plate_corners: Sequence[np.ndarray], up: np.ndarray) -> tuple[int, float] | None:
+    """(number from 1, tilt in deg) of the first plate whose normal is more than
+    ``MAX_PLATE_TILT_DEG`` off ``up``; None when every plate is horizontal."""
+    for number, corners in enumerate(plate_corners, start=1):
+        normal = plate_frame(corners)[0][:, 2]
+        tilt = float(np.degrees(np.arccos(min(1.0, abs(float(normal @ up))))))
+        if tilt > MAX_PLATE_TILT_DEG:
+            return number, tilt
+    return None
+
+
 def lab_rotation(path: Path, c3d, ground_R_lab=None, lab_points: np.ndarray | None = None,
                  plate_corners: Sequence[np.ndarray] = ()) -> np.ndarray:
     """ground_R_lab: the explicit one, or the file's screen convention when unambiguous and
@@ -152,17 +175,14 @@ def lab_rotation(path: Path, c3d, ground_R_lab=None, lab_points: np.ndarray | No
                               f"{LAB_AXES_OPTION}")
     rotation = np.vstack([x_axis, y_axis, np.cross(x_axis, y_axis)])
     said = f"POINT:Y_SCREEN says {y_text} is up"
-    if lab_points is not None:
-        heights = (np.asarray(lab_points).reshape(-1, 3) @ y_axis)
-        heights = heights[np.isfinite(heights)]
-        if heights.size and np.median(heights) < 0:
-            raise MarkerFileError(path, f"{said} but the markers lie below the floor in that frame (median height "
-                                  f"{np.median(heights):.3g} in file units); {LAB_AXES_OPTION}")
-    for number, corners in enumerate(plate_corners, start=1):
-        normal = plate_frame(corners)[0][:, 2]
-        if abs(normal @ y_axis) < np.cos(np.radians(10)):
-            raise MarkerFileError(path, f"{said} but force plate {number} is not horizontal in that frame; "
-                                  f"{LAB_AXES_OPTION}")
+    height = _median_height(lab_points, y_axis)
+    if height is not None and height < 0:
+        raise MarkerFileError(path, f"{said} but the markers lie below the floor in that frame (median height "
+                              f"{height:.3g} in file units); {LAB_AXES_OPTION}")
+    tilted = _tilted_plate(plate_corners, y_axis)
+    if tilted is not None:
+        raise MarkerFileError(path, f"{said} but force plate {tilted[0]} is not horizontal in that frame; "
+                              f"{LAB_AXES_OPTION}")
     return rotation
 
 
@@ -315,18 +335,14 @@ def check_explicit_axes(path: Path, spec, rotation: np.ndarray, lab_points: np.n
     said = f"--lab-axes {spec!r}" if isinstance(spec, str) else "the given ground_R_lab"
     option = "(--allow-lab-axes-conflict overrules)"
     up = rotation[1]  # the lab axis that is ground Y
-    if lab_points is not None:
-        heights = np.asarray(lab_points).reshape(-1, 3) @ up
-        heights = heights[np.isfinite(heights)]
-        if heights.size and np.median(heights) < 0:
-            raise MarkerFileError(path, f"{said} puts the markers below the floor (median height {np.median(heights):.3g} "
-                                  f"in file units, up = lab {_axis_name(up)}) {option}")
-    for number, corners in enumerate(plate_corners, start=1):
-        normal = plate_frame(corners)[0][:, 2]
-        tilt = float(np.degrees(np.arccos(min(1.0, abs(float(normal @ up))))))
-        if tilt > 10.0:
-            raise MarkerFileError(path, f"{said} tilts force plate {number} by {tilt:.0f} deg from horizontal "
-                                  f"(up = lab {_axis_name(up)}) {option}")
+    height = _median_height(lab_points, up)
+    if height is not None and height < 0:
+        raise MarkerFileError(path, f"{said} puts the markers below the floor (median height {height:.3g} "
+                              f"in file units, up = lab {_axis_name(up)}) {option}")
+    tilted = _tilted_plate(plate_corners, up)
+    if tilted is not None:
+        raise MarkerFileError(path, f"{said} tilts force plate {tilted[0]} by {tilted[1]:.0f} deg from horizontal "
+                              f"(up = lab {_axis_name(up)}) {option}")
     for plate in plates:
         if not plate.contact.any():
             continue
