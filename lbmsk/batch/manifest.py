@@ -42,6 +42,7 @@ import dataclasses
 import glob as _glob
 import os
 import re
+import string as _string
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -88,6 +89,7 @@ class Trial:
     markers: Path | None = None  # subject marker file: the motion is a marker file, solved by IK first
     lab_axes: str | None = None
     error: str | None = None
+    skipped: str | None = None  # why a globbed file is not run (a force file): reported, not run, not a failure
 
 
 
@@ -336,22 +338,95 @@ def _flatten_subject(table: Mapping[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
+def trial_token(pattern: str, match: str) -> str | None:
+    """What the one ``*`` of glob ``pattern`` matched in ``match`` (a path glob returned for it), or
+    None when the pattern has no wildcard, or more than one (``?``, ``[...]``, ``**`` and every
+    further ``*`` count): ``trial_token('trials/*_ik.mot', 'trials/s01_walk1_ik.mot')`` is
+    ``'s01_walk1'``. The text around the ``*`` is literal, so the token is the match less that
+    prefix and suffix (by length: a case-insensitive file system's spelling does not matter)."""
+    pattern = os.path.expanduser(pattern)
+    if pattern.count("*") != 1 or "?" in pattern or "[" in pattern:
+        return None
+    before, after = pattern.split("*")
+    if len(match) < len(before) + len(after):
+        return None
+    return match[len(before):len(match) - len(after)]
+
+
+def _pattern_fields(pattern: str, option: str) -> set[str]:
+    try:
+        fields = {name for _, name, _, _ in _string.Formatter().parse(pattern) if name is not None}
+    except ValueError as exc:
+        raise ManifestError(f"{option} '{pattern}': {exc}") from None
+    unknown = sorted(fields - {"stem", "trial"})
+    if unknown:
+        raise ManifestError(f"{option} '{pattern}': only {{stem}} and {{trial}} can be replaced, not {{{unknown[0]}}}")
+    return fields
+
+
+def _pattern_path(file_pattern: str, option: str, motion: Path, token: str | None, glob_pattern: str) -> str:
+    """The file ``file_pattern`` names for ``motion``: a bare file name beside the motion, a path
+    with a folder against the current folder (as the glob itself), an absolute path as it is."""
+    if "trial" in _pattern_fields(file_pattern, option) and token is None:
+        if _glob.has_magic(glob_pattern):
+            reason = f"the glob '{glob_pattern}' has more than one wildcard (* ? [ ] **): use {{stem}}, or a glob with one '*'"
+        else:
+            reason = (f"'{glob_pattern}' is not a glob (quote it, e.g. 'trials/*_ik.mot', so that lbmsk and not the "
+                      "shell expands it), or use {stem}")
+        raise ManifestError(f"{option} '{file_pattern}': {{trial}} stands for what the glob's one '*' matched, and {reason}")
+    name = os.path.expanduser(file_pattern.format(stem=motion.stem, trial=token))
+    if os.path.isabs(name):
+        return name
+    if os.path.dirname(name):
+        return os.path.abspath(name)
+    return str(motion.parent / name)
+
+
+def _force_file_note(motion: Path) -> str | None:
+    """Why a globbed file is not a motion (its columns are ground reactions), or None."""
+    # deferred for start-up: lbmsk.io.external_loads 6 ms, lbmsk.io.storage_reader 15 ms
+    from lbmsk.io.external_loads import ground_reaction_columns
+    from lbmsk.io.storage import CSV_SUFFIXES, STORAGE_SUFFIXES
+    from lbmsk.io.storage_reader import read_storage_labels
+
+    if motion.suffix.lower() not in STORAGE_SUFFIXES + CSV_SUFFIXES:
+        return None
+    labels = read_storage_labels(motion)
+    forces = ground_reaction_columns(labels or ())
+    if not forces:
+        return None
+    return f"not a motion: its columns are ground reactions ({', '.join(forces[:3])}, ...), a force file"
+
+
 def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None = None, *,
                      loads_pattern: str | None = None, grf_pattern: str | None = None) -> list[Trial]:
     """One trial per motion file matching ``patterns`` (globs or file names, ``**`` recursive),
     sorted; the subject and options come from ``defaults`` (manifest keys -> values, relative paths
     against the current folder). ``loads_pattern`` / ``grf_pattern``: the loads file of each motion,
-    ``{stem}`` replaced by the motion file's stem, relative to the motion's folder (e.g.
-    ``'{stem}_loads.xml'``). Trials are named after the motion files' paths relative to the
-    folder they share (folders joined with ``_``)."""
+    with ``{stem}`` replaced by the motion file's stem and ``{trial}`` by what the glob's ``*``
+    matched (:func:`trial_token`; a glob with several wildcards, or a plain file name, has no
+    ``{trial}``: a :class:`ManifestError`). A pattern that is a bare file name is beside the
+    motion (``'{stem}_loads.xml'``); one with a folder resolves against the current folder, as
+    the glob does (``'trials/{trial}_grf.mot'`` for ``'trials/*_ik.mot'``). A file whose columns
+    are ground reactions (:func:`lbmsk.io.external_loads.ground_reaction_columns`) is never taken as
+    a motion: it comes back with ``skipped`` set (reported in the summary, not run). Trials are
+    named after the motion files' paths relative to the folder they share (folders joined with ``_``)."""
     files: list[Path] = []
+    tokens: dict[Path, tuple[str | None, str]] = {}  # file -> ({trial}, the pattern that matched it)
     for pattern in patterns:
-        matches = sorted(_glob.glob(os.path.expanduser(pattern), recursive=True)) if _glob.has_magic(pattern) else [pattern]
+        expanded = os.path.expanduser(pattern)
+        matches = sorted(_glob.glob(expanded, recursive=True)) if _glob.has_magic(pattern) else [pattern]
         matches = [m for m in matches if not os.path.isdir(m)]
         if not matches:
             raise ManifestError(f"{pattern}: no motion files match")
-        files += [Path(os.path.abspath(m)) for m in matches]
+        for match in matches:
+            path = Path(os.path.abspath(match))
+            files.append(path)
+            tokens.setdefault(path, (trial_token(expanded, match) if _glob.has_magic(pattern) else None, pattern))
     files = list(dict.fromkeys(files))  # a file named by two patterns runs once
+    for key, file_pattern in (("loads", loads_pattern), ("grf", grf_pattern)):
+        if file_pattern:
+            _pattern_fields(file_pattern, f"--{key}-pattern")
     given = dict(defaults or {})
     if "subject" not in given and not all(given.get(k) is not None for k in ("sex", "age", "height", "mass")):
         raise ManifestError("a glob has no subject: give --subject FILE.toml or --sex, --age, --height and --mass")
@@ -361,15 +436,20 @@ def trials_from_glob(patterns: Sequence[str], defaults: Mapping[str, Any] | None
     for motion in files:
         relative = motion.relative_to(base)
         name = "_".join((*relative.parent.parts, relative.stem))
+        note = _force_file_note(motion)
+        if note is not None:
+            trials.append(Trial(name, motion, base, str(relative), skipped=note))
+            continue
         values: dict[str, tuple[Any, str]] = {"motion": (str(motion), str(motion))}
+        token, glob_pattern = tokens[motion]
         for key, file_pattern in (("loads", loads_pattern), ("grf", grf_pattern)):
             if file_pattern:
-                try:
-                    values[key] = (str(motion.parent / file_pattern.format(stem=motion.stem)), f"--{key}-pattern")
-                except (KeyError, IndexError, ValueError) as exc:
-                    raise ManifestError(f"--{key}-pattern '{file_pattern}': only {{stem}} can be replaced ({exc})") from None
+                values[key] = (_pattern_path(file_pattern, f"--{key}-pattern", motion, token, glob_pattern), f"--{key}-pattern")
         trials.append(_make_trial(values, cli_defaults, motion.parent, str(motion), default_name=name))
     trials = [dataclasses.replace(t, base_dir=base, where=str(t.motion.relative_to(base))) for t in trials]
+    if all(t.skipped for t in trials):
+        raise ManifestError(f"{', '.join(patterns)}: no motion files, only force files (their columns are ground "
+                            f"reactions: {', '.join(t.where for t in trials[:3])}{', ...' if len(trials) > 3 else ''})")
     check_names(trials)
     return trials
 

@@ -20,7 +20,9 @@ trial goes through :func:`lbmsk.batch.trial.run_trial`, which both engines call:
   :class:`~lbmsk.errors.OutputPathError`.
 - A bad trial fails alone with the one-line message the single commands print; a trial that
   kills its worker process is retried alone once and then reported as failed.
-  ``OUTDIR/summary.csv`` lists every trial in manifest order (:mod:`lbmsk.batch.summary`).
+  ``OUTDIR/summary.csv`` lists every trial in manifest order (:mod:`lbmsk.batch.summary`), and
+  the globbed files that were not run (status ``skipped``: force files, whose columns are ground
+  reactions), with the reason in the ``error`` column.
 - Determinism: outputs hold no timings and no absolute paths (input files are recorded relative to
   the manifest's folder), so the same inputs give byte-identical files whatever the workers.
 """
@@ -148,7 +150,7 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
 
         import_dask()  # a missing dask, or no scheduler at the address, is a bad-input error before anything is touched
         check_scheduler(scheduler)
-    tasks = [TrialTask(t, str(out), steps, solver, fmt, resume, tuple(overrule)) for t in trials]
+    tasks = [TrialTask(t, str(out), steps, solver, fmt, resume, tuple(overrule)) for t in trials if not t.skipped]
     _check_outputs(tasks, out, [*[(role, Path(path)) for role, path in inputs], *batch_inputs(trials)])
     if out.is_dir():  # checked before the lock file is made: a refused batch leaves OUTDIR as it was
         check_staging(out)
@@ -191,7 +193,8 @@ def run_batch(trials: Sequence[Trial], out_dir: str | os.PathLike[str], *, steps
             interrupted = True
         finally:
             clean_staging(out)
-        ordered = [results.get(t.name) or TrialResult(t.name, "not_run") for t in trials]
+        ordered = [TrialResult(t.name, "skipped", t.skipped) if t.skipped else results.get(t.name) or TrialResult(t.name, "not_run")
+                   for t in trials]
         summary = BatchSummary(ordered, out / SUMMARY_NAME, time.perf_counter() - start, interrupted, plan.kept)
         write_summary(summary)
     if interrupted:

@@ -1,7 +1,8 @@
 """The batch summary: :class:`BatchSummary` and ``OUTDIR/summary.csv``, one row per trial in
-manifest order (status, error, frames, seconds, residuals, reserves, reuse, warnings). The
-SHA-256 of each summary written is recorded in ``OUTDIR/.lbmsk-batch.json`` (see
-:mod:`lbmsk.batch.outputs`): that is how a later batch knows the file is lbmsk's to replace."""
+manifest order (status ok, failed, not_run or skipped; error: why it failed or was skipped;
+frames, seconds, residuals, reserves, reuse, warnings). The SHA-256 of each summary written is
+recorded in ``OUTDIR/.lbmsk-batch.json`` (see :mod:`lbmsk.batch.outputs`): that is how a later
+batch knows the file is lbmsk's to replace."""
 
 from __future__ import annotations
 
@@ -42,6 +43,15 @@ class BatchSummary:
         return self.count("failed")
 
     @property
+    def n_skipped(self) -> int:
+        return self.count("skipped")
+
+    @property
+    def skipped(self) -> list[TrialResult]:
+        """Files of a glob that were not run (force files), the reason in ``error``."""
+        return [r for r in self.results if r.status == "skipped"]
+
+    @property
     def n_reused(self) -> int:
         return sum(1 for r in self.results if r.reused)
 
@@ -51,7 +61,7 @@ class BatchSummary:
 
     @property
     def all_ok(self) -> bool:
-        return all(r.ok for r in self.results)
+        return all(r.ok or r.status == "skipped" for r in self.results)
 
 
 

@@ -51,7 +51,8 @@ class TrialTask:
 
 @dataclasses.dataclass
 class TrialResult:
-    """``status``: "ok", "failed" or "not_run" (interrupted before it ran). Residuals: max |.| of the
+    """``status``: "ok", "failed", "not_run" (interrupted before it ran) or "skipped" (a globbed
+    force file, not a motion: ``error`` says why). Residuals: max |.| of the
     pelvis forces (N) and moments (N*m); ``max_reserve_Nm`` over all DoFs (the so step only)."""
 
     trial: str

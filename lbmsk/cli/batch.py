@@ -35,7 +35,7 @@ def register(subparsers) -> None:
                 "'lbmsk batch MANIFEST -o OUTDIR --scheduler tcp://HOST:8786'. The manifest's files and OUTDIR must be "
                 "on a file system that every machine sees at the same paths.")
     p.add_argument("manifest", nargs="+", metavar="MANIFEST",
-                   help="a .csv or .toml manifest, or motion files / a quoted glob ('trials/*.mot') with one subject")
+                   help="a .csv or .toml manifest, or motion files / a quoted glob ('trials/*_ik.mot') with one subject")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR")
     p.add_argument("--steps", default="id", metavar="STEPS", help="'id' (default) or 'id,so'")
     engine = p.add_mutually_exclusive_group()
@@ -56,8 +56,13 @@ def register(subparsers) -> None:
     so.add_argument("--reserve-weight", type=float, metavar="W", help="with --solver dynamic: cost of a reserve (as lbmsk so)")
     add_renamed_option(so, "--rate-limits", "--solver", "solver", const="dynamic")
     p.add_argument("--format", choices=["sto", "csv"], default="sto", help="table format (default sto)")
-    p.add_argument("--loads-pattern", metavar="PATTERN", help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' (beside the motion)")
-    p.add_argument("--grf-pattern", metavar="PATTERN", help="with a glob: each motion's force file, e.g. '{stem}_grf.mot'")
+    p.add_argument("--loads-pattern", metavar="PATTERN",
+                   help="with a glob: each motion's ExternalLoads XML, e.g. '{stem}_loads.xml' ({stem}: the motion's file "
+                        "name less its extension; a bare name is beside the motion, a path with a folder from here)")
+    p.add_argument("--grf-pattern", metavar="PATTERN",
+                   help="with a glob: each motion's force file, e.g. 'trials/{trial}_grf.mot' for 'trials/*_ik.mot' "
+                        "({trial}: what the glob's one '*' matched). Files whose columns are ground reactions are "
+                        "never taken as motions: skipped, listed in the summary")
     p.add_argument("--grf-map", metavar="MAP", help="body=FORCE,POINT,TORQUE prefixes for force files (see lbmsk id --help)")
     p.add_argument("--lowpass", type=float, metavar="HZ", help="low-pass cutoff (default 6; 0: off)")
     p.add_argument("--no-filter-loads", action="store_true", help="do not low-pass the external loads")
@@ -186,6 +191,10 @@ def run(args: argparse.Namespace) -> int:
         text += f" ({summary.n_reused} more were already complete)"
     text += f"; {summary.n_failed} failed; {summary.seconds:.1f} s, {rate:.2f} trials/s; summary in {summary.path}"
     print(text)
+    if summary.skipped:  # force files a glob matched: never taken as motions
+        print(f"  note: skipped {summary.n_skipped} file(s) whose columns are ground reactions (force files, not motions): "
+              f"{', '.join(r.trial for r in summary.skipped[:_SHOWN_FAILURES])}"
+              f"{', ...' if summary.n_skipped > _SHOWN_FAILURES else ''} (pair them with --grf-pattern)")
     if summary.kept:
         print(f"  note: replaced lbmsk's own files only; kept {len(summary.kept)} other file(s) in the trial folders, "
               f"e.g. {summary.kept[0]}")

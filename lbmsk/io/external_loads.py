@@ -32,6 +32,7 @@ __all__ = [
     "external_forces_from_storage",
     "external_loads_data_file",
     "external_loads_from_files",
+    "ground_reaction_columns",
     "model_body",
     "parse_grf_map",
     "read_external_loads",
@@ -47,6 +48,26 @@ KNOWN_GRF_NAMINGS: tuple[dict[str, tuple[str, str, str]], ...] = (
     {"foot_r": ("ground_force_r_v", "ground_force_r_p", "ground_torque_r_"),
      "foot_l": ("ground_force_l_v", "ground_force_l_p", "ground_torque_l_")},
 )
+
+
+# Words of a ground-reaction table's column names: every data column of a force file has one.
+_GRF_WORDS = ("force", "torque", "moment", "cop", "grf", "plate")
+
+
+def ground_reaction_columns(column_names: Sequence[str]) -> tuple[str, ...]:
+    """The force columns (``<force prefix>x/y/z`` of a naming in :data:`KNOWN_GRF_NAMINGS`) of a
+    table that holds ground reactions only, or () for any other table.
+
+    A table holds ground reactions only when it has at least one complete force triple of a known
+    naming and every data column names a force, torque, moment, centre of pressure, GRF or plate
+    quantity: OpenSim's ``*_grf.mot``, not a motion (whose columns are coordinates)."""
+    names = [name for name in column_names if name.lower() not in ("time", "t")]
+    present = set(names)
+    forces = tuple(f"{force}{axis}" for naming in KNOWN_GRF_NAMINGS for force, _, _ in naming.values()
+                   if all(f"{force}{axis}" in present for axis in "xyz") for axis in "xyz")
+    if not forces or not all(any(word in name.lower() for word in _GRF_WORDS) for name in names):
+        return ()
+    return forces
 
 
 def _body_or_error(where: object, owner: str, name: str) -> str:

@@ -113,6 +113,13 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     if missing not in ("error", "zero"):
         raise ArgumentError("missing", f"must be 'error' or 'zero', got '{missing}'")
     path = storage.path
+    # deferred for start-up: lbmsk.io.external_loads 6 ms
+    from lbmsk.io.external_loads import ground_reaction_columns
+
+    forces = ground_reaction_columns(storage.column_names)
+    if forces:  # before the missing-coordinate message, whose --missing zero would turn it into a still motion
+        raise MotionFileError(path, f"its columns are ground reactions ({', '.join(forces[:3])}, ...): a force file, "
+                              "not a motion (give it as --grf, or name it in an ExternalLoads XML)")
     stated = storage.units_stated
     if in_degrees is not None and stated is not None and bool(in_degrees) != stated:
         given, says = ("deg", "no") if in_degrees else ("rad", "yes")

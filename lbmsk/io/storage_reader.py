@@ -38,7 +38,7 @@ import numpy as np
 from lbmsk.errors import MotionFileError, StorageFileWarning
 from lbmsk.io.storage import CSV_SUFFIXES, TIME_LABELS, Storage, normalise_label
 
-__all__ = ["read_storage"]
+__all__ = ["read_storage", "read_storage_labels"]
 
 # Keys of the legacy SIMM header, written "key value" rather than "key=value".
 _LEGACY_KEYS = ("name", "datacolumns", "datarows", "range")
@@ -191,6 +191,39 @@ def read_storage(path: str | os.PathLike[str], in_degrees: bool | None = None) -
         source_labels=source,
         comments=tuple(head.comments),
     )
+
+
+_LABEL_PROBE_BYTES = 1 << 20  # a header longer than 1 MiB is not one read_storage_labels guesses about
+
+
+def read_storage_labels(path: str | os.PathLike[str]) -> tuple[str, ...] | None:
+    """The data column names (normalised, without time) of a Storage or CSV file, from its header
+    alone (the first MiB), or None when the header cannot be read that way: a caller deciding what a
+    file holds before reading it (``lbmsk batch`` sorting motions from force files) lets
+    :func:`read_storage` report what is wrong with such a file."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(_LABEL_PROBE_BYTES + 1)
+    except OSError:
+        return None
+    text = raw[:_LABEL_PROBE_BYTES].decode("utf-8-sig", errors="replace")
+    lines = text.splitlines()
+    if len(raw) > _LABEL_PROBE_BYTES and lines:
+        lines.pop()  # cut mid-line
+    if not lines or not text.strip():
+        return None
+    try:
+        if path.suffix.lower() in CSV_SUFFIXES:
+            head = _parse_csv_header(path, lines)
+        else:
+            head = _parse_storage_header(path, lines)
+    except MotionFileError:
+        return None
+    labels = _split_labels(lines[head.label_index], head.delimiter)
+    if not labels or labels[0].lower() not in TIME_LABELS:
+        return None
+    return tuple(normalise_label(label) for label in labels[1:] if label)
 
 
 def _read_lines(path: Path) -> list[str]:
