@@ -4,7 +4,7 @@ goes wrong to one line ``lbmsk: error: ...`` on stderr and an exit code (never a
 Each command lives in its own module with ``register(subparsers)`` (adding the sub-command and
 its handler) and ``run(args) -> exit code``; the helpers they share are in :mod:`lbmsk.cli._common`.
 Warnings (e.g. a subject outside the paper's reference range) print one line
-``lbmsk: warning: ...`` each.
+``lbmsk: warning: ...`` each, once per command.
 """
 
 from __future__ import annotations
@@ -67,8 +67,15 @@ def build_parser() -> Parser:
     return parser
 
 
+_SHOWN_WARNINGS: set[str] = set()  # the lines printed by this command: each once, however often the library warns it
+
+
 def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"lbmsk: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    text = f"lbmsk: warning: {' '.join(str(message).split())}"
+    if text in _SHOWN_WARNINGS:
+        return
+    _SHOWN_WARNINGS.add(text)
+    print(text, file=sys.stderr)
 
 
 def _error(message: str, code: int) -> int:
@@ -130,6 +137,7 @@ def _out_of_memory_message(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
+    _SHOWN_WARNINGS.clear()  # once per command (tests run several in one process)
     parser = build_parser()
     args = parser.parse_args(joined_dashed_values(sys.argv[1:] if argv is None else argv))
     if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from lbmsk._deprecation import warn_renamed
-from lbmsk.errors import SubjectError, SubjectRangeWarning
+from lbmsk.errors import SubjectError
 from lbmsk.resources import parse_float, read_table, read_toml_table
 
 SEXES = ("male", "female")
@@ -115,7 +114,8 @@ def _flag(field: str, value: Any) -> bool:
 @dataclasses.dataclass(frozen=True)
 class Subject:
     """A subject. Impossible values raise :class:`SubjectError` naming the field; values outside
-    the paper's reference subjects warn with :class:`SubjectRangeWarning`.
+    the paper's reference subjects are listed by :meth:`reference_range_notes` and warned about
+    (:class:`~lbmsk.errors.SubjectRangeWarning`) where the strength regression is evaluated, not here.
 
     ``upper_body``: False (default) gives the paper's model, 7 segments weighing 50.8 % (male) /
     54.8 % (female) of ``mass``; True adds the head, arms and trunk as one rigid body fixed to the
@@ -163,25 +163,22 @@ class Subject:
                             ("mass", mass), ("workouts_per_week", workouts), ("skin_temperature", skin),
                             ("upper_body", upper), ("segment_scale", scales)):
             object.__setattr__(self, name, value)
-        self._warn_outside_reference()
 
-    def _warn_outside_reference(self) -> None:
+    def reference_range_notes(self) -> tuple[str, ...]:
+        """What of this subject lies outside the paper's reference subjects (Table 5's age, height
+        and mass of its sex; Eq. 6's 20-40 degC skin temperature): one message each. Eq. 6's
+        strength regression extrapolates there; :func:`lbmsk.muscle.parameters.mtg_parameters`, where
+        the regression is evaluated, warns with them (:class:`~lbmsk.errors.SubjectRangeWarning`), a Subject alone does not."""
+        notes = []
         for field, (low, high) in reference_ranges(self.sex).items():
             value = getattr(self, field)
             if not low <= value <= high:
-                warnings.warn(
-                    f"subject field '{field}' = {value:g} is outside the paper's {self.sex} reference subjects "
-                    f"[{low:g}, {high:g}]: the strength regression extrapolates",
-                    SubjectRangeWarning,
-                    stacklevel=4,
-                )
+                notes.append(f"subject field '{field}' = {value:g} is outside the paper's {self.sex} reference subjects "
+                             f"[{low:g}, {high:g}]: the strength regression extrapolates")
         if self.skin_temperature is not None and not SKIN_TEMP_VALID_C[0] <= self.skin_temperature <= SKIN_TEMP_VALID_C[1]:
-            warnings.warn(
-                f"subject field 'skin_temperature' = {self.skin_temperature:g} degC is outside Eq. 6's 20-40 degC: "
-                "the temperature factor saturates",
-                SubjectRangeWarning,
-                stacklevel=4,
-            )
+            notes.append(f"subject field 'skin_temperature' = {self.skin_temperature:g} degC is outside Eq. 6's 20-40 degC: "
+                         "the temperature factor saturates")
+        return tuple(notes)
 
     @property
     def is_male(self) -> bool:

@@ -326,11 +326,15 @@ def _tile(per_dof: np.ndarray, axis: int = -1) -> np.ndarray:
 def mtg_parameters(subject: Subject, overrides: Mapping[str, Any] | None = None) -> MTGParameters:
     """The 28 active MTGs and 14 passive elements of ``subject`` (both sides), from the packaged
     tables (joints.csv, strength.csv, constants.csv, passive.csv), with ``overrides`` applied
-    (see the module docstring for the format). Units: N·m, rad, rad/s, s."""
+    (see the module docstring for the format). Units: N·m, rad, rad/s, s. A subject outside the
+    paper's reference subjects warns here (:meth:`Subject.reference_range_notes`, one
+    :class:`~lbmsk.errors.SubjectRangeWarning` each): Eq. 6 extrapolates."""
     # deferred for start-up: lbmsk.muscle.overrides 2 ms
     from lbmsk.muscle.overrides import apply_overrides, parse_overrides
 
     parsed = parse_overrides(overrides, "overrides")
+    for note in subject.reference_range_notes():  # here, where Eq. 6 is evaluated: not for every Subject made
+        warnings.warn(note, SubjectRangeWarning, stacklevel=2)
     const, csrc = constants(), _constant_src()
     sex_col = "M" if subject.is_male else "F"
     ones = np.ones((2, N_JOINTS))

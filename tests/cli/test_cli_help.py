@@ -90,7 +90,7 @@ def _range_warnings(capsys) -> list[str]:
     return [line for line in capsys.readouterr().err.splitlines() if "extrapolates" in line]
 
 
-@pytest.mark.parametrize("command, extra", [("urdf", ["-o", "s.urdf"]), ("info", [])])
+@pytest.mark.parametrize("command, extra", [("info", [])])
 def test_commands_without_strength_do_not_warn_that_it_extrapolates(tmp_path, capsys, command, extra):
     extra = [str(tmp_path / e) if e.endswith(".urdf") else e for e in extra]
     with warnings.catch_warnings():

@@ -35,12 +35,16 @@ def test_impossible_values_name_the_field(fields, name):
     assert f"'{name}'" in message and "\n" not in message
 
 
-def test_outside_reference_range_warns_but_builds():
-    with pytest.warns(SubjectRangeWarning, match="age"):
-        Subject("female", 60, 1.65, 60)
+def test_outside_reference_range_builds_and_its_strength_warns():
+    from lbmsk.muscle.parameters import mtg_parameters
+
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        Subject("female", 22, 1.65, 60)  # inside every female reference range: no warning
+        warnings.simplefilter("error")  # a Subject alone is not where Eq. 6 extrapolates (issue 27)
+        old = Subject("female", 60, 1.65, 60)
+        mtg_parameters(Subject("female", 22, 1.65, 60))  # inside every female reference range: no warning
+    assert len(old.reference_range_notes()) == 1
+    with pytest.warns(SubjectRangeWarning, match="age"):
+        mtg_parameters(old)
 
 
 def test_from_toml_top_level_and_table(tmp_path):
