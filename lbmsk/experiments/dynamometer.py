@@ -56,7 +56,7 @@ from lbmsk.muscle.torques import capacities, optimum_angle, passive_torque
 
 TESTS = ("isometric", "isokinetic")
 COLUMNS = ("coordinate", "dof", "side", "direction", "angle_ref_rad", "angle_rad", "angle_deg", "velocity_ref_rad_s",
-           "velocity_rad_s", "measured_Nm", "direct_Nm", "direct_active_Nm", "passive_Nm", "error_pct")
+           "velocity_rad_s", "velocity_deg_s", "measured_Nm", "direct_Nm", "direct_active_Nm", "passive_Nm", "error_pct")
 FILES = ("isometric.csv", "isokinetic.csv", "isometric.png", "isokinetic.png", "summary.json")
 
 

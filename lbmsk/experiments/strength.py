@@ -29,7 +29,7 @@ unless the column says deg; every file is written atomically):
 ``isokinetic.csv`` -- long format, per coordinate (both sides) and direction, joint angular
   velocity from -|ωmax| to +|ωmax| of that MTG's row, at the MTG's optimum angle (the argmax of
   τθ within the ROM), full activation, active part only:
-    coordinate, direction, omega_rad_s,
+    coordinate, direction, omega_rad_s, omega_deg_s (the figure's unit, as lbmsk dynamometer's),
     torque_Nm   C± = τω±(ω) τθ±(θopt) τ0± (signed), N·m
   For the "+" MTG positive ω is concentric; for the "-" MTG negative ω is.
 
@@ -57,7 +57,7 @@ from lbmsk.resources import read_table
 PEAK_COLUMNS = ("coordinate", "dof", "side", "direction", "direction_name", "tau0_Nm", "regression_Nm",
                 "side_factor", "activity_factor", "temperature_factor", "provenance")
 ISOMETRIC_COLUMNS = ("coordinate", "direction", "angle_rad", "angle_deg", "active_Nm", "passive_Nm", "total_Nm")
-ISOKINETIC_COLUMNS = ("coordinate", "direction", "omega_rad_s", "torque_Nm")
+ISOKINETIC_COLUMNS = ("coordinate", "direction", "omega_rad_s", "omega_deg_s", "torque_Nm")
 FILES = ("peak_torques.csv", "isometric.csv", "isokinetic.csv", "isometric.png", "isokinetic.png")
 
 
@@ -154,6 +154,7 @@ def strength_curves(subject: Subject, n_points: int = 91, params: MTGParameters 
             kin["coordinate"] += [name] * n_points
             kin["direction"] += [direction] * n_points
             kin["omega_rad_s"] += list(omega[:, j])
+            kin["omega_deg_s"] += list(np.degrees(omega[:, j]))
             kin["torque_Nm"] += list(cap[:, j])
 
     return StrengthCurves(p, Table(PEAK_COLUMNS, peak), Table(ISOMETRIC_COLUMNS, iso), Table(ISOKINETIC_COLUMNS, kin))

@@ -24,7 +24,7 @@ def _table(sweeps: Sequence[Sweep]) -> str:
             assert c.side is not None  # swept coordinates are the joints' (hip, knee, ankle), never the pelvis'
             cells = [s.coordinate, c.dof, c.side, s.direction]
             cells += [format(float(v), ".10g") for v in (
-                s.angle_ref[i], s.angle[i], math.degrees(s.angle[i]), s.velocity_ref[i], s.velocity[i], s.measured[i],
+                s.angle_ref[i], s.angle[i], math.degrees(s.angle[i]), s.velocity_ref[i], s.velocity[i], math.degrees(s.velocity[i]), s.measured[i],
                 s.direct[i], s.direct_active[i], s.passive[i], s.error_pct[i])]
             lines.append(",".join(cells))
     return "\n".join(lines) + "\n"

@@ -45,7 +45,10 @@ def _column_arrays(table: Table, coordinate: str, direction: str, x: str, y: str
     return np.asarray(table.data[x], float)[mask], np.asarray(table.data[y], float)[mask]
 
 
-def _plot(curves: StrengthCurves, subject: Subject, out: Path) -> list[Path]:
+def strength_figures(curves: StrengthCurves, subject: Subject) -> dict[str, object]:
+    """The matplotlib Figures of isometric.png (against angle, deg) and isokinetic.png (against
+    angular velocity, deg/s: the unit of lbmsk dynamometer's figures), by file name. Each panel's
+    legend sits below its axes, outside the data area, where it covers no curve."""
     # Lazy import and the object-oriented API with the Agg canvas: no pyplot global state.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -61,12 +64,12 @@ def _plot(curves: StrengthCurves, subject: Subject, out: Path) -> list[Path]:
     specs = (
         ("isometric.png", curves.isometric, "angle_deg", "active_Nm", "angle (deg)",
          "Maximum isometric torque (full activation, ω = 0)"),
-        ("isokinetic.png", curves.isokinetic, "omega_rad_s", "torque_Nm", "angular velocity (rad/s)",
+        ("isokinetic.png", curves.isokinetic, "omega_deg_s", "torque_Nm", "angular velocity (deg/s)",
          "Maximum isokinetic torque (full activation, optimum angle)"),
     )
-    paths = []
+    figures: dict[str, object] = {}
     for filename, table, x, y, xlabel, title in specs:
-        fig = Figure(figsize=(16, 8.5), constrained_layout=True)
+        fig = Figure(figsize=(16, 10), constrained_layout=True)
         FigureCanvasAgg(fig)
         axes = fig.subplots(2, 4).ravel()
         for k, dof in enumerate(DOF_CODES):
@@ -87,11 +90,19 @@ def _plot(curves: StrengthCurves, subject: Subject, out: Path) -> list[Path]:
             ax.set_xlabel(f"{_DOF_LABELS[dof]} {xlabel}")
             ax.set_ylabel("torque (N·m)")
             ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7)
+            # below the axes (constrained layout makes room): inside, it covered the knee's curve
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
         axes[-1].set_axis_off()
         fig.suptitle(f"{title}\n{subject.describe()}")
+        figures[filename] = fig
+    return figures
+
+
+def _plot(curves: StrengthCurves, subject: Subject, out: Path) -> list[Path]:
+    paths = []
+    for filename, fig in strength_figures(curves, subject).items():
         path = out / filename
         with atomic_output(path, "wb") as stream:
-            fig.savefig(stream, format="png", dpi=100)
+            fig.savefig(stream, format="png", dpi=100)  # type: ignore[attr-defined]
         paths.append(path)
     return paths

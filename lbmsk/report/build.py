@@ -32,7 +32,11 @@ class RenderedFigure:
 
 
 def event_notes(trial: TrialData) -> list[str]:
-    """One line per foot: the events found and the cycles the trial's series cover."""
+    """One line per foot: the events found and the cycles the trial's series cover; then what the
+    % gait cycle figures leave out (:func:`lbmsk.report.panels.cycle_notes`)."""
+    # deferred for start-up: lbmsk.report.panels 6 ms
+    from lbmsk.report.panels import cycle_notes
+
     notes = []
     series = trial.moments or trial.activations
     for side, events in trial.events.items():
@@ -47,7 +51,7 @@ def event_notes(trial: TrialData) -> list[str]:
         if series is not None:
             text += f", {len(inside)} inside the data's {series.time[0]:g} to {series.time[-1]:g} s"
         notes.append(text)
-    return notes
+    return notes + cycle_notes(trial)
 
 
 def _safe(name: str) -> str:

@@ -79,7 +79,7 @@ def render(spec: FigureSpec):
     # Fixed margins in inches (a layout engine would double the drawing time): room for the y
     # labels (and the per-kg axis on the right), the titles, and the legend below the panels.
     panel_w, panel_h, gap_w, gap_h = 3.0, 2.0, 0.9 + (0.75 if spec.per_kg else 0.0), 0.8
-    left, right, top, bottom = 0.75, 0.75 if spec.per_kg else 0.25, 0.6, 0.6 + 0.22 * legend_rows
+    left, right, top, bottom = 0.75, 0.75 if spec.per_kg else 0.25, 0.6 + 0.2 * spec.title.count("\n"), 0.6 + 0.22 * legend_rows
     width = left + right + columns * panel_w + (columns - 1) * gap_w
     height = top + bottom + rows * panel_h + (rows - 1) * gap_h
     fig = Figure(figsize=(width, height))

@@ -18,7 +18,23 @@ from lbmsk.report.trial_data import Series, TrialData
 
 DOF_TITLES = {"HFE": "hip flexion", "HAA": "hip adduction", "HIER": "hip internal rotation", "KFE": "knee extension",
               "ADPF": "ankle dorsiflexion", "AEI": "ankle eversion", "AAA": "ankle adduction"}
-PANELS = [(code, f"{title} (+)") for code, title in DOF_TITLES.items()]
+PANELS = [(code, f"{title} (+)") for code, title in DOF_TITLES.items()]  # a moment's or a power's sign
+
+
+def _activation_panels() -> list[tuple[str, str]]:
+    """Panels of the activation figures, which draw both MTGs of a DoF: both directions named."""
+    # deferred for start-up: lbmsk.resources 9 ms
+    from lbmsk.resources import read_table
+
+    names = {(r["dof"], r["direction_sign"].strip()): r["direction_name"].lower() for r in read_table("joints.csv")}
+    panels = []
+    for code, title in DOF_TITLES.items():
+        positive, negative = names[code, "+"].split(), names[code, "-"].split()
+        if len(positive) > 1 and positive[-1] == negative[-1]:
+            positive = positive[:-1]  # "internal (+) / external rotation (−)": the shared word once
+        panels.append((code, f"{title.split()[0]} {' '.join(positive)} (+) / {' '.join(negative)} (−)"))
+    return panels
+
 SIDE_NAMES = {"r": "right", "l": "left"}
 MTG_COLOURS = {("r", "pos"): "tab:blue", ("r", "neg"): "tab:cyan", ("l", "pos"): "tab:red", ("l", "neg"): "tab:orange"}
 # kind -> (y label, per-kg label, file stem, title)
@@ -47,7 +63,8 @@ def _style(label: str) -> tuple[str, str, str]:
 
 def _labels(kind: str, per_kg: float | None, title: str, name: str, xlabel: str) -> FigureSpec:
     ylabel, kg_label, stem, what = KINDS[kind]
-    return FigureSpec(name, f"{what}: {title}", xlabel, ylabel, PANELS, [], per_kg=per_kg,
+    panels = _activation_panels() if kind == "activations" else PANELS
+    return FigureSpec(name, f"{what}: {title}", xlabel, ylabel, panels, [], per_kg=per_kg,
                       per_kg_label=kg_label if per_kg else "", zero_line=kind != "activations")
 
 
@@ -111,7 +128,40 @@ def cycle_figure(trial: TrialData, kind: str) -> FigureSpec | None:
     if not counts:
         return None
     spec.title += f"{trial.name}, mean ± SD of {' and '.join(counts)} cycle(s); dotted: toe off"
+    if kind == "moments":
+        spec.title += "".join(f"\n{why}" for why in _reference_gaps(trial))  # said on the figure, not silently missing
     return spec
+
+
+def _reference_gaps(trial: TrialData) -> list[str]:
+    """Why the reference is not on the % gait cycle moments for a side whose cycles the moments
+    cover: it covers none of that side's cycles, or has no column of that side."""
+    if trial.reference is None or trial.moments is None:
+        return []
+    ref, out = trial.reference, []
+    for side in ("r", "l"):
+        if side_average(trial.moments, trial, side) is None or side_average(ref, trial, side) is not None:
+            continue
+        if not any(_coordinate(label)[1] == side for label in ref.labels):
+            why = f"has no {SIDE_NAMES[side]} column"
+        else:
+            why = f"({ref.time[0]:g} to {ref.time[-1]:g} s) holds no complete {SIDE_NAMES[side]} gait cycle"
+        out.append(f"reference {trial.reference_name} {why}: not drawn for the {SIDE_NAMES[side]} side")
+    return out
+
+
+def cycle_notes(trial: TrialData) -> list[str]:
+    """What the % gait cycle figures of ``trial`` leave out, for stdout and the report: all of
+    them when the data hold no complete cycle (heel strike to the next heel strike of one foot),
+    the reference where it covers no cycle the moments cover."""
+    series = trial.moments or trial.activations
+    if series is None or not trial.events:
+        return []
+    if all(side_average(series, trial, side) is None for side in trial.events):
+        text = (f"{trial.name}: no % gait cycle figures: the data's {series.time[0]:g} to {series.time[-1]:g} s hold no "
+                "complete gait cycle (heel strike to the next heel strike of one foot)")
+        return [text + ("; the reference is drawn against time only" if trial.reference is not None else "")]
+    return [f"{trial.name}: {gap}" for gap in _reference_gaps(trial)]
 
 
 def batch_cycle_figure(trials: Sequence[TrialData], kind: str) -> FigureSpec | None:
@@ -146,4 +196,4 @@ def batch_cycle_figure(trials: Sequence[TrialData], kind: str) -> FigureSpec | N
     return spec
 
 
-__all__ = ["DOF_TITLES", "KINDS", "batch_cycle_figure", "cycle_figure", "side_average", "time_figure"]
+__all__ = ["DOF_TITLES", "KINDS", "batch_cycle_figure", "cycle_figure", "cycle_notes", "side_average", "time_figure"]
