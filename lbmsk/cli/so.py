@@ -127,9 +127,13 @@ def run(args: argparse.Namespace) -> int:
         unmeasured = id_result.unmeasured
     id_seconds = time.perf_counter() - start
     locked, why = _locked(args.lock, unmeasured)
-    result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
-                                 reserve_weight=args.reserve_weight, excitation_lowpass_hz=args.excitation_lowpass,
-                                 locked=locked)
+    # deferred for start-up: lbmsk.optimisation.solver_progress 1 ms
+    from lbmsk.optimisation.solver_progress import IterationProgress, reporting
+
+    with reporting(IterationProgress()):  # the dynamic solver's iterations on stderr, when it is a terminal
+        result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
+                                     reserve_weight=args.reserve_weight, excitation_lowpass_hz=args.excitation_lowpass,
+                                     locked=locked)
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args))

@@ -164,11 +164,13 @@ def run(args: argparse.Namespace) -> int:
                                tolerance=args.tolerance, max_iter=args.max_iter, progress=say,
                                free_floating=args.free_floating, accept_loads=load_checks_accepted(args))
     problem.print_level = 5 if args.verbose else 0
-    problem.compile = bool(args.compile)
-    if args.compile:
-        say("compiling the per-node derivatives to C (cached after the first run)")
+    problem.compile = bool(args.compile)  # the library says whether it compiles or loads from the cache
     say(f"IPOPT on {problem.nodes} intervals ({problem.time[0]:g} to {problem.time[-1]:g} s)")
-    result = solve_tracking(problem)
+    # deferred for start-up: lbmsk.optimisation.solver_progress 1 ms
+    from lbmsk.optimisation.solver_progress import IterationProgress, reporting
+
+    with reporting(IterationProgress(enabled=False if args.verbose else None)):  # --verbose: IPOPT's own log instead
+        result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args),
                                nodes=problem.nodes)

@@ -99,9 +99,11 @@ def cache_dir(kind: str) -> Path:
     return Path(root) / kind
 
 
-def cached_library(functions: Sequence[Any], stem: str, flags: Sequence[str], folder: str | os.PathLike[str]) -> Path:
+def cached_library(functions: Sequence[Any], stem: str, flags: Sequence[str], folder: str | os.PathLike[str],
+                   on_compile: Callable[[Path], None] | None = None) -> Path:
     """Generate C for CasADi ``functions`` into one file and compile it into ``folder`` as
-    ``<stem>_<hash of code and flags>.so``, or return that library if it is already there."""
+    ``<stem>_<hash of code and flags>.so``, or return that library if it is already there.
+    ``on_compile(library)`` is called just before compiling (not when the library is cached)."""
     cs = require_casadi()
     with tempfile.TemporaryDirectory(prefix="lbmsk-cc-") as tmp:
         source = Path(tmp) / f"{stem}.c"
@@ -112,6 +114,8 @@ def cached_library(functions: Sequence[Any], stem: str, flags: Sequence[str], fo
         key = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:20]
         library = Path(folder) / f"{stem}_{key}.so"
         if not library.exists():
+            if on_compile is not None:
+                on_compile(library)
             compile_shared_library([source], library, flags=tuple(flags))
     return library
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -45,7 +46,8 @@ class NodeNLP:
 
 def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_weights: np.ndarray,
              linear_constraints: Callable[[Any], Any], *, parallel: bool = False, compile: bool = False,
-             cache_dir: str | os.PathLike[str] | None = None) -> NodeNLP:
+             cache_dir: str | os.PathLike[str] | None = None,
+             progress: Callable[[str], None] | None = None) -> NodeNLP:
     """The NLP of the module doc. ``node_cost`` and ``node_constraints`` are CasADi SX Functions
     ``(z (nz,), p (np,)) -> L`` (scalar) and ``-> C`` (m,); ``node_data`` (np, n) the p_k as columns;
     ``cost_weights`` (n,) the c_k; ``linear_constraints(Z)`` the rows D vec(Z) of the MX matrix Z
@@ -53,7 +55,8 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     evaluates the nodes on two threads. ``compile`` generates C for the node's constraints, Jacobian
     and Hessian and compiles it with the system compiler at -O1 (:data:`COMPILE_FLAGS`), cached in
     ``cache_dir`` (default :func:`lbmsk.codegen.export.cache_dir` ``("nlp")``) under the hash of the
-    code: the same values, 3x faster to evaluate than CasADi's virtual machine."""
+    code: the same values, 3x faster to evaluate than CasADi's virtual machine. ``progress`` hears
+    which it is: compiling (before the compiler runs) or loaded from the cache."""
     # deferred for start-up: lbmsk.codegen.symbolic 62 ms
     from lbmsk.codegen.symbolic import require_casadi
 
@@ -72,7 +75,7 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
     hessian = cs.Function("node_hess", [z, p, weight, lam], [cs.triu(cs.hessian(lagrangian, z)[0])])
     if compile:
         # (g itself stays in the virtual machine: CasADi differentiates it for the final multipliers)
-        jacobian, hessian = _compiled([jacobian, hessian], cache_dir)
+        jacobian, hessian = _compiled([jacobian, hessian], cache_dir, progress or (lambda message: None))
 
     mapping = ("thread", 2) if parallel else ("serial",)
     x = cs.MX.sym("x", nz * n)
@@ -98,9 +101,10 @@ def node_nlp(node_cost: Any, node_constraints: Any, node_data: np.ndarray, cost_
 COMPILE_FLAGS = ("-O1", "-std=c89", "-fno-semantic-interposition")
 
 
-def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) -> list[Any]:
+def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None, say: Callable[[str], None]) -> list[Any]:
     """``functions`` compiled to C (one library each, built two at a time) and loaded as CasADi
-    external functions, the same signatures."""
+    external functions, the same signatures; ``say`` tells whether they were compiled or loaded
+    from the cache (the truth: only the libraries not already there are compiled)."""
     from concurrent.futures import ThreadPoolExecutor
 
     # deferred for start-up: lbmsk.codegen.export 92 ms, lbmsk.codegen.symbolic 62 ms
@@ -110,6 +114,20 @@ def _compiled(functions: list[Any], cache_dir: str | os.PathLike[str] | None) ->
 
     cs = require_casadi()
     folder = cache_dir if cache_dir is not None else default_cache_dir("nlp")
+    compiled: list[str] = []
+    start = time.perf_counter()
+
+    def compiling(library) -> None:
+        compiled.append(library.name)
+        say(f"compiling {library.name} to C (about a minute the first time for a subject; cached in {folder})")
+
     with ThreadPoolExecutor(max_workers=2) as pool:  # the compiler runs as a subprocess: two at once
-        libraries = list(pool.map(lambda f: cached_library([f], f"lbmsk_{f.name()}", COMPILE_FLAGS, folder), functions))
+        libraries = list(pool.map(lambda f: cached_library([f], f"lbmsk_{f.name()}", COMPILE_FLAGS, folder,
+                                                           on_compile=compiling), functions))
+    if compiled:
+        say(f"compiled {len(compiled)} of {len(libraries)} per-node derivative libraries in {time.perf_counter() - start:.0f} s "
+            f"(the rest loaded from the cache)" if len(compiled) < len(libraries) else
+            f"compiled the per-node derivatives in {time.perf_counter() - start:.0f} s (cached for the next run)")
+    else:
+        say(f"per-node derivatives loaded from the cache ({folder}): no compiling")
     return [cs.external(f.name(), str(library)) for f, library in zip(functions, libraries)]

@@ -164,6 +164,8 @@ class TrackingProblem:
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
     locked: tuple[str, ...] = ()  # joint coordinates held at their reference mean (module doc)
+    # phase messages (tracking_problem's progress): with compile, whether the C was compiled or loaded from cache
+    progress: Callable[[str], None] | None = dataclasses.field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.tolerance = _validate.positive(self.tolerance, "tolerance", high=1.0)
@@ -299,7 +301,7 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
              "adot": np.gradient(a, t, axis=0), "r": _window(ident.time, ident.generalized_forces[:, :6], t)}
     problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
                               weights or TrackingWeights(), None, tolerance, max_iter,
-                              notes=list(ident.notes), locked=lock)
+                              notes=list(ident.notes), locked=lock, progress=progress)
     assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
     if outside:
@@ -375,7 +377,7 @@ def _nlp(problem: TrackingProblem):
         return cs.vec(T.trapezoidal_defects(Z[states, :], Z[derivatives, :], h))
 
     nlp = node_nlp(node_cost, node_path, data, T.trapezoidal_weights(n1, h) / duration, defects,
-                   parallel=problem.parallel, compile=problem.compile)
+                   parallel=problem.parallel, compile=problem.compile, progress=problem.progress)
     n_dyn, n_rate = N_COORDINATES, 2 * T.N_MTG
     lbg = np.concatenate([np.zeros((n1, n_dyn + n_rate)).ravel(), np.zeros(nlp.n_linear)])
     ubg = np.concatenate([np.hstack([np.zeros((n1, n_dyn)), np.full((n1, n_rate), np.inf)]).ravel(), np.zeros(nlp.n_linear)])
@@ -412,12 +414,22 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
                "ipopt": {"print_level": int(problem.print_level), "sb": "yes", "linear_solver": "mumps",
                          "tol": float(problem.tolerance), "max_iter": int(problem.max_iter),
                          "mu_strategy": "monotone", "mumps_pivot_order": 5, **ACCEPTABLE, **problem.ipopt_options}}
+    # deferred for start-up: lbmsk.optimisation.solver_progress 1 ms
+    from lbmsk.optimisation.solver_progress import active, ipopt_iteration_callback
+
+    progress = active()  # lbmsk track on a terminal: IPOPT's iterations as they go
+    callback = None if progress is None else ipopt_iteration_callback(progress, x0.size, lbg.size, 0, lbg, ubg,
+                                                                      f"track, IPOPT on {problem.time.size - 1} intervals")
+    if callback is not None:
+        options["iteration_callback"] = callback
     solver = cs.nlpsol("lbmsk_track", "ipopt", nlp.nlp, options)
     timing["build_s"] = _time.perf_counter() - start
     start = _time.perf_counter()
     with _interrupts_seen() as interrupted:
         solution = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     timing["solve_s"] = _time.perf_counter() - start
+    if progress is not None:
+        progress.close()
     stats = solver.stats()
     timing["ipopt_stats"] = {k: v for k, v in stats.items() if k.startswith("t_wall") or k.startswith("n_call")}
     status = str(stats.get("return_status", "unknown"))

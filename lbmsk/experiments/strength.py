@@ -29,9 +29,10 @@ unless the column says deg; every file is written atomically):
 ``isokinetic.csv`` -- long format, per coordinate (both sides) and direction, joint angular
   velocity from -|ωmax| to +|ωmax| of that MTG's row, at the MTG's optimum angle (the argmax of
   τθ within the ROM), full activation, active part only:
-    coordinate, direction, omega_rad_s, omega_deg_s (the figure's unit, as lbmsk dynamometer's),
+    coordinate, direction, omega_rad_s, omega_deg_s,
     torque_Nm   C± = τω±(ω) τθ±(θopt) τ0± (signed), N·m
-  For the "+" MTG positive ω is concentric; for the "-" MTG negative ω is.
+  For the "+" MTG positive ω is concentric; for the "-" MTG negative ω is. omega_deg_s is the
+  figures' unit (as lbmsk dynamometer's).
 
 ``isometric.png``, ``isokinetic.png`` -- one panel per DoF, both directions, the right limb (the
   left limb dashed when it differs), the subject in the title.

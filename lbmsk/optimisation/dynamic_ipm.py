@@ -262,12 +262,20 @@ def solve_ipm(data: _Data, *, tol: float, max_iter: int, start=None, mu_init: fl
     lam = [mu[:, None] / v for v in data.sigmas(*x)]
     n_constraints = sum(l.shape[1] for l in lam)
     values, parts = data.sigmas(*x, derivatives=True)
-    for _ in range(max_iter):
+    # deferred for start-up: lbmsk.optimisation.solver_progress 1 ms
+    from lbmsk.optimisation.solver_progress import active
+
+    progress = active()  # iterates stay feasible: the KKT error is what falls
+    if progress is not None:
+        progress.start(f"so dynamic, interior point, {m} DoFs", "KKT error")
+    for iteration in range(max_iter):
         grad = data.cost_gradient(*x)
         dual = _max_abs([g - l for g, l in zip(grad, _weighted_gradient(data, lam, parts))])
         sd = np.maximum(100.0, sum(l.sum(axis=1) for l in lam) / n_constraints) / 100.0  # IPOPT's s_d
         products = [l * v for l, v in zip(lam, values)]
         error = np.maximum(dual, _max_abs(products)) / sd
+        if progress is not None:
+            progress.update(iteration, float(data.cost(*x).sum()), float(error.max()), f", {rows.size} DoFs left")
         streak[rows] = np.where(error <= ACCEPTABLE_TOLERANCE, streak[rows] + 1, 0)
         done = (error <= tol) | (streak[rows] >= ACCEPTABLE_ITERATIONS)
         if done.any():

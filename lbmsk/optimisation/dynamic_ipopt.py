@@ -33,7 +33,7 @@ def _require_casadi():
 
 
 @functools.lru_cache(maxsize=4)
-def _solver(n: int, theta: float, tol: float, max_iter: int):
+def _solver(n: int, theta: float, tol: float, max_iter: int, progress_callback=None):
     """(nlpsol, number of parameters) for one DoF over n frames."""
     ca = _require_casadi()
     p_pos, p_neg, r_up, r_down = (ca.SX.sym(name, n) for name in ("a_pos", "a_neg", "r_up", "r_down"))
@@ -49,21 +49,28 @@ def _solver(n: int, theta: float, tol: float, max_iter: int):
         fall, rise = E.activation_rate_limits(theta * now + (1.0 - theta) * before, t_act, t_deact)
         delta = now - before  # the rate bounds times h: O(1) multipliers, well scaled without IPOPT's scaling
         constraints += [delta - h * fall, h * rise - delta]  # >= 0
-    solver = ca.nlpsol("dynamic_so", "ipopt", {"x": x, "p": params, "f": cost, "g": ca.vertcat(*constraints)},
-                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
-                                                       "mu_strategy": "adaptive",
-                                                       "nlp_scaling_method": "none", "bound_relax_factor": 0.0}})
-    return solver
+    options = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
+                                              "mu_strategy": "adaptive", "nlp_scaling_method": "none",
+                                              "bound_relax_factor": 0.0}}
+    if progress_callback is not None:  # lbmsk.optimisation.solver_progress: iterations on the terminal
+        options["iteration_callback"] = progress_callback
+    return ca.nlpsol("dynamic_so", "ipopt", {"x": x, "p": params, "f": cost, "g": ca.vertcat(*constraints)}, options)
 
 
 def solve_ipopt(data, t_act: float, t_deact: float, *, tol: float, max_iter: int):
     """Each DoF of ``data`` (:class:`.dynamic_ipm._Data`) with IPOPT from the closed-form start;
     returns (p, q, iterations, converged) as :func:`.dynamic_ipm.solve_ipm`."""
+    # deferred for start-up: lbmsk.optimisation.solver_progress 1 ms
+    from lbmsk.optimisation.solver_progress import active, ipopt_iteration_callback
+
     m, n = data.tau.shape
-    solver = _solver(n, float(data.theta), float(tol), int(max_iter))
     n_rate = 4 * (n - 1)
     lbg = np.zeros(n + n_rate)
     ubg = np.concatenate([np.zeros(n), np.full(n_rate, np.inf)])
+    progress = active()
+    callback = None if progress is None else ipopt_iteration_callback(progress, 4 * n, n + n_rate, 4 * n - 1 + 7, lbg, ubg,
+                                                                      "so dynamic, IPOPT")
+    solver = _solver(n, float(data.theta), float(tol), int(max_iter), callback)
     lbx = np.zeros(4 * n)
     ubx = np.concatenate([np.ones(2 * n), np.full(2 * n, np.inf)])
     p, q = np.empty((m, n)), np.empty((m, n))
@@ -77,6 +84,8 @@ def solve_ipopt(data, t_act: float, t_deact: float, *, tol: float, max_iter: int
         x0 = np.concatenate([a_pos, a_neg, np.maximum(shortfall, 0.0), np.maximum(-shortfall, 0.0)])
         params = np.concatenate([data.cp[j], data.cn[j], data.tau[j], data.h[0], [data.wp[j, 0], data.wn[j, 0], data.cc,
                                  t_act, t_deact, data.W, data.eps]])
+        if callback is not None:
+            callback.begin(f"so dynamic, IPOPT, DoF {j + 1} of {m}")
         result = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         values = np.asarray(result["x"]).ravel()

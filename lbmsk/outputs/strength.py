@@ -5,6 +5,7 @@ tables as plain CSV and the two figures as PNG, every file atomically (the files
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ def _column_arrays(table: Table, coordinate: str, direction: str, x: str, y: str
     return np.asarray(table.data[x], float)[mask], np.asarray(table.data[y], float)[mask]
 
 
-def strength_figures(curves: StrengthCurves, subject: Subject) -> dict[str, object]:
+def strength_figures(curves: StrengthCurves, subject: Subject) -> dict[str, Any]:
     """The matplotlib Figures of isometric.png (against angle, deg) and isokinetic.png (against
     angular velocity, deg/s: the unit of lbmsk dynamometer's figures), by file name. Each panel's
     legend sits below its axes, outside the data area, where it covers no curve."""
@@ -67,7 +68,7 @@ def strength_figures(curves: StrengthCurves, subject: Subject) -> dict[str, obje
         ("isokinetic.png", curves.isokinetic, "omega_deg_s", "torque_Nm", "angular velocity (deg/s)",
          "Maximum isokinetic torque (full activation, optimum angle)"),
     )
-    figures: dict[str, object] = {}
+    figures: dict[str, Any] = {}
     for filename, table, x, y, xlabel, title in specs:
         fig = Figure(figsize=(16, 10), constrained_layout=True)
         FigureCanvasAgg(fig)
@@ -103,6 +104,6 @@ def _plot(curves: StrengthCurves, subject: Subject, out: Path) -> list[Path]:
     for filename, fig in strength_figures(curves, subject).items():
         path = out / filename
         with atomic_output(path, "wb") as stream:
-            fig.savefig(stream, format="png", dpi=100)  # type: ignore[attr-defined]
+            fig.savefig(stream, format="png", dpi=100)
         paths.append(path)
     return paths
