@@ -384,7 +384,7 @@ def _pattern_path(file_pattern: str, option: str, motion: Path, token: str | Non
 
 def _force_file_note(motion: Path) -> str | None:
     """Why a globbed file is not a motion (its columns are ground reactions), or None."""
-    # deferred for start-up: lbmsk.io.external_loads 6 ms, lbmsk.io.storage_reader 15 ms
+    # deferred for start-up: lbmsk.io.external_loads 6 ms, lbmsk.io.storage 1 ms, lbmsk.io.storage_reader 15 ms
     from lbmsk.io.external_loads import ground_reaction_columns
     from lbmsk.io.storage import CSV_SUFFIXES, STORAGE_SUFFIXES
     from lbmsk.io.storage_reader import read_storage_labels

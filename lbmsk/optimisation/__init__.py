@@ -9,9 +9,13 @@ a :class:`Solution`; one module per solver, as in qpsolvers:
   one that takes the time-coupled activation-rate limits (then solved by Clarabel through qpsolvers).
 - ``dynamic`` (:mod:`.dynamic`): all frames coupled by Eq. 9's exact rate bounds, so that the
   excitations are in [0, 1]; reserves only where the MTGs cannot follow.
+
+:mod:`.solver_progress` shows long solves' iterations on a terminal (:class:`IterationProgress`,
+:func:`reporting`), IPOPT's through its intermediate callback.
 """
 
 from lbmsk.optimisation.problem import Problem, RateLimits, Solution, SolverError
 from lbmsk.optimisation.solve import SOLVERS, solve
+from lbmsk.optimisation.solver_progress import IterationProgress, reporting
 
-__all__ = ["Problem", "RateLimits", "SOLVERS", "Solution", "SolverError", "solve"]
+__all__ = ["IterationProgress", "Problem", "RateLimits", "SOLVERS", "Solution", "SolverError", "reporting", "solve"]
