@@ -33,7 +33,8 @@ from lbmsk.errors import LbmskError
 # Command modules, in the order of ``lbmsk --help``.
 COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.calibrate", "lbmsk.cli.ik", "lbmsk.cli.id",
                    "lbmsk.cli.so", "lbmsk.cli.strength", "lbmsk.cli.simulate", "lbmsk.cli.track", "lbmsk.cli.nmpc",
-                   "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot", "lbmsk.cli.export_equations")
+                   "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot", "lbmsk.cli.view",
+                   "lbmsk.cli.export_equations")
 
 # Commands with no array work, for which the allocator is not worth tuning (importing ctypes costs ~5 ms).
 LIGHT_COMMANDS = frozenset({"info", "urdf"})
