@@ -104,7 +104,10 @@ def run(args: argparse.Namespace) -> int:
     found = view_inputs(args.motion, args.subject, loads=args.loads, grf=args.grf, markers=args.markers,
                         marker_map=Path(args.marker_map) if args.marker_map and Path(args.marker_map).exists() else args.marker_map,
                         reference=args.reference, use_recorded=not args.no_recorded)
-    check_outputs([args.output], [*found.files(), ("source model", args.source_model)])
+    # deferred for start-up: lbmsk.io.output_paths 2 ms
+    from lbmsk.io.output_paths import loads_inputs
+
+    check_outputs([args.output], [*found.files(), *loads_inputs(found.loads), ("source model", args.source_model)])
     subject = view_subject(found)
     model = build_model(subject)
     in_degrees = None if args.units is None else args.units == "deg"

@@ -7,14 +7,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-import shutil
-import subprocess
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, SHARED_DATA
+from _browser import browser_check
+from conftest import REPO
 from scipy.spatial.transform import Rotation
 
 from lbmsk.errors import ArgumentError, InputError
@@ -23,7 +21,6 @@ from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 from lbmsk.model.lumbar import pelvis_R_upper_body
 from lbmsk.model.markers import MarkerTrajectories
-from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import build_model
 from lbmsk.model.subject import Subject
 from lbmsk.report import viewer_html
@@ -32,7 +29,6 @@ from lbmsk.report.scene import MIN_DRAWN_FORCE_N, build_scene, cycle_percent, ma
 from lbmsk.report.view_inputs import subject_from_description
 
 EXAMPLES = REPO / "data" / "examples"
-BROWSER_CHECK = SHARED_DATA.parent / "tools" / "browser-check"
 
 
 @pytest.fixture(scope="module")
@@ -189,18 +185,6 @@ def test_subject_from_header_description():
         subject_from_description(subjects[0].describe(), subject_sha256(subjects[1]))
     with pytest.raises(InputError, match="not an lbmsk subject description"):
         subject_from_description("subject01, 72.6 kg")
-
-
-def browser_check(page: Path, shot: Path) -> dict:
-    """browser-check's report on a page (skips, saying why, without node or the tool)."""
-    if shutil.which("node") is None:
-        pytest.skip("needs node (>= 18) for the headless-browser check of the viewer page")
-    if not BROWSER_CHECK.is_file():
-        pytest.skip(f"needs the shared browser-check tool: {BROWSER_CHECK} is absent")
-    done = subprocess.run([str(BROWSER_CHECK), str(page), str(shot), "--wait", "2500"], capture_output=True, text=True, timeout=600)
-    if done.returncode == 3:
-        pytest.skip(f"browser-check could not install Chromium: {done.stderr.strip()}")
-    return json.loads(done.stdout)
 
 
 def test_page_draws_the_skeleton_in_a_browser(squat, tmp_path):
