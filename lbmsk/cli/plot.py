@@ -13,7 +13,8 @@ from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_
 from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
 from lbmsk.errors import ArgumentError, OutputPathError
 
-DESCRIPTION = """Plot lbmsk's results as PNGs and one self-contained HTML page (report.html, images inlined).
+DESCRIPTION = """Plot lbmsk's results as PNGs and one self-contained HTML page (report.html, images inlined;
+with one trial whose motion is known, the motion in 3D as lbmsk view draws it, when the view extra is installed).
 
 INPUT is an ID table (lbmsk id -o X.sto), an lbmsk so output folder, a batch trial folder or a
 batch output folder; several INPUTs are several trials. Figures: joint moments (N*m, and N*m/kg
@@ -101,7 +102,14 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(outputs, [item for trial in trials for item in trial.inputs] + explicit)
     figures = render_report(specs)
     notes = [note for trial in trials for note in event_notes(trial) + trial.notes]
-    paths = write_report(args.output, figures, report_title(trials), notes)
+    viewer = None
+    if len(trials) == 1:  # the 3D view of the trial's motion (optional: a note says why it is absent)
+        # deferred for start-up: lbmsk.report.embedded_view 40 ms
+        from lbmsk.report.embedded_view import trial_viewer
+
+        viewer, why_not = trial_viewer(trials[0])
+        notes += [why_not] if why_not else []
+    paths = write_report(args.output, figures, report_title(trials), notes, viewer)
     print(f"wrote {len(paths)} files to {args.output}: {len(figures)} figures of {len(trials)} trial(s) and report.html")
     for note in notes:
         print(f"  note: {note}")

@@ -89,9 +89,11 @@ def report_title(trials: Sequence[TrialData]) -> str:
     return f"lbmsk report: {trials[0].name}" if len(trials) == 1 else f"lbmsk report: {len(trials)} trials"
 
 
-def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = ()) -> list[Path]:
-    """Write the PNGs and ``report.html`` (the same images inlined), staged and moved in together
-    (all or none: a full disk or Ctrl-C leaves no figure behind); returns the paths."""
+def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = (),
+                 viewer: str | None = None) -> list[Path]:
+    """Write the PNGs and ``report.html`` (the same images inlined, and ``viewer``, the trial's 3D
+    view, when given), staged and moved in together (all or none: a full disk or Ctrl-C leaves no
+    figure behind); returns the paths."""
     # deferred for start-up: lbmsk.io.atomic 8 ms, lbmsk.report.html 4 ms
     from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text, staged_outputs
     from lbmsk.report.html import report_page
@@ -102,7 +104,8 @@ def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: 
         for figure in figures:
             atomic_write_bytes(out / figure.file_name, figure.png)
             paths.append(out / figure.file_name)
-        atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes))
+        atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes,
+                                                          viewer))
         paths.append(out / HTML_NAME)
     return paths
 

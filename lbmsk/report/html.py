@@ -1,5 +1,6 @@
 """One self-contained HTML page: the figures inlined as base64 PNG (``data:`` URIs), the styles
-inline; no script, no external asset, no URL -- it opens offline and can be mailed as one file."""
+inline, and optionally the trial's 3D viewer (:mod:`lbmsk.report.embedded_view`, its script inside an
+``<iframe srcdoc>``); no external asset, no URL -- it opens offline and can be mailed as one file."""
 
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ _STYLE = ("body{font-family:sans-serif;margin:1.5em auto;max-width:1500px;color:
           "ul.notes{font-size:90%}")
 
 
-def report_page(title: str, figures: Sequence[tuple[str, str, bytes]], notes: Sequence[str] = ()) -> str:
-    """The page: ``figures`` are (file name, caption, PNG bytes); ``notes`` list what was done."""
+def report_page(title: str, figures: Sequence[tuple[str, str, bytes]], notes: Sequence[str] = (),
+                viewer: str | None = None) -> str:
+    """The page: ``figures`` are (file name, caption, PNG bytes); ``notes`` list what was done;
+    ``viewer`` the 3D view's HTML (an iframe), placed before the figures."""
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              f'<meta name="generator" content="{GENERATOR} {html.escape(__version__)}">',
@@ -25,6 +28,8 @@ def report_page(title: str, figures: Sequence[tuple[str, str, bytes]], notes: Se
              f"<h1>{html.escape(title)}</h1>"]
     if notes:
         parts.append('<ul class="notes">' + "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>")
+    if viewer is not None:
+        parts.append(f'<section id="view3d"><h2>Motion in 3D</h2>{viewer}</section>')
     for name, caption, png in figures:
         data = base64.b64encode(png).decode("ascii")
         parts.append(f'<figure id="{html.escape(name)}"><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'

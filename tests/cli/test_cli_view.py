@@ -155,3 +155,21 @@ def test_help_is_true(flag, capsys):
     text = capsys.readouterr().out
     for option in ("--loads", "--grf", "--markers", "--reference", "--marker-map", "SUBJECT", "lbmsk[view]"):
         assert option in text
+
+
+def test_plot_report_embeds_the_view(tmp_path, capsys, monkeypatch):
+    """lbmsk plot's report.html carries the trial's 3D view (the motion its ID header records, on the
+    subject it describes) in an iframe; without the view extra it says so and keeps the figures."""
+    table = tmp_path / "squat_id.sto"
+    assert main(["id", str(EXAMPLES / "squat.mot"), "--loads", str(EXAMPLES / "squat_loads.xml"), "--subject",
+                 str(EXAMPLES / "subject.toml"), "-o", str(table)]) == 0
+    assert main(["plot", str(table), "-o", str(tmp_path / "plots")]) == 0
+    page = (tmp_path / "plots" / "report.html").read_text(encoding="utf-8")
+    assert page.count("<iframe") == 1 and "lbmsk-scene" in page and "MeshCat" in page
+    real = viewer_html.importlib.util.find_spec
+    monkeypatch.setattr(viewer_html.importlib.util, "find_spec", lambda name, *a: None if name == "meshcat" else real(name, *a))
+    capsys.readouterr()
+    assert main(["plot", str(table), "-o", str(tmp_path / "plots")]) == 0
+    assert "no 3D view: the 3D viewer needs meshcat" in capsys.readouterr().out
+    page = (tmp_path / "plots" / "report.html").read_text(encoding="utf-8")
+    assert "<iframe" not in page and "moments.png" in page

@@ -133,6 +133,9 @@ def test_squat_end_to_end_readme_command(squat, capsys):
     for name in names[:-1]:  # every PNG is in the page, byte for byte
         assert base64.b64encode((out / name).read_bytes()).decode() in page
     text = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page)
+    # the 3D view is the one script, inside its iframe (its page is checked in a browser by tests/unit/report/test_viewer.py)
+    assert text.count('<section id="view3d">') == 1
+    text = re.sub(r'<section id="view3d">.*?</section>', "", text, flags=re.S)
     assert not re.search(r"(https?:|//|\burl\(|<script|<link)", text)  # no external asset or URL
     assert text.count('src=""') == 3
     assert page.count("<img ") == 3
