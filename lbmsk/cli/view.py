@@ -41,8 +41,9 @@ def register(subparsers) -> None:
     p.add_argument("--lab-axes", metavar="AXES", help="lab frame of the markers and of .c3d force plates, as for lbmsk id")
     p.add_argument("--reference", type=Path, metavar="OTHER.mot", help="a second motion drawn as a translucent skeleton")
     p.add_argument("--profile", choices=["none", "opensim"], default="none",
-                   help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis")
-    p.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of the motion, mapping its coordinates")
+                   help="'opensim': map OpenSim gait-model coordinates and re-reference the pelvis (for MOTION and "
+                   "--reference files without lbmsk's own coordinate names)")
+    p.add_argument("--source-model", type=Path, metavar="OSIM", help="OpenSim model of such a motion, mapping its coordinates")
     p.add_argument("--units", choices=["deg", "rad"], help="angle unit when the file does not say")
     p.add_argument("--missing", choices=["error", "zero"], default="error", help="what to do with absent coordinates")
     p.add_argument("--no-recorded", action="store_true", help="do not use the files an lbmsk header or folder records")
@@ -72,15 +73,17 @@ def _marker_map(found, markers, model):
     return placed, f"model markers: {len(placed)} of {len(markers.labels)} placed by {where}"
 
 
-def _reference_options(path: Path, args: argparse.Namespace) -> dict:
-    """A reference with lbmsk's own coordinate names is read as such; else as the motion is."""
+def _mapping_options(path: Path, args: argparse.Namespace) -> dict:
+    """How to read MOTION or --reference: a file with lbmsk's own 20 coordinate names is lbmsk's
+    (written by ik, track, simulate); any other goes through --profile / --source-model / --missing."""
     # deferred for start-up: lbmsk.io.storage_reader 12 ms, lbmsk.model.coordinates 0 ms
     from lbmsk.io.storage_reader import read_storage
     from lbmsk.model.coordinates import COORDINATE_NAMES
 
+    in_degrees = None if args.units is None else args.units == "deg"
     if set(COORDINATE_NAMES) <= set(read_storage(path).column_names):
-        return {"profile": "none"}
-    return {"profile": args.profile, "source_model": args.source_model, "missing": args.missing}
+        return {"profile": "none", "in_degrees": in_degrees}
+    return {"profile": args.profile, "source_model": args.source_model, "missing": args.missing, "in_degrees": in_degrees}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,9 +113,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [*found.files(), *loads_inputs(found.loads), ("source model", args.source_model)])
     subject = view_subject(found)
     model = build_model(subject)
-    in_degrees = None if args.units is None else args.units == "deg"
-    motion = read_motion(found.motion, model, profile=args.profile, missing=args.missing, in_degrees=in_degrees,
-                         source_model=args.source_model)
+    motion = read_motion(found.motion, model, **_mapping_options(found.motion, args))
     forces = external_loads_from_files(found.loads, found.grf, args.grf_map, args.lab_axes) if (found.loads or found.grf) else None
     markers = placed = None
     notes = list(found.notes)
@@ -122,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         notes.append(note)
     reference = None
     if found.reference is not None:
-        reference = read_motion(found.reference, model, **_reference_options(found.reference, args))
+        reference = read_motion(found.reference, model, **_mapping_options(found.reference, args))
     events = gait_events_from_loads(forces, GAIT_EVENT_THRESHOLD_N, GAIT_EVENT_MIN_DURATION_S) if forces else None
     title = args.title or f"lbmsk view: {found.motion.name}"
     scene = build_scene(model, motion, title=title, subtitle=subject.describe(), forces=forces, markers=markers, placed_markers=placed or (),

@@ -44,6 +44,8 @@ MEASURED_MARKER = 0xF05A28
 MODEL_MARKER = 0x1B9E77
 FORCE = 0x2CA02C
 MARKER_RADIUS_M = 0.012
+MODEL_MARKER_SIZE_M = 0.018  # model markers are cubes: told apart from the measured spheres where they meet
+REFERENCE_THICKNESS = 1.15
 ARROW_RADIUS_M = 0.008
 ARROW_HEAD_M = (0.022, 0.06)  # cone radius and height
 
@@ -174,21 +176,30 @@ def _node(path: str, position: np.ndarray, quaternion: np.ndarray | None = None,
     return node
 
 
+def _inflated(shape: dict, factor: float) -> dict:
+    """A shape ``factor`` times as thick (radius; a box in every direction), about the same axis."""
+    out = dict(shape)
+    if "radius" in out:
+        out["radius"] = factor * float(out["radius"])
+    if "size" in out:
+        out["size"] = [factor * float(v) for v in out["size"]]
+    return out
+
+
 def _body_nodes(objects: _Objects, bodies: Sequence[BodyTrack], prefix: str, colour: int, opacity: float,
-                visible: np.ndarray | None = None) -> tuple[list[dict], list[dict]]:
+                visible: np.ndarray | None = None, thickness: float = 1.0) -> tuple[list[dict], list[dict]]:
     shapes, nodes = [], []
     for body in bodies:
         path = f"{ROOT}/{prefix}/{body.name}"
         for k, shape in enumerate(body.shapes):
-            shapes.append({"path": f"{path}/{k}", "object": objects.shape(shape, colour, opacity)})
+            shapes.append({"path": f"{path}/{k}", "object": objects.shape(_inflated(shape, thickness), colour, opacity)})
         nodes.append(_node(path, body.ground_p, _quaternions(body.ground_R), visible=visible))
     return shapes, nodes
 
 
 def _point_nodes(objects: _Objects, labels: Sequence[str], ground_p: np.ndarray, prefix: str, colour: int,
-                 radius: float) -> tuple[list[dict], list[dict]]:
+                 geometry: dict) -> tuple[list[dict], list[dict]]:
     shapes, nodes = [], []
-    sphere = {"type": "SphereGeometry", "radius": radius, "widthSegments": 12, "heightSegments": 8}
     for j, label in enumerate(labels):
         track = ground_p[:, j]
         present = np.all(np.isfinite(track), axis=1)
@@ -197,7 +208,7 @@ def _point_nodes(objects: _Objects, labels: Sequence[str], ground_p: np.ndarray,
         filled = track.copy()
         filled[~present] = track[present][0]  # hidden there; any finite place will do
         path = f"{ROOT}/{prefix}/{j}"
-        shapes.append({"path": f"{path}/ball", "object": objects.mesh(sphere, colour, 1.0, _column_major(np.eye(3), (0, 0, 0)))})
+        shapes.append({"path": f"{path}/ball", "object": objects.mesh(geometry, colour, 1.0, _column_major(np.eye(3), (0, 0, 0)))})
         node = _node(path, filled, visible=present)
         node["label"] = label
         nodes.append(node)
@@ -281,22 +292,27 @@ def scene_document(scene: Scene) -> dict:
     shapes, nodes = _body_nodes(objects, scene.bodies, "body", BONE, 1.0)
     legend = [("skeleton", BONE)]
     if scene.reference_bodies:
-        more, more_nodes = _body_nodes(objects, scene.reference_bodies, "reference", REFERENCE, 0.45, scene.reference_shown)
+        # a translucent shell a little thicker than the skeleton: where the two agree it wraps it (no
+        # coincident surfaces flickering in the depth test), where they differ it stands apart
+        more, more_nodes = _body_nodes(objects, scene.reference_bodies, "reference", REFERENCE, 0.4, scene.reference_shown,
+                                       REFERENCE_THICKNESS)
         shapes += more
         nodes += more_nodes
         legend.append((f"reference {scene.reference_name}".strip(), REFERENCE))
     if scene.markers is not None:
+        sphere = {"type": "SphereGeometry", "radius": MARKER_RADIUS_M, "widthSegments": 12, "heightSegments": 8}
         more, more_nodes = _point_nodes(objects, scene.markers.labels, scene.markers.ground_p, "markers", MEASURED_MARKER,
-                                        MARKER_RADIUS_M)
+                                        sphere)
         shapes += more
         nodes += more_nodes
-        legend.append((f"measured markers ({len(more_nodes)})", MEASURED_MARKER))
+        legend.append((f"measured markers ({len(more_nodes)}, spheres)", MEASURED_MARKER))
     if scene.model_markers is not None:
+        cube = {"type": "BoxGeometry", "width": MODEL_MARKER_SIZE_M, "height": MODEL_MARKER_SIZE_M, "depth": MODEL_MARKER_SIZE_M}
         more, more_nodes = _point_nodes(objects, scene.model_markers.labels, scene.model_markers.ground_p, "model_markers",
-                                        MODEL_MARKER, 0.8 * MARKER_RADIUS_M)
+                                        MODEL_MARKER, cube)
         shapes += more
         nodes += more_nodes
-        legend.append((f"model markers ({len(more_nodes)})", MODEL_MARKER))
+        legend.append((f"their places on the model ({len(more_nodes)}, cubes)", MODEL_MARKER))
     if scene.forces:
         more, more_nodes = _force_nodes(objects, scene)
         shapes += more
