@@ -19,6 +19,10 @@ to heel strike, vertical force >= 20 N for >= 0.05 s, as lbmsk plot finds them).
 MOTION is a motion file (.mot/.sto/.csv) or an lbmsk track or ik output folder, whose files and headers
 give the motion, the subject, the force file, the markers and the tracked reference. SUBJECT is a subject
 file (or a subject marker file of lbmsk calibrate); without it, the subject an lbmsk output header records.
+An OpenSim gait trial: lbmsk view subject01_walk1_ik.mot subject.toml --profile opensim --source-model
+subject01_simbody.osim --loads subject01_walk1_grf.xml --markers subject01_walk1.trc -o walk.html
+(the track folder of the second example below is what lbmsk track's own example writes).
+
 Needs the view extra: pip install 'lbmsk[view]' (meshcat's viewer, inlined into the file)."""
 
 
@@ -50,10 +54,7 @@ def register(subparsers) -> None:
     p.add_argument("--title", help="the page's title (default: the motion and subject)")
     p.set_defaults(func=run)
     add_examples(p, "lbmsk view data/examples/squat.mot data/examples/subject.toml --loads data/examples/squat_loads.xml -o squat.html",
-                 "lbmsk view walk_ik.mot subject.toml --markers walk.trc --loads walk_grf.xml -o walk.html",
-                 "lbmsk view subject01_walk1_ik.mot subject.toml --profile opensim --source-model subject01_simbody.osim "
-                 "--loads subject01_walk1_grf.xml --markers subject01_walk1.trc -o walk.html",
-                 "lbmsk view walk_track -o walk_track.html")
+                 "lbmsk view squat_track -o squat_track.html")
 
 
 def _marker_map(found, markers, model):

@@ -16,6 +16,7 @@ from lbmsk.report.trial_data import TrialData, metadata
 def trial_viewer(trial: TrialData) -> tuple[str | None, str | None]:
     """(iframe HTML, None) of a trial's 3D view, or (None, a note saying why there is none)."""
     # deferred for start-up: lbmsk.io.external_loads 20 ms, lbmsk.io.motion 13 ms, lbmsk.io.storage_reader 12 ms
+    # deferred for start-up: lbmsk.io.result_origin 1 ms
     # deferred for start-up: lbmsk.model.multibody 106 ms, lbmsk.report.scene 30 ms, lbmsk.report.view_inputs 5 ms
     # deferred for start-up: lbmsk.report.viewer_html 3 ms
     from lbmsk.io.external_loads import external_loads_from_files

@@ -13,7 +13,7 @@ from lbmsk import _deprecation
 from lbmsk.cli.main import build_parser, main
 from lbmsk.errors import DeprecatedNameWarning, SubjectRangeWarning
 
-COMMANDS = ("urdf", "info", "id", "so", "strength", "simulate", "dynamometer", "batch", "export-equations")
+COMMANDS = ("urdf", "info", "id", "so", "strength", "simulate", "dynamometer", "batch", "export-equations", "view")
 # Outside the paper's male reference subjects (19-26 yr, 1.78-1.85 m, 71-85 kg): the regression extrapolates.
 OLD_TALL = ["--sex", "male", "--age", "70", "--height", "1.95", "--mass", "110"]
 
