@@ -202,3 +202,14 @@ def test_page_draws_the_skeleton_in_a_browser(squat, tmp_path):
         assert report["webgl"] and report["canvases"] >= 1
     drawn, background = full["pixels"]["non_background_fraction"], bare["pixels"]["non_background_fraction"]
     assert drawn > background + 0.015, (drawn, background)
+
+
+def test_isb_ground_hangs_y_up_in_meshcat():
+    """meshcat's world is Z up (its camera frame turns Z up to three.js's Y up): the scene's root turns
+    ISB Y (up) onto meshcat's Z, keeps X (anterior) and sends Z (right) to -Y, a proper rotation; the
+    camera frame then has ISB coordinates (what the page's camera presets assume)."""
+    turn = np.array(viewer_html._ISB_IN_MESHCAT, dtype=float).reshape(4, 4).T  # column-major, as three.js reads it
+    assert np.allclose(turn[:3, :3] @ [0, 1, 0], [0, 0, 1]) and np.allclose(turn[:3, :3] @ [1, 0, 0], [1, 0, 0])
+    assert np.allclose(turn[:3, :3] @ [0, 0, 1], [0, -1, 0]) and np.isclose(np.linalg.det(turn[:3, :3]), 1.0)
+    meshcat_camera_frame = Rotation.from_euler("x", 90, degrees=True).as_matrix()  # meshcat's Cameras/default/rotated
+    assert np.allclose(meshcat_camera_frame.T @ turn[:3, :3], np.eye(3), atol=1e-12)
