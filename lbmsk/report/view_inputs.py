@@ -158,6 +158,7 @@ def view_inputs(motion: Path, subject: Path | None = None, *, loads: Path | None
         notes.append(f"model markers of {subject_markers.name} (from the header)")
     if found.subject is None and subject_markers is not None:
         found.subject = subject_markers  # a subject marker file is a subject file
+        notes.append(f"subject of {subject_markers.name} (from the header)")
     return found
 
 

@@ -141,6 +141,7 @@ def test_ik_folder(tmp_path, capsys):
     assert main(["view", str(folder), "-o", str(out)]) == 0, capsys.readouterr().err
     printed = capsys.readouterr().out
     assert "markers squat.trc (from the header)" in printed and "model markers: 1 of 1 placed by subject_markers.toml" in printed
+    assert "subject of subject_markers.toml (from the header)" in printed
     nodes = {n["path"]: n for n in scene_of(out)["nodes"]}
     measured, model_marker = nodes["/meshcat/lbmsk/markers/0"], nodes["/meshcat/lbmsk/model_markers/0"]
     # the measured heel was made at the model's heel: the two coincide (to the file's 1e-6 m and the page's 1e-4 m)
