@@ -16,6 +16,7 @@ as a consistency check of the whole pipeline.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -153,3 +154,157 @@ def write_squat_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT)
                      for name, side, prefix in (("right", "r", ""), ("left", "l", "1_")))
     atomic_write_text(paths[3], LOADS_XML.format(forces=forces, datafile=paths[2].name))
     return paths
+
+
+# -- the squat's markers (calibrate, ik) ------------------------------------------------------------
+
+# Where the technical markers of the shipped 'gait2354' map sit in their segment frames (fraction of
+# body height; right side, the left mirrors Z), chosen like skin clusters: on the lateral and front
+# surfaces, not collinear. Calibration re-estimates them; these only make the synthetic trial.
+SQUAT_TECHNICAL_MARKERS_PER_HEIGHT = {
+    "Thigh.Upper": ("thigh", (0.010, -0.070, 0.045)),
+    "Thigh.Front": ("thigh", (0.045, -0.130, 0.020)),
+    "Thigh.Rear": ("thigh", (-0.030, -0.170, 0.040)),
+    "Shank.Upper": ("leg", (0.020, -0.060, 0.035)),
+    "Shank.Front": ("leg", (0.035, -0.120, 0.010)),
+    "Shank.Rear": ("leg", (-0.025, -0.160, 0.030)),
+    "Midfoot.Sup": ("foot", (0.035, -0.005, 0.000)),
+    "Midfoot.Lat": ("foot", (0.040, -0.020, 0.025)),
+    "Toe.Lat": ("foot", (0.065, -0.022, 0.030)),
+    "Toe.Med": ("foot", (0.070, -0.022, -0.015)),
+}
+STATIC_DURATION_S = 0.2
+MARKER_RATE_HZ = 50.0
+MARKER_RESOLUTION_M = 1e-5  # written to 0.01 mm, a motion-capture system's resolution
+
+
+def squat_marker_map(model: Model):
+    """The shipped 'gait2354' map with every marker placed on ``model``: landmarks and a-priori pelvis
+    places as the map gives them, technical markers at SQUAT_TECHNICAL_MARKERS_PER_HEIGHT."""
+    # deferred for start-up: lbmsk.kinematics.marker_map 20 ms
+    from lbmsk.kinematics.marker_map import MarkerMap, read_marker_map
+
+    h = model.subject.height
+    specs = []
+    for spec in read_marker_map("gait2354", model.skeleton, h).markers:
+        if spec.position is None:
+            kind, per_height = SQUAT_TECHNICAL_MARKERS_PER_HEIGHT[spec.name.split(".", 1)[1]]
+            side = spec.segment.rsplit("_", 1)[1]
+            assert spec.segment == f"{kind}_{side}", spec
+            position = np.array(per_height) * h * (1.0 if side == "r" else np.array([1.0, 1.0, -1.0]))
+            spec = dataclasses.replace(spec, position=position)
+        specs.append(spec)
+    return MarkerMap(tuple(specs))
+
+
+def marker_positions(model: Model, marker_map, q: np.ndarray, time: np.ndarray):
+    """MarkerTrajectories (m, ground) of the placed ``marker_map`` at the poses ``q`` (n, 20)."""
+    # deferred for start-up: lbmsk.model.markers 1 ms
+    from lbmsk.model.markers import MarkerTrajectories
+
+    out = np.empty((len(time), len(marker_map.markers), 3))
+    for i, qi in enumerate(q):
+        placements: dict[str, pin.SE3] = {}
+        for k, spec in enumerate(marker_map.markers):
+            if spec.segment not in placements:
+                placements[spec.segment] = model.frame_placement(spec.segment, qi)
+            out[i, k] = placements[spec.segment].act(spec.position)
+    return MarkerTrajectories(np.asarray(time, float), marker_map.names, np.round(out / MARKER_RESOLUTION_M) * MARKER_RESOLUTION_M)
+
+
+def write_squat_markers(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
+    """Write squat_static.trc (standing still, every marker of the 'gait2354' map) and squat.trc
+    (the squat, without the static-only knee and ankle markers), both in mm, into ``out_dir``."""
+    # deferred for start-up: lbmsk.io.trc 5 ms
+    from lbmsk.io.trc import write_trc
+
+    out = Path(out_dir)
+    model = build_model(subject)
+    marker_map = squat_marker_map(model)
+    time = np.round(np.arange(0.0, SQUAT_DURATION_S + 0.5 / MARKER_RATE_HZ, 1.0 / MARKER_RATE_HZ), 10)
+    q = squat_coordinates(model, time)
+    static_time = np.round(np.arange(0.0, STATIC_DURATION_S + 0.5 / MARKER_RATE_HZ, 1.0 / MARKER_RATE_HZ), 10)
+    paths = [out / "squat_static.trc", out / "squat.trc"]
+    write_trc(paths[0], marker_positions(model, marker_map, np.repeat(q[:1], static_time.size, axis=0), static_time))
+    write_trc(paths[1], marker_positions(model, marker_map.for_motion(), q, time))
+    return paths
+
+
+# -- a leg swing to track (nmpc) --------------------------------------------------------------------
+
+SWING_DURATION_S = 0.4
+SWING_PERIOD_S = 0.01
+SWING_COORDINATES = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+
+
+def swing_excitations(t: float) -> np.ndarray:
+    """Known excitations (2, 14) of a right-leg swing over SWING_DURATION_S: hip flexors, knee
+    flexors and ankle dorsiflexors rising and falling, every other MTG at 0.02."""
+    # deferred for start-up: lbmsk.model.coordinates 1 ms
+    from lbmsk.model.coordinates import JOINT_NAMES
+
+    u = np.full((2, 14), 0.02)
+    hip, knee, ankle = (JOINT_NAMES.index(c) for c in SWING_COORDINATES)
+    phase = 2.0 * math.pi * t / SWING_DURATION_S
+    u[0, hip] = 0.15 + 0.1 * math.sin(phase)
+    u[1, knee] = 0.10 + 0.08 * math.sin(phase + 1.0)
+    u[0, ankle] = 0.05 + 0.03 * math.sin(phase)
+    return u
+
+
+def swing_coordinates(subject: Subject = EXAMPLE_SUBJECT) -> tuple[np.ndarray, np.ndarray]:
+    """(time (n,), q (n, 20)) of lbmsk's own forward simulation of :func:`swing_excitations`:
+    the excitation-level model (Eqs. 9-14, RK4 at 1 kHz), pelvis and every joint but the right hip
+    flexion, knee and ankle held at zero, from rest, sampled every SWING_PERIOD_S."""
+    # deferred for start-up: lbmsk.control.plant 260 ms, lbmsk.muscle.parameters 40 ms
+    from lbmsk.control.plant import Plant
+    from lbmsk.model.coordinates import COORDINATE_NAMES
+    from lbmsk.muscle.parameters import mtg_parameters
+
+    model = build_model(subject)
+    held = [c for c in COORDINATE_NAMES if c not in SWING_COORDINATES]
+    plant = Plant(model, mtg_parameters(subject), np.zeros(20), locked=held)
+    times, q = [plant.time], [plant.state[0]]
+    for k in range(int(round(SWING_DURATION_S / SWING_PERIOD_S))):
+        plant.step(swing_excitations(k * SWING_PERIOD_S), SWING_PERIOD_S)
+        times.append(plant.time)
+        q.append(plant.state[0])
+    return np.round(np.array(times), 10), np.array(q)
+
+
+def write_swing_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
+    """Write swing.mot (degrees): the tracked coordinates of :func:`swing_coordinates`."""
+    # deferred for start-up: lbmsk.io.storage_writer 15 ms, lbmsk.model.coordinates 1 ms
+    from lbmsk.io.storage_writer import write_storage
+    from lbmsk.model.coordinates import COORDINATE_NAMES
+
+    time, q = swing_coordinates(subject)
+    columns = [COORDINATE_NAMES.index(c) for c in SWING_COORDINATES]
+    path = Path(out_dir) / "swing.mot"
+    write_storage(path, time, list(SWING_COORDINATES), np.degrees(q[:, columns]), name="swing", in_degrees=True,
+                  header={"generated_by": "lbmsk.examples.write_swing_example"})
+    return [path]
+
+
+# The Eq. 15 weights that 'lbmsk track --help' shows, as a file its examples use.
+TRACK_WEIGHTS_TOML = """# Eq. 15 weights for lbmsk track and lbmsk nmpc (lbmsk.examples); every field is optional
+[weights]
+tracking = 1.0          # per (1 deg or 1 cm) of error squared
+velocity = 0.01         # per (10 deg/s or 0.1 m/s) squared
+activation = 1.0        # per activation squared, 28 MTGs
+activation_rate = 0.01  # per (10 /s) squared
+residual = 1.0          # per (1 % body weight) squared
+[weights.coordinates]
+knee_angle_r = 2.0
+"""
+
+
+def write_examples(out_dir: str | Path) -> list[Path]:
+    """Every bundled example file (data/examples/): the squat, its markers, the swing, the weights."""
+    # deferred for start-up: lbmsk.io.atomic 6 ms
+    from lbmsk.io.atomic import atomic_write_text
+
+    out = Path(out_dir)
+    weights = out / "weights.toml"
+    atomic_write_text(weights, TRACK_WEIGHTS_TOML)
+    return [*write_squat_example(out), *write_squat_markers(out), *write_swing_example(out), weights]

@@ -18,16 +18,126 @@ from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_OK
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, InputError, SubjectError, SubjectRangeWarning
 
-__all__ = ["EXIT_OK", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
+__all__ = ["EXIT_OK", "HelpFormatter", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
            "add_subject_arguments", "check_outputs",
            "check_output_suffix", "external_loads_from_args", "motion_inputs", "mtg_parameters_from_args",
-           "progress_printer", "read_motion_from_args", "subject_from_args", "subject_inputs"]
+           "plain_text", "progress_printer", "read_motion_from_args", "subject_from_args", "subject_inputs"]
 
 Inputs = list[tuple[str, "str | os.PathLike[str] | None"]]
 
 
+# reST and Markdown that docstrings carry: ``x``, :func:`x`, `x`, **x** -> x
+_MARKUP = re.compile(r"(?::[a-z]+:)?``?([^`]+?)``?|\*\*([^*]+)\*\*")
+# a literal line that is a command (an example): wrapped as the shell reads it, with " \\"
+_COMMAND_LINE = re.compile(r"^\s*(lbmsk|python\S*|\.venv/bin/\S+)\s")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reST/Markdown markup: ``x``, :func:`x`, :mod:`x`, `x` and **x** become x."""
+    return _MARKUP.sub(lambda m: m.group(1).lstrip("~") if m.group(1) is not None else m.group(2), text)
+
+
+_WORD = re.compile(r"""(?:[^\s'"]+|'[^']*'|"[^"]*")+""")  # a shell word (quotes kept whole)
+
+
+def _wrap_command(line: str, width: int) -> list[str]:
+    """An example command longer than ``width`` broken with shell continuations (`` \\``), between an
+    option with its values and the next option where it can be."""
+    indent = line[: len(line) - len(line.lstrip())]
+    groups: list[str] = []
+    for word in _WORD.findall(line):
+        if groups and not (word.startswith("-") and not re.match(r"^-\d", word)):
+            groups[-1] += " " + word  # an option's value (or the command's operands) stays with it
+        else:
+            groups.append(word)
+    lines, current = [], indent + groups[0]
+    for group in groups[1:]:
+        if len(current) + 1 + len(group) + 2 > width:
+            lines.append(current + " \\")
+            current = indent + "    " + group
+        else:
+            current += " " + group
+    return [*lines, current]
+
+
+def _wrap_literal(line: str, width: int) -> list[str]:
+    """An indented line kept as written when it fits; else a command broken with continuations, a
+    comment continued as a comment, or a table row wrapped under its second column
+    (``  2    bad input: ...``)."""
+    if len(line) <= width:
+        return [line]
+    indent = line[: len(line) - len(line.lstrip())]
+    if _COMMAND_LINE.match(line):
+        return _wrap_command(line, width)
+    if line.lstrip().startswith("#"):
+        hang = indent + "# "
+    else:
+        column = re.match(r"^(\s*\S+\s{2,})", line)
+        hang = " " * len(column.group(1)) if column and len(column.group(1)) < width // 2 else indent + "  "
+    return textwrap.wrap(line, width, subsequent_indent=hang, break_long_words=False, break_on_hyphens=False) or [line]
+
+
+def wrap_help_text(text: str, width: int) -> str:
+    """Description or epilog text for a terminal ``width`` columns wide, without markup: runs of
+    unindented lines are prose, filled to the width; indented lines (examples, tables, file
+    excerpts) keep their line breaks, and are broken only where longer than the width (a command
+    continued with `` \\`` is first joined into one)."""
+    out: list[str] = []
+    prose: list[str] = []
+
+    def flush() -> None:
+        if prose:
+            out.extend(textwrap.wrap(" ".join(part.strip() for part in prose), width, break_long_words=False,
+                                     break_on_hyphens=False))
+            prose.clear()
+
+    text = re.sub(r"\s*\\\n\s*", " ", plain_text(text))  # "cmd \\\n    --more" is one command
+    literal: list[str] = []  # table rows, with the lines that continue them (indented further) joined
+
+    def indent(line: str) -> int:
+        return len(line) - len(line.lstrip())
+
+    def flush_literal() -> None:
+        for line in literal:
+            out.extend(_wrap_literal(line, width))
+        literal.clear()
+
+    for line in text.strip("\n").splitlines():
+        line = line.rstrip()
+        if not line.strip():
+            flush()
+            flush_literal()
+            out.append("")
+        elif line[0].isspace() or (line.endswith(":") and not prose):
+            flush()  # a literal line, or a heading ("examples:") that starts its own block
+            if (literal and line[0].isspace() and indent(line) > indent(literal[-1]) > 0
+                    and not _COMMAND_LINE.match(literal[-1]) and not literal[-1].lstrip().startswith("#")):
+                literal[-1] += " " + line.strip()
+            else:
+                literal.append(line)
+        else:
+            flush_literal()
+            prose.append(line)
+    flush()
+    flush_literal()
+    return "\n".join(out)
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """lbmsk's --help: every line fits the terminal (argparse takes the width from $COLUMNS, else the
+    terminal, else 80), reST markup of docstrings is removed, and indented lines (examples, tables)
+    keep their line breaks (commands too long for the terminal get shell continuations)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n".join(indent + line if line else "" for line in wrap_help_text(text, width - len(indent)).splitlines())
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return super()._split_lines(plain_text(text), width)
+
+
 class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
+        kwargs["formatter_class"] = HelpFormatter  # every lbmsk parser's help wraps to the terminal
         super().__init__(*args, **kwargs)
         # argparse reads "-7.07e-2" as an option (it knows only -1 and -.5 as numbers)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
@@ -39,22 +149,14 @@ class Parser(argparse.ArgumentParser):
 # -- help and renamed options ---------------------------------------------------------------------
 
 
-def _fill(text: str) -> str:
-    """Paragraphs without line breaks of their own wrapped to 88 columns (raw help keeps the others)."""
-    return "\n\n".join(p if "\n" in p.strip() else textwrap.fill(p.strip(), 88)
-                       for p in text.strip().split("\n\n"))
-
-
 def add_examples(parser: argparse.ArgumentParser, *examples: str) -> None:
-    """End ``parser``'s --help with runnable ``examples:`` (one command each, shown verbatim).
+    """End ``parser``'s --help with runnable ``examples:``, one command each (or a ``# comment``
+    line saying what the next one needs), run from the repository's folder as written.
 
-    Sets the raw description formatter so that the examples keep their lines; a description or
-    epilog already set is wrapped here, paragraph by paragraph. Every command calls this once."""
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    if parser.description:
-        parser.description = _fill(parser.description)
+    The help formatter keeps their lines and breaks a command longer than the terminal with shell
+    continuations; tests/cli/test_help_examples.py runs every one. Every command calls this once."""
     block = "examples:\n" + "\n".join(f"  {example}" for example in examples)
-    parser.epilog = f"{_fill(parser.epilog)}\n\n{block}" if parser.epilog else block
+    parser.epilog = f"{parser.epilog.rstrip()}\n\n{block}" if parser.epilog else block
 
 
 class _RenamedOption(argparse.Action):

@@ -6,32 +6,33 @@ import argparse
 from pathlib import Path
 
 from lbmsk._version import __version__
-from lbmsk.cli._common import EXIT_OK, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
+from lbmsk.cli._common import EXIT_OK, add_examples, add_subject_arguments, check_outputs, subject_from_args, subject_inputs
 from lbmsk.conventions import LAB_AXES_HELP
 from lbmsk.errors import ArgumentError
 
-EXAMPLES = """examples:
-  lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml
-  lbmsk calibrate static1.trc static2.trc --subject subject.toml --markers gait2354 --scale-segments \\
-      -o subject_markers.toml
-  lbmsk calibrate static.trc --subject subject.toml --markers gait2354 --scale-segments --scale-only pelvis,thigh,leg \\
-      -o subject_markers.toml
-  lbmsk ik walk.trc --subject subject_markers.toml --markers subject_markers.toml -o walk_ik.mot
-  lbmsk calibrate static.c3d --sex female --age 30 --height 1.65 --mass 60 --markers plug_in_gait \\
-      --estimate-height --lab-axes y,z,x -o subject_markers.toml
-  lbmsk calibrate static.trc --subject subject.toml --markers my_lab_map.toml -o subject_markers.toml
-marker maps: the shipped 'gait2354' and 'plug_in_gait', or a TOML file (format: data/markers/README.md)
-the output is also a subject file: its [subject] table is the subject the markers are registered on
-(with [subject.segment_scale] after --scale-segments); give it as --subject to ik, id and the other
-commands (ik refuses a subject whose segments differ from it)"""
+NOTES = """Marker maps: the shipped 'gait2354' and 'plug_in_gait', or a TOML file (format: data/markers/README.md).
+Several static trials are registered one by one and averaged. A .c3d static trial from a Z-up lab needs
+--lab-axes y,z,x (or whatever its axes are).
+
+The output is also a subject file: its [subject] table is the subject the markers are registered on (with
+[subject.segment_scale] after --scale-segments); give it as --subject to ik, id and the other commands (ik
+refuses a subject whose segments differ from it)."""
+
+EXAMPLES = (
+    "lbmsk calibrate data/examples/squat_static.trc --subject data/examples/subject.toml --markers gait2354 -o out/subject_markers.toml",
+    "lbmsk calibrate data/examples/squat_static.trc --subject data/examples/subject.toml --markers gait2354 --scale-segments "
+    "--scale-only pelvis,thigh,leg -o out/subject_markers_scaled.toml",
+    "lbmsk calibrate data/examples/squat_static.trc --sex male --age 24 --height 1.80 --mass 78 --upper-body "
+    "--markers data/markers/gait2354.toml --estimate-height -o out/subject_markers_flags.toml",
+    "lbmsk ik data/examples/squat.trc --subject out/subject_markers.toml --markers out/subject_markers.toml -o out/squat_ik.mot",
+)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="register a marker map on a static trial (subject marker file)",
                               description="Solve the static pose from the anatomical markers (Table 2 landmarks) "
                               "and a-priori placed ones, place the technical markers in their segments, report "
-                              "each marker's residual.", epilog=EXAMPLES,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+                              "each marker's residual.", epilog=NOTES)
     p.add_argument("static", type=Path, nargs="+", metavar="STATIC",
                    help="static trial(s): .trc or .c3d; several are registered one by one and averaged, and each "
                    "marker's movement between them is reported")
@@ -53,6 +54,7 @@ def register(subparsers) -> None:
     p.add_argument("--lab-axes", metavar="SPEC", help=f"lab frame of the marker file: {LAB_AXES_HELP}")
     p.add_argument("--marker-units", choices=("mm", "cm", "m"),
                    help="units of a .trc static trial, overriding its header's Units")
+    add_examples(p, *EXAMPLES)
     p.set_defaults(func=run)
 
 

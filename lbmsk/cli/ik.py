@@ -9,6 +9,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_subject_arguments,
     check_output_suffix,
     check_outputs,
@@ -24,18 +25,22 @@ DEFAULT_MAX_MARKER_RMS_M = 0.030
 DEFAULT_MAX_MARKER_OFFSET_M = 0.050
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
-EXAMPLES = """examples:
-  lbmsk calibrate static.trc --subject subject.toml --markers gait2354 -o subject_markers.toml
-  lbmsk ik walk.trc --subject subject.toml --markers subject_markers.toml -o walk_ik.mot
-  lbmsk id walk_ik.mot --subject subject.toml --loads walk_grf.xml -o walk_id.sto
-  lbmsk ik walk.c3d --subject subject.toml --markers subject_markers.toml --lab-axes y,z,x -o walk_ik.mot"""
+EXAMPLES = (
+    "lbmsk calibrate data/examples/squat_static.trc --subject data/examples/subject.toml --markers gait2354 -o out/subject_markers.toml",
+    "lbmsk ik data/examples/squat.trc --subject out/subject_markers.toml --markers out/subject_markers.toml -o out/squat_ik.mot",
+    "lbmsk ik data/examples/squat.trc --subject out/subject_markers.toml --markers out/subject_markers.toml --time-range 0.5 1.5 "
+    "--lock ankle_adduction_r=0 --lock ankle_adduction_l=0 -o out/squat_ik_locked.mot",
+    "lbmsk id out/squat_ik.mot --loads data/examples/squat_loads.xml --subject out/subject_markers.toml -o out/squat_ik_id.sto",
+)
+NOTES = ("A .c3d marker file from a Z-up lab needs --lab-axes y,z,x (or whatever its axes are; C3D files that state "
+         "them need none).")
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("ik", help="inverse kinematics: joint angles from marker trajectories",
                               description="Per frame, the 20 coordinates minimising the weighted squared distances "
                               "between measured and model markers within Table 4's range of motion.",
-                              epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              epilog=NOTES)
     p.add_argument("marker_file", type=Path, metavar="MARKERS", help="marker trajectories: .trc or .c3d")
     add_subject_arguments(p)
     p.add_argument("--markers", type=Path, required=True, metavar="SUBJECT_MARKERS.toml",
@@ -59,6 +64,7 @@ def register(subparsers) -> None:
                      help="remove a joint coordinate's range-of-motion bounds (+-180 deg; repeatable)")
     fit.add_argument("--lock", action="append", default=[], metavar="COORD=DEG",
                      help="hold a joint coordinate at DEG, e.g. ankle_adduction_r=0 (repeatable)")
+    add_examples(p, *EXAMPLES)
     p.set_defaults(func=run)
 
 

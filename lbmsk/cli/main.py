@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 
 from lbmsk._version import __version__
-from lbmsk.cli._common import Parser
+from lbmsk.cli._common import Parser, add_examples
 from lbmsk.cli.allocator import tune_allocator
 from lbmsk.cli.exit_codes import (
     EXIT_BAD_INPUT,
@@ -41,24 +41,24 @@ LIGHT_COMMANDS = frozenset({"info", "urdf"})
 EPILOG = """exit codes:
   0    success
   1    the work ran but part of it failed (a batch with failed trials), or an internal error
-  2    bad input: a file, field, option or argument that cannot be used, or an output that would
-       replace a user's data (an input, or a file lbmsk did not write)
+  2    bad input: an unusable file, field, option or argument, or an output that would replace a user's data
+       (an input, or a file lbmsk did not write)
   3    an optimisation solver failed or did not converge
   4    a simulation diverged or left the model's range
   5    out of memory (or threads), a full disk, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
-Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
 
-examples:
-  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
-  lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so"""
+Errors print one line 'lbmsk: error: ...' on stderr. 'lbmsk COMMAND --help' ends with examples that run as
+written from the repository's folder, on the example files in data/examples (made by lbmsk itself)."""
+
+EXAMPLES = ("lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto",
+            "lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so")
 
 
 def build_parser() -> Parser:
-    import argparse
-
     parser = Parser(prog="lbmsk", description="Subject-scaled lower-body musculoskeletal dynamics (Nasr & McPhee model).",
-                    epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                    epilog=EPILOG)
+    add_examples(parser, *EXAMPLES)
     parser.add_argument("--version", action="version", version=f"lbmsk {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_subject_arguments,
     check_output_folder,
     check_outputs,
@@ -42,17 +43,21 @@ from lbmsk.errors import ArgumentError
 
 DEFAULT_COORDINATES = "hip_flexion_r,knee_angle_r,ankle_angle_r"
 
-EXAMPLES = """examples:
-  lbmsk nmpc swing.mot --sex male --age 25 --height 1.8 --mass 80 --horizon 0.2 --period 0.01 -o nmpc_out
-  lbmsk nmpc swing.mot --subject s.toml --horizon 0.2 --period 0.01 --plant-strength 0.8 -o weak
-  lbmsk nmpc swing.mot --subject s.toml --horizon 0.2 --period 0.01 --push leg_r,40,0,0,0.2,0.3 -o pushed
-  lbmsk nmpc knee.mot --subject s.toml --coordinates knee_angle_r --horizon 0.3 --period 0.01 --nodes 15 -o knee"""
+# data/examples/swing.mot is lbmsk's own forward simulation of a right-leg swing (lbmsk.examples)
+EXAMPLES = (
+    "lbmsk nmpc data/examples/swing.mot --subject data/examples/subject.toml --horizon 0.1 --period 0.01 --duration 0.2 -o out/nmpc",
+    "lbmsk nmpc data/examples/swing.mot --sex male --age 25 --height 1.8 --mass 80 --horizon 0.1 --period 0.01 --duration 0.2 "
+    "--plant-strength 0.8 -o out/nmpc_weak",
+    "lbmsk nmpc data/examples/swing.mot --subject data/examples/subject.toml --horizon 0.1 --period 0.01 --duration 0.2 "
+    "--push leg_r,40,0,0,0.05,0.1 -o out/nmpc_pushed",
+    "lbmsk nmpc data/examples/swing.mot --subject data/examples/subject.toml --coordinates knee_angle_r --horizon 0.2 "
+    "--period 0.01 --nodes 10 --duration 0.2 -o out/nmpc_knee",
+)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("nmpc", help="closed-loop NMPC: track a reference with the MTG-driven model (pelvis fixed)",
-                              description=_description(), epilog=EXAMPLES,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=_description())
     p.add_argument("reference", type=Path, metavar="REFERENCE", help="motion to track (.mot/.sto/.csv)")
     add_subject_arguments(p)
     p.add_argument("--horizon", type=float, required=True, metavar="T", help="s, prediction horizon")
@@ -74,6 +79,7 @@ def register(subparsers) -> None:
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (the controller's and the plant's)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the five outputs (earlier lbmsk outputs there are replaced)")
+    add_examples(p, *EXAMPLES)
     p.set_defaults(func=run)
 
 

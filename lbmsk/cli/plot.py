@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-from lbmsk.cli._common import EXIT_OK, add_load_check_arguments, check_outputs, load_checks_accepted
+from lbmsk.cli._common import EXIT_OK, add_examples, add_load_check_arguments, check_outputs, load_checks_accepted
 from lbmsk.conventions import GAIT_EVENT_MIN_DURATION_S as DEFAULT_MIN_DURATION_S
 from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N as DEFAULT_THRESHOLD_N
 from lbmsk.errors import ArgumentError, OutputPathError
@@ -26,15 +26,19 @@ contact or flight shorter than --min-duration (default 0.05 s) is noise. Heel st
 contact sample; toe off: the first flight sample; a cycle runs heel strike to heel strike.
 The motion and the force file default to those the ID (or SO) header records."""
 
-EPILOG = """examples:
-  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
-  lbmsk plot out/squat_id.sto -o out/squat_plots
-  lbmsk plot walk_id.sto --reference opensim_id_output.sto --grf subject01_walk1_grf.mot -o walk_plots"""
+EXAMPLES = (
+    "lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto",
+    "lbmsk plot out/squat_id.sto -o out/squat_plots",
+    "# needs the shared OpenSim data (opensim_gait2354_walk1, see the README's Tests): run in that folder",
+    "lbmsk id subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim --source-model subject01_simbody.osim "
+    "--sex male --age 25 --height 1.75 --mass 72.6 -o out/walk_id.sto",
+    "lbmsk plot out/walk_id.sto --reference opensim_id_output.sto -o out/walk_plots",
+)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("plot", help="figures of lbmsk results (moments, powers, activations; %% gait cycle), PNG and HTML",
-                              description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION)
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
                    help="ID table, lbmsk so output folder, batch trial folder or batch output folder")
     p.add_argument("--so", type=Path, metavar="DIR", help="lbmsk so output folder whose activations go with the one ID table")
@@ -54,6 +58,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-recorded", action="store_true", help="do not use the motion and force files the headers record")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the PNGs and report.html (earlier lbmsk figures there are replaced)")
+    add_examples(p, *EXAMPLES)
     p.set_defaults(func=run)
 
 

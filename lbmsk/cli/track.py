@@ -12,6 +12,7 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    add_examples,
     add_motion_arguments,
     add_subject_arguments,
     check_output_folder,
@@ -30,7 +31,7 @@ from lbmsk.cli._common import (
 from lbmsk.conventions import OUTPUT_FORMATS
 from lbmsk.errors import ArgumentError, InputError, SolverError
 
-EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weights):
+NOTES = """weights.toml (Eq. 15; every field optional; data/examples/weights.toml):
   [weights]
   tracking = 1.0          # per (1 deg or 1 cm) of error squared
   velocity = 0.01         # per (10 deg/s or 0.1 m/s) squared
@@ -39,28 +40,31 @@ EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weig
   residual = 1.0          # per (1 % body weight) squared
   [weights.coordinates]
   knee_angle_r = 2.0
-exit codes: 0 converged, 2 bad input or an output folder that cannot be written (nothing written,
-checked before solving), 3 IPOPT did not converge (the last iterate is written as
-<stem>_not_converged.sto and summary_not_converged.json, beside an earlier converged result, which
-is kept), 5 out of memory or a full disk (nothing written), 130 interrupted (nothing written).
 
-examples:
-  # the bundled squat (lbmsk's own example files in data/examples), 0.5 s at 25 nodes
-  lbmsk track data/examples/squat.mot --loads data/examples/squat_loads.xml \\
-      --subject data/examples/subject.toml --start 0.5 --stop 1.0 --nodes 25 -o squat_track
-  # an OpenSim gait trial (IK result + ExternalLoads), 1.2 s at 50 nodes, own weights
-  lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
-      --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
-      --start 0.4 --stop 1.6 --nodes 50 --weights weights.toml -o walk_track
-  # the same at 100 nodes with the derivatives compiled to C (cached for the next run)
-  lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
-      --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
-      --start 0.4 --stop 1.6 --nodes 100 --compile -o walk_track_100"""
+exit codes: 0 converged, 2 bad input or an output folder that cannot be written (nothing written, checked
+before solving), 3 IPOPT did not converge (the last iterate is written as <stem>_not_converged.sto and
+summary_not_converged.json, beside an earlier converged result, which is kept), 5 out of memory or a full disk
+(nothing written), 130 interrupted (nothing written)."""
+
+SHARED_WALK = "# needs the shared OpenSim data (opensim_gait2354_walk1, see the README's Tests): run in that folder"
+EXAMPLES = (
+    "# the bundled squat (lbmsk's own example files in data/examples), 0.5 s at 25 nodes",
+    "lbmsk track data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml "
+    "--start 0.5 --stop 1.0 --nodes 25 -o out/squat_track",
+    "# 0.2 s at 10 nodes with the weights above",
+    "lbmsk track data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml "
+    "--start 0.5 --stop 0.7 --nodes 10 --weights data/examples/weights.toml -o out/squat_track_weights",
+    SHARED_WALK,
+    "# an OpenSim gait trial (IK result + ExternalLoads), 0.4 s at 20 nodes (the whole 1.2 s: --start 0.4 --stop 1.6 "
+    "--nodes 50, and --compile to compile the derivatives to C, cached for the next run)",
+    "lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim --source-model subject01_simbody.osim "
+    "--sex male --age 25 --height 1.75 --mass 72.6 --start 0.6 --stop 1.0 --nodes 20 -o out/walk_track",
+)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("track", help="tracking dynamic optimisation of a trial (Eqs. 15-16, CasADi + IPOPT)",
-                              description=__doc__, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=__doc__, epilog=NOTES)
     add_motion_arguments(p)
     add_subject_arguments(p)
     p.add_argument("--no-upper-body", action="store_true",
@@ -71,7 +75,7 @@ def register(subparsers) -> None:
     p.add_argument("--start", type=float, metavar="T0", help="s, first time of the window (or --time-range)")
     p.add_argument("--stop", type=float, metavar="T1", help="s, last time of the window")
     p.add_argument("--nodes", type=int, default=50, metavar="N", help="mesh intervals over the window (default 50)")
-    p.add_argument("--weights", type=Path, metavar="FILE.toml", help="Eq. 15 weights (see the examples below)")
+    p.add_argument("--weights", type=Path, metavar="FILE.toml", help="Eq. 15 weights (see weights.toml below)")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
     p.add_argument("--max-iter", type=int, default=1000, metavar="N", help="IPOPT iterations (default 1000)")
     p.add_argument("--tolerance", type=float, default=1e-6, metavar="TOL", help="IPOPT tolerance (default 1e-6)")
@@ -83,6 +87,7 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the tables and summary.json (an earlier lbmsk result there is replaced by a converged "
                         "one; a run that does not converge writes *_not_converged files beside it)")
+    add_examples(p, *EXAMPLES)
     p.set_defaults(func=run)
 
 

@@ -4,16 +4,15 @@ once), and the strength-regression warning only where the regression is used."""
 
 from __future__ import annotations
 
-import shlex
 import warnings
 
 import pytest
+from _help_examples import examples, help_text, parsers
 
 from lbmsk import _deprecation
 from lbmsk.cli.main import build_parser, main
 from lbmsk.errors import DeprecatedNameWarning, SubjectRangeWarning
 
-COMMANDS = ("urdf", "info", "id", "so", "strength", "simulate", "dynamometer", "batch", "export-equations")
 # Outside the paper's male reference subjects (19-26 yr, 1.78-1.85 m, 71-85 kg): the regression extrapolates.
 OLD_TALL = ["--sex", "male", "--age", "70", "--height", "1.95", "--mass", "110"]
 
@@ -25,26 +24,15 @@ def _help(capsys, *argv: str) -> str:
     return capsys.readouterr().out
 
 
-def _examples(text: str) -> list[str]:
-    assert "\nexamples:\n" in text, text[-400:]
-    block = text.split("\nexamples:\n", 1)[1]
-    return [line.strip() for line in block.splitlines() if line.strip()]
-
-
-@pytest.mark.parametrize("command", COMMANDS)
-def test_every_help_ends_with_examples_the_parser_accepts(capsys, command):
-    examples = _examples(_help(capsys, command))
-    assert 1 <= len(examples) <= 2
-    assert command == shlex.split(examples[-1])[1]  # an earlier one may make its input (so -> simulate)
-    for example in examples:
-        words = shlex.split(example)
-        assert words[0] == "lbmsk"
-        build_parser().parse_args(words[1:])  # exits 2 on an option the command does not have
-
-
-def test_top_level_help_ends_with_examples(capsys):
-    for example in _examples(_help(capsys)):
-        build_parser().parse_args(shlex.split(example)[1:])
+@pytest.mark.parametrize("name", [name for name, _ in parsers()])
+def test_every_help_ends_with_examples_the_parser_accepts(name):
+    """Examples as a terminal 80 columns wide shows them (long ones continued with a backslash) parse with
+    the real parser (running them is tests/cli/test_help_examples.py)."""
+    parser = dict(parsers())[name]
+    found = examples(help_text(parser, 80))
+    assert 1 <= len(found) <= 8 and found == examples(help_text(parser, 1000))
+    for example in found:
+        build_parser().parse_args(list(example.argv))  # exits 2 on an option the command does not have
 
 
 def test_simulate_help_is_plain_text(capsys):
