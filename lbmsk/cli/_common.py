@@ -102,14 +102,15 @@ def wrap_help_text(text: str, width: int) -> str:
             out.extend(_wrap_literal(line, width))
         literal.clear()
 
-    for line in text.strip("\n").splitlines():
-        line = line.rstrip()
+    lines = [line.rstrip() for line in text.strip("\n").splitlines()]
+    for k, line in enumerate(lines):
+        heading = line.endswith(":") and k + 1 < len(lines) and lines[k + 1][:1].isspace()
         if not line.strip():
             flush()
             flush_literal()
             out.append("")
-        elif line[0].isspace() or (line.endswith(":") and not prose):
-            flush()  # a literal line, or a heading ("examples:") that starts its own block
+        elif line[0].isspace() or heading:
+            flush()  # a literal line, or a heading of indented lines ("examples:")
             if (literal and line[0].isspace() and indent(line) > indent(literal[-1]) > 0
                     and not _COMMAND_LINE.match(literal[-1]) and not literal[-1].lstrip().startswith("#")):
                 literal[-1] += " " + line.strip()
@@ -133,6 +134,11 @@ class HelpFormatter(argparse.HelpFormatter):
 
     def _split_lines(self, text: str, width: int) -> list[str]:
         return super()._split_lines(plain_text(text), width)
+
+    def start_section(self, heading: str | None) -> None:
+        if heading:  # a group title longer than the terminal (argparse prints it as one line)
+            heading = "\n".join(textwrap.wrap(heading, max(self._width - self._current_indent - 1, 20)))
+        super().start_section(heading)
 
 
 class Parser(argparse.ArgumentParser):

@@ -36,7 +36,8 @@ def register(subparsers) -> None:
                 "on a file system that every machine sees at the same paths.")
     p.add_argument("manifest", nargs="+", metavar="MANIFEST",
                    help="a .csv or .toml manifest, or motion files / a quoted glob ('trials/*.mot') with one subject")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
+                   help="folder of one sub-folder per trial and summary.csv (created if absent)")
     p.add_argument("--steps", default="id", metavar="STEPS", help="'id' (default) or 'id,so'")
     engine = p.add_mutually_exclusive_group()
     engine.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores; 0: in this process)")
