@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -52,7 +53,13 @@ def add_data_argument(parser: argparse.ArgumentParser) -> None:
 def data_folder(args: argparse.Namespace, name: str) -> Path:
     folder = (args.data_dir or default_data_dir()) / name
     if not folder.is_dir():
-        raise SystemExit(f"data folder {folder} not found: pass --data-dir or set ${DATA_ENV}")
+        message = f"data folder {folder} not found: pass --data-dir or set ${DATA_ENV}"
+        if getattr(args, "quick", False):  # tests/package/test_benchmarks.py: skipped, saying why
+            from _quick import SKIPPED
+
+            print(f"quick run skipped: {message}", file=sys.stderr)
+            raise SystemExit(SKIPPED)
+        raise SystemExit(message)
     return folder
 
 

@@ -46,6 +46,7 @@ except ImportError:  # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 from lbmsk import Subject, __version__
 from lbmsk.batch import read_manifest, run_batch
@@ -158,7 +159,8 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=1, help="runs per worker count, alternating; the fastest is reported")
     parser.add_argument("--json", type=Path, help="write the results here too")
     parser.add_argument("--keep", type=Path, help="work in this folder and keep it (default: a temporary one)")
-    args = parser.parse_args()
+    add_quick(parser, trials=4, frames=100, subjects=2, workers=[1], repeats=1)
+    args = apply_quick(parser.parse_args())
 
     root = args.keep or Path(tempfile.mkdtemp(prefix="lbmsk-bench-batch-"))
     root.mkdir(parents=True, exist_ok=True)
@@ -210,4 +212,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

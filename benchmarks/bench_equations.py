@@ -34,6 +34,7 @@ except ImportError:  # a source checkout that is not installed
 
 import numpy as np
 import pinocchio as pin
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 from lbmsk import Subject
 from lbmsk._version import __version__
@@ -90,7 +91,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--frames", type=int, default=2000, help="random states per repeat (default 2000)")
     parser.add_argument("--repeats", type=int, default=7, help="best of (default 7)")
     parser.add_argument("--json", type=Path, help="also write the figures as JSON")
-    args = parser.parse_args(argv)
+    add_quick(parser, frames=20, repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     cs = require_casadi()
     n, repeats = args.frames, args.repeats
     with warnings.catch_warnings():
@@ -210,3 +212,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 if __name__ == "__main__":
     main()
+    sys.exit(exit_code())

@@ -39,6 +39,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 from bench_simulation import excitations  # noqa: E402
 
 from lbmsk.codegen.compiled_forward import DEFAULT_FLAGS, compiled_excitation_rk4, excitation_rhs, with_host_level  # noqa: E402
@@ -119,7 +120,8 @@ def main() -> int:
     parser.add_argument("--native", action="store_true", help="compile with -march=native as well")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--numba-hidden", action="store_true", help=argparse.SUPPRESS)  # the child run
-    args = parser.parse_args()
+    add_quick(parser, repeats=1)
+    args = apply_quick(parser.parse_args())
     warnings.simplefilter("ignore")
     flags = DEFAULT_FLAGS + ("-march=native",) if args.native else with_host_level(None, DEFAULT_FLAGS)
     if args.numba_hidden:
@@ -143,4 +145,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -33,6 +33,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 from lbmsk.codegen.compiled_forward import StiffExcitationSolver
 from lbmsk.codegen.compiled_rosenbrock import compiled_excitation_ros2
@@ -52,7 +53,8 @@ def main() -> int:
     parser.add_argument("--compiled", action="store_true", help="also Radau/BDF with the right-hand side and Jacobian in generated C")
     parser.add_argument("--cache-dir", type=Path, help="where the compiled library is kept (default: a temporary folder)")
     parser.add_argument("--json", type=Path)
-    args = parser.parse_args()
+    add_quick(parser, levels=[0.5], seconds=0.02)
+    args = apply_quick(parser.parse_args())
     warnings.simplefilter("ignore")
     subject = Subject("male", 25, 1.80, 80.0, dominant="right")
     model, params = build_model(subject), mtg_parameters(subject)
@@ -129,4 +131,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

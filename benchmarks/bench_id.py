@@ -67,6 +67,7 @@ except ImportError:  # a source checkout that is not installed
 import numpy as np
 import pinocchio as pin
 from _opensim import opensim_interpreter, run_opensim_worker
+from _quick import add_quick, apply_quick, exit_code, skipped
 
 from lbmsk import Subject
 from lbmsk._version import __version__ as LBMSK_VERSION
@@ -177,7 +178,9 @@ def write_lbmsk_trial(folder: Path, model: Model, n_frames: int) -> tuple[Path, 
         cop[:, 0] += q[:, 0] - q_mean[0]
         cops.append(cop)
     grf = folder / "bench_grf.mot"
-    write_grf(grf, time_s, model.total_mass * GRAVITY, *cops)
+    # the subject's whole weight (inverse_dynamics refuses feet that do not carry it, issue 24), not the
+    # lower body's (the model's total mass): the benchmark figures do not depend on the loads' size
+    write_grf(grf, time_s, model.subject.mass * GRAVITY, *cops)
     xml = folder / "bench_loads.xml"
     write_loads_xml(xml, grf)
     return motion, xml
@@ -449,7 +452,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--json", metavar="OUT", type=Path, help="also write the numbers as JSON")
     parser.add_argument("--default-allocator", action="store_true",
                         help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes its process)")
-    args = parser.parse_args(argv)
+    add_quick(parser, frames=200, repeats=1, opensim=True, opensim_repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     if args.frames < 100:
         parser.error("--frames must be at least 100")
     global ALLOCATOR
@@ -474,6 +478,8 @@ def main(argv: list[str] | None = None) -> dict:
                     osim["speedup"] = speedups_over_opensim(lb, osim)
                 except (RuntimeError, OSError) as exc:
                     note = str(exc)
+            if note is not None:
+                skipped("OpenSim's InverseDynamicsTool", note)
         print_report(lb, osim, note)
 
     report = {"lbmsk": lb, "opensim": osim, "opensim_note": note,
@@ -488,3 +494,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 if __name__ == "__main__":
     main()
+    sys.exit(exit_code())

@@ -33,6 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code, skipped
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 import numpy as np
@@ -168,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="best of N for the walk (default 3)")
     parser.add_argument("--skip-opensim", action="store_true", help="time lbmsk only")
     parser.add_argument("--json", type=Path, help="write the numbers here")
-    args = parser.parse_args(argv)
+    add_quick(parser, frames=200, repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     quiet_warnings()
     folder = data_folder(args, GAIT2354)
     print(f"Python {platform.python_version()}, {os.cpu_count()} cores, load average {load_average()}")
@@ -187,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
         python, why = (None, "--skip-opensim") if args.skip_opensim else opensim_interpreter(args.opensim_python)
         if python is None:
             print(f"OpenSim not run: {why}")
+            skipped("OpenSim's InverseKinematicsTool", why)
             report["opensim"] = {"error": why}
         else:
             theirs = run_opensim(python, folder, work, args.frames)
@@ -213,4 +217,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -25,6 +25,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code
+
 REPO = Path(__file__).resolve().parent.parent
 
 CHILD = r'''
@@ -95,7 +97,8 @@ def main() -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--default-allocator", action="store_true",
                         help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes it, lbmsk.cli.allocator)")
-    args = parser.parse_args()
+    add_quick(parser, frames=[2000])
+    args = apply_quick(parser.parse_args())
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     runs = []
     for n in args.frames:
@@ -122,4 +125,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

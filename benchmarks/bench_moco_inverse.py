@@ -38,6 +38,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code, skipped
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 import numpy as np
@@ -187,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--moco-timeout", type=float, default=3600.0, help="s, give up on MocoInverse after this")
     parser.add_argument("--skip-moco", action="store_true", help="time lbmsk only")
     parser.add_argument("--json", type=Path, help="write the numbers here")
-    args = parser.parse_args(argv)
+    add_quick(parser, window=(0.5, 0.54))
+    args = apply_quick(parser.parse_args(argv))
     quiet_warnings()
     window = (float(args.window[0]), float(args.window[1]))
     folder = data_folder(args, GAIT2392)
@@ -210,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
             python, why = opensim_interpreter(args.opensim_python)
         if python is None:
             print(f"MocoInverse not run: {why}")
+            skipped("MocoInverse", why)
             report["moco"] = {"error": why}
         else:
             print(f"MocoInverse with {python} ({why}), mesh interval {MESH_INTERVAL_S} s; this takes minutes ...", flush=True)
@@ -248,4 +252,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

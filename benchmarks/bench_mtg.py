@@ -1,7 +1,7 @@
 """Benchmark: all 28 MTG torques and capacities (plus τθ, τω, τp and the joint torques) for
 10,000 frames in one call of :func:`lbmsk.muscle.torques.mtg_terms`.
 
-Run as ``python benchmarks/bench_mtg.py [n_frames]``. Prints µs per frame (best of several
+Run as ``python benchmarks/bench_mtg.py [n_frames] [--repeat R] [--number K] [--quick]``. Prints µs per frame (best of several
 repeats), with fresh output arrays and with preallocated :class:`lbmsk.muscle.torques.MTGBuffers`,
 for the default kernel (the equations compiled by numba when it is installed) and for the numpy
 array expressions (``kernel="numpy"``, the figure without numba), and, as a machine-speed baseline
@@ -22,6 +22,7 @@ except ImportError:  # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code
 
 from lbmsk import Subject
 from lbmsk.muscle.compiled import numba_available
@@ -72,4 +73,13 @@ def main(n_frames: int = 10_000, repeat: int = 15, number: int = 5) -> float:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 10_000)
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("n_frames", type=int, nargs="?", default=10_000, help="frames per call (default 10000)")
+    parser.add_argument("--repeat", type=int, default=15, help="best of (default 15)")
+    parser.add_argument("--number", type=int, default=5, help="calls per timing (default 5)")
+    add_quick(parser, n_frames=200, repeat=1, number=1)
+    args = apply_quick(parser.parse_args())
+    main(args.n_frames, args.repeat, args.number)
+    sys.exit(exit_code())

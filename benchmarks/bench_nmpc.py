@@ -43,6 +43,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
+
 from lbmsk import Subject  # noqa: E402
 from lbmsk.control.nmpc import NMPCProblem, Reference, solve_nmpc  # noqa: E402
 from lbmsk.control.plant import Plant  # noqa: E402
@@ -84,7 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-compile", action="store_true")
     parser.add_argument("--all-joints", action="store_true", help="free all 14 joints")
     parser.add_argument("--json", type=Path)
-    args = parser.parse_args(argv)
+    add_quick(parser, nodes=[5], no_compile=True)
+    args = apply_quick(parser.parse_args(argv))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         subject = Subject("male", 25, 1.80, 80.0, dominant="right")
@@ -129,4 +132,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

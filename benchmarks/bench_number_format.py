@@ -28,9 +28,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 MODULE = "lbmsk/io/number_format.py"
+NUMBER_FORMAT_FILE = REPO / MODULE  # --quick: this checkout against itself (no git needed)
 
 
 def load(path: Path, name: str):
@@ -58,7 +60,8 @@ def main() -> int:
     group.add_argument("--baseline", type=Path, help="a number_format.py file as the baseline")
     parser.add_argument("--repeats", type=int, default=15, help="best of N alternating runs (default 15)")
     parser.add_argument("--rows", type=int, default=10_000, help="rows per table (default 10000)")
-    args = parser.parse_args()
+    add_quick(parser, rows=500, repeats=1, baseline=NUMBER_FORMAT_FILE)
+    args = apply_quick(parser.parse_args())
     with tempfile.TemporaryDirectory() as tmp:
         if args.baseline is None:
             text = subprocess.run(["git", "-C", str(REPO), "show", f"{args.baseline_ref}:{MODULE}"],
@@ -92,4 +95,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

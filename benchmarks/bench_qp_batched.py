@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_so  # noqa: E402
 import numpy as np  # noqa: E402
 import osqp  # noqa: E402
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 from lbmsk.muscle.parameters import mtg_parameters  # noqa: E402
 from lbmsk.optimisation import batched, solve  # noqa: E402
@@ -72,7 +73,8 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=10_000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", type=Path)
-    args = parser.parse_args()
+    add_quick(parser, frames=200, repeats=1)
+    args = apply_quick(parser.parse_args())
     warnings.simplefilter("ignore")
     params = mtg_parameters(bench_so.quiet_subject(**bench_so.BENCH_SUBJECT))
     problem = bench_so.synthetic_frames(params, args.frames)["problem"]
@@ -135,4 +137,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -38,6 +38,8 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
+
 from lbmsk import Subject
 from lbmsk._version import __version__
 from lbmsk.dynamics.forward import ForwardDynamics, simulate
@@ -70,7 +72,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated time (default 1 s)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", type=Path, help="write the figures as JSON")
-    args = parser.parse_args(argv)
+    add_quick(parser, seconds=0.05, repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     warnings.simplefilter("ignore")
 
     subject = Subject("male", 25, 1.80, 80.0, dominant="right")
@@ -175,4 +178,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -58,6 +58,8 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code, skipped
+
 try:
     import lbmsk  # noqa: F401
 except ImportError:  # a source checkout that is not installed
@@ -477,7 +479,8 @@ def main(argv: list[str] | None = None) -> dict:
                         help="interpreter that can import opensim (default: $LBMSK_OPENSIM_PYTHON, else this one if it can)")
     parser.add_argument("--opensim-repeats", type=int, default=1, help="repeats for OpenSim (about 14 s each), default 1")
     parser.add_argument("--json", metavar="OUT", type=Path, help="also write the numbers as JSON")
-    args = parser.parse_args(argv)
+    add_quick(parser, frames=100, repeats=1, qp_repeats=1, call_repeats=1, rate_limited_frames=50, opensim=True, opensim_repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     if args.frames < 10:
         parser.error("--frames must be at least 10")
 
@@ -506,6 +509,7 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         lb["variants"]["gait"] = None
         lb["gait_note"] = f"{GAIT_DIR / GAIT_KINEMATICS} not found"
+        skipped("the real gait trial", lb["gait_note"])
         lb["rate_limited_note"] = "needs the real trial (random frames have no time order)"
 
     osim, note = None, None
@@ -521,6 +525,8 @@ def main(argv: list[str] | None = None) -> dict:
                     osim = bench_opensim(Path(tmp), args.opensim_repeats, python)
                 except (RuntimeError, OSError, ValueError, KeyError) as exc:
                     note = str(exc)
+        if note is not None:
+            skipped("OpenSim's Static Optimization", note)
         if osim is None:  # quote the README's figure instead, clearly labelled
             osim = {"measured": False, "ms_per_frame": README_OPENSIM_MS_PER_FRAME,
                     "source": f"{GAIT_DIR}/README.md (not measured in this run)"}
@@ -539,3 +545,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 if __name__ == "__main__":
     main()
+    sys.exit(exit_code())

@@ -43,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _gait_data import GAIT2354, SUBJECT, add_data_argument, data_folder  # noqa: E402
 from _opensim import opensim_interpreter  # noqa: E402
+from _quick import add_quick, apply_quick, exit_code, skipped  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SETUP = "subject01_Setup_InverseDynamics.xml"
@@ -92,11 +93,13 @@ def main() -> int:
     parser.add_argument("--lbmsk", help="lbmsk executable to time (default: this interpreter -m lbmsk on this repository)")
     parser.add_argument("--json", type=Path)
     add_data_argument(parser)
-    args = parser.parse_args()
+    add_quick(parser, repeats=1)
+    args = apply_quick(parser.parse_args())
     trial = data_folder(args, GAIT2354)
     python, why = opensim_interpreter(args.opensim_python)
     if python is None:
         print(f"OpenSim skipped: {why}")
+        skipped("OpenSim's InverseDynamicsTool", why)
     lbmsk = args.lbmsk.split() if args.lbmsk else [sys.executable, "-m", "lbmsk"]
     env = {**os.environ}
     if not args.lbmsk:
@@ -157,4 +160,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

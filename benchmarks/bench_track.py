@@ -49,6 +49,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code, skipped
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
@@ -256,10 +258,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--moco-timeout", type=float, default=3600.0, help="s per MocoTrack solve")
     parser.add_argument("--json", type=Path, help="write the numbers here")
     parser.add_argument("--no-compile", action="store_true", help="lbmsk without compiling its per-node derivatives to C")
-    args = parser.parse_args(argv)
+    add_quick(parser, nodes=[6], no_compile=True, moco_timeout=600.0)
+    args = apply_quick(parser.parse_args(argv))
     quiet_warnings()
     folder = data_folder(args, GAIT2354)
     python = args.opensim_python or os.environ.get(OPENSIM_ENV)
+    if not python:
+        skipped("MocoTrack", f"no OpenSim interpreter (--opensim-python or ${OPENSIM_ENV})")
     report = {"machine": f"{platform.node()} {os.cpu_count()} cores", "load_before": os.getloadavg(), "runs": []}
     print(f"lbmsk track on {GAIT2354}, {WINDOW[0]}-{WINDOW[1]} s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     if not args.no_compile:  # what a user's first run of a subject pays: generating and compiling the C
@@ -317,4 +322,4 @@ def run_entry(folder: Path, n: int, lb: dict, result, python: str | None, args: 
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -66,6 +66,7 @@ from _gait_data import (
     quiet_warnings,
     subject,
 )
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 import lbmsk
 from lbmsk._version import __version__ as LBMSK_VERSION
@@ -253,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="Hz for the Gait2392 trial's ID (default: none, as OpenSim's SO setup)")
     parser.add_argument("--repeats", type=int, default=3, help="best of N for ID and the exact solver (dynamic: once)")
     parser.add_argument("--json", type=Path, help="write the numbers here")
-    args = parser.parse_args(argv)
+    add_quick(parser, repeats=1)
+    args = apply_quick(parser.parse_args(argv))
     quiet_warnings()
     start = time.perf_counter()
     so_folder, id_folder = data_folder(args, GAIT2392), data_folder(args, GAIT2354)
@@ -305,4 +307,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

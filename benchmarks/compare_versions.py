@@ -42,6 +42,7 @@ Exit code 0 when every command ran alike (same exit code, 0) and every file pair
 from __future__ import annotations
 
 import argparse
+import atexit
 import csv
 import dataclasses
 import difflib
@@ -52,10 +53,12 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code
 
 REPO = Path(__file__).resolve().parent.parent
 RTOL = 1e-12
@@ -678,17 +681,27 @@ def _unified(lb: list[str], lc: list[str], name: str, limit: int = 24) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--baseline", required=True, type=Path, help="the reference lbmsk executable (e.g. lbmsk 0.1's)")
-    parser.add_argument("--candidate", required=True, type=Path, help="the lbmsk executable to check")
+    parser.add_argument("--baseline", type=Path, help="the reference lbmsk executable (e.g. lbmsk 0.1's); required")
+    parser.add_argument("--candidate", type=Path, help="the lbmsk executable to check; required")
     parser.add_argument("--shared", type=Path, help="shared folder with data/ (default: <repo>/../shared)")
-    parser.add_argument("-o", "--workdir", required=True, type=Path, help="WORKDIR: baseline/, candidate/ and inputs/ are (re)made there")
+    parser.add_argument("-o", "--workdir", type=Path, help="WORKDIR: baseline/, candidate/ and inputs/ are (re)made there; required")
     parser.add_argument("--only", metavar="REGEX", help="run only the commands whose name matches (dependencies are not added)")
     parser.add_argument("--simulate-inputs", choices=["baseline", "own"], default="baseline",
                         help="the id/so outputs the simulate commands read: the baseline's on both sides (default: the "
                              "same input bytes, so simulate is compared alone; forward dynamics amplify differences of the "
                              "inputs far beyond 1e-12) or each side's own (the whole chain)")
     parser.add_argument("--timeout", type=float, default=600.0, metavar="S", help="per command (default 600 s)")
-    args = parser.parse_args(argv)
+    add_quick(parser, only="^(id_squat|so_squat_exact|info|urdf)$")
+    args = apply_quick(parser.parse_args(argv))
+    if args.quick:  # this environment's lbmsk against itself, into a temporary folder: must be EQUAL
+        own = Path(sys.executable).with_name("lbmsk")
+        args.baseline, args.candidate = args.baseline or own, args.candidate or own
+        if args.workdir is None:
+            args.workdir = Path(tempfile.mkdtemp(prefix="lbmsk_compare_quick_"))
+            atexit.register(shutil.rmtree, args.workdir, True)
+    for name in ("baseline", "candidate", "workdir"):
+        if getattr(args, name) is None:
+            parser.error(f"--{name} is required")
 
     exes = {"baseline": args.baseline, "candidate": args.candidate}
     for side, exe in exes.items():
@@ -812,4 +825,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code, skip_all
+
 REPO = Path(__file__).resolve().parent.parent
 # the shared OpenSim data both checkouts read (their own ../shared may not exist)
 SHARED_DATA = Path(os.environ.get("LBMSK_SHARED_DATA", REPO.parent / "shared" / "data")).resolve()
@@ -94,14 +96,22 @@ def run_command(checkout: Path, argv: list[str], folder: Path) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", type=Path, required=True, help="the other checkout (with its own .venv)")
+    parser.add_argument("--baseline", type=Path, help="the other checkout (with its own .venv); required")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--only", nargs="*", help="benchmarks/commands to run (names as printed)")
     parser.add_argument("--json", type=Path)
-    args = parser.parse_args()
+    add_quick(parser, rounds=1, only=["id"])
+    args = apply_quick(parser.parse_args())
+    if args.quick:  # this checkout against itself, the smallest bench_id run, nothing byte-compiled into the checkout
+        if not (REPO / ".venv/bin/python").is_file():
+            return skip_all(f"{REPO / '.venv/bin/python'} absent (the checkout's own venv, as .ci/run makes it)")
+        args.baseline = args.baseline or REPO
+        BENCHMARKS["id"] = ("bench_id.py", ["--frames", "200", "--repeats", "1"], None)
+    if args.baseline is None:
+        parser.error("--baseline is required")
     sides = {"baseline": args.baseline.resolve(), "candidate": REPO}
     for checkout in sides.values():
-        if (checkout / "lbmsk").is_dir():
+        if (checkout / "lbmsk").is_dir() and not args.quick:
             subprocess.run([str(checkout / ".venv/bin/python"), "-m", "compileall", "-q", str(checkout / "lbmsk")],
                            check=True, capture_output=True)
     results: dict[str, dict[str, dict[str, list[float]]]] = {}
@@ -147,4 +157,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))
