@@ -73,7 +73,10 @@ def subjects(count: int) -> list[Subject]:
             sex = "male" if i % 2 == 0 else "female"
             height = float(np.round(rng.uniform(1.75, 1.86) if sex == "male" else rng.uniform(1.60, 1.72), 3))
             mass = float(np.round(22.5 * height**2 * rng.uniform(0.9, 1.15), 1))
-            out.append(Subject(sex, float(rng.integers(19, 27)), height, mass, dominant=("right", "left")[(i // 2) % 2]))
+            # with the upper body: the balancing ground reactions then carry the whole weight, which the
+            # load checks of inverse dynamics ask for (issue 24), as in the bundled squat
+            out.append(Subject(sex, float(rng.integers(19, 27)), height, mass, dominant=("right", "left")[(i // 2) % 2],
+                               upper_body=True))
     return out
 
 
@@ -102,11 +105,11 @@ def write_trial(folder: Path, subject: Subject, frames: int, rate: float) -> Non
 
 
 def write_manifest(root: Path, people: list[Subject], trials: int) -> Path:
-    lines = ["trial,motion,loads,subject,sex,age,height,mass"]
+    lines = ["trial,motion,loads,subject,sex,age,height,mass,upper_body"]
     for i in range(trials):
         k = i % len(people)
         s = people[k]
-        fields = f",{s.sex},{s.age:g},{s.height:g},{s.mass:g}" if i % 2 else f"s{k}/subject.toml,,,,"
+        fields = f",{s.sex},{s.age:g},{s.height:g},{s.mass:g},true" if i % 2 else f"s{k}/subject.toml,,,,,"
         lines.append(f"trial{i:05d},s{k}/squat.mot,s{k}/squat_loads.xml,{fields}")
     path = root / "manifest.csv"
     path.write_text("\n".join(lines) + "\n")

@@ -68,7 +68,7 @@ forces = []
 for side, phase in (("r", 0.0), ("l", np.pi)):
     load = np.clip(np.sin(stride + phase), 0.0, None)
     force = np.zeros((n, 3))
-    force[:, 1] = subject.mass * 9.81 * load
+    force[:, 1] = subject.mass * 9.81 * load * np.pi / 2  # the two feet carry the body weight on average
     force[:, 0] = 80.0 * np.sin(2 * (stride + phase)) * load
     point = np.zeros((n, 3))
     point[:, 0] = q[:, 0] + 0.1 * np.cos(stride + phase)
@@ -76,7 +76,8 @@ for side, phase in (("r", 0.0), ("l", np.pi)):
     forces.append(ExternalForce(f"grf_{side}", f"foot_{side}", t, force, point, None, None, None, None))
 motion = Motion(t, q)
 start = time.perf_counter()
-identified = inverse_dynamics(model, motion, forces, lowpass=6.0)
+# the synthetic centres of pressure follow the pelvis, not the feet: accepted as what they are (issue 24's check)
+identified = inverse_dynamics(model, motion, forces, lowpass=6.0, accept_loads=("cop_off_foot",))
 t_id = time.perf_counter() - start
 rss_id = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 start = time.perf_counter()
