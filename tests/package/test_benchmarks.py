@@ -17,8 +17,9 @@ BENCHMARKS = REPO / "benchmarks"
 SCRIPTS = sorted(p.name for p in BENCHMARKS.glob("*.py") if not p.name.startswith("_"))
 SKIPPED = 77
 # each compiles generated C or solves optimisations: tens of seconds even at their smallest
-HEAVY = {"bench_equations.py", "bench_forward_compiled.py", "bench_forward_stiff.py", "bench_track.py", "bench_moco_inverse.py",
-         "bench_batch.py", "bench_large_trial.py", "compare_versions.py", "side_by_side.py", "bench_startup.py", "bench_ik.py"}
+HEAVY = {"bench_batch.py", "bench_equations.py", "bench_forward_compiled.py", "bench_forward_stiff.py", "bench_ik.py",
+         "bench_large_trial.py", "bench_moco_inverse.py", "bench_simulation.py", "bench_so.py", "bench_startup.py",
+         "bench_track.py", "compare_versions.py", "side_by_side.py"}
 
 
 def test_the_benchmarks_are_found():

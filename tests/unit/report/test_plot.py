@@ -249,7 +249,9 @@ def test_help_ends_with_examples(capsys):
         main(["plot", "--help"])
     assert exit_info.value.code == 0
     text = capsys.readouterr().out
-    assert "examples:" in text and text.rstrip().splitlines()[-1].strip().startswith("lbmsk plot")
+    from _help_examples import examples
+
+    assert "examples:" in text and examples(text)[-1].argv[0] == "plot"  # long ones are continued with a backslash
 
 
 # -- the real walk ----------------------------------------------------------------------------
