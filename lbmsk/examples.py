@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from lbmsk.model.coordinates import COORDINATE_NAMES, JOINT_NAMES
+from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.model.subject import Subject
 from lbmsk.signal.filtering import spline_derivatives
@@ -181,7 +183,7 @@ MARKER_RESOLUTION_M = 1e-5  # written to 0.01 mm, a motion-capture system's reso
 def squat_marker_map(model: Model):
     """The shipped 'gait2354' map with every marker placed on ``model``: landmarks and a-priori pelvis
     places as the map gives them, technical markers at SQUAT_TECHNICAL_MARKERS_PER_HEIGHT."""
-    # deferred for start-up: lbmsk.kinematics.marker_map 20 ms
+    # deferred for start-up: lbmsk.kinematics.marker_map 31 ms
     from lbmsk.kinematics.marker_map import MarkerMap, read_marker_map
 
     h = model.subject.height
@@ -199,9 +201,6 @@ def squat_marker_map(model: Model):
 
 def marker_positions(model: Model, marker_map, q: np.ndarray, time: np.ndarray):
     """MarkerTrajectories (m, ground) of the placed ``marker_map`` at the poses ``q`` (n, 20)."""
-    # deferred for start-up: lbmsk.model.markers 1 ms
-    from lbmsk.model.markers import MarkerTrajectories
-
     out = np.empty((len(time), len(marker_map.markers), 3))
     for i, qi in enumerate(q):
         placements: dict[str, pin.SE3] = {}
@@ -215,7 +214,7 @@ def marker_positions(model: Model, marker_map, q: np.ndarray, time: np.ndarray):
 def write_squat_markers(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
     """Write squat_static.trc (standing still, every marker of the 'gait2354' map) and squat.trc
     (the squat, without the static-only knee and ankle markers), both in mm, into ``out_dir``."""
-    # deferred for start-up: lbmsk.io.trc 5 ms
+    # deferred for start-up: lbmsk.io.trc 2 ms
     from lbmsk.io.trc import write_trc
 
     out = Path(out_dir)
@@ -240,9 +239,6 @@ SWING_COORDINATES = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
 def swing_excitations(t: float) -> np.ndarray:
     """Known excitations (2, 14) of a right-leg swing over SWING_DURATION_S: hip flexors, knee
     flexors and ankle dorsiflexors rising and falling, every other MTG at 0.02."""
-    # deferred for start-up: lbmsk.model.coordinates 1 ms
-    from lbmsk.model.coordinates import JOINT_NAMES
-
     u = np.full((2, 14), 0.02)
     hip, knee, ankle = (JOINT_NAMES.index(c) for c in SWING_COORDINATES)
     phase = 2.0 * math.pi * t / SWING_DURATION_S
@@ -256,9 +252,8 @@ def swing_coordinates(subject: Subject = EXAMPLE_SUBJECT) -> tuple[np.ndarray, n
     """(time (n,), q (n, 20)) of lbmsk's own forward simulation of :func:`swing_excitations`:
     the excitation-level model (Eqs. 9-14, RK4 at 1 kHz), pelvis and every joint but the right hip
     flexion, knee and ankle held at zero, from rest, sampled every SWING_PERIOD_S."""
-    # deferred for start-up: lbmsk.control.plant 260 ms, lbmsk.muscle.parameters 40 ms
+    # deferred for start-up: lbmsk.control.plant 12 ms, lbmsk.muscle.parameters 16 ms
     from lbmsk.control.plant import Plant
-    from lbmsk.model.coordinates import COORDINATE_NAMES
     from lbmsk.muscle.parameters import mtg_parameters
 
     model = build_model(subject)
@@ -274,9 +269,8 @@ def swing_coordinates(subject: Subject = EXAMPLE_SUBJECT) -> tuple[np.ndarray, n
 
 def write_swing_example(out_dir: str | Path, subject: Subject = EXAMPLE_SUBJECT) -> list[Path]:
     """Write swing.mot (degrees): the tracked coordinates of :func:`swing_coordinates`."""
-    # deferred for start-up: lbmsk.io.storage_writer 15 ms, lbmsk.model.coordinates 1 ms
+    # deferred for start-up: lbmsk.io.storage_writer 15 ms
     from lbmsk.io.storage_writer import write_storage
-    from lbmsk.model.coordinates import COORDINATE_NAMES
 
     time, q = swing_coordinates(subject)
     columns = [COORDINATE_NAMES.index(c) for c in SWING_COORDINATES]
