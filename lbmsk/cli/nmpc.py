@@ -43,8 +43,8 @@ from lbmsk.errors import ArgumentError
 
 DEFAULT_COORDINATES = "hip_flexion_r,knee_angle_r,ankle_angle_r"
 
-# data/examples/swing.mot is lbmsk's own forward simulation of a right-leg swing (lbmsk.examples)
 EXAMPLES = (
+    "# data/examples/swing.mot: lbmsk's own simulation of a right-leg swing (see data/examples/README.md)",
     "lbmsk nmpc data/examples/swing.mot --subject data/examples/subject.toml --horizon 0.1 --period 0.01 --duration 0.2 -o out/nmpc",
     "lbmsk nmpc data/examples/swing.mot --sex male --age 25 --height 1.8 --mass 80 --horizon 0.1 --period 0.01 --duration 0.2 "
     "--plant-strength 0.8 -o out/nmpc_weak",
