@@ -46,6 +46,7 @@ except ImportError:  # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from _quick import add_quick, apply_quick, exit_code  # noqa: E402
 
 from lbmsk import Subject, __version__
 from lbmsk.batch import read_manifest, run_batch
@@ -72,7 +73,10 @@ def subjects(count: int) -> list[Subject]:
             sex = "male" if i % 2 == 0 else "female"
             height = float(np.round(rng.uniform(1.75, 1.86) if sex == "male" else rng.uniform(1.60, 1.72), 3))
             mass = float(np.round(22.5 * height**2 * rng.uniform(0.9, 1.15), 1))
-            out.append(Subject(sex, float(rng.integers(19, 27)), height, mass, dominant=("right", "left")[(i // 2) % 2]))
+            # with the upper body: the balancing ground reactions then carry the whole weight, which the
+            # load checks of inverse dynamics ask for (issue 24), as in the bundled squat
+            out.append(Subject(sex, float(rng.integers(19, 27)), height, mass, dominant=("right", "left")[(i // 2) % 2],
+                               upper_body=True))
     return out
 
 
@@ -101,11 +105,11 @@ def write_trial(folder: Path, subject: Subject, frames: int, rate: float) -> Non
 
 
 def write_manifest(root: Path, people: list[Subject], trials: int) -> Path:
-    lines = ["trial,motion,loads,subject,sex,age,height,mass"]
+    lines = ["trial,motion,loads,subject,sex,age,height,mass,upper_body"]
     for i in range(trials):
         k = i % len(people)
         s = people[k]
-        fields = f",{s.sex},{s.age:g},{s.height:g},{s.mass:g}" if i % 2 else f"s{k}/subject.toml,,,,"
+        fields = f",{s.sex},{s.age:g},{s.height:g},{s.mass:g},true" if i % 2 else f"s{k}/subject.toml,,,,,"
         lines.append(f"trial{i:05d},s{k}/squat.mot,s{k}/squat_loads.xml,{fields}")
     path = root / "manifest.csv"
     path.write_text("\n".join(lines) + "\n")
@@ -158,7 +162,8 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=1, help="runs per worker count, alternating; the fastest is reported")
     parser.add_argument("--json", type=Path, help="write the results here too")
     parser.add_argument("--keep", type=Path, help="work in this folder and keep it (default: a temporary one)")
-    args = parser.parse_args()
+    add_quick(parser, trials=4, frames=100, subjects=2, workers=[1], repeats=1)
+    args = apply_quick(parser.parse_args())
 
     root = args.keep or Path(tempfile.mkdtemp(prefix="lbmsk-bench-batch-"))
     root.mkdir(parents=True, exist_ok=True)
@@ -210,4 +215,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))
