@@ -52,3 +52,15 @@ SOLVE_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 INTEGRATION_METHODS = ("rk4",) + SOLVE_IVP_METHODS
 KERNELS = ("auto", "numba", "numpy")  # MTG evaluation in forward simulation
 OUTPUT_FORMATS = ("sto", "csv")
+
+# How the rows of an excitation table are read between their times (issue 25): the header key every
+# excitation file carries, and its values. "held_over_preceding_step": row k's excitation is applied
+# over (t_(k-1), t_k], the first row repeating the second -- what the dynamic static optimisation's
+# Eq. 9 transcription (lbmsk.optimisation.dynamic) and the NMPC's zero-order hold mean, and what
+# track's and nmpc's outputs are written as. "linear_interpolation": instantaneous values at the row
+# times, linearly interpolated (the frame-by-frame solvers' excitations, and the reading assumed for
+# files without the key, except lbmsk so --solver dynamic's, which always were held).
+EXCITATION_ROWS_KEY = "excitation_rows"
+EXCITATION_ROWS_HELD = "held_over_preceding_step"
+EXCITATION_ROWS_INTERPOLATED = "linear_interpolation"
+EXCITATION_ROWS = (EXCITATION_ROWS_HELD, EXCITATION_ROWS_INTERPOLATED)

@@ -18,7 +18,8 @@ from lbmsk.cli.exit_codes import EXIT_BAD_INPUT, EXIT_OK
 from lbmsk.conventions import DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, InputError, SubjectError, SubjectRangeWarning
 
-__all__ = ["EXIT_OK", "Parser", "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
+__all__ = ["EXIT_OK", "Parser", "activation_time_constants_note", "add_activation_time_constants_argument",
+           "add_examples", "add_loads_arguments", "add_motion_arguments", "add_renamed_option",
            "add_subject_arguments", "check_outputs",
            "check_output_suffix", "external_loads_from_args", "motion_inputs", "mtg_parameters_from_args",
            "progress_printer", "read_motion_from_args", "subject_from_args", "subject_inputs"]
@@ -146,13 +147,52 @@ def subject_inputs(args: argparse.Namespace) -> Inputs:
     return [("subject", args.subject)]
 
 
+ACTIVATION_TIME_CONSTANTS_HELP = (
+    "Eq. 9's activation and deactivation time constants: 'paper' (default: the paper's t_act = 40 + 0.25 age ms, "
+    "t_deact = 4 t_act, 46 and 185 ms at 25 y), 'thelen2003' (15,50 ms: Thelen 2003, J Biomech Eng 125:70-77, "
+    "the defaults of OpenSim's Thelen2003Muscle), 'opensim' (10,40 ms: OpenSim's FirstOrderMuscleActivationDynamics "
+    "defaults, also the muscles of its Gait2392 model), or T_ACT,T_DEACT in ms. It sets t_act and t_deact as "
+    "--mtg-params would (and wins over the file's); recorded in the outputs. On OpenSim's Gait2392 SO trial the "
+    "paper's slow deactivation keeps calf and tibialis activations up into swing in 'so --solver dynamic': mean r "
+    "against OpenSim's SO 0.67 with 'paper', 0.78 with 15,50")
+
+
+def add_activation_time_constants_argument(parser: argparse.ArgumentParser) -> None:
+    """--activation-time-constants: one choice of Eq. 9's pair (so, simulate, track, nmpc). One
+    option, not two: the literature gives the two as a pair, and the paper ties t_deact to t_act."""
+    parser.add_argument("--activation-time-constants", metavar="CHOICE", help=ACTIVATION_TIME_CONSTANTS_HELP)
+
+
 def mtg_parameters_from_args(args: argparse.Namespace, subject):
-    """The subject's MTG parameters, with --mtg-params overrides when given."""
-    # deferred for start-up: lbmsk.muscle.overrides 146 ms, lbmsk.muscle.parameters 224 ms
+    """The subject's MTG parameters, with --mtg-params overrides when given and
+    --activation-time-constants (t_act, t_deact: the same overrides, applied over the file's)."""
+    # deferred for start-up: lbmsk.muscle.activation 5 ms, lbmsk.muscle.overrides 146 ms, lbmsk.muscle.parameters 224 ms
+    from lbmsk.muscle.activation import time_constant_overrides
     from lbmsk.muscle.overrides import load_overrides
     from lbmsk.muscle.parameters import mtg_parameters
 
-    return mtg_parameters(subject, load_overrides(args.mtg_params) if args.mtg_params else None)
+    overrides = dict(load_overrides(args.mtg_params)) if args.mtg_params else {}
+    choice = getattr(args, "activation_time_constants", None)
+    if choice is not None:
+        for key in ("t_act", "t_deact"):  # the pair replaces the file's ('paper' too), whichever of the two it set
+            overrides.pop(key, None)
+        overrides.update(time_constant_overrides(choice, "--activation-time-constants"))
+    return mtg_parameters(subject, overrides or None)
+
+
+def activation_time_constants_note(args: argparse.Namespace, params) -> str:
+    """Eq. 9's time constants used and where they came from, for output headers and summaries."""
+    # deferred for start-up: lbmsk.muscle.activation 5 ms
+    from lbmsk.muscle.activation import PAPER_TIME_CONSTANTS, describe_time_constants
+
+    choice = getattr(args, "activation_time_constants", None)
+    if choice is not None and choice.strip().lower() != PAPER_TIME_CONSTANTS:
+        source = f"--activation-time-constants {choice.strip()}"
+    elif params.provenance.get("t_act") == "user" or params.provenance.get("t_deact") == "user":
+        source = f"--mtg-params {args.mtg_params}"
+    else:
+        source = "the paper's Eq. 9, t_act 40 + 0.25 age ms and t_deact 4 t_act"
+    return describe_time_constants(params.t_act, params.t_deact, source)
 
 
 # -- motion and loads ---------------------------------------------------------------------------

@@ -29,6 +29,8 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    activation_time_constants_note,
+    add_activation_time_constants_argument,
     add_subject_arguments,
     check_output_folder,
     check_outputs,
@@ -72,6 +74,7 @@ def register(subparsers) -> None:
     p.add_argument("--compile", action="store_true", help="compile the constraint Jacobian to C first (needs a C compiler)")
     p.add_argument("--units", choices=["deg", "rad"], help="angle unit when the reference does not say")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (the controller's and the plant's)")
+    add_activation_time_constants_argument(p)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the five outputs (earlier lbmsk outputs there are replaced)")
     p.set_defaults(func=run)
@@ -189,8 +192,10 @@ def run(args: argparse.Namespace) -> int:
         raise ArgumentError("--push", str(exc).removeprefix("push: ")) from None
     result = solve_nmpc(problem, progress=progress_printer("nmpc", "steps"))
     inputs = {"reference": str(args.reference), "plant_strength": args.plant_strength, "push": args.push,
-              "noise_deg": args.noise, "seed": args.seed, "max_iter": args.max_iter, "weights": str(args.weights) if args.weights else None}
-    write_nmpc(result, args.output, {"reference": args.reference.name}, inputs)
+              "noise_deg": args.noise, "seed": args.seed, "max_iter": args.max_iter, "weights": str(args.weights) if args.weights else None,
+              "activation_time_constants": activation_time_constants_note(args, params)}
+    write_nmpc(result, args.output, {"reference": args.reference.name,
+                                     "activation_time_constants": inputs["activation_time_constants"]}, inputs)
     rms = ", ".join(f"{c} {v:.3g}" for c, v in result.rms_error_deg().items())
     rtf = result.real_time_factor()
     print(f"wrote {len(OUTPUT_NAMES)} files to {args.output}: {result.u.shape[0]} steps of {args.period:g} s, "

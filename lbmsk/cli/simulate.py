@@ -8,6 +8,8 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    activation_time_constants_note,
+    add_activation_time_constants_argument,
     add_examples,
     add_loads_arguments,
     add_renamed_option,
@@ -20,7 +22,7 @@ from lbmsk.cli._common import (
     subject_from_args,
     subject_inputs,
 )
-from lbmsk.conventions import INTEGRATION_METHODS, MODEL_LEVELS
+from lbmsk.conventions import EXCITATION_ROWS, EXCITATION_ROWS_HELD, EXCITATION_ROWS_INTERPOLATED, INTEGRATION_METHODS, MODEL_LEVELS
 from lbmsk.errors import ArgumentError
 
 OUTPUT_SUFFIXES = (".sto", ".mot", ".csv")
@@ -28,7 +30,8 @@ OUTPUT_SUFFIXES = (".sto", ".mot", ".csv")
 # Plain text: argparse shows it as written (no reST markup in --help).
 DESCRIPTION = """\
 Forward dynamics of one model level. The inputs file is a Storage (.sto/.mot) or CSV table of
-time (s) plus the level's columns, linearly interpolated between rows:
+time (s) plus the level's columns, linearly interpolated between rows (excitations: as the file's
+excitation_rows header says, see --excitation-rows):
 
   level       columns of --inputs
   torque      <coordinate>_moment (N*m) for the 14 joint coordinates; optional pelvis
@@ -73,7 +76,13 @@ def register(subparsers) -> None:
                    help="a rotation beyond +-DEG stops the run as diverged, exit code 4 (default 360; 0: no limit)")
     p.add_argument("--no-passive", action="store_true", help="leave out the passive joint torques (Eq. 5)")
     p.add_argument("--clip", action="store_true", help="clip activations/excitations outside [0, 1] instead of stopping")
+    p.add_argument("--excitation-rows", choices=list(EXCITATION_ROWS), metavar="READING",
+                   help="how excitation rows apply between their times, overruling the file's excitation_rows header: "
+                   f"{EXCITATION_ROWS_HELD} (row k over (t_k-1, t_k], as lbmsk so --solver dynamic, track and nmpc write "
+                   f"them) or {EXCITATION_ROWS_INTERPOLATED}. Default: the header's; without one, "
+                   f"{EXCITATION_ROWS_INTERPOLATED} (lbmsk so --solver dynamic's older files: held); recorded in the output")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides (see lbmsk.muscle.overrides.load_overrides)")
+    add_activation_time_constants_argument(p)
     p.add_argument("--units", choices=["deg", "rad"], default=None,
                    help="angle unit of the output (default rad, inDegrees=no; deg: inDegrees=yes)")
     add_renamed_option(p, "--degrees", "--units", "units", const="deg")
@@ -118,7 +127,9 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(subject)
     params = mtg_parameters_from_args(args, subject)
     storage = read_storage(args.inputs)
-    signal, notes = inputs_from_storage(storage, args.level, clip=args.clip)
+    if args.excitation_rows is not None and args.level != "excitation":
+        raise ArgumentError("--excitation-rows", f"applies with --level excitation, not {args.level}")
+    signal, notes = inputs_from_storage(storage, args.level, clip=args.clip, rows=args.excitation_rows)
     q0 = qd0 = a0 = None
     inputs = [("inputs", args.inputs)]
     if args.initial is not None:
@@ -138,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
     exits = range_of_motion_exits(model, result.time, result.q, skip=locked)
     result.notes.extend(exit.describe() for exit in exits)
     warn_range_exits(exits, str(args.output))
-    header = provenance_header(model, inputs)
+    header = provenance_header(model, inputs, activation_time_constants=activation_time_constants_note(args, params)
+                               if args.level == "excitation" else None)
     write_simulation(result, args.output, header, in_degrees=args.units == "deg")
     within = (f"{len(exits)} coordinate(s) left the range of motion, first {exits[0].coordinate} at t = {exits[0].time:.6g} s"
               if exits else "every coordinate within its range of motion")

@@ -14,6 +14,8 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    activation_time_constants_note,
+    add_activation_time_constants_argument,
     add_examples,
     add_motion_arguments,
     add_renamed_option,
@@ -56,6 +58,7 @@ def register(subparsers) -> None:
                    "in fully active MTGs (default 1e3)")
     p.add_argument("--excitation-lowpass", type=float, metavar="HZ", help="low-pass the activations before differentiating for excitations")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    add_activation_time_constants_argument(p)
     p.add_argument("--format", choices=list(OUTPUT_FORMATS), default="sto", help="table format (default sto)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR",
                    help="folder of the seven tables and summary.json (earlier lbmsk outputs there are replaced)")
@@ -132,14 +135,17 @@ def run(args: argparse.Namespace) -> int:
                                  locked=locked)
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none",
-                               overruled=overruled_options(args))
+                               overruled=overruled_options(args),
+                               activation_time_constants=activation_time_constants_note(args, params))
     if args.torques is not None and foreign:
         header["foreign_torques"] = f"--foreign-torques: {'; '.join(foreign)}"
     if result.locked:
         header["locked"] = locked_note(result.locked, why)
     residuals = residual_figures(result.residuals, model)
     paths = write_static_optimization(result, args.output, args.format, header,
-                                      summary_extra={"pelvis_residuals": residuals})
+                                      summary_extra={"pelvis_residuals": residuals,
+                                                     "activation_time_constants_s": {"t_act": params.t_act,
+                                                                                     "t_deact": params.t_deact}})
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
           + so_report(result))
     return EXIT_OK
@@ -190,6 +196,22 @@ def so_report(result) -> str:
         text = (f"excitations outside [0, 1] in {share:.1f} % of frames (worst {outside['value']:.3g} at {outside['mtg']}; "
                 f"per MTG: {listed})")
         if result.solution.solver != "dynamic":
-            text += ": no nervous system sends these; --solver dynamic gives excitations Eq. 9 can realise"
+            text += ": no nervous system sends these; " + dynamic_cost(result.n_frames)
         parts.append(text)
     return "; ".join(parts)
+
+
+# Measured on OpenSim's Gait2392 SO trial (benchmarks/compare_opensim_so.py, 1500 frames, 2-core
+# machine): the dynamic solver's time per frame, and Pearson r of the MTG activations against
+# OpenSim's SO, mean over the 16 muscle groups, exact / dynamic with the paper's / with 15,50 ms.
+DYNAMIC_SECONDS_PER_FRAME = 1.4e-3
+R_EXACT, R_DYNAMIC_PAPER, R_DYNAMIC_LITERATURE = 0.80, 0.67, 0.78
+
+
+def dynamic_cost(frames: int) -> str:
+    """The recommendation of --solver dynamic with its cost, in one line."""
+    seconds = DYNAMIC_SECONDS_PER_FRAME * frames
+    return (f"--solver dynamic gives excitations Eq. 9 can realise, at a cost: about {seconds:.2g} s for these {frames} frames "
+            f"(milliseconds here), and with the paper's slow deactivation (t_deact = 4 t_act) activations that follow "
+            f"OpenSim's SO less (Gait2392 trial: mean r {R_DYNAMIC_PAPER:.2f} against exact's {R_EXACT:.2f}; "
+            f"add --activation-time-constants 15,50 for {R_DYNAMIC_LITERATURE:.2f})")

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
+    activation_time_constants_note,
+    add_activation_time_constants_argument,
     add_motion_arguments,
     add_subject_arguments,
     check_output_folder,
@@ -73,6 +75,7 @@ def register(subparsers) -> None:
     p.add_argument("--nodes", type=int, default=50, metavar="N", help="mesh intervals over the window (default 50)")
     p.add_argument("--weights", type=Path, metavar="FILE.toml", help="Eq. 15 weights (see the examples below)")
     p.add_argument("--mtg-params", type=Path, metavar="FILE.toml", help="MTG parameter overrides")
+    add_activation_time_constants_argument(p)
     p.add_argument("--max-iter", type=int, default=1000, metavar="N", help="IPOPT iterations (default 1000)")
     p.add_argument("--tolerance", type=float, default=1e-6, metavar="TOL", help="IPOPT tolerance (default 1e-6)")
     p.add_argument("--verbose", action="store_true", help="print IPOPT's iteration log")
@@ -171,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args),
-                               nodes=problem.nodes)
+                               nodes=problem.nodes, activation_time_constants=activation_time_constants_note(args, params))
     paths = write_tracking(result, args.output, args.format, header)
     summary = result.summary()
     line = (f"{len(paths)} files in {args.output}: {result.status} after {result.iterations} iterations, "

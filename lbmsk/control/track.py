@@ -212,6 +212,19 @@ class TrackingResult:
     timing: dict[str, Any] = dataclasses.field(default_factory=dict)  # s; "ipopt_stats": IPOPT's own timings and counts
     excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
 
+    def held_excitations(self) -> np.ndarray:
+        """(2, N+1, 14) excitations in [0, 1], each held over the interval before its node
+        (:func:`lbmsk.muscle.activation.held_excitations`: Eq. 9's inverse at the interval's mean
+        activation and mean rate), the reading of the written excitations
+        (:data:`lbmsk.conventions.EXCITATION_ROWS_HELD`): a replay with ``lbmsk simulate --level
+        excitation`` follows the trapezoidal activations to the transcriptions' difference."""
+        # deferred for start-up: lbmsk.muscle.activation 5 ms
+        from lbmsk.muscle.activation import held_excitations
+
+        params = self.problem.params
+        u = held_excitations(self.activations, np.diff(self.time), params.t_act, params.t_deact)
+        return np.clip(u, 0.0, 1.0)
+
     def max_locked_torques(self) -> dict[str, float]:
         """Peak |joint torque| (N·m, its MTGs') that holds each locked coordinate."""
         return {name: float(np.abs(self.joint_torques[:, COORDINATE_NAMES.index(name) - 6]).max(initial=0.0))

@@ -122,10 +122,14 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
         axpy = update = None
     tau = system._tau
     slots = rotation_slots(system, max_angle_rad)
+    signal = system.signal
+    held = signal.hold  # excitations held over the step before each row: one value per step
     j = 0
     for i in range(n_steps):
         t = t0 + i * dt
         h = dt if i < n_steps - 1 else t_end - t
+        if held:  # the step's four stages see the row that covers its middle (exact where steps nest in rows)
+            signal.freeze(t + 0.5 * h)
         f(t, x, k1)
         if i % every == 0:
             times[j], states[j] = t, x
@@ -163,6 +167,7 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
             assert max_angle_rad is not None  # no slots without a limit
             raise diverged_error(system, t + h, x, slots, max_angle_rad)
     times[j], states[j] = t_end, x
+    signal.freeze(None)
     if record:
         assert derivs is not None and forces is not None
         derivs[j] = system.rhs_into(t_end, x, k1)
@@ -195,33 +200,61 @@ def integrate_solve_ivp(system: ForwardDynamics, t0: float, t_end: float, x0: np
         return limit - float(np.abs(x[slots]).max())
 
     turned.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads an event's terminal attribute
+    # A held signal (excitations held over the step before each row) jumps at its rows: integrate
+    # from row to row with the step's one value, so that no step straddles a jump (error control
+    # across a discontinuity either fails to see it or refines to the floor at every row).
+    signal = system.signal
+    tol = 1e-9 * max(1.0, abs(t_end))  # s: a row and an output time this close are the same instant
+    jumps = signal.breakpoints(t0 + tol, t_end - tol)
+    edges = np.concatenate([[t0], jumps, [t_end]])
+    pieces_t, pieces_y = [t_eval[:1]], [np.asarray(x0, dtype=float)[:, None]]
+    x = np.asarray(x0, dtype=float)
+    solution = None
     try:
-        # LSODA's own warnings (e.g. "repeated convergence failures") go into the error of a failed
-        # run instead of being printed as lbmsk's; a run that succeeds despite them needs no word.
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            solution = solve_ivp(rhs, (t0, t_end), x0, method=integrator.method, t_eval=t_eval,
-                                 events=turned if slots.size else None,
-                                 rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
-        for item in caught:
-            if not issubclass(item.category, UserWarning) or "lsoda" not in str(item.message).lower():
-                warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
+        for a, b in zip(edges[:-1], edges[1:]):
+            inside = t_eval[(t_eval > a + tol) & (t_eval < b - tol)]
+            at_end = t_eval[np.abs(t_eval - b) <= tol]
+            if signal.hold:
+                signal.freeze(0.5 * (a + b))
+            solution = _solve_piece(solve_ivp, rhs, a, b, x, np.append(inside, b), turned if slots.size else None,
+                                    integrator, system, slots)
+            x = solution.y[:, -1]
+            pieces_t += [inside, at_end[:1]]
+            pieces_y += [solution.y[:, :inside.size], solution.y[:, -1:][:, :at_end[:1].size]]
     except _BudgetExhausted:
         raise SimulationError(f"solve_ivp ({integrator.method}) reached only t = {reached[0]:.6g} s of {t_end:g} s in "
                               f"{budget:,} evaluations: the system is stiff or diverging (inputs of "
                               "1e12 N*m?); check the inputs, or try --method Radau, BDF or LSODA") from None
+    finally:
+        signal.freeze(None)
+    times = np.concatenate(pieces_t)
+    states = np.concatenate(pieces_y, axis=1).T
+    if not np.isfinite(states).all():
+        system._non_finite(float(times[np.argmin(np.isfinite(states).all(axis=1))]), states[-1], states[-1])
+    return times, states, solution
+
+
+def _solve_piece(solve_ivp, rhs, a: float, b: float, x: np.ndarray, t_eval: np.ndarray, event, integrator: Integrator,
+                 system: ForwardDynamics, slots: np.ndarray):
+    """One solve_ivp call from ``a`` to ``b``; a diverged or failed run raises SimulationError."""
+    # LSODA's own warnings (e.g. "repeated convergence failures") go into the error of a failed
+    # run instead of being printed as lbmsk's; a run that succeeds despite them needs no word.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        solution = solve_ivp(rhs, (a, b), x, method=integrator.method, t_eval=t_eval, events=event,
+                             rtol=integrator.rtol, atol=integrator.atol, max_step=integrator.max_step)
+    for item in caught:
+        if not issubclass(item.category, UserWarning) or "lsoda" not in str(item.message).lower():
+            warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
     if solution.status == 1:  # the divergence event ended the run
         t_hit, x_hit = float(solution.t_events[0][0]), solution.y_events[0][0]
-        assert limit is not None  # the event is only given with a limit
-        raise diverged_error(system, t_hit, x_hit, slots, limit)
+        assert integrator.max_angle_rad is not None  # the event is only given with a limit
+        raise diverged_error(system, t_hit, x_hit, slots, integrator.max_angle_rad)
     if not solution.success:
         reached_t = np.asarray(solution.t, dtype=float)  # a list when the method failed on its first step
-        stopped = float(reached_t[-1]) if reached_t.size else t0
+        stopped = float(reached_t[-1]) if reached_t.size else a
         said = "; ".join(" ".join(str(item.message).split()) for item in caught if "lsoda" in str(item.message).lower())
         raise SimulationError(f"solve_ivp ({integrator.method}) stopped at t = {stopped:.6g} s: {solution.message}"
                               + (f" ({said})" if said else ""))
-    states = solution.y.T
-    if not np.isfinite(states).all():
-        system._non_finite(float(solution.t[np.argmin(np.isfinite(states).all(axis=1))]), states[-1], states[-1])
-    return solution.t, states, solution
+    return solution
 

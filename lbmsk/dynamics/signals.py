@@ -46,12 +46,22 @@ class Signal:
     """A vector input u(t): samples linearly interpolated (held constant outside their span), or a
     callable ``f(t)`` / ``f(t, q, qd)``. ``width`` is the length of the returned vector.
 
+    ``hold=True`` reads the samples as held over the step before each (sample k applies on
+    (t_(k-1), t_k], the reading :data:`lbmsk.conventions.EXCITATION_ROWS_HELD`): what the dynamic
+    static optimisation's excitations mean. The integrators then integrate each step between samples
+    with its one value (:meth:`breakpoints`, :meth:`freeze`), so that a replay is exact to the
+    integrator's tolerance rather than smeared across the jumps.
+
     Calling a Signal as ``signal(t, q, qd)`` returns a (width,) float array (a buffer reused by the
     next call for sampled signals: copy it to keep it)."""
 
     def __init__(self, time: np.ndarray | None = None, values: np.ndarray | None = None,
-                 func: Callable[..., Any] | None = None, width: int | None = None):
+                 func: Callable[..., Any] | None = None, width: int | None = None, hold: bool = False):
+        self.hold = bool(hold)
+        self._frozen: np.ndarray | None = None
         if func is not None:
+            if hold:
+                raise ValueError("hold applies to samples, not to a callable")
             if time is not None or values is not None:
                 raise ValueError("give either samples (time, values) or a callable, not both")
             self.func: Callable[..., Any] | None = func
@@ -81,6 +91,23 @@ class Signal:
         # A uniform time base lets the sample index be computed instead of searched.
         self._inv_dt = (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and np.allclose(steps, steps.mean(), rtol=1e-9, atol=0.0) else None
 
+    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
+        """Sample times strictly inside (t0, t1) where a held signal jumps (none otherwise)."""
+        if not self.hold or self.time is None:
+            return np.zeros(0)
+        return self.time[(self.time > t0) & (self.time < t1)]
+
+    def freeze(self, t: float | None) -> None:
+        """Return the value at ``t`` for every call until ``freeze(None)``: an integrator stepping
+        inside one held step asks for it at the step's middle, so that an evaluation at either end
+        cannot pick up the neighbouring step's value."""
+        self._frozen = None if t is None else np.array(self._held(float(t)))
+
+    def _held(self, t: float) -> np.ndarray:
+        assert self.values is not None  # a sampled signal
+        i = min(bisect.bisect_left(self._tlist, t), len(self._tlist) - 1)  # t_(i-1) < t <= t_i
+        return self.values[i]
+
     @property
     def span(self) -> tuple[float, float] | None:
         """(first, last) sample time in s, None for a callable."""
@@ -96,6 +123,8 @@ class Signal:
         assert self.time is not None and self.values is not None  # a sampled signal
         if self.time.size == 1:
             return np.repeat(self.values[:1], times.size, axis=0)
+        if self.hold:  # sample k on (t_(k-1), t_k]: at its own time, a row reads back as written
+            return self.values[np.minimum(np.searchsorted(self.time, times, side="left"), self.time.size - 1)]
         i = np.clip(np.searchsorted(self.time, times, side="right") - 1, 0, self.time.size - 2)
         out = self.values[i] + (times - self.time[i])[:, None] * self._slope[i]
         out[times <= self.time[0]] = self.values[0]
@@ -107,12 +136,16 @@ class Signal:
             value = self.func(t, q, qd) if self._stateful else self.func(t)
             return np.asarray(value, dtype=float).reshape(-1)
         assert self.values is not None  # a sampled signal
+        if self._frozen is not None:
+            return self._frozen
         times = self._tlist
         n = len(times)
         if n == 1 or t <= times[0]:
             return self.values[0]
         if t >= times[-1]:
             return self.values[-1]
+        if self.hold:
+            return self._held(t)
         if self._inv_dt is not None:
             i = min(int((t - times[0]) * self._inv_dt), n - 2)
             if t < times[i]:  # rounding at a sample boundary

@@ -10,9 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from lbmsk.conventions import SPEED_SUFFIX, generalized_force_label
+from lbmsk.conventions import (
+    EXCITATION_ROWS,
+    EXCITATION_ROWS_HELD,
+    EXCITATION_ROWS_INTERPOLATED,
+    EXCITATION_ROWS_KEY,
+    SPEED_SUFFIX,
+    generalized_force_label,
+)
 from lbmsk.dynamics.signals import N_MTG, Signal, check_level
-from lbmsk.errors import MotionFileError, refuse_path
+from lbmsk.errors import ArgumentError, MotionFileError, refuse_path
 from lbmsk.model.coordinates import COORDINATES, N_COORDINATES
 from lbmsk.model.multibody import Model
 from lbmsk.muscle.labels import deinterleave, mtg_columns
@@ -37,13 +44,38 @@ def input_columns(level: str) -> tuple[list[str], list[str]]:
     return mtg_columns(), []
 
 
-def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[Signal, list[str]]:
+def excitation_rows(storage: Any, override: str | None = None) -> tuple[str, str]:
+    """(reading, why) of an excitation table's rows (:data:`lbmsk.conventions.EXCITATION_ROWS`):
+    ``override`` when given, else the file's ``excitation_rows`` header item; a file without it
+    (lbmsk before 0.4, or another program's) is read as linear interpolation, except the
+    excitations of ``lbmsk so --solver dynamic`` (its ``solver=dynamic`` header), which were always
+    held over the step before each row. An unknown value is a MotionFileError."""
+    if override is not None:
+        if override not in EXCITATION_ROWS:
+            raise ArgumentError("excitation_rows", f"'{override}' is not one of {', '.join(EXCITATION_ROWS)}")
+        return override, "as asked"
+    header = {str(k).lower(): str(v).strip() for k, v in storage.header.items()}
+    stated = header.get(EXCITATION_ROWS_KEY)
+    if stated is not None:
+        if stated not in EXCITATION_ROWS:
+            raise MotionFileError(storage.path, f"header {EXCITATION_ROWS_KEY}={stated} is not one of {', '.join(EXCITATION_ROWS)}")
+        return stated, f"its header's {EXCITATION_ROWS_KEY}"
+    if header.get("solver") == "dynamic" and storage.name.strip() == "lbmsk static optimization excitations":
+        return EXCITATION_ROWS_HELD, f"no {EXCITATION_ROWS_KEY} in its header: lbmsk so --solver dynamic's, whose rows are held"
+    return EXCITATION_ROWS_INTERPOLATED, f"no {EXCITATION_ROWS_KEY} in its header: assumed"
+
+
+def inputs_from_storage(storage: Any, level: str, clip: bool = False,
+                        rows: str | None = None) -> tuple[Signal, list[str]]:
     """A level's input Signal from a :class:`lbmsk.io.storage.Storage` (columns of
     :func:`input_columns`; other columns are ignored). Activations/excitations outside [0, 1] are
-    an error naming the column and time, or clipped with ``clip`` (reported). Returns
-    (signal, notes)."""
+    an error naming the column and time, or clipped with ``clip`` (reported). Excitation rows are
+    read as the file's header says (:func:`excitation_rows`; ``rows`` overrides it): held over the
+    step before each row, or linearly interpolated; the notes say which. Returns (signal, notes)."""
     refuse_path(storage, "storage", "inputs_from_storage", "lbmsk.io.storage_reader.read_storage(path)")
     level = check_level(level)
+    if rows is not None and level != "excitation":
+        raise ArgumentError("excitation_rows", f"applies at the excitation level, not the {level} level")
     required, optional = input_columns(level)
     columns = {name: i for i, name in enumerate(storage.column_names)}
     if level == "active" and not any(name in columns for name in required) and all(c in columns for c in mtg_columns()):
@@ -72,7 +104,12 @@ def inputs_from_storage(storage: Any, level: str, clip: bool = False) -> tuple[S
         notes.append(f"{int(outside.sum())} {level} value(s) outside [0, 1] clipped")
         table = np.clip(table, 0.0, 1.0)
     per_mtg = deinterleave(table)  # (2, n, 14)
-    return Signal(storage.time, per_mtg.transpose(1, 0, 2).reshape(n, N_MTG)), notes
+    hold = False
+    if level == "excitation":
+        reading, why = excitation_rows(storage, rows)
+        hold = reading == EXCITATION_ROWS_HELD
+        notes.append(f"excitation rows read as {reading} ({why})")
+    return Signal(storage.time, per_mtg.transpose(1, 0, 2).reshape(n, N_MTG), hold=hold), notes
 
 
 def _active_from_mtg_torques(storage: Any, columns: Mapping[str, int]) -> tuple[Signal, list[str]]:

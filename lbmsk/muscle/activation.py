@@ -38,3 +38,57 @@ def excitation_from_activation(a: Any, a_dot: Any, t_act: Any, t_deact: Any) -> 
     Not clipped: u outside [0, 1] means the activation history is infeasible, and is reported."""
     return E.excitation_from_activation(np.asarray(a, dtype=float), np.asarray(a_dot, dtype=float),
                                         *_time_constants(t_act, t_deact))
+
+
+def held_excitations(activations: Any, dt: Any, t_act: Any, t_deact: Any) -> np.ndarray:
+    """The excitations that, each held over the step before its row, carry ``activations``
+    (2, n, m) from row to row under Eq. 9 with the implicit midpoint rule: u_k from Eq. 9's exact
+    inverse at ā_k = (a_k + a_(k-1)) / 2 with ȧ_k = (a_k - a_(k-1)) / h_k, ``dt`` (n - 1,) the steps
+    h_k in s; the first row takes the second's. The dynamic static optimisation's transcription, and
+    the reading :data:`lbmsk.conventions.EXCITATION_ROWS_HELD` of the files written with them.
+    Not clipped. (2, n, m) -> (2, n, m)."""
+    a = np.asarray(activations, dtype=float)
+    rate = np.diff(a, axis=1) / np.asarray(dt, dtype=float)[None, :, None]
+    u = excitation_from_activation(0.5 * (a[:, 1:] + a[:, :-1]), rate, t_act, t_deact)
+    return np.concatenate([u[:, :1], u], axis=1)
+
+
+# -- the time constants as a choice (issue 25) -----------------------------------------------------
+
+PAPER_TIME_CONSTANTS = "paper"  # the paper's Eq. 9 values: t_act = 40 + 0.25 age ms [86], t_deact = 4 t_act
+# Values of the literature, (t_act, t_deact) in s, as OpenSim's source sets them (each verified there):
+# Thelen2003Muscle's defaults (Thelen 2003, J Biomech Eng 125:70-77), and FirstOrderMuscleActivationDynamics'
+# defaults, which are also the values of the 92 Thelen muscles of OpenSim's Gait2392/Gait2354 models.
+LITERATURE_TIME_CONSTANTS_S = {"thelen2003": (0.015, 0.050), "opensim": (0.010, 0.040)}
+_MAX_TIME_CONSTANT_MS = 1000.0  # above 1 s it is not a muscle's activation (or the number is not in ms)
+
+
+def time_constant_overrides(spec: str, where: str = "activation_time_constants") -> dict[str, float]:
+    """The MTG overrides (:mod:`lbmsk.muscle.overrides` keys ``t_act``, ``t_deact``, s) of a choice of
+    Eq. 9's time constants: ``"paper"`` (none: the paper's, t_act = 40 + 0.25 age ms, t_deact =
+    4 t_act), a name of :data:`LITERATURE_TIME_CONSTANTS_S` (``"thelen2003"`` 15, 50 ms; ``"opensim"``
+    10, 40 ms), or ``"T_ACT,T_DEACT"`` in ms (e.g. ``"15,50"``). Anything else raises an
+    :class:`ArgumentError` naming ``where``."""
+    text = str(spec).strip().lower()
+    if text == PAPER_TIME_CONSTANTS:
+        return {}
+    if text in LITERATURE_TIME_CONSTANTS_S:
+        t_act, t_deact = LITERATURE_TIME_CONSTANTS_S[text]
+        return {"t_act": t_act, "t_deact": t_deact}
+    parts = [p.strip() for p in text.split(",")]
+    names = ", ".join([PAPER_TIME_CONSTANTS, *LITERATURE_TIME_CONSTANTS_S])
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 2:
+        raise ArgumentError(where, f"'{spec}': expected T_ACT,T_DEACT in ms (e.g. 15,50) or one of {names}")
+    for name, value in zip(("T_ACT", "T_DEACT"), values):
+        if not (np.isfinite(value) and 0.0 < value <= _MAX_TIME_CONSTANT_MS):
+            raise ArgumentError(where, f"'{spec}': {name} {value:g} ms must be > 0 and at most {_MAX_TIME_CONSTANT_MS:g} ms")
+    return {"t_act": values[0] / 1e3, "t_deact": values[1] / 1e3}
+
+
+def describe_time_constants(t_act: float, t_deact: float, source: str) -> str:
+    """One line for output headers: ``t_act 15 ms, t_deact 50 ms (source)``."""
+    return f"t_act {t_act * 1e3:.4g} ms, t_deact {t_deact * 1e3:.4g} ms ({source})"

@@ -71,7 +71,7 @@ import numpy as np
 
 from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.muscle import equations as E
-from lbmsk.muscle.activation import excitation_from_activation
+from lbmsk.muscle.activation import held_excitations
 from lbmsk.optimisation.problem import Problem, Solution
 
 RESERVE_PENALTY = 1e3  # W: cost of a reserve of the DoF's peak capacity, in fully active MTGs
@@ -198,9 +198,6 @@ def _ipopt_available() -> bool:
 def excitations_from_backward_differences(activations: np.ndarray, dt: np.ndarray, t_act: float, t_deact: float) -> np.ndarray:
     """u_k from Eq. 9's exact inverse at ā_k with ȧ_k = (a_k - a_{k-1}) / h_k (the solver's
     transcription): the excitation held over (t_{k-1}, t_k]; the first frame takes the second's.
-    (2, n, m) -> (2, n, m)."""
-
-    rate = np.diff(activations, axis=1) / dt[None, :, None]
-    mean = THETA * activations[:, 1:] + (1.0 - THETA) * activations[:, :-1]
-    u = excitation_from_activation(mean, rate, t_act, t_deact)
-    return np.concatenate([u[:, :1], u], axis=1)
+    (2, n, m) -> (2, n, m). One definition: :func:`lbmsk.muscle.activation.held_excitations`
+    (THETA = 0.5, the midpoint)."""
+    return held_excitations(activations, dt, t_act, t_deact)

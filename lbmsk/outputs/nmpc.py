@@ -3,7 +3,9 @@ folder (:data:`OUTPUT_NAMES`), every table with lbmsk's provenance header (the r
 by :func:`lbmsk.io.motion.read_reference_motion`).
 
 * ``trajectory.sto``: the plant's closed-loop q, q̇ and activations at the control instants;
-* ``controls.sto``: the excitations applied over each period (``<coordinate>_pos``/``_neg``);
+* ``controls.sto``: the excitations applied over each period (``<coordinate>_pos``/``_neg``), each
+  written at the period's end (``excitation_rows = held_over_preceding_step``; the first row repeats
+  the second), on the trajectory's times;
 * ``reference.sto``: the reference q at the control instants;
 * ``steps.csv``: per control step the solve time (s), its constraint-evaluation and QP parts, SQP
   iterations, success (1/0), the largest scaled constraint violation and the QP status code
@@ -23,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from lbmsk._version import __version__
+from lbmsk.conventions import EXCITATION_ROWS_HELD, EXCITATION_ROWS_KEY
 from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
@@ -51,9 +54,14 @@ def write_nmpc(result, out_dir: str | Path, header: Mapping[str, str] | None = N
         write_storage(out / "trajectory.sto", result.time, list(COORDINATE_NAMES) + speeds + mtg_columns(),
                       np.hstack([result.q * scale, result.qd * scale, interleave(a)]), name="lbmsk nmpc trajectory",
                       in_degrees=True, header={**items, "units": "s; m and m/s (pelvis_t*), deg and deg/s; activations 0-1"})
+        # Period k's excitation, applied over [t_k, t_(k+1)), is written at the period's end: the rows
+        # are then held over the step before each (excitation_rows), as lbmsk so --solver dynamic's,
+        # on the trajectory's times; the first row repeats the second.
         u = result.u.transpose(1, 0, 2)
-        write_storage(out / "controls.sto", result.time[:-1], mtg_columns(), interleave(u), name="lbmsk nmpc excitations",
-                      header={**items, "units": "excitations 0-1, each held from its time for one period"})
+        u = np.concatenate([u[:, :1], u], axis=1)
+        write_storage(out / "controls.sto", result.time, mtg_columns(), interleave(u), name="lbmsk nmpc excitations",
+                      header={**items, "units": "excitations 0-1, each held over the period that ends at its time",
+                              EXCITATION_ROWS_KEY: EXCITATION_ROWS_HELD})
         write_storage(out / "reference.sto", result.time, list(COORDINATE_NAMES), result.q_ref * scale,
                       name="lbmsk nmpc reference", in_degrees=True, header={**items, "units": "s; m (pelvis_t*), deg"})
         codes = sorted(set(result.status))

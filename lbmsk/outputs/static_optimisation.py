@@ -8,7 +8,7 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
-from lbmsk.conventions import generalized_force_label
+from lbmsk.conventions import EXCITATION_ROWS_HELD, EXCITATION_ROWS_INTERPOLATED, EXCITATION_ROWS_KEY, generalized_force_label
 from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.storage_writer import write_storage
@@ -39,12 +39,15 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         "mtg_torques": (mtg_columns(), interleave(result.mtg_torques), "MTG torques in N*m"),
         "passive_torques": (list(JOINT_NAMES), result.passive_torques, "passive torques (Eq. 5) in N*m"),
         "reserves": ([f"{name}_reserve" for name in JOINT_NAMES], result.reserves, "reserve torques in N*m"),
-        "excitations": (mtg_columns(), interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped)"),
+        "excitations": (mtg_columns(), interleave(result.excitations), "excitations (Eq. 9 inverted, not clipped; rows read as excitation_rows says)"),
         "residuals": ([f"{name}_force" if name.endswith(("tx", "ty", "tz")) else f"{name}_moment" for name in PELVIS_NAMES],
                       result.residuals, "pelvis residuals: forces in N, moments in N*m"),
         "constraint_torques": ([generalized_force_label(name, False) for name in JOINT_NAMES], result.constraint_torques,
                                "constraint torques of locked coordinates (ID minus passive) in N*m, 0 elsewhere"),
     }
+    # How simulate --level excitation reads the rows back: the dynamic solver's u_k is held over
+    # (t_(k-1), t_k] (its Eq. 9 transcription); the frame-by-frame solvers' are values at the frames.
+    rows = EXCITATION_ROWS_HELD if result.solution.solver == "dynamic" else EXCITATION_ROWS_INTERPOLATED
     if result.locked and "locked" not in items:
         items["locked"] = locked_note(result.locked)
     # Write the whole set into a temporary folder beside the target, then move each file in: a
@@ -54,12 +57,14 @@ def write_static_optimization(result: StaticOptimizationResult, out_dir: str | P
         for stem in OUTPUT_STEMS:
             labels, data, what = tables[stem]
             path = out / f"{stem}.{fmt}"
+            extra = {EXCITATION_ROWS_KEY: rows} if stem == "excitations" else {}
             write_storage(path, result.time, labels, data, name=f"lbmsk static optimization {stem}",
-                          header={**items, "contents": what, "solver": result.solution.solver})
+                          header={**items, "contents": what, "solver": result.solution.solver, **extra})
             if fmt == "csv":  # the CSV's JSON sidecar goes with it (lbmsk.io.tables)
                 written.append(sidecar_path(path))
             written.append(path)
-        summary = {**result.summary(include_timing=include_timing), **dict(summary_extra or {}), "inputs": dict(items)}
+        summary = {**result.summary(include_timing=include_timing), EXCITATION_ROWS_KEY: rows, **dict(summary_extra or {}),
+                   "inputs": dict(items)}
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
         written.append(out / "summary.json")
     return written

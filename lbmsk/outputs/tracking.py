@@ -7,7 +7,9 @@ converged result, which it never replaces; its summary says ``"status": "not con
 * ``kinematics`` -- the tracked q at the nodes, degrees for rotations and m for the pelvis
   translations, ``inDegrees=yes`` like OpenSim's IK output (columns: lbmsk's coordinate names);
 * ``reference_kinematics`` -- the reference it tracked (same layout);
-* ``activations``, ``excitations`` (Eq. 9's exact inverse at the nodes), ``mtg_torques`` (a C,
+* ``activations``, ``excitations`` (each held over the interval before its node, as ``lbmsk so
+  --solver dynamic``'s: ``excitation_rows = held_over_preceding_step``, from Eq. 9's inverse at the
+  interval's mean activation and mean rate, clipped to [0, 1]), ``mtg_torques`` (a C,
   N·m) -- columns ``<coordinate>_pos`` / ``_neg``;
 * ``joint_torques`` -- Eq. 12 (MTGs plus passive), N·m, ``<coordinate>_moment``;
 * ``residuals`` -- the six pelvis residual actuators, ``pelvis_t*_force`` (N) and ``*_moment`` (N·m);
@@ -25,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from lbmsk.control.track_summary import summary
-from lbmsk.conventions import generalized_force_label
+from lbmsk.conventions import EXCITATION_ROWS_HELD, EXCITATION_ROWS_KEY, generalized_force_label
 from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
@@ -77,8 +79,8 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
         "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
         "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
-        "excitations": (mtg_columns(), interleave(result.excitations), False,
-                        "MTG excitations (0-1), Eq. 9 inverted at the nodes"),
+        "excitations": (mtg_columns(), interleave(result.held_excitations()), False,
+                        "MTG excitations (0-1), each held over the interval before its node (excitation_rows)"),
         "mtg_torques": (mtg_columns(), interleave(result.mtg_torques), False, "MTG torques a C in N*m"),
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
@@ -88,8 +90,9 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     with staged_outputs() as staged:
         for stem, final in zip(OUTPUT_STEMS, finals):
             labels, data, degrees, what = tables[stem]
+            extra = {EXCITATION_ROWS_KEY: EXCITATION_ROWS_HELD} if stem == "excitations" else {}
             write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
-                          header={**items, "contents": what})
+                          header={**items, "contents": what, **extra})
         text = json.dumps({**summary(result), "inputs": {k: v for k, v in items.items() if k != "solver_status"}}, indent=2)
         atomic_write_text(finals[-1], text + "\n")
         if result.success:
