@@ -29,7 +29,11 @@ The pelvis moments are taken about different points (lbmsk: the lumbar joint cen
 pelvis origin; OpenSim's SO torque actuators: pure torques, global axes, with the forces applied at
 (-0.072, 0, 0) m in the pelvis), so moments compare in size, not to the newton-metre.
 
-    python benchmarks/compare_opensim_so.py [--data-dir DIR] [--lowpass HZ] [--json out.json]
+Part 1 runs the dynamic solver three times: with the paper's Eq. 9 time constants (t_act = 40 + 0.25 age
+ms, t_deact = 4 t_act) and with the literature's (``--activation-time-constants thelen2003``, 15 / 50 ms,
+and ``opensim``, 10 / 40 ms), and reports the calf and tibialis MTGs' mean activation in swing and stance.
+
+    python benchmarks/compare_opensim_so.py [--data-dir DIR] [--lowpass HZ] [--quick] [--json out.json]
 """
 
 from __future__ import annotations
@@ -73,6 +77,7 @@ from lbmsk.io.external_loads import read_external_loads
 from lbmsk.io.motion import read_motion
 from lbmsk.io.storage_reader import read_storage
 from lbmsk.model.coordinates import JOINT_NAMES, PELVIS_NAMES
+from lbmsk.muscle.activation import time_constant_overrides
 from lbmsk.muscle.parameters import mtg_parameters
 from lbmsk.optimisation.static import EXCITATION_TOLERANCE
 
@@ -89,7 +94,13 @@ GROUPS = (
     ("iliopsoas (iliacus, psoas)", ("iliacus", "psoas"), "hip_flexion", POS),
     ("gluteus medius (1-3)", ("glut_med1", "glut_med2", "glut_med3"), "hip_adduction", NEG),
 )
-SOLVERS = ("exact", "dynamic")
+# (label, solver, Eq. 9 time constants): the frame-by-frame solution, and the dynamic solver with the
+# paper's time constants (t_act = 40 + 0.25 age ms, t_deact = 4 t_act: 46.25 / 185 ms at 25 y) and with the
+# literature's (lbmsk.muscle.activation.LITERATURE_TIME_CONSTANTS_S: 15 / 50 ms, OpenSim's Thelen2003Muscle
+# defaults; 10 / 40 ms, FirstOrderMuscleActivationDynamics' and this model's 92 muscles').
+RUNS = (("exact", "exact", "paper"), ("dynamic", "dynamic", "paper"), ("dynamic 15/50", "dynamic", "thelen2003"),
+        ("dynamic 10/40", "dynamic", "opensim"))
+SOLVERS = tuple(label for label, _, _ in RUNS)
 # OpenSim SO residual actuators -> lbmsk pelvis coordinate; each acts along minus its axis.
 SO_RESIDUALS = {"FX": "pelvis_tx", "FY": "pelvis_ty", "FZ": "pelvis_tz", "MZ": "pelvis_tilt", "MX": "pelvis_list", "MY": "pelvis_rotation"}
 
@@ -153,14 +164,15 @@ def print_residual_table(title: str, columns: dict[str, dict], correlations: dic
 def run_so_comparison(folder: Path, lowpass: float | None, repeats: int) -> dict:
     sub = subject()
     model = lbmsk.build_model(sub)
-    params = mtg_parameters(sub)
     id_s, result = best_time(lambda: lbmsk.inverse_dynamics(
         model, read_motion(folder / SO_KINEMATICS, model, profile="opensim", source_model=folder / SO_MODEL),
         read_external_loads(folder / SO_LOADS), lowpass), repeats)
-    runs, times = {}, {}
-    for solver in SOLVERS:
+    runs, times, constants = {}, {}, {}
+    for label, solver, choice in RUNS:
+        params = mtg_parameters(sub, time_constant_overrides(choice) or None)  # the CLI's --activation-time-constants path
+        constants[label] = [params.t_act, params.t_deact]
         n = repeats if solver == "exact" else 1  # dynamic: about 2 s a call
-        times[solver], runs[solver] = best_time(lambda: lbmsk.static_optimization(
+        times[label], runs[label] = best_time(lambda params=params, solver=solver: lbmsk.static_optimization(
             params, result.time, result.q, result.qd, result.generalized_forces, solver=solver), n)
 
     osim_act = read_storage(folder / SO_ACTIVATIONS)
@@ -182,6 +194,19 @@ def run_so_comparison(folder: Path, lowpass: float | None, repeats: int) -> dict
                 row[f"lbmsk_mean_{solver}"] = float(a.mean())
             rows.append(row)
 
+    # Where the paper's slow deactivation shows: mean activation of the calf and tibialis anterior
+    # MTGs in the left and right swing phases (vertical GRF of that foot below 20 N), and in stance.
+    swing = swing_masks(folder, result.time)
+    phases = {}
+    for label, so in runs.items():
+        out = {}
+        for side in ("r", "l"):
+            ankle = JOINT_NAMES.index(f"ankle_angle_{side}")
+            for name, direction in (("calf (ankle_angle_neg)", NEG), ("tibialis (ankle_angle_pos)", POS)):
+                a = so.activations[direction, :, ankle]
+                out[f"{name} {side}"] = {"swing": float(a[swing[side]].mean()), "stance": float(a[~swing[side]].mean())}
+        phases[label] = out
+
     solvers = {}
     for solver, so in runs.items():
         summary = so.summary()
@@ -196,7 +221,18 @@ def run_so_comparison(folder: Path, lowpass: float | None, repeats: int) -> dict
     return {"frames": int(result.time.size), "time_range_s": [float(result.time[0]), float(result.time[-1])],
             "lowpass_hz": lowpass, "id_s": id_s, "common_frames": int(times_common.size),
             "common_window_s": [float(times_common[0]), float(times_common[-1])],
-            "groups": rows, "solvers": solvers, "muscles_with_fmax": len(fmax)}
+            "groups": rows, "solvers": solvers, "muscles_with_fmax": len(fmax), "time_constants_s": constants,
+            "phase_mean_activation": phases}
+
+
+def swing_masks(folder: Path, time: np.ndarray) -> dict[str, np.ndarray]:
+    """Per side, the frames at ``time`` where that foot's vertical ground reaction is below 20 N
+    (lbmsk.conventions.GAIT_EVENT_THRESHOLD_N), from the trial's GRF file."""
+    from lbmsk.conventions import GAIT_EVENT_THRESHOLD_N
+
+    grf = read_storage(folder / "subject01_walk1_grf.mot")
+    columns = {"r": "right_foot_force_vy", "l": "left_foot_force_vy"}
+    return {side: np.interp(time, grf.time, grf.column(name)) < GAIT_EVENT_THRESHOLD_N for side, name in columns.items()}
 
 
 def so_residual_reference(folder: Path) -> dict:
@@ -253,7 +289,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="Hz for the Gait2392 trial's ID (default: none, as OpenSim's SO setup)")
     parser.add_argument("--repeats", type=int, default=3, help="best of N for ID and the exact solver (dynamic: once)")
     parser.add_argument("--json", type=Path, help="write the numbers here")
+    parser.add_argument("--quick", action="store_true",
+                        help="the activation comparison only (no pelvis residuals), exact solver once: about a third of the time")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.repeats = 1
     quiet_warnings()
     start = time.perf_counter()
     so_folder, id_folder = data_folder(args, GAIT2392), data_folder(args, GAIT2354)
@@ -265,19 +305,25 @@ def main(argv: list[str] | None = None) -> int:
           f"{so['lowpass_hz'] or 'none'}; compared on OpenSim's {so['common_frames']} SO times "
           f"{so['common_window_s'][0]:.3f}-{so['common_window_s'][1]:.3f} s. Group activation: mean weighted by "
           f"max_isometric_force ({so['muscles_with_fmax']} muscles in the .osim); r(plain) uses the unweighted mean.")
-    print(f"{'group':34s} {'side':4s} {'MTG':22s} {'r exact':>8s} {'r dyn':>8s} {'r(plain) ex/dyn':>16s} "
-          f"{'mean OS':>8s} {'mean ex':>8s} {'mean dyn':>8s}")
+    print("Eq. 9 time constants: " + "; ".join(f"{k} {v[0] * 1e3:.4g} / {v[1] * 1e3:.4g} ms" for k, v in so["time_constants_s"].items()))
+    print(f"{'group':34s} {'side':4s} {'MTG':22s}" + "".join(f" {'r ' + s:>16s}" for s in SOLVERS)
+          + f" {'mean OS':>8s}" + "".join(f" {'mean ' + s:>19s}" for s in SOLVERS))
     for row in so["groups"]:
-        print(f"{row['group']:34s} {row['side']:4s} {row['mtg']:22s} {row['r_exact']:+8.2f} {row['r_dynamic']:+8.2f} "
-              f"{row['r_exact_plain_mean']:+7.2f}/{row['r_dynamic_plain_mean']:+.2f}  {row['opensim_mean']:8.3f} "
-              f"{row['lbmsk_mean_exact']:8.3f} {row['lbmsk_mean_dynamic']:8.3f}")
+        print(f"{row['group']:34s} {row['side']:4s} {row['mtg']:22s}" + "".join(f" {row[f'r_{s}']:+16.2f}" for s in SOLVERS)
+              + f" {row['opensim_mean']:8.3f}" + "".join(f" {row[f'lbmsk_mean_{s}']:19.3f}" for s in SOLVERS))
     for solver in SOLVERS:
         r = np.array([row[f"r_{solver}"] for row in so["groups"]])
-        print(f"  {solver}: median r {np.nanmedian(r):+.2f}, range {np.nanmin(r):+.2f} to {np.nanmax(r):+.2f}")
+        plain = np.array([row[f"r_{solver}_plain_mean"] for row in so["groups"]])
+        print(f"  {solver}: mean r {np.nanmean(r):+.2f}, median {np.nanmedian(r):+.2f}, range {np.nanmin(r):+.2f} to "
+              f"{np.nanmax(r):+.2f} (r(plain) mean {np.nanmean(plain):+.2f})")
+    print("\nmean activation, swing / stance (vertical GRF of that foot < 20 N)")
+    for name in next(iter(so["phase_mean_activation"].values())):
+        print(f"  {name:30s}" + "".join(f" | {s}: {so['phase_mean_activation'][s][name]['swing']:.3f} / "
+                                       f"{so['phase_mean_activation'][s][name]['stance']:.3f}" for s in SOLVERS))
 
-    print(f"\n{'max |reserve| [N*m]':22s}" + "".join(f"{s:>10s}" for s in SOLVERS))
+    print(f"\n{'max |reserve| [N*m]':22s}" + "".join(f"{s:>15s}" for s in SOLVERS))
     for name in JOINT_NAMES:
-        print(f"{name:22s}" + "".join(f"{so['solvers'][s]['max_reserve_Nm'][name]:10.2f}" for s in SOLVERS))
+        print(f"{name:22s}" + "".join(f"{so['solvers'][s]['max_reserve_Nm'][name]:15.2f}" for s in SOLVERS))
     for s in SOLVERS:
         d = so["solvers"][s]
         print(f"{s:8s} excitation range [{d['excitation_min']:+.3g}, {d['excitation_max']:+.3g}], frames with an "
@@ -285,6 +331,12 @@ def main(argv: list[str] | None = None) -> int:
               f"({d['percent_values_excitation_outside']:.1f} % of all values); static_optimization() {d['call_s'] * 1e3:.1f} ms "
               f"(solve {d['solve_s'] * 1e3:.1f} ms, status {d['status']})")
     print(f"inverse dynamics of the trial: {so['id_s'] * 1e3:.1f} ms (best of {args.repeats})")
+    if args.quick:
+        wall = time.perf_counter() - start
+        print(f"\nscript wall time {wall:.1f} s (--quick: no pelvis residuals)")
+        if args.json:
+            args.json.write_text(json.dumps({"so": so, "wall_s": wall}, indent=1, default=float), encoding="utf-8")
+        return 0
 
     masses = model_masses()
     res2392 = run_residuals_2392(so_folder, args.lowpass)

@@ -202,10 +202,10 @@ def so_report(result) -> str:
 
 
 # Measured on OpenSim's Gait2392 SO trial (benchmarks/compare_opensim_so.py, 1500 frames, 2-core
-# machine): the dynamic solver's time per frame, and Pearson r of the MTG activations against
+# machine, the CLI's default 6 Hz low-pass): the dynamic solver's time per frame, and Pearson r of the MTG activations against
 # OpenSim's SO, mean over the 16 muscle groups, exact / dynamic with the paper's / with 15,50 ms.
-DYNAMIC_SECONDS_PER_FRAME = 1.4e-3
-R_EXACT, R_DYNAMIC_PAPER, R_DYNAMIC_LITERATURE = 0.80, 0.67, 0.78
+DYNAMIC_SECONDS_PER_FRAME = 1e-3  # 0.6-1.5 ms measured, by the load on the machine
+R_EXACT, R_DYNAMIC_PAPER, R_DYNAMIC_LITERATURE = 0.84, 0.67, 0.81
 
 
 def dynamic_cost(frames: int) -> str:

@@ -194,6 +194,51 @@ def test_cli_writes_the_outputs(reference_file, tmp_path, capsys):
                  "--duration", "0.03", "-o", str(out)]) == 0
 
 
+def test_cli_controls_replay_the_plants_activations(reference_file, tmp_path, capsys):
+    """controls.sto (issue 25): period k's excitation is written at the period's end, on the
+    trajectory's times, with excitation_rows = held_over_preceding_step; replayed that way through
+    the forward simulation it gives the plant's activations (the same RK4 on the same Eq. 9), which
+    the old reading (the rows at the periods' starts, interpolated) does not."""
+    from lbmsk.dynamics.forward import simulate
+    from lbmsk.dynamics.integrators import Integrator
+    from lbmsk.dynamics.signals import Signal
+    from lbmsk.dynamics.simulation_inputs import inputs_from_storage
+    from lbmsk.io.storage_reader import read_storage
+    from lbmsk.model.subject import Subject
+    from lbmsk.muscle.labels import deinterleave, mtg_columns
+
+    out = tmp_path / "out"
+    code = main(["nmpc", str(reference_file), *SUBJECT_FLAGS, "--horizon", "0.05", "--period", "0.01",
+                 "--duration", "0.05", "--activation-time-constants", "15,50", "-o", str(out)])
+    assert code == 0, capsys.readouterr().err
+    controls, trajectory = read_storage(out / "controls.sto"), read_storage(out / "trajectory.sto")
+    assert controls.header["excitation_rows"] == "held_over_preceding_step"
+    assert controls.header["activation_time_constants"] == "t_act 15 ms, t_deact 50 ms (--activation-time-constants 15,50)"
+    np.testing.assert_array_equal(controls.time, trajectory.time)
+    table = np.stack([controls.column(c) for c in mtg_columns()], axis=1)
+    np.testing.assert_array_equal(table[0], table[1])  # the first row repeats the second
+    a_plant = np.stack([trajectory.column(c) for c in mtg_columns()], axis=1)
+    subject = Subject("male", 25, 1.8, 80.0)
+    model = build_model(subject)
+    params = mtg_parameters(subject, {"t_act": 0.015, "t_deact": 0.05})
+    locked = [c for c in COORDINATE_NAMES if c != "ankle_adduction_l"]
+    a0 = deinterleave(a_plant[:1])[:, 0]
+
+    def replay(signal, n):  # activations (n, 28), (2, 14) ravel order, at the first n control times
+        result = simulate(model, "excitation", signal, float(controls.time[n - 1]), params=params, a0=a0, locked=locked,
+                          integrator=Integrator(method="rk4", dt=1e-3, output_dt=0.01))
+        return np.stack([np.interp(controls.time[:n], result.time, result.a.transpose(1, 0, 2).reshape(-1, 28)[:, k])
+                         for k in range(28)], axis=1)
+
+    signal, notes = inputs_from_storage(controls, "excitation")
+    assert signal.hold and "its header's excitation_rows" in notes[-1]
+    n = controls.time.size
+    plant = deinterleave(a_plant).transpose(1, 0, 2).reshape(-1, 28)
+    assert np.abs(replay(signal, n) - plant).max() < 1e-9
+    old = Signal(controls.time[:-1], signal.values[1:])  # the old file: rows at the periods' starts, interpolated
+    assert np.abs(replay(old, n - 1) - plant[:-1]).max() > 1e-3
+
+
 def _bad(args, tmp_path, capsys, expect: str):
     out = tmp_path / "bad"
     code = main(["nmpc", *args, *SUBJECT_FLAGS, "-o", str(out)])

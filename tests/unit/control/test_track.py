@@ -121,6 +121,29 @@ def test_track_excitations_reproduce_its_kinematics(synthetic):
     assert replay(0.8 * result.excitations) > 1.0  # the check can fail: 20 % weaker excitations drift away
 
 
+def test_written_excitations_replay_the_activations_held(synthetic):
+    """The excitations track writes (issue 25: held over the interval before each node, as lbmsk so
+    --solver dynamic's) replay its activations through Eq. 9 to 1e-3, and better than its node values
+    read the old way (linearly interpolated): 5.7e-4 against 2.3e-3 measured."""
+    from lbmsk.dynamics.forward import simulate
+    from lbmsk.dynamics.integrators import Integrator
+    from lbmsk.dynamics.signals import Signal
+
+    model, params, _, result = synthetic
+    locked = [c for c in COORDINATE_NAMES if c != "ankle_adduction_l"]  # Eq. 9 does not need the skeleton
+    n = result.time.size
+
+    def replay(signal):
+        sim = simulate(model, "excitation", signal, result.time[-1], t0=result.time[0], a0=result.activations[:, 0],
+                       params=params, locked=locked, integrator=Integrator("rk4", dt=5e-4, output_dt=5e-4))
+        a = np.stack([np.stack([np.interp(result.time, sim.time, sim.a[i, :, j]) for j in range(14)], axis=1) for i in range(2)])
+        return np.abs(a - result.activations).max()
+
+    held = replay(Signal(result.time, result.held_excitations().transpose(1, 0, 2).reshape(n, 28), hold=True))
+    nodes = replay(Signal(result.time, result.excitations.transpose(1, 0, 2).reshape(n, 28)))
+    assert held < 1e-3 and held < 0.5 * nodes, (held, nodes)
+
+
 def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
     from lbmsk.io.storage_reader import read_storage
 
@@ -140,7 +163,12 @@ def test_cli_writes_outputs_and_marks_an_unconverged_run(tmp_path, capsys):
     assert kin.in_degrees and kin.time.size == 5
     ref = read_storage(out / "reference_kinematics.sto")
     assert np.abs(kin.data[:, 3:] - ref.data[:, 3:]).max() < 0.5  # degrees
-    assert json.loads((out / "summary.json").read_text())["status"] == "converged"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged"
+    excitations = read_storage(out / "excitations.sto")
+    assert excitations.header["excitation_rows"] == "held_over_preceding_step"  # issue 25: one reading
+    assert excitations.header["activation_time_constants"].startswith("t_act 46 ms, t_deact 184 ms (the paper's")
+    assert summary["inputs"]["activation_time_constants"] == excitations.header["activation_time_constants"]
 
 
 def _motion_without(tmp_path, dropped: str):
