@@ -212,6 +212,6 @@ def dynamic_cost(frames: int) -> str:
     """The recommendation of --solver dynamic with its cost, in one line."""
     seconds = DYNAMIC_SECONDS_PER_FRAME * frames
     return (f"--solver dynamic gives excitations Eq. 9 can realise, at a cost: about {seconds:.2g} s for these {frames} frames "
-            f"(milliseconds here), and with the paper's slow deactivation (t_deact = 4 t_act) activations that follow "
+            f"(this solver: milliseconds), and with the paper's slow deactivation (t_deact = 4 t_act) activations that follow "
             f"OpenSim's SO less (Gait2392 trial: mean r {R_DYNAMIC_PAPER:.2f} against exact's {R_EXACT:.2f}; "
             f"add --activation-time-constants 15,50 for {R_DYNAMIC_LITERATURE:.2f})")

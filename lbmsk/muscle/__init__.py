@@ -11,12 +11,14 @@ _EXPORTS = {
     "activation_rate": "lbmsk.muscle.activation",
     "deinterleave": "lbmsk.muscle.labels",
     "excitation_from_activation": "lbmsk.muscle.activation",
+    "held_excitations": "lbmsk.muscle.activation",
     "interleave": "lbmsk.muscle.labels",
     "joint_torque": "lbmsk.muscle.torques",
     "load_overrides": "lbmsk.muscle.overrides",
     "mtg_columns": "lbmsk.muscle.labels",
     "mtg_parameters": "lbmsk.muscle.parameters",
     "mtg_terms": "lbmsk.muscle.torques",
+    "time_constant_overrides": "lbmsk.muscle.activation",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

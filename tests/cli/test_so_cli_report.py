@@ -42,6 +42,11 @@ def test_excitations_outside_reported_with_worst_mtg(tmp_path, capsys):
     assert match and float(match[1]) == round(share, 1) and match[3] == worst["mtg"]
     assert float(match[2]) == float(f"{worst['value']:.3g}")
     assert "no nervous system sends these; --solver dynamic gives excitations Eq. 9 can realise" in out
+    # issue 25: the recommendation states its cost in the same line: time for these frames, and the
+    # agreement with OpenSim's SO lost with the paper's time constants, pointing to the option
+    frames = summary["frames"]
+    assert f"at a cost: about {1e-3 * frames:.2g} s for these {frames} frames" in out
+    assert "mean r 0.67 against exact's 0.84; add --activation-time-constants 15,50 for 0.81" in out
 
 
 def test_dynamic_solver_has_no_such_advice(tmp_path, capsys):

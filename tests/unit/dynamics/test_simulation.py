@@ -394,7 +394,9 @@ def test_inputs_from_storage(tmp_path):
     path = tmp_path / "u.sto"
     write_storage(path, time, mtg_columns() + ["extra"], np.hstack([table, np.ones((3, 1))]))
     signal, notes = inputs_from_storage(read_storage(path), "excitation")
-    assert notes == ["ignored input columns: extra"]
+    # a file without the excitation_rows header is read as interpolated, and the notes say so (issue 25)
+    assert notes == ["ignored input columns: extra",
+                     "excitation rows read as linear_interpolation (no excitation_rows in its header: assumed)"]
     value = signal(0.25)
     assert value[14] == pytest.approx(0.25) and np.count_nonzero(value) == 1  # (2, 14) raveled: row 1 = "-"
     table[2, 5] = 1.2
