@@ -202,7 +202,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
                                "max_reserve_Nm": None}
     so_result = None
     if "so" in task.steps:
-        so_result = _static_optimization(task, subject, id_result)
+        so_result, time_constants = _static_optimization(task, subject, id_result)
         metrics["max_reserve_Nm"] = max(so_result.summary(include_timing=False)["max_reserve_Nm"].values(), default=0.0)
 
     digest, document = fingerprinted or fingerprint(task, subject)
@@ -217,7 +217,7 @@ def _run_trial(task: TrialTask) -> TrialResult:
             from lbmsk.outputs.static_optimisation import write_static_optimization
 
             so_header = {**provenance_header(model, inputs, profile=trial.profile, lowpass_hz=trial.lowpass or "none",
-                                             overruled=overruled),
+                                             overruled=overruled, activation_time_constants=time_constants),
                          **relative_inputs}
             if so_result.locked:  # the line `lbmsk so` writes for its default lock
                 so_header["locked"] = locked_note(so_result.locked, UNMEASURED_REASON)
@@ -278,7 +278,8 @@ def check_so_options(solver: str, cocontraction: float, reserve_weight: float | 
 def _static_optimization(task: TrialTask, subject, id_result):
     """The so step with the trial's options, as ``lbmsk so`` runs it (the same library calls)."""
     # deferred for start-up: lbmsk.muscle.overrides 110 ms, lbmsk.muscle.parameters 128 ms, lbmsk.optimisation.static 467 ms
-    # deferred for start-up: lbmsk.resources 9 ms
+    # deferred for start-up: lbmsk.resources 9 ms, lbmsk.muscle.activation 5 ms
+    from lbmsk.muscle.activation import time_constants_note
     from lbmsk.muscle.overrides import load_overrides
     from lbmsk.muscle.parameters import mtg_parameters
     from lbmsk.optimisation.static import static_optimization
@@ -288,7 +289,8 @@ def _static_optimization(task: TrialTask, subject, id_result):
     check_so_options(solver, trial.cocontraction, trial.reserve_weight)
     params = mtg_parameters(subject, load_overrides(trial.mtg_params) if trial.mtg_params else None)
     weights = 1.0 if trial.weights is None else read_toml_table(trial.weights, "weights file", "weights")
-    return static_optimization(params, id_result.time, id_result.q, id_result.qd, id_result.generalized_forces,
-                               solver=solver, weights=weights, cocontraction=trial.cocontraction,
-                               reserve_weight=trial.reserve_weight, excitation_lowpass_hz=trial.excitation_lowpass,
-                               locked=id_result.unmeasured)  # as `lbmsk so` locks them by default
+    result = static_optimization(params, id_result.time, id_result.q, id_result.qd, id_result.generalized_forces,
+                                 solver=solver, weights=weights, cocontraction=trial.cocontraction,
+                                 reserve_weight=trial.reserve_weight, excitation_lowpass_hz=trial.excitation_lowpass,
+                                 locked=id_result.unmeasured)  # as `lbmsk so` locks them by default
+    return result, time_constants_note(params, mtg_params=trial.mtg_params)  # the header line `lbmsk so` writes

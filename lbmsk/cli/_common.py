@@ -183,16 +183,9 @@ def mtg_parameters_from_args(args: argparse.Namespace, subject):
 def activation_time_constants_note(args: argparse.Namespace, params) -> str:
     """Eq. 9's time constants used and where they came from, for output headers and summaries."""
     # deferred for start-up: lbmsk.muscle.activation 5 ms
-    from lbmsk.muscle.activation import PAPER_TIME_CONSTANTS, describe_time_constants
+    from lbmsk.muscle.activation import time_constants_note
 
-    choice = getattr(args, "activation_time_constants", None)
-    if choice is not None and choice.strip().lower() != PAPER_TIME_CONSTANTS:
-        source = f"--activation-time-constants {choice.strip()}"
-    elif params.provenance.get("t_act") == "user" or params.provenance.get("t_deact") == "user":
-        source = f"--mtg-params {args.mtg_params}"
-    else:
-        source = "the paper's Eq. 9, t_act 40 + 0.25 age ms and t_deact 4 t_act"
-    return describe_time_constants(params.t_act, params.t_deact, source)
+    return time_constants_note(params, getattr(args, "activation_time_constants", None), getattr(args, "mtg_params", None))
 
 
 # -- motion and loads ---------------------------------------------------------------------------

@@ -4,7 +4,12 @@ fixed-step RK4 and scipy's ``solve_ivp`` (methods :data:`lbmsk.conventions.INTEG
 With ``Integrator(max_angle_rad=...)`` (``lbmsk simulate`` sets :data:`DIVERGED_ANGLE_RAD`, one full
 turn, where the motion readers also stop believing an angle) both stop with a
 :class:`~lbmsk.errors.SimulationError` (exit code 4) as soon as a rotational coordinate passes it:
-such a run has diverged, and integrating it on only wastes minutes."""
+such a run has diverged, and integrating it on only wastes minutes.
+
+Inputs held over the step before each row (:class:`lbmsk.dynamics.signals.Signal` with ``hold``,
+excitation files with ``excitation_rows = held_over_preceding_step``) jump at their rows: RK4 gives
+each step the row that covers its middle (exact where the steps nest in the rows, as the default
+1 ms on a 1 kHz trial), and ``solve_ivp`` integrates from row to row with each row's value."""
 
 from __future__ import annotations
 
@@ -125,49 +130,51 @@ def integrate_rk4(system: ForwardDynamics, t0: float, t_end: float, x0: np.ndarr
     signal = system.signal
     held = signal.hold  # excitations held over the step before each row: one value per step
     j = 0
-    for i in range(n_steps):
-        t = t0 + i * dt
-        h = dt if i < n_steps - 1 else t_end - t
-        if held:  # the step's four stages see the row that covers its middle (exact where steps nest in rows)
-            signal.freeze(t + 0.5 * h)
-        f(t, x, k1)
-        if i % every == 0:
-            times[j], states[j] = t, x
-            if record:
-                assert derivs is not None and forces is not None
-                derivs[j], forces[j] = k1, tau
-            j += 1
-        if axpy is not None:  # fused stage sums: each numpy op costs about as much as the arithmetic
-            axpy(x, k1, 0.5 * h, xs)
-            f(t + 0.5 * h, xs, k2)
-            axpy(x, k2, 0.5 * h, xs)
-            f(t + 0.5 * h, xs, k3)
-            axpy(x, k3, h, xs)
-            f(t + h, xs, k4)
-            update(x, k1, k2, k3, k4, h)
-        else:
-            np.multiply(k1, 0.5 * h, out=xs)
-            xs += x
-            f(t + 0.5 * h, xs, k2)
-            np.multiply(k2, 0.5 * h, out=xs)
-            xs += x
-            f(t + 0.5 * h, xs, k3)
-            np.multiply(k3, h, out=xs)
-            xs += x
-            f(t + h, xs, k4)
-            k2 += k3
-            k2 *= 2.0
-            k1 += k2
-            k1 += k4
-            k1 *= h / 6.0
-            x += k1
-        if not math.isfinite(float(x.sum())):
-            system._non_finite(t + h, x, k1)
-        if slots.size and np.abs(x[slots]).max() > max_angle_rad:
-            assert max_angle_rad is not None  # no slots without a limit
-            raise diverged_error(system, t + h, x, slots, max_angle_rad)
+    try:
+        for i in range(n_steps):
+            t = t0 + i * dt
+            h = dt if i < n_steps - 1 else t_end - t
+            if held:  # the step's four stages see the row that covers its middle (exact where steps nest in rows)
+                signal.freeze(t + 0.5 * h)
+            f(t, x, k1)
+            if i % every == 0:
+                times[j], states[j] = t, x
+                if record:
+                    assert derivs is not None and forces is not None
+                    derivs[j], forces[j] = k1, tau
+                j += 1
+            if axpy is not None:  # fused stage sums: each numpy op costs about as much as the arithmetic
+                axpy(x, k1, 0.5 * h, xs)
+                f(t + 0.5 * h, xs, k2)
+                axpy(x, k2, 0.5 * h, xs)
+                f(t + 0.5 * h, xs, k3)
+                axpy(x, k3, h, xs)
+                f(t + h, xs, k4)
+                update(x, k1, k2, k3, k4, h)
+            else:
+                np.multiply(k1, 0.5 * h, out=xs)
+                xs += x
+                f(t + 0.5 * h, xs, k2)
+                np.multiply(k2, 0.5 * h, out=xs)
+                xs += x
+                f(t + 0.5 * h, xs, k3)
+                np.multiply(k3, h, out=xs)
+                xs += x
+                f(t + h, xs, k4)
+                k2 += k3
+                k2 *= 2.0
+                k1 += k2
+                k1 += k4
+                k1 *= h / 6.0
+                x += k1
+            if not math.isfinite(float(x.sum())):
+                system._non_finite(t + h, x, k1)
+            if slots.size and np.abs(x[slots]).max() > max_angle_rad:
+                assert max_angle_rad is not None  # no slots without a limit
+                raise diverged_error(system, t + h, x, slots, max_angle_rad)
+    finally:
+        signal.freeze(None)  # a run that stops (diverged) leaves the signal as it was
     times[j], states[j] = t_end, x
-    signal.freeze(None)
     if record:
         assert derivs is not None and forces is not None
         derivs[j] = system.rhs_into(t_end, x, k1)

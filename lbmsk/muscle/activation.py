@@ -92,3 +92,16 @@ def time_constant_overrides(spec: str, where: str = "activation_time_constants")
 def describe_time_constants(t_act: float, t_deact: float, source: str) -> str:
     """One line for output headers: ``t_act 15 ms, t_deact 50 ms (source)``."""
     return f"t_act {t_act * 1e3:.4g} ms, t_deact {t_deact * 1e3:.4g} ms ({source})"
+
+
+def time_constants_note(params: Any, choice: str | None = None, mtg_params: Any = None) -> str:
+    """Eq. 9's time constants of ``params`` (:class:`lbmsk.muscle.parameters.MTGParameters`) and
+    where they came from, for output headers and summaries: the ``--activation-time-constants``
+    ``choice``, the ``--mtg-params`` file ``mtg_params`` (when it set them), or the paper's."""
+    if choice is not None and choice.strip().lower() != PAPER_TIME_CONSTANTS:
+        source = f"--activation-time-constants {choice.strip()}"
+    elif params.provenance.get("t_act") == "user" or params.provenance.get("t_deact") == "user":
+        source = f"--mtg-params {mtg_params}"
+    else:
+        source = "the paper's Eq. 9, t_act 40 + 0.25 age ms and t_deact 4 t_act"
+    return describe_time_constants(params.t_act, params.t_deact, source)
