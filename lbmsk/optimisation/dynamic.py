@@ -16,7 +16,10 @@ f(0, ā_k) <= (a_k - a_{k-1}) / h_k <= f(1, ā_k) -- the fastest fall (u = 0) an
 and the excitations follow from Eq. 9's exact inverse (decision 11) with the same backward
 differences at the same ā_k, u_k = ā + ȧ t_act (0.5 + 1.5 ā) (ȧ >= 0) or ā + ȧ t_deact / (0.5 + 1.5 ā):
 in [0, 1] by construction (to the solver's tolerance). u_k is the excitation held over
-(t_{k-1}, t_k]; the first frame takes the second's.
+(t_{k-1}, t_k]; the first frame takes the second's. The excitation files say so in their header
+(``excitation_rows = held_over_preceding_step``, :data:`lbmsk.conventions.EXCITATION_ROWS_HELD`),
+and ``lbmsk simulate --level excitation`` reads them that way (issue 25: read as linearly
+interpolated, the replay missed the activations by 0.019 on the real trial; held, by 4e-5).
 
 Transcription: the implicit midpoint rule is second order for an excitation held over each step,
 so integrating Eq. 9 from these excitations reproduces the activations -- measured on the real
