@@ -12,9 +12,9 @@ from pathlib import Path
 
 from lbmsk.cli._common import (
     EXIT_OK,
-    add_examples,
     activation_time_constants_note,
     add_activation_time_constants_argument,
+    add_examples,
     add_motion_arguments,
     add_subject_arguments,
     check_output_folder,
