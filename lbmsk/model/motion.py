@@ -1,5 +1,10 @@
 """A motion in the model's coordinates: q(t) for the 20 coordinates in model order, SI units.
 
+Optionally the lumbar angles (``Motion.lumbar``, (n, 3) rad, columns
+:data:`lbmsk.model.lumbar.LUMBAR_COORDINATE_NAMES`): a prescribed joint, not model coordinates. They
+pose the upper body (``Subject(upper_body=True)``) relative to the pelvis; None means no lumbar data
+(the upper body stays welded in neutral standing).
+
 The central data type of the pipeline: the file readers (:mod:`lbmsk.io.motion`) and inverse
 kinematics (:mod:`lbmsk.kinematics.ik`) produce it; inverse dynamics, static optimisation and
 tracking take it.
@@ -14,6 +19,7 @@ import numpy as np
 
 from lbmsk.errors import ArgumentError
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 
 __all__ = ["Motion"]
 
@@ -41,6 +47,11 @@ class Motion:
     # coordinate, gain dq_lbmsk/dq_source at the reference pose), so that the source model's stored
     # generalized forces map too (tau_lbmsk = tau_source / gain, by virtual power).
     counterparts: dict[str, tuple[str, float]] = dataclasses.field(default_factory=dict)
+    # The lumbar joint's angles (n, 3) rad, columns LUMBAR_COORDINATE_NAMES (extension, bending,
+    # rotation; lbmsk.model.lumbar's convention), or None: no lumbar data (upper body welded, neutral).
+    lumbar: np.ndarray | None = None
+    # Where the lumbar angles came from, for headers: "motion columns", "source model", or "" (None).
+    lumbar_origin: str = ""
 
     def __post_init__(self) -> None:
         self.time = _numbers(self.time, "motion time")
@@ -62,6 +73,16 @@ class Motion:
             frame, column = (int(i) for i in bad_q[0])
             raise ArgumentError("motion q", f"{self.q[frame, column]} for {self.coordinate_names[column]} at frame {frame} "
                                 f"(t = {self.time[frame]:g} s): values must be finite")
+        if self.lumbar is not None:
+            self.lumbar = _numbers(self.lumbar, "motion lumbar")
+            if self.lumbar.shape != (self.time.size, len(LUMBAR_COORDINATE_NAMES)):
+                raise ArgumentError("motion lumbar", f"has shape {self.lumbar.shape}, expected ({self.time.size}, "
+                                    f"{len(LUMBAR_COORDINATE_NAMES)}) (rad; columns {', '.join(LUMBAR_COORDINATE_NAMES)})")
+            bad_l = np.argwhere(~np.isfinite(self.lumbar))
+            if bad_l.size:
+                frame, column = (int(i) for i in bad_l[0])
+                raise ArgumentError("motion lumbar", f"{self.lumbar[frame, column]} for {LUMBAR_COORDINATE_NAMES[column]} at "
+                                    f"frame {frame} (t = {self.time[frame]:g} s): values must be finite")
 
     @property
     def n_frames(self) -> int:

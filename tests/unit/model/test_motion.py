@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from lbmsk.errors import CoordinateMappingError, LbmskError, MotionFileError
+from lbmsk.errors import ArgumentError, CoordinateMappingError, LbmskError, MotionFileError
 from lbmsk.io.motion import motion_from_storage, pelvis_rotation_matrices, rereference_pelvis
 from lbmsk.io.storage import Storage
+from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import build_model
 
 
@@ -79,3 +80,18 @@ def test_nonfinite_hip_offset_rejected(model):
     storage = _storage(list(model.coordinate_names), np.zeros((3, 20)))
     with pytest.raises(LbmskError, match="finite"):
         motion_from_storage(storage, model, source_hip_offset=[float("nan"), 0, 0])
+
+
+def test_motion_lumbar_is_validated_like_q():
+    time, q = np.arange(4) * 0.01, np.zeros((4, 20))
+    assert Motion(time, q).lumbar is None  # no lumbar data by default
+    good = Motion(time, q, lumbar=[[0.1, -0.05, 0.02]] * 4)
+    assert good.lumbar.shape == (4, 3) and good.lumbar.dtype == float
+    with pytest.raises(ArgumentError, match=r"motion lumbar: has shape \(4, 2\), expected \(4, 3\)"):
+        Motion(time, q, lumbar=np.zeros((4, 2)))
+    bad = np.zeros((4, 3))
+    bad[2, 1] = np.inf
+    with pytest.raises(ArgumentError, match="motion lumbar: inf for lumbar_bending at frame 2"):
+        Motion(time, q, lumbar=bad)
+    with pytest.raises(ArgumentError, match="motion lumbar: must be an array of numbers"):
+        Motion(time, q, lumbar=[["a", "b", "c"]] * 4)
