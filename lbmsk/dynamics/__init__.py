@@ -2,8 +2,9 @@
 (:mod:`.inverse`, RNEA with external wrenches), the paper's four forward levels integrated in time
 (:mod:`.forward`, :mod:`.integrators`, inputs in :mod:`.signals`, :mod:`.simulation_inputs`,
 :mod:`.prescribed_loads`), analytic derivatives (:mod:`.derivatives`), energy (:mod:`.energy`) and
-range-of-motion exits (:mod:`.range_of_motion`); the ground reactions checked against the body and
-the motion before any of it (:mod:`.load_plausibility`). Forces in N, moments in N·m, ground frame."""
+range-of-motion exits (:mod:`.range_of_motion`), the upper body on a prescribed lumbar joint
+(:mod:`.trunk`); the ground reactions checked against the body and the motion before any of it
+(:mod:`.load_plausibility`). Forces in N, moments in N·m, ground frame."""
 
 from lbmsk._lazy import lazy_exports
 
@@ -12,12 +13,14 @@ _EXPORTS = {
     "ForwardDynamics": "lbmsk.dynamics.forward",
     "Integrator": "lbmsk.dynamics.integrators",
     "LoadPlausibility": "lbmsk.dynamics.load_plausibility",
+    "LumbarDynamics": "lbmsk.dynamics.trunk",
     "InverseDynamicsResult": "lbmsk.dynamics.inverse",
     "PrescribedLoads": "lbmsk.dynamics.prescribed_loads",
     "Signal": "lbmsk.dynamics.signals",
     "SimulationResult": "lbmsk.dynamics.forward",
     "check_load_plausibility": "lbmsk.dynamics.load_plausibility",
     "inverse_dynamics": "lbmsk.dynamics.inverse",
+    "lumbar_dynamics": "lbmsk.dynamics.trunk",
     "residual_figures": "lbmsk.dynamics.residual_report",
     "residual_line": "lbmsk.dynamics.residual_report",
     "simulate": "lbmsk.dynamics.forward",
