@@ -8,6 +8,11 @@ joint frames).
 Results: ``generalized_forces[:, i]`` in N for pelvis_tx/ty/tz and N*m for every rotation, in model
 coordinate order. The six pelvis entries are the residual forces and moments that the external
 loads failed to explain (the model has no trunk, arms or head, so they are never zero in gait).
+
+With the upper body (``Subject(upper_body=True)``) and lumbar angles in the motion (``Motion.lumbar``)
+the upper body moves on the prescribed lumbar joint (:mod:`lbmsk.dynamics.trunk`): the lumbar angles
+are filtered and differentiated exactly as the coordinates, the pelvis entries include the posed upper
+body's reaction, and ``lumbar_moments`` (n, 3) N*m are the lumbar joint's generalized forces.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, ExternalLoadsError, FilterError, InputError, TimeRangeWarning, refuse_path
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.model.loads import ExternalForce
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
 from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
@@ -33,6 +39,7 @@ if TYPE_CHECKING:
     from lbmsk.dynamics.load_plausibility import LoadPlausibility
 
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames in all)
+LUMBAR_MOMENT_LABELS: tuple[str, ...] = tuple(f"{name}_moment" for name in LUMBAR_COORDINATE_NAMES)
 
 
 @dataclasses.dataclass
@@ -90,10 +97,30 @@ class InverseDynamicsResult:
     unmeasured: tuple[str, ...] = ()  # the motion's coordinates its file did not determine (Motion.unmeasured)
     # The figures of the ground-reaction checks (lbmsk.dynamics.load_plausibility); None without loads.
     load_checks: LoadPlausibility | None = None
+    # The prescribed lumbar joint (lbmsk.dynamics.trunk): the filtered angles (rad) and the lumbar
+    # moments (N*m), each (n, 3) in LUMBAR_COORDINATE_NAMES order; None when the upper body is welded
+    # (or the model has none). ``lumbar_origin`` says where the angles came from (for headers).
+    lumbar: np.ndarray | None = None
+    lumbar_moments: np.ndarray | None = None
+    lumbar_origin: str = "none"
 
     @property
     def names(self) -> tuple[str, ...]:
         return self.coordinate_names
+
+    @property
+    def output_labels(self) -> list[str]:
+        """The columns an output table has: :attr:`labels`, then ``lumbar_<dof>_moment`` (N*m, OpenSim's
+        names) when the lumbar joint moved."""
+        extra = list(LUMBAR_MOMENT_LABELS) if self.lumbar_moments is not None else []
+        return self.labels + extra
+
+    @property
+    def output_values(self) -> np.ndarray:
+        """(n, len(output_labels)): the generalized forces, then the lumbar moments when present."""
+        if self.lumbar_moments is None:
+            return self.generalized_forces
+        return np.hstack([self.generalized_forces, self.lumbar_moments])
 
     @property
     def labels(self) -> list[str]:
@@ -106,6 +133,9 @@ class InverseDynamicsResult:
         return self.generalized_forces[:, :6]
 
     def column(self, name: str) -> np.ndarray:
+        """A coordinate's generalized force (N or N*m), or a lumbar coordinate's moment (N*m)."""
+        if self.lumbar_moments is not None and name in LUMBAR_COORDINATE_NAMES:
+            return self.lumbar_moments[:, LUMBAR_COORDINATE_NAMES.index(name)]
         return self.generalized_forces[:, self.coordinate_names.index(name)]
 
 
@@ -388,13 +418,18 @@ def window_mask(time: np.ndarray, time_range: Sequence[float | None], warn: bool
 class Kinematics:
     """Filtered coordinates and their spline derivatives on a uniform time base: ``time`` (s, (n,)),
     ``q`` (m, rad), ``qd`` (m/s, rad/s), ``qdd`` (m/s^2, rad/s^2), each (n, 20) in model order;
-    ``notes`` say how the time column was read (see :func:`uniform_motion`)."""
+    ``notes`` say how the time column was read (see :func:`uniform_motion`). ``lumbar``,
+    ``lumbar_d``, ``lumbar_dd`` (n, 3; rad, rad/s, rad/s^2): the motion's lumbar angles filtered and
+    differentiated the same way, or None."""
 
     time: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
     notes: tuple[str, ...] = ()
+    lumbar: np.ndarray | None = None
+    lumbar_d: np.ndarray | None = None
+    lumbar_dd: np.ndarray | None = None
 
 
 def uniform_motion(motion: Motion) -> Motion:
@@ -405,26 +440,38 @@ def uniform_motion(motion: Motion) -> Motion:
     if base.kind == "exact":
         return motion
     q = motion.q if base.kind == "rounded" else resample(motion.time, motion.q, base.time)
+    lumbar = motion.lumbar
+    if lumbar is not None and base.kind != "rounded":
+        lumbar = resample(motion.time, lumbar, base.time)
     assert base.note is not None  # None only for "exact"
     return Motion(base.time, q, source=motion.source, notes=[*motion.notes, base.note],
-                  coordinate_names=motion.coordinate_names, unmeasured=motion.unmeasured)
+                  coordinate_names=motion.coordinate_names, unmeasured=motion.unmeasured, lumbar=lumbar,
+                  lumbar_origin=motion.lumbar_origin)
 
 
 def kinematics(motion: Motion, lowpass_hz: float | None, order: int = DEFAULT_FILTER_ORDER) -> Kinematics:
     """The motion on a uniform time base (:func:`uniform_motion`), low-passed at ``lowpass_hz``
     (None or 0: not filtered), and its velocities and accelerations from quintic splines."""
     motion = uniform_motion(motion)
-    q = motion.q
+    q, qd, qdd = _filtered_derivatives(motion, motion.q, lowpass_hz, order)
+    if motion.lumbar is None:
+        return Kinematics(motion.time, q, qd, qdd, tuple(motion.notes))
+    # the lumbar angles separately, through the same filter and splines (the q columns stay bit-identical)
+    lumbar, lumbar_d, lumbar_dd = _filtered_derivatives(motion, motion.lumbar, lowpass_hz, order)
+    return Kinematics(motion.time, q, qd, qdd, tuple(motion.notes), lumbar, lumbar_d, lumbar_dd)
+
+
+def _filtered_derivatives(motion: Motion, values: np.ndarray, lowpass_hz: float | None,
+                          order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if lowpass_hz:
         try:
-            q = lowpass(q, sample_rate(motion.time), lowpass_hz, order)
+            values = lowpass(values, sample_rate(motion.time), lowpass_hz, order)
         except FilterError as exc:
             raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
     try:
-        q, qd, qdd = spline_derivatives(motion.time, q)
+        return spline_derivatives(motion.time, values)
     except FilterError as exc:
         raise FilterError(f"{motion.source or 'motion'}: {exc}") from None
-    return Kinematics(motion.time, q, qd, qdd, tuple(motion.notes))
 
 
 # Beyond these no lab records a body: pelvis translations (m) and rotations (rad).
@@ -491,11 +538,21 @@ def inverse_dynamics(model: Model, motion: Motion,
         raise ArgumentError("motion", f"must be a Motion (lbmsk.io.motion.read_motion or motion_from_storage), "
                             f"got {type(motion).__name__}")
     _check_physical_range(motion)
+    notes_lumbar: list[str] = []
+    if motion.lumbar is not None and model.anthropometry.upper_body is None:
+        notes_lumbar.append(f"lumbar angles ignored: the model has no upper body ({', '.join(LUMBAR_COORDINATE_NAMES)} "
+                            "pose the trunk of Subject(upper_body=True))")
+        motion = dataclasses.replace(motion, lumbar=None)
     kin = kinematics(motion, lowpass, filter_order)
     time, q, qd, qdd = kin.time, kin.q, kin.qd, kin.qdd
+    lumbar: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    if kin.lumbar is not None and kin.lumbar_d is not None and kin.lumbar_dd is not None:
+        lumbar = (kin.lumbar, kin.lumbar_d, kin.lumbar_dd)
     if time_range is not None:
         keep = window_mask(time, time_range)
         time, q, qd, qdd = time[keep], q[keep], qd[keep], qdd[keep]
+        if lumbar is not None:
+            lumbar = (lumbar[0][keep], lumbar[1][keep], lumbar[2][keep])
     wrenches = _wrenches(external_loads, time, lowpass if filter_loads else None, filter_order)
     checks = None
     notes = list(kin.notes)
@@ -507,8 +564,21 @@ def inverse_dynamics(model: Model, motion: Motion,
                                          accept_loads)
         notes += list(checks.notes)
     tau = rnea_frames(model, q, qd, qdd, wrenches, progress)
+    notes += notes_lumbar
+    lumbar_angles, lumbar_moments, origin = None, None, "none"
+    if model.anthropometry.upper_body is not None:
+        origin = "none: upper body welded to the pelvis in neutral standing"
+    if lumbar is not None:
+        # deferred for start-up: lbmsk.dynamics.trunk 1 ms (it imports this module)
+        from lbmsk.dynamics.trunk import lumbar_dynamics
+
+        trunk = lumbar_dynamics(model, q, qd, qdd, *lumbar)
+        tau = tau + trunk.correction
+        lumbar_angles, lumbar_moments = lumbar[0], trunk.moments
+        origin = motion.lumbar_origin or "the motion's lumbar angles (Motion.lumbar)"
     return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, notes,
-                                 unmeasured=tuple(motion.unmeasured), load_checks=checks)
+                                 unmeasured=tuple(motion.unmeasured), load_checks=checks,
+                                 lumbar=lumbar_angles, lumbar_moments=lumbar_moments, lumbar_origin=origin)
 
 
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:

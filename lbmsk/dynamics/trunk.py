@@ -28,18 +28,17 @@ import dataclasses
 
 import numpy as np
 
-from lbmsk.dynamics.inverse import ExternalWrench, external_generalized_forces, joint_placements
+from lbmsk.dynamics.inverse import LUMBAR_MOMENT_LABELS, ExternalWrench, external_generalized_forces, joint_placements
 from lbmsk.errors import ArgumentError
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES, lumbar_joint_axes, pelvis_R_upper_body
 from lbmsk.model.multibody import Model
 from lbmsk.model.upper_body import UpperBody
 
-__all__ = ["LumbarDynamics", "lumbar_dynamics", "upper_body_wrench"]
+__all__ = ["LUMBAR_MOMENT_LABELS", "LumbarDynamics", "lumbar_dynamics", "upper_body_wrench"]
 
 PELVIS_LINK = "pelvis"
 _PELVIS_ROTATIONS = ("pelvis_tilt", "pelvis_list", "pelvis_rotation")  # in chain order (Z, X, Y)
 _PELVIS_TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
-LUMBAR_MOMENT_LABELS: tuple[str, ...] = tuple(f"{name}_moment" for name in LUMBAR_COORDINATE_NAMES)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,7 +6,10 @@ profile adds what OpenSim gait models (Gait2354, Gait2392, Rajagopal) need:
 
 - ``subtalar_angle_s`` -> ``ankle_eversion_s`` with the sign flipped (subtalar + is inversion);
 - ``ankle_adduction_s`` has no counterpart: zero, reported;
-- ``mtp_angle_*``, ``lumbar_*``, ``*_beta`` and arm coordinates are reported as ignored;
+- ``mtp_angle_*``, ``*_beta`` and arm coordinates are reported as ignored;
+- ``lumbar_extension``/``_bending``/``_rotation`` (any profile) become ``Motion.lumbar`` when the model has
+  the upper body (``Subject(upper_body=True)``; absent ones 0, reported), else they are reported as
+  ignored, saying why (the paper's model has no trunk);
 - a coordinate beyond Table 4's range by more than 10 deg in more than 5 % of frames, where its
   negation is not, is refused (:func:`check_sign_conventions`): the source model's sign convention
   differs (Rajagopal's knee_angle is + in flexion);
@@ -35,6 +38,7 @@ import numpy as np
 
 from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, MotionFileError, PlausibilityWarning
 from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.motion import Motion
 from lbmsk.model.source_model import SourceModel
 
@@ -161,9 +165,11 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
             raise CoordinateMappingError(f"{path}: missing coordinate column(s) {', '.join(absent)} "
                                          "(use --missing zero to set them to 0, or --profile opensim for OpenSim gait models)")
         notes.append(f"missing, set to 0: {', '.join(absent)}")
+    lumbar = _lumbar_columns(storage, columns, model, angle_scale, used, notes)
     ignored = [name for name in storage.column_names if name not in used]
     if ignored:
         unexpected = [name for name in ignored if profile != "opensim" or not _OPENSIM_IGNORED.match(name)]
+        unexpected = [name for name in unexpected if name not in LUMBAR_COORDINATE_NAMES]  # reported with the reason
         notes.append(f"ignored columns: {', '.join(ignored)}")
         if unexpected and profile == "opensim":
             notes.append(f"unrecognised columns (ignored): {', '.join(unexpected)}")
@@ -185,7 +191,40 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
     if profile == "opensim":
         check_sign_conventions(q, storage.time, model, path, unmeasured)
     check_plausible_angles(q, storage.time, model, path)
-    return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured))
+    return Motion(storage.time.copy(), q, source=path, notes=notes, unmeasured=tuple(unmeasured), lumbar=lumbar,
+                  lumbar_origin="" if lumbar is None else LUMBAR_FROM_COLUMNS)
+
+
+LUMBAR_FROM_COLUMNS = "motion columns (lumbar_extension, lumbar_bending, lumbar_rotation)"
+LUMBAR_FROM_SOURCE = "source model (its torso orientation relative to lbmsk's pelvis)"
+NO_UPPER_BODY = "the model has no upper body to pose (--upper-body / Subject(upper_body=True) uses them)"
+
+
+def _lumbar_columns(storage, columns: dict[str, int], model: Model, angle_scale: float, used: set[str],
+                    notes: list[str]) -> np.ndarray | None:
+    """The lumbar angles (n, 3) rad from the file's lumbar_* columns when the model has the upper body
+    (marking them used; absent ones 0, noted); None otherwise (noting why a lumbar column is ignored)."""
+    present = [name for name in LUMBAR_COORDINATE_NAMES if name in columns]
+    if not present:
+        return None
+    if model.anthropometry.upper_body is None:
+        notes.append(f"{', '.join(present)} ignored: {NO_UPPER_BODY}")
+        return None
+    lumbar = np.zeros((storage.time.size, len(LUMBAR_COORDINATE_NAMES)))
+    for k, name in enumerate(LUMBAR_COORDINATE_NAMES):
+        if name in columns:
+            lumbar[:, k] = storage.data[:, columns[name]] * angle_scale
+            used.add(name)
+    absent = [name for name in LUMBAR_COORDINATE_NAMES if name not in columns]
+    absent_note = f"; absent, set to 0: {', '.join(absent)}" if absent else ""
+    notes.append(f"lumbar angles from the motion's columns ({', '.join(present)}){absent_note}")
+    wild = np.argwhere(np.abs(lumbar) > IMPOSSIBLE_ANGLE_RAD)
+    if wild.size:
+        k, j = (int(i) for i in wild[0])
+        raise MotionFileError(storage.path, f"{LUMBAR_COORDINATE_NAMES[j]} = {math.degrees(lumbar[k, j]):.4g} deg at frame {k} "
+                              f"(t = {storage.time[k]:g} s) is beyond any joint's reach (|angle| > 360 deg): "
+                              "are degrees labelled as radians, or is the frame corrupt?", column=LUMBAR_COORDINATE_NAMES[j])
+    return lumbar
 
 
 def motion_from_source_model(storage, model: Model, source_model: str | Path | SourceModel, in_degrees: bool,
@@ -216,14 +255,19 @@ def motion_from_source_model(storage, model: Model, source_model: str | Path | S
         raise CoordinateMappingError(f"{storage.path}: no column names a coordinate of the source model {source.source} "
                                      f"(columns: {', '.join(storage.column_names[:8])}{', ...' if len(storage.column_names) > 8 else ''})")
     anthropometry = model.anthropometry
-    mapping = map_source_coordinates(source, values, {s: anthropometry.hip_joint_centre(s) for s in ("r", "l")}, missing)
+    mapping = map_source_coordinates(source, values, {s: anthropometry.hip_joint_centre(s) for s in ("r", "l")}, missing,
+                                     upper_body=anthropometry.upper_body is not None)
     ignored = [name for name in storage.column_names if name not in values]
     notes = list(mapping.notes)
     if ignored:
         notes.append(f"columns that are not coordinates of the source model (ignored): {', '.join(ignored)}")
-    unused = sorted(set(values) - set(mapping.counterparts) - set(mapping.constant))
+    unused = sorted(set(values) - set(mapping.counterparts) - set(mapping.constant) - set(mapping.lumbar_coordinates))
+    trunk = [name for name in unused if name in LUMBAR_COORDINATE_NAMES and anthropometry.upper_body is None]
+    unused = [name for name in unused if name not in trunk]
     if unused:
         notes.append(f"source coordinates that move no segment lbmsk maps (ignored): {', '.join(unused)}")
+    if trunk:
+        notes.append(f"{', '.join(trunk)} ignored: {NO_UPPER_BODY}")
     counterparts = {target: (name, gain) for name, (target, gain) in mapping.counterparts.items()}
     if in_degrees:  # the same unit check as the name mapping, on the angles the source model moves
         angles = [target for target in counterparts if not BY_NAME[target].translational]
@@ -232,7 +276,8 @@ def motion_from_source_model(storage, model: Model, source_model: str | Path | S
             notes.append(note)
     check_plausible_angles(mapping.q, storage.time, model, storage.path)
     return Motion(storage.time.copy(), mapping.q, source=storage.path, notes=notes, unmeasured=mapping.unmeasured,
-                  counterparts=counterparts)
+                  counterparts=counterparts, lumbar=mapping.lumbar,
+                  lumbar_origin="" if mapping.lumbar is None else LUMBAR_FROM_SOURCE)
 
 
 # An angle beyond any joint's reach: the data are in degrees labelled radians, or corrupt.

@@ -18,6 +18,16 @@ most per unit of it at the reference pose. An lbmsk coordinate that no varying s
 drives (``ankle_adduction`` for models with a one-axis ankle) is unmeasured as well: static
 optimisation locks it and reports its constraint torque. The pelvis translation puts lbmsk's
 hip-centre mid-point on the source's.
+
+With ``upper_body`` (lbmsk's model has the head-arms-trunk) the lumbar angles are model-aware too: the
+source's torso orientation relative to lbmsk's pelvis orientation, in the lumbar joint's sequence
+(:mod:`lbmsk.model.lumbar`), each segment's rotation taken from the same reference pose:
+
+    lumbar = lumbar_angles(ground_R_pelvis_lbmsk^T @ ground_R_torso_source(t) @ ground_R_torso_source(reference)^T)
+
+so a source model's pelvis-frame offsets or lumbar axes that differ from OpenSim's Gait2354 change
+nothing. Only the orientation is used: the upper body's position stays lbmsk's (its LJC, the pelvis
+origin), whatever the source's back-joint location.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ import numpy as np
 
 from lbmsk.errors import CoordinateMappingError
 from lbmsk.model.coordinates import BY_NAME, COORDINATES, N_COORDINATES, SIDES
+from lbmsk.model.lumbar import lumbar_angles
 from lbmsk.model.source_model import SourceModel
 
 __all__ = ["CONSTANT_TOLERANCE_RAD", "SourceMapping", "map_source_coordinates", "source_segment_bodies", "zxy_angles"]
@@ -38,6 +49,7 @@ __all__ = ["CONSTANT_TOLERANCE_RAD", "SourceMapping", "map_source_coordinates", 
 # print 6-8 digits; a locked coordinate repeats one value exactly).
 CONSTANT_TOLERANCE_RAD = math.radians(1e-3)
 _PERTURBATION = 1e-5  # rad or m, for the counterpart of each source coordinate at the reference pose
+TORSO_BODIES = ("torso",)  # the source body lbmsk's upper body follows (OpenSim gait models, Rajagopal)
 _SEGMENT_BODIES = {"pelvis": ("pelvis",), "thigh": ("femur_{s}", "femur{s}"), "leg": ("tibia_{s}", "tibia{s}"),
                    "foot": ("calcn_{s}", "calcn{s}", "foot_{s}")}
 
@@ -54,6 +66,10 @@ class SourceMapping:
     counterparts: dict[str, tuple[str, float]]
     constant: dict[str, float]
     segment_rotations: dict[str, np.ndarray]
+    # With upper_body: the lumbar angles (n, 3) rad from the source's torso (module doc) and the
+    # source coordinates that moved it; None when not asked for or the source model has no torso.
+    lumbar: np.ndarray | None = None
+    lumbar_coordinates: tuple[str, ...] = ()
 
 
 def source_segment_bodies(source: SourceModel) -> dict[str, str]:
@@ -122,11 +138,12 @@ def _map(source: SourceModel, bodies: Mapping[str, str], values: Mapping[str, np
 
 
 def map_source_coordinates(source: SourceModel, values: Mapping[str, np.ndarray], hip_centres_lbmsk: Mapping[str, np.ndarray],
-                           missing: str = "error") -> SourceMapping:
+                           missing: str = "error", upper_body: bool = False) -> SourceMapping:
     """Map source coordinate values (name -> (n,), rad or m) onto lbmsk's q (module doc).
     ``hip_centres_lbmsk``: side -> lbmsk's hip joint centre in its pelvis frame (m). A source
     coordinate that moves a mapped segment, is free in the model and absent from ``values`` is an
-    error (``missing="error"``) or held at its default (``"zero"``)."""
+    error (``missing="error"``) or held at its default (``"zero"``). ``upper_body``: also the lumbar
+    angles, from the source's torso (module doc)."""
     bodies = source_segment_bodies(source)
     n = next(iter(values.values())).shape[0] if values else 1
     relevant: list[str] = []
@@ -191,7 +208,35 @@ def map_source_coordinates(source: SourceModel, values: Mapping[str, np.ndarray]
         if worst > math.radians(0.5):
             notes.append(f"knee_angle_{side}: the source knee turns up to {math.degrees(worst):.1f} deg off lbmsk's "
                          "knee axis (not represented: lbmsk's knee has one DoF)")
-    return SourceMapping(q, notes, unmeasured, counterparts, constant, rotations)
+    mapping = SourceMapping(q, notes, unmeasured, counterparts, constant, rotations)
+    if upper_body:
+        _map_torso(source, values, trial_values, base, n, mapping)
+    return mapping
+
+
+def _map_torso(source: SourceModel, values: Mapping[str, np.ndarray], trial_values: Mapping[str, np.ndarray],
+               base: Mapping[str, float], n: int, mapping: SourceMapping) -> None:
+    """Set ``mapping.lumbar`` from the source's torso (module doc), noting what was done."""
+    torso = next((b for b in TORSO_BODIES if b in source.joints), None)
+    if torso is None:
+        mapping.notes.append(f"lumbar: source model {source.name} has no torso body ({', '.join(TORSO_BODIES)}): "
+                             "upper body welded in neutral standing")
+        return
+    own = [axis.coordinate for joint in source.path_to_ground(torso) for axis in joint.axes
+           if axis.coordinate is not None and axis.coordinate not in base]
+    own = list(dict.fromkeys(own))  # the torso's own coordinates (the pelvis's are in base already)
+    given = {c: np.asarray(values[c], dtype=float) for c in own if c in values}
+    held = [c for c in own if c not in given]
+    # Reference: the torso's coordinates at zero, the rest as for the segments' reference pose.
+    reference = source.pose({c: np.array([v]) for c, v in base.items()} | {c: np.zeros(1) for c in own}, [torso], 1)
+    posed = source.pose(dict(trial_values) | given, [torso], n)
+    ground_R_torso = posed[torso][0] @ reference[torso][0][0].T
+    mapping.lumbar = lumbar_angles(np.swapaxes(mapping.segment_rotations["pelvis"], 1, 2) @ ground_R_torso)
+    mapping.lumbar_coordinates = tuple(given)
+    held_note = f"; held at their default: {', '.join(held)}" if held else ""
+    moved = ", ".join(given) or "no coordinate of the motion"
+    mapping.notes.append(f"lumbar angles from the source model's {torso} orientation relative to lbmsk's pelvis "
+                         f"(moved by {moved}{held_note})")
 
 
 @dataclasses.dataclass(frozen=True)
