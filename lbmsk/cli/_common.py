@@ -347,13 +347,37 @@ def run_inverse_dynamics_from_args(args: argparse.Namespace, model):
     # deferred for start-up: lbmsk.dynamics.inverse 286 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
 
+    upper_body = trunk_inertia_from_args(args, model)
     motion = read_motion_from_args(args, model)
     loads = external_loads_from_args(args)
     time_range = tuple(args.time_range) if args.time_range else None
     result = inverse_dynamics(model, motion, loads, args.lowpass, filter_loads=not args.no_filter_loads,
                               time_range=time_range, progress=progress_printer("inverse dynamics"),
-                              accept_loads=load_checks_accepted(args))
+                              accept_loads=load_checks_accepted(args), upper_body=upper_body)
     return result, loads_provenance(args)
+
+
+def add_trunk_inertia_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trunk-inertia", choices=("lbmsk", "source"), default="lbmsk",
+                        help="the moving trunk's mass, COM, inertia and lumbar joint centre with --upper-body: "
+                        "lbmsk's own HAT (default), or 'source': the --source-model's torso and back joint "
+                        "(recorded in the output header)")
+
+
+def trunk_inertia_from_args(args: argparse.Namespace, model):
+    """None (the model's own HAT), or the --source-model's torso for ``--trunk-inertia source``."""
+    if getattr(args, "trunk_inertia", "lbmsk") != "source":
+        return None
+    if model.anthropometry.upper_body is None:
+        raise ArgumentError("--trunk-inertia", "source needs --upper-body (the paper's model has no trunk)")
+    if args.source_model is None:
+        raise ArgumentError("--trunk-inertia", "source needs --source-model OSIM (the model whose torso to use)")
+    # deferred for start-up: lbmsk.io.osim_model 20 ms, lbmsk.model.source_mapping 5 ms
+    from lbmsk.io.osim_model import read_osim_model
+    from lbmsk.model.source_mapping import source_upper_body
+
+    anthropometry = model.anthropometry
+    return source_upper_body(read_osim_model(args.source_model), {s: anthropometry.hip_joint_centre(s) for s in ("r", "l")})
 
 
 # -- outputs and progress -----------------------------------------------------------------------

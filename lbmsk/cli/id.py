@@ -10,6 +10,7 @@ from lbmsk.cli._common import (
     add_examples,
     add_motion_arguments,
     add_subject_arguments,
+    add_trunk_inertia_argument,
     check_output_suffix,
     check_outputs,
     motion_inputs,
@@ -26,6 +27,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("id", help="inverse dynamics of a motion file (with ground reaction forces)")
     add_motion_arguments(p)
     add_subject_arguments(p)
+    add_trunk_inertia_argument(p)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.sto",
                    help=".sto/.mot (Storage v1) or .csv; an existing file is replaced only if lbmsk wrote it")
     p.set_defaults(func=run)
@@ -38,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
 
     # deferred for start-up: lbmsk.model.multibody 238 ms, lbmsk.outputs.inverse_dynamics 282 ms
     # deferred for start-up: lbmsk.outputs.provenance 254 ms, lbmsk.dynamics.residual_report 1 ms
+    # deferred for start-up: lbmsk.dynamics.trunk 1 ms
     from lbmsk.dynamics.residual_report import residual_figures, residual_line
+    from lbmsk.dynamics.trunk import lumbar_line, lumbar_moment_figures
     from lbmsk.model.multibody import build_model
     from lbmsk.outputs.inverse_dynamics import write_inverse_dynamics
     from lbmsk.outputs.provenance import provenance_header
@@ -53,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.output}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"max pelvis residual {residual[:, :3].max():.1f} N, {residual[:, 3:].max():.1f} N*m")
     print(f"  {residual_line(residual_figures(result.pelvis_residuals, model))}")
+    if result.lumbar_moments is not None:
+        print(f"  {lumbar_line(lumbar_moment_figures(result.lumbar_moments))} (lumbar angles: {result.lumbar_origin})")
     for note in result.notes:
         print(f"  note: {note}")
     return EXIT_OK

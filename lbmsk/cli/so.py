@@ -114,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
     params = mtg_parameters_from_args(args, subject)
     weights = _load_weights(args.weights)
     start = time.perf_counter()
+    lumbar = None
     if args.torques is not None:
         motion = read_motion_from_args(args, model)
         torques = read_storage(args.torques)
@@ -125,6 +126,11 @@ def run(args: argparse.Namespace) -> int:
         id_result, inputs = run_inverse_dynamics_from_args(args, model)
         t, q, qd, tau = id_result.time, id_result.q, id_result.qd, id_result.generalized_forces
         unmeasured = id_result.unmeasured
+        if id_result.lumbar_moments is not None:  # no MTG at the lumbar joint: reported, not optimised
+            # deferred for start-up: lbmsk.dynamics.trunk 1 ms
+            from lbmsk.dynamics.trunk import lumbar_moment_figures
+
+            lumbar = lumbar_moment_figures(id_result.lumbar_moments, id_result.lumbar_origin)
     id_seconds = time.perf_counter() - start
     locked, why = _locked(args.lock, unmeasured)
     result = static_optimization(params, t, q, qd, tau, solver=args.solver, weights=weights, cocontraction=args.cocontraction,
@@ -133,13 +139,17 @@ def run(args: argparse.Namespace) -> int:
     result.timing["inverse_dynamics_s"] = id_seconds
     header = provenance_header(model, inputs, profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args))
+    if lumbar is not None:
+        header["lumbar_angles"] = id_result.lumbar_origin
     if args.torques is not None and foreign:
         header["foreign_torques"] = f"--foreign-torques: {'; '.join(foreign)}"
     if result.locked:
         header["locked"] = locked_note(result.locked, why)
     residuals = residual_figures(result.residuals, model)
-    paths = write_static_optimization(result, args.output, args.format, header,
-                                      summary_extra={"pelvis_residuals": residuals})
+    extra: dict[str, object] = {"pelvis_residuals": residuals}
+    if lumbar is not None:
+        extra["lumbar_moments"] = lumbar
+    paths = write_static_optimization(result, args.output, args.format, header, summary_extra=extra)
     print(f"wrote {len(paths)} files to {args.output}: {result.n_frames} frames, solver {args.solver}; "
           + so_report(result))
     return EXIT_OK

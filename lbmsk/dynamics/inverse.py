@@ -33,6 +33,7 @@ from lbmsk.model.loads import ExternalForce
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.motion import Motion
 from lbmsk.model.multibody import Model
+from lbmsk.model.upper_body import UpperBody
 from lbmsk.signal.filtering import lowpass, resample, sample_rate, spline_derivatives, uniform_time_base
 
 if TYPE_CHECKING:
@@ -103,6 +104,7 @@ class InverseDynamicsResult:
     lumbar: np.ndarray | None = None
     lumbar_moments: np.ndarray | None = None
     lumbar_origin: str = "none"
+    upper_body_origin: str = ""  # the moving trunk's inertial parameters (lbmsk's HAT or a replacement); "" without
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -512,7 +514,7 @@ def inverse_dynamics(model: Model, motion: Motion,
                      lowpass: float | None = DEFAULT_LOWPASS_HZ, *, filter_loads: bool = True,
                      time_range: tuple[float | None, float | None] | None = None,
                      filter_order: int = DEFAULT_FILTER_ORDER, progress: ProgressCallback | None = None,
-                     accept_loads: Collection[str] = ()) -> InverseDynamicsResult:
+                     accept_loads: Collection[str] = (), upper_body: UpperBody | None = None) -> InverseDynamicsResult:
     """Joint torques of a motion.
 
     ``motion``: a :class:`Motion` (from a file: :func:`lbmsk.io.motion.read_motion`).
@@ -526,6 +528,10 @@ def inverse_dynamics(model: Model, motion: Motion,
     (:func:`lbmsk.dynamics.load_plausibility.check_load_plausibility`: COP on the foot, vertical force
     up and about the body weight); ``accept_loads`` names the checks to overrule ("cop_off_foot",
     "grf_vs_weight"), each then noted in the result.
+    ``upper_body``: other inertial parameters for the moving trunk than the model's own HAT (e.g.
+    :func:`lbmsk.model.source_mapping.source_upper_body`, the source model's torso); needs a model with
+    the upper body, replaces its HAT in the dynamics (neutral lumbar angles when the motion has none)
+    and is noted in the result (``upper_body_origin``).
     """
     if not isinstance(model, Model):
         raise ArgumentError("model", f"must be an lbmsk Model (lbmsk.build_model(subject)), got {type(model).__name__}")
@@ -539,6 +545,8 @@ def inverse_dynamics(model: Model, motion: Motion,
                             f"got {type(motion).__name__}")
     _check_physical_range(motion)
     notes_lumbar: list[str] = []
+    if upper_body is not None:
+        motion, notes_lumbar = _with_upper_body(model, motion, upper_body)
     if motion.lumbar is not None and model.anthropometry.upper_body is None:
         notes_lumbar.append(f"lumbar angles ignored: the model has no upper body ({', '.join(LUMBAR_COORDINATE_NAMES)} "
                             "pose the trunk of Subject(upper_body=True))")
@@ -572,13 +580,36 @@ def inverse_dynamics(model: Model, motion: Motion,
         # deferred for start-up: lbmsk.dynamics.trunk 1 ms (it imports this module)
         from lbmsk.dynamics.trunk import lumbar_dynamics
 
-        trunk = lumbar_dynamics(model, q, qd, qdd, *lumbar)
+        trunk = lumbar_dynamics(model, q, qd, qdd, *lumbar, upper_body=upper_body)
         tau = tau + trunk.correction
         lumbar_angles, lumbar_moments = lumbar[0], trunk.moments
         origin = motion.lumbar_origin or "the motion's lumbar angles (Motion.lumbar)"
+    hat = upper_body or model.anthropometry.upper_body
     return InverseDynamicsResult(time.copy(), q, qd, qdd, tau, lowpass or None, notes,
                                  unmeasured=tuple(motion.unmeasured), load_checks=checks,
-                                 lumbar=lumbar_angles, lumbar_moments=lumbar_moments, lumbar_origin=origin)
+                                 lumbar=lumbar_angles, lumbar_moments=lumbar_moments, lumbar_origin=origin,
+                                 upper_body_origin="" if hat is None else _describe(hat))
+
+
+def _describe(hat: UpperBody) -> str:
+    com, centre = (", ".join(f"{float(x):.4f}" for x in v) for v in (hat.com, hat.joint_centre))
+    return f"{hat.origin}: {hat.mass:.3f} kg, COM ({com}) m, lumbar joint centre ({centre}) m in the pelvis frame"
+
+
+def _with_upper_body(model: Model, motion: Motion, upper_body) -> tuple[Motion, list[str]]:
+    """The motion with lumbar angles (neutral when it has none) for other upper-body inertial parameters."""
+    if not isinstance(upper_body, UpperBody):
+        raise ArgumentError("upper_body", f"must be None or an UpperBody (lbmsk.model.upper_body), got {type(upper_body).__name__}")
+    own = model.anthropometry.upper_body
+    if own is None:
+        raise ArgumentError("upper_body", "needs a model with the upper body (Subject(upper_body=True)) to replace")
+    notes = [f"upper body inertia: {_describe(upper_body)}, in place of lbmsk's HAT ({own.mass:.3f} kg); "
+             f"the model weighs {model.total_mass - own.mass + upper_body.mass:.3f} kg"]
+    if motion.lumbar is None:
+        notes.append("no lumbar angles: the replaced upper body stands neutral")
+        motion = dataclasses.replace(motion, lumbar=np.zeros((motion.n_frames, len(LUMBAR_COORDINATE_NAMES))),
+                                     lumbar_origin="none (neutral standing)")
+    return motion, notes
 
 
 def _wrenches(external_loads, time: np.ndarray, lowpass_hz: float | None, order: int) -> list[ExternalWrench]:

@@ -28,17 +28,13 @@ import dataclasses
 
 import numpy as np
 
-from lbmsk.dynamics.inverse import LUMBAR_MOMENT_LABELS, ExternalWrench, external_generalized_forces, joint_placements
 from lbmsk.errors import ArgumentError
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES, lumbar_joint_axes, pelvis_R_upper_body
 from lbmsk.model.multibody import Model
 from lbmsk.model.upper_body import UpperBody
 
-__all__ = ["LUMBAR_MOMENT_LABELS", "LumbarDynamics", "lumbar_dynamics", "upper_body_wrench"]
+__all__ = ["LumbarDynamics", "lumbar_dynamics", "lumbar_line", "lumbar_moment_figures", "upper_body_wrench"]
 
-PELVIS_LINK = "pelvis"
-_PELVIS_ROTATIONS = ("pelvis_tilt", "pelvis_list", "pelvis_rotation")  # in chain order (Z, X, Y)
-_PELVIS_TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,33 +50,52 @@ class LumbarDynamics:
     correction: np.ndarray
 
 
-def _pelvis_state(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
-    """(ground_R_pelvis (n, 3, 3), ground_p_LJC (n, 3), its acceleration, omega, alpha (n, 3)) from the
-    model's own pelvis chain (translations along ground axes, then the three rotations)."""
-    placements = joint_placements(model, q, [*_PELVIS_TRANSLATIONS, *_PELVIS_ROTATIONS])
-    index = model.q_index
-    acceleration = np.zeros((q.shape[0], 3))
-    for name in _PELVIS_TRANSLATIONS:  # the translations' frames are ground-aligned (they precede the rotations)
-        rotation, _ = placements[name]
-        acceleration += (rotation @ np.asarray(model.coordinate(name).axis, dtype=float)) * qdd[:, index[name], None]
-    omega, alpha = np.zeros_like(acceleration), np.zeros_like(acceleration)
-    for name in _PELVIS_ROTATIONS:
-        rotation, _ = placements[name]
-        axis = rotation @ np.asarray(model.coordinate(name).axis, dtype=float)
-        rate = qd[:, index[name], None]
-        alpha = alpha + axis * qdd[:, index[name], None] + np.cross(omega, axis) * rate
-        omega = omega + axis * rate
-    rotation, position = placements[_PELVIS_ROTATIONS[-1]]
-    return rotation, position, acceleration, omega, alpha
+def _axis_rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations by ``angle`` (n,) rad about the unit ``axis`` (Rodrigues)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+def _pelvis_chain(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
+    """Walk the model's ground -> pelvis joints (its six 1-DoF joints, all at the pelvis origin):
+    (ground_R_pelvis (n, 3, 3), ground_p_LJC (n, 3) m, its acceleration (m/s^2), omega (rad/s), alpha
+    (rad/s^2), and each pelvis coordinate's (index, ground axis (n, 3), translational))."""
+    n = q.shape[0]
+    rotation = np.broadcast_to(np.eye(3), (n, 3, 3))
+    position, acceleration = np.zeros((n, 3)), np.zeros((n, 3))
+    omega, alpha = np.zeros((n, 3)), np.zeros((n, 3))
+    axes = []
+    for joint in model.skeleton.joints:
+        coord = joint.coordinate
+        if coord.joint != "pelvis":
+            continue
+        if np.any(joint.origin):
+            raise ArgumentError("model", f"pelvis joint {coord.name} is offset from the pelvis origin ({joint.origin} m)")
+        unit = np.asarray(coord.axis, dtype=float)
+        axis = rotation @ unit  # the joint's axis in ground (a rotation leaves its own axis fixed)
+        i = coord.index
+        if coord.translational:
+            # translations precede the rotations: the LJC moves with them, no Coriolis term
+            position = position + axis * q[:, i, None]
+            acceleration = acceleration + axis * qdd[:, i, None]
+        else:
+            alpha = alpha + axis * qdd[:, i, None] + np.cross(omega, axis) * qd[:, i, None]
+            omega = omega + axis * qd[:, i, None]
+            rotation = rotation @ _axis_rotations(unit, q[:, i])
+        axes.append((i, axis, coord.translational))
+    return rotation, position, acceleration, omega, alpha, axes
 
 
 def upper_body_wrench(hat: UpperBody, gravity: np.ndarray, ground_R_pelvis: np.ndarray, ground_a_ljc: np.ndarray,
                       omega_pelvis: np.ndarray, alpha_pelvis: np.ndarray, lumbar: np.ndarray, lumbar_d: np.ndarray,
-                      lumbar_dd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(force N, moment N*m about the LJC), both (n, 3) in ground: the wrench the pelvis exerts on the
-    HAT posed at the lumbar angles (n, 3) rad with rates (rad/s) and accelerations (rad/s^2), given the
-    pelvis orientation, the LJC's acceleration (m/s^2), the pelvis's angular velocity and acceleration
-    (rad/s, rad/s^2, ground) and gravity (m/s^2, ground)."""
+                      lumbar_dd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(force N, moment N*m about the LJC, moment N*m about the lumbar joint centre), each (n, 3) in
+    ground: the wrench the pelvis exerts on the HAT posed at the lumbar angles (n, 3) rad with rates
+    (rad/s) and accelerations (rad/s^2), given the pelvis orientation, the LJC's acceleration (m/s^2),
+    the pelvis's angular velocity and acceleration (rad/s, rad/s^2, ground) and gravity (m/s^2, ground).
+    The HAT turns about ``hat.joint_centre`` (the LJC for lbmsk's own): its COM is at
+    R_pelvis b + R_hat (com - b) from the LJC, b the joint centre."""
     axes = ground_R_pelvis @ lumbar_joint_axes(lumbar)  # (n, 3, 3): column k is rotation k's axis in ground
     omega, alpha = omega_pelvis, alpha_pelvis
     for k in range(3):
@@ -88,13 +103,16 @@ def upper_body_wrench(hat: UpperBody, gravity: np.ndarray, ground_R_pelvis: np.n
         alpha = alpha + axis * lumbar_dd[:, k, None] + np.cross(omega, axis) * rate
         omega = omega + axis * rate
     ground_R_hat = ground_R_pelvis @ pelvis_R_upper_body(lumbar)
-    c = ground_R_hat @ np.asarray(hat.com, dtype=float)  # LJC -> COM (the HAT frame's origin is the LJC)
+    centre = np.asarray(hat.joint_centre, dtype=float)
+    b = ground_R_pelvis @ centre  # LJC -> lumbar joint centre, rigid on the pelvis
+    d = ground_R_hat @ (np.asarray(hat.com, dtype=float) - centre)  # joint centre -> COM, rigid on the HAT
     inertia = ground_R_hat @ np.asarray(hat.inertia, dtype=float) @ np.swapaxes(ground_R_hat, 1, 2)
-    a_com = ground_a_ljc + np.cross(alpha, c) + np.cross(omega, np.cross(omega, c))
+    a_centre = ground_a_ljc + np.cross(alpha_pelvis, b) + np.cross(omega_pelvis, np.cross(omega_pelvis, b))
+    a_com = a_centre + np.cross(alpha, d) + np.cross(omega, np.cross(omega, d))
     force = hat.mass * (a_com - np.asarray(gravity, dtype=float))
-    moment = (np.einsum("nij,nj->ni", inertia, alpha) + np.cross(omega, np.einsum("nij,nj->ni", inertia, omega))
-              + np.cross(c, force))
-    return force, moment
+    about_centre = (np.einsum("nij,nj->ni", inertia, alpha) + np.cross(omega, np.einsum("nij,nj->ni", inertia, omega))
+                    + np.cross(d, force))
+    return force, about_centre + np.cross(b, force), about_centre
 
 
 def _frames(value, argument: str, n: int) -> np.ndarray:
@@ -124,19 +142,42 @@ def lumbar_dynamics(model: Model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
                                    ((lumbar, "lumbar"), (lumbar_d, "lumbar_d"), (lumbar_dd, "lumbar_dd")))
     hat = welded if upper_body is None else upper_body
     gravity = model.skeleton.gravity
-    rotation, position, acceleration, omega, alpha = _pelvis_state(model, q, qd, qdd)
-    force, moment = upper_body_wrench(hat, gravity, rotation, acceleration, omega, alpha, lumbar, lumbar_d, lumbar_dd)
+    rotation, _, acceleration, omega, alpha, pelvis_axes = _pelvis_chain(model, q, qd, qdd)
+    force, moment, joint_moment = upper_body_wrench(hat, gravity, rotation, acceleration, omega, alpha, lumbar, lumbar_d,
+                                                    lumbar_dd)
     zero = np.zeros((n, 3))
-    neutral_force, neutral_moment = upper_body_wrench(welded, gravity, rotation, acceleration, omega, alpha, zero, zero, zero)
-    pelvis_moment = np.einsum("nji,nj->ni", rotation, moment)  # ground -> pelvis frame
+    neutral_force, neutral_moment, _ = upper_body_wrench(welded, gravity, rotation, acceleration, omega, alpha, zero, zero,
+                                                         zero)
+    pelvis_moment = np.einsum("nji,nj->ni", rotation, joint_moment)  # ground -> pelvis frame
     moments = np.einsum("nji,nj->ni", lumbar_joint_axes(lumbar), pelvis_moment)
-    correction = _pelvis_generalized_forces(model, q, force - neutral_force, moment - neutral_moment, position)
+    # J_pelvis^T of the wrench difference: every pelvis joint is at the LJC, so a translation carries
+    # axis . force and a rotation axis . moment about the LJC
+    correction = np.zeros((n, model.nq))
+    d_force, d_moment = force - neutral_force, moment - neutral_moment
+    for index, axis, translational in pelvis_axes:
+        correction[:, index] = np.einsum("ni,ni->n", axis, d_force if translational else d_moment)
     return LumbarDynamics(force, moment, moments, correction)
 
 
-def _pelvis_generalized_forces(model: Model, q: np.ndarray, force: np.ndarray, moment_ljc: np.ndarray,
-                               ground_p_ljc: np.ndarray) -> np.ndarray:
-    """(n, 20): J_pelvis^T (force, moment) for a wrench the pelvis must supply at the LJC (the pelvis
-    coordinates carry it as they carry a load on the pelvis)."""
-    about_origin = moment_ljc + np.cross(ground_p_ljc, force)
-    return external_generalized_forces(model, q, [ExternalWrench(PELVIS_LINK, force, about_origin, "upper body")])
+def lumbar_moment_figures(moments: np.ndarray, origin: str = "") -> dict[str, object]:
+    """Per lumbar coordinate of ``moments`` (n, 3) N*m: mean, RMS and peak |value| (N*m), and where the
+    angles came from; for summaries (the lumbar joint has no muscles: these are reported, not optimised)."""
+    values = np.asarray(moments, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(LUMBAR_COORDINATE_NAMES):
+        raise ArgumentError("moments", f"must be (n, {len(LUMBAR_COORDINATE_NAMES)}), got {values.shape}")
+    figures: dict[str, object] = {
+        name: {"unit": "N*m", "mean": float(values[:, k].mean()), "rms": float(np.sqrt(np.mean(values[:, k] ** 2))),
+               "peak": float(np.abs(values[:, k]).max())}
+        for k, name in enumerate(LUMBAR_COORDINATE_NAMES)}
+    figures["lumbar_angles"] = origin
+    return figures
+
+
+def lumbar_line(figures: dict[str, object]) -> str:
+    """One line for stdout: each lumbar moment's mean and RMS."""
+    parts = []
+    for name in LUMBAR_COORDINATE_NAMES:
+        item = figures[name]
+        assert isinstance(item, dict)
+        parts.append(f"{name.removeprefix('lumbar_')} mean {item['mean']:.1f}, RMS {item['rms']:.1f}")
+    return f"lumbar moments (N*m): {'; '.join(parts)}"

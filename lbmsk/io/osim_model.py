@@ -16,7 +16,7 @@ import numpy as np
 
 from lbmsk.errors import MotionFileError
 from lbmsk.model.osim_functions import Constant, Linear, Multiplier, OsimFunction, Polynomial, Spline
-from lbmsk.model.source_model import GROUND, SourceCoordinate, SourceCoupler, SourceJoint, SourceModel, TransformAxis, body_fixed_xyz
+from lbmsk.model.source_model import GROUND, SourceBody, SourceCoordinate, SourceCoupler, SourceJoint, SourceModel, TransformAxis, body_fixed_xyz
 
 __all__ = ["read_osim_model"]
 
@@ -201,4 +201,23 @@ def read_osim_model(path: str | Path) -> SourceModel:
         couplers.append(SourceCoupler(dependent, independent[0], reader.function_in(holder, f"constraint {constraint.get('name')}"), scale))
     if not joints:
         raise reader.fail("no joints found")
-    return SourceModel(model.get("name") or path.stem, str(path), joints, coordinates, tuple(couplers))
+    bodies = {body.name: body for body in (_body(reader, element) for element in model.iterfind("BodySet/objects/Body"))
+              if body is not None}
+    return SourceModel(model.get("name") or path.stem, str(path), joints, coordinates, tuple(couplers), bodies)
+
+
+def _body(reader: _Reader, element: ET.Element) -> SourceBody | None:
+    """A Body's mass, mass centre and inertia (OpenSim 4: ``<inertia>`` xx yy zz xy xz yz; OpenSim 3:
+    ``inertia_xx`` ...); None for a body without a mass."""
+    name = element.get("name") or ""
+    if element.findtext("mass") is None:
+        return None
+    mass = float(reader.numbers(element.findtext("mass"), f"body {name} mass", 1)[0])
+    com = reader.numbers(element.findtext("mass_center") or "0 0 0", f"body {name} mass_center", 3)
+    if element.findtext("inertia") is not None:
+        xx, yy, zz, xy, xz, yz = reader.numbers(element.findtext("inertia"), f"body {name} inertia", 6)
+    else:
+        xx, yy, zz, xy, xz, yz = (float(reader.numbers(element.findtext(f"inertia_{k}") or "0", f"body {name} inertia_{k}", 1)[0])
+                                  for k in ("xx", "yy", "zz", "xy", "xz", "yz"))
+    inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    return SourceBody(name, mass, com, inertia)

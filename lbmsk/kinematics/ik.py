@@ -89,6 +89,8 @@ class InverseKinematicsResult:
     gaps: list[Gap]
     source: Path | None = None
     bound_contacts: list[BoundContact] = dataclasses.field(default_factory=list)
+    # The lumbar angles (n, 3) rad (lbmsk.model.lumbar), when the IK solved the trunk; None otherwise.
+    lumbar: np.ndarray | None = None
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -359,7 +361,9 @@ def motion_from_ik(result: InverseKinematicsResult):
     if result.gaps:
         raise MarkerFileError(result.source or "marker data", f"too few markers to place a segment: "
                               f"{gaps_message(result)} (choose a time range without gaps)")
-    return Motion(result.time.copy(), result.q.copy(), source=result.source,
+    lumbar = None if result.lumbar is None else result.lumbar.copy()
+    return Motion(result.time.copy(), result.q.copy(), source=result.source, lumbar=lumbar,
+                  lumbar_origin="" if lumbar is None else "inverse kinematics of the trunk markers",
                   notes=[f"inverse kinematics of {len(result.marker_names)} markers: marker RMS mean "
                          f"{1000 * float(np.mean(result.marker_rms)):.1f} mm, worst frame "
                          f"{1000 * float(np.max(result.marker_rms)):.1f} mm"]

@@ -28,6 +28,11 @@ source's torso orientation relative to lbmsk's pelvis orientation, in the lumbar
 so a source model's pelvis-frame offsets or lumbar axes that differ from OpenSim's Gait2354 change
 nothing. Only the orientation is used: the upper body's position stays lbmsk's (its LJC, the pelvis
 origin), whatever the source's back-joint location.
+
+:func:`source_upper_body` is the explicit alternative to lbmsk's own HAT (``lbmsk id --trunk-inertia
+source``): the source torso's mass, COM and inertia, and its back joint as the lumbar joint centre,
+placed in lbmsk's pelvis frame at the reference pose the way the pelvis translation is mapped (the hip
+mid-points coincide).
 """
 
 from __future__ import annotations
@@ -42,8 +47,10 @@ from lbmsk.errors import CoordinateMappingError
 from lbmsk.model.coordinates import BY_NAME, COORDINATES, N_COORDINATES, SIDES
 from lbmsk.model.lumbar import lumbar_angles
 from lbmsk.model.source_model import SourceModel
+from lbmsk.model.upper_body import UpperBody
 
-__all__ = ["CONSTANT_TOLERANCE_RAD", "SourceMapping", "map_source_coordinates", "source_segment_bodies", "zxy_angles"]
+__all__ = ["CONSTANT_TOLERANCE_RAD", "SourceMapping", "map_source_coordinates", "source_segment_bodies", "source_upper_body",
+           "zxy_angles"]
 
 # A source coordinate whose peak-to-peak over the trial is below this is a fixed offset (IK files
 # print 6-8 digits; a locked coordinate repeats one value exactly).
@@ -246,3 +253,36 @@ class _Free:
 
 
 _FREE = _Free()
+
+
+def source_upper_body(source: SourceModel, hip_centres_lbmsk: Mapping[str, np.ndarray]) -> UpperBody:
+    """The source model's torso as lbmsk's upper body (module doc): mass (kg), COM (m) and inertia
+    (kg*m^2 about the COM) in lbmsk's pelvis frame, and the back joint's centre as the lumbar joint
+    centre (m, pelvis frame), all at the pose with every source coordinate at zero.
+    ``hip_centres_lbmsk``: side -> lbmsk's hip joint centre in its pelvis frame (m)."""
+    torso = next((b for b in TORSO_BODIES if b in source.joints), None)
+    body = source.bodies.get(torso) if torso is not None else None
+    if torso is None or body is None or body.mass <= 0.0:
+        raise CoordinateMappingError(f"{source.source}: no torso body with a mass ({', '.join(TORSO_BODIES)}): "
+                                     "its inertial parameters cannot replace lbmsk's upper body")
+    bodies = source_segment_bodies(source)
+    wanted = [torso, bodies["pelvis"], bodies["thigh_r"], bodies["thigh_l"]]
+    posed = source.pose({c: np.zeros(1) for c in source.coordinates}, wanted, 1)
+    hips = []
+    for side in SIDES:
+        R, p = posed[bodies[f"thigh_{side}"]]
+        hips.append(p[0] + R[0] @ source.joints[bodies[f"thigh_{side}"]].child_p_M)
+    hip_mid_lbmsk = 0.5 * (np.asarray(hip_centres_lbmsk["r"], dtype=float) + np.asarray(hip_centres_lbmsk["l"], dtype=float))
+    ground_R_pelvis = posed[bodies["pelvis"]][0][0]
+    # A point of the reference pose in lbmsk's pelvis frame: lbmsk's hip mid-point on the source's, axes
+    # the source pelvis's at the reference (lbmsk's pelvis orientation is relative to that pose).
+    def in_pelvis(point: np.ndarray) -> np.ndarray:
+        return ground_R_pelvis.T @ (point - 0.5 * (hips[0] + hips[1])) + hip_mid_lbmsk
+
+    R, p = posed[torso][0][0], posed[torso][1][0]
+    pelvis_R_torso = ground_R_pelvis.T @ R
+    com = in_pelvis(p + R @ body.com)
+    centre = in_pelvis(source.joint_origin(source.joints[torso], posed)[0])
+    inertia = pelvis_R_torso @ body.inertia @ pelvis_R_torso.T
+    return UpperBody(body.mass, com, inertia, (), 1.0, joint_centre=(float(centre[0]), float(centre[1]), float(centre[2])),
+                     origin=f"source model {source.name} body {torso} ({source.source})")

@@ -25,7 +25,7 @@ import numpy as np
 from lbmsk.errors import CoordinateMappingError
 from lbmsk.model.osim_functions import OsimFunction
 
-__all__ = ["GROUND", "SourceCoordinate", "SourceCoupler", "SourceJoint", "SourceModel", "TransformAxis",
+__all__ = ["GROUND", "SourceBody", "SourceCoordinate", "SourceCoupler", "SourceJoint", "SourceModel", "TransformAxis",
            "axis_rotations", "body_fixed_xyz"]
 
 GROUND = "ground"
@@ -77,12 +77,24 @@ class SourceCoupler:
 
 
 @dataclasses.dataclass(frozen=True)
+class SourceBody:
+    """A body's inertial parameters: ``mass`` (kg), ``com`` (m, body frame), ``inertia`` (kg*m^2 about the
+    COM, body axes)."""
+
+    name: str
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
 class SourceModel:
     name: str
     source: str  # the file it was read from, for messages
     joints: dict[str, SourceJoint]  # by child body
     coordinates: dict[str, SourceCoordinate]
     couplers: tuple[SourceCoupler, ...] = ()
+    bodies: dict[str, SourceBody] = dataclasses.field(default_factory=dict)  # inertial parameters by name
 
     def path_to_ground(self, body: str) -> list[SourceJoint]:
         """The joints from ``body`` up to the ground, child first."""

@@ -59,6 +59,10 @@ class UpperBody:
     inertia: np.ndarray  # kg*m^2 about ``com``, pelvis axes
     parts: tuple[Part, ...]
     mass_scale: float  # remaining mass / sum of the Dumas 2007 masses of the parts
+    # Where the lumbar joint turns it, in the pelvis frame (m): the LJC (the origin) for the model's own;
+    # another point only for a trunk taken from a source model (lbmsk.model.source_mapping.source_upper_body).
+    joint_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    origin: str = "Dumas 2007"  # where the inertial parameters come from, for headers
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,6 +6,7 @@ header they share. Computations return result objects; only this package (and th
 from lbmsk._lazy import lazy_exports
 
 _EXPORTS = {
+    "motion_table": "lbmsk.outputs.motion_table",
     "provenance_header": "lbmsk.outputs.provenance",
     "write_dynamometer_report": "lbmsk.outputs.dynamometer",
     "write_inverse_dynamics": "lbmsk.outputs.inverse_dynamics",

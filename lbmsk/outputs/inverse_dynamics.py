@@ -23,6 +23,8 @@ def write_inverse_dynamics(result: InverseDynamicsResult, path: str | Path, head
     items["units"] = "forces in N, moments in N*m, time in s"
     if result.lumbar_moments is not None or result.lumbar_origin != "none":
         items["lumbar_angles"] = result.lumbar_origin
+    if result.upper_body_origin:
+        items["upper_body_inertia"] = result.upper_body_origin
     for i, note in enumerate(result.notes, 1):
         items[f"note_{i}"] = note
     write_storage(path, result.time, result.output_labels, result.output_values,

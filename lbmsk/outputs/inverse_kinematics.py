@@ -11,24 +11,22 @@ import numpy as np
 from lbmsk.io.atomic import staged_outputs
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.kinematics.ik import InverseKinematicsResult
-from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.outputs.motion_table import motion_table
 
 
 def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, errors_path: str | Path | None,
                              header: Mapping[str, object] | None = None) -> None:
     """The coordinates as an OpenSim motion file (angles in degrees, translations in m, lbmsk's
-    coordinate names: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
+    coordinate names, then the lumbar angles when the result has them: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
     max error and each marker's distance (m). Both appear together or neither (a full disk, Ctrl-C)."""
-    values = result.q.copy()
-    rotational = np.array([not c.translational for c in COORDINATES])
-    values[:, rotational] = np.degrees(values[:, rotational])
+    labels, values = motion_table(result.q, getattr(result, "lumbar", None))
     items = dict(header or {})
     items["marker_rms_mean_m"] = f"{float(np.mean(result.marker_rms)):.6g}"
     items["marker_rms_max_m"] = f"{float(np.max(result.marker_rms)):.6g}"
     for contact in result.bound_contacts:
         items[f"ik_bound_{contact.coordinate}_{contact.side}"] = contact.describe()
     with staged_outputs():
-        write_storage(path, result.time, COORDINATE_NAMES, values, name="lbmsk_ik", in_degrees=True, header=items)
+        write_storage(path, result.time, labels, values, name="lbmsk_ik", in_degrees=True, header=items)
         if errors_path is not None:
             columns = ("marker_rms", "marker_max", *(f"{name}_error" for name in result.marker_names))
             table = np.column_stack([result.marker_rms, result.marker_max, np.nan_to_num(result.marker_error, nan=-1.0)])

@@ -32,6 +32,7 @@ from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
+from lbmsk.outputs.motion_table import motion_table
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
                 "residuals")
@@ -74,7 +75,8 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
     pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
     tables = {
-        "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
+        "kinematics": (*motion_table(result.q, getattr(result, "lumbar", None)), True,
+                       "tracked coordinates: deg, pelvis translations m"),
         "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
         "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
         "excitations": (mtg_columns(), interleave(result.excitations), False,
