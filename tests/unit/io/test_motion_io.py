@@ -500,3 +500,34 @@ def test_storage_separators_as_opensim_reads_them(tmp_path: Path, case: str) -> 
     assert table.column_names == ("a", "b")
     np.testing.assert_array_equal(table.time, [0.0, 0.1])
     np.testing.assert_array_equal(table.data, [[1.0, 2.0], [3.0, 4.0]])
+
+
+def test_ik_motion_file_carries_the_lumbar_angles_back_to_id(tmp_path, male):
+    """write_inverse_kinematics writes lumbar_* (deg) when the result has them; read_motion with the
+    upper body gives them back as Motion.lumbar (rad); without them the file has the 20 columns only."""
+    import dataclasses
+
+    from lbmsk.io.motion import read_motion
+    from lbmsk.model.multibody import build_model
+    from lbmsk.outputs.inverse_kinematics import write_inverse_kinematics
+
+    class Result:  # what write_inverse_kinematics reads of an InverseKinematicsResult
+        time = np.linspace(0.0, 0.2, 5)
+        q = np.zeros((5, 20))
+        marker_rms = np.full(5, 0.01)
+        marker_max = np.full(5, 0.02)
+        marker_error = np.full((5, 1), 0.01)
+        marker_names = ("RASI",)
+        bound_contacts = ()
+        lumbar = np.column_stack([np.linspace(-0.3, -0.2, 5), np.full(5, 0.05), np.full(5, -0.04)])
+
+    Result.q[:, 1] = 0.95
+    write_inverse_kinematics(Result(), tmp_path / "ik.mot", None)
+    stored = read_storage(tmp_path / "ik.mot")
+    assert stored.column_names[-3:] == ("lumbar_extension", "lumbar_bending", "lumbar_rotation")
+    np.testing.assert_allclose(stored.column("lumbar_extension"), np.degrees(Result.lumbar[:, 0]), rtol=1e-14)
+    motion = read_motion(tmp_path / "ik.mot", build_model(dataclasses.replace(male, upper_body=True)))
+    np.testing.assert_allclose(motion.lumbar, Result.lumbar, rtol=0, atol=1e-14)
+    Result.lumbar = None
+    write_inverse_kinematics(Result(), tmp_path / "ik_plain.mot", None)
+    assert len(read_storage(tmp_path / "ik_plain.mot").column_names) == 20

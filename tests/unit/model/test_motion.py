@@ -95,3 +95,28 @@ def test_motion_lumbar_is_validated_like_q():
         Motion(time, q, lumbar=bad)
     with pytest.raises(ArgumentError, match="motion lumbar: must be an array of numbers"):
         Motion(time, q, lumbar=[["a", "b", "c"]] * 4)
+
+
+def test_lumbar_columns_read_with_the_upper_body_reported_without(model, male):
+    import dataclasses
+
+    upper = build_model(dataclasses.replace(male, upper_body=True))
+    names = [*model.coordinate_names, "lumbar_extension", "lumbar_bending", "lumbar_rotation"]
+    rows = np.zeros((3, 23))
+    rows[:, 1] = 0.95
+    rows[:, 20:] = [-19.0, 4.0, 2.5]  # degrees
+    motion = motion_from_storage(_storage(names, rows), upper)
+    np.testing.assert_allclose(motion.lumbar, np.radians(rows[:, 20:]), rtol=0, atol=1e-15)
+    assert motion.lumbar_origin.startswith("motion columns")
+    assert not any(note.startswith("ignored columns") for note in motion.notes)
+    paper = motion_from_storage(_storage(names, rows), model)
+    assert paper.lumbar is None
+    assert any("lumbar_extension, lumbar_bending, lumbar_rotation ignored: the model has no upper body" in n for n in paper.notes)
+    np.testing.assert_array_equal(paper.q, motion.q)  # the 20 coordinates do not depend on it
+    partial = motion_from_storage(_storage(names[:21], rows[:, :21]), upper)
+    np.testing.assert_allclose(partial.lumbar[:, 1:], 0.0)
+    assert any("absent, set to 0: lumbar_bending, lumbar_rotation" in n for n in partial.notes)
+    wild = rows.copy()
+    wild[1, 21] = 500.0
+    with pytest.raises(MotionFileError, match="lumbar_bending = 500 deg at frame 1"):
+        motion_from_storage(_storage(names, wild), upper)
