@@ -238,7 +238,7 @@ def report(out: dict) -> None:
           f"{TARGET_TILT_MEAN_NM:g} N*m of OpenSim's")
     print(f"| variant | loads | {head} | mean tilt | target | tilt, list, rot. about OpenSim's origin | mean tilt there |")
     print("|---|---|" + "---:|" * 6 + "---:|---|---|---:|")
-    print(f"| OpenSim 4.6 ID | unfiltered | " + " | ".join(f"{osim['rms'][n]:.1f}" for n in PELVIS)
+    print("| OpenSim 4.6 ID | unfiltered | " + " | ".join(f"{osim['rms'][n]:.1f}" for n in PELVIS)
           + f" | {osim['tilt_mean']:.1f} | | | |")
     for row in out["rows"]:
         cells = " | ".join(f"{row['rms'][n]:.1f} ({row['ratio'][n]:.2f})" for n in PELVIS)
