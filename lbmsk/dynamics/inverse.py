@@ -549,7 +549,7 @@ def inverse_dynamics(model: Model, motion: Motion,
         motion, notes_lumbar = _with_upper_body(model, motion, upper_body)
     if motion.lumbar is not None and model.anthropometry.upper_body is None:
         notes_lumbar.append(f"lumbar angles ignored: the model has no upper body ({', '.join(LUMBAR_COORDINATE_NAMES)} "
-                            "pose the trunk of Subject(upper_body=True))")
+                            "pose the trunk of the --upper-body model)")
         motion = dataclasses.replace(motion, lumbar=None)
     kin = kinematics(motion, lowpass, filter_order)
     time, q, qd, qdd = kin.time, kin.q, kin.qd, kin.qdd

@@ -197,7 +197,7 @@ def motion_from_storage(storage, model: Model, *, profile: str = "none", missing
 
 LUMBAR_FROM_COLUMNS = "motion columns (lumbar_extension, lumbar_bending, lumbar_rotation)"
 LUMBAR_FROM_SOURCE = "source model (its torso orientation relative to lbmsk's pelvis)"
-NO_UPPER_BODY = "the model has no upper body to pose (--upper-body / Subject(upper_body=True) uses them)"
+NO_UPPER_BODY = "the model has no upper body to pose (the --upper-body model uses them)"
 
 
 def _lumbar_columns(storage, columns: dict[str, int], model: Model, angle_scale: float, used: set[str],

@@ -111,3 +111,28 @@ def test_bad_files_are_refused_naming_file_and_element(tmp_path):
     nothing.write_text("<OpenSimDocument><Model name='x'/></OpenSimDocument>")
     with pytest.raises(MotionFileError, match="no joints"):
         read_osim_model(nothing)
+
+
+def test_body_inertial_parameters_read_in_both_formats(tmp_path):
+    """SourceModel.bodies: mass, mass centre and inertia (OpenSim 4's six numbers xx yy zz xy xz yz, OpenSim
+    3's inertia_xx ... elements) into a symmetric matrix; a malformed inertia refused naming the body."""
+    v4 = V4.replace('<Body name="femur_r"><mass>8</mass></Body>',
+                    '<Body name="femur_r"><mass>8</mass><mass_center>0 -0.17 0</mass_center>'
+                    '<inertia>0.1 0.02 0.11 0.001 -0.002 0.003</inertia></Body>')
+    v3 = V3.replace('<Body name="femur_r"><mass>8</mass>',
+                    '<Body name="femur_r"><mass>8</mass><mass_center>0 -0.17 0</mass_center><inertia_xx>0.1</inertia_xx>'
+                    '<inertia_yy>0.02</inertia_yy><inertia_zz>0.11</inertia_zz><inertia_xy>0.001</inertia_xy>'
+                    '<inertia_xz>-0.002</inertia_xz><inertia_yz>0.003</inertia_yz>')
+    expected = np.array([[0.1, 0.001, -0.002], [0.001, 0.02, 0.003], [-0.002, 0.003, 0.11]])
+    for name, text in (("v4", v4), ("v3", v3)):
+        path = tmp_path / f"{name}.osim"
+        path.write_text(text)
+        bodies = read_osim_model(path).bodies
+        assert bodies["pelvis"].mass == 10.0 and not bodies["pelvis"].inertia.any()
+        assert bodies["femur_r"].mass == 8.0
+        np.testing.assert_array_equal(bodies["femur_r"].com, [0.0, -0.17, 0.0])
+        np.testing.assert_array_equal(bodies["femur_r"].inertia, expected)
+    bad = tmp_path / "bad.osim"
+    bad.write_text(v4.replace("<inertia>0.1 0.02 0.11 0.001 -0.002 0.003</inertia>", "<inertia>0.1 0.02</inertia>"))
+    with pytest.raises(MotionFileError, match=r"bad\.osim.*body femur_r inertia"):
+        read_osim_model(bad)
