@@ -486,6 +486,10 @@ def _check_physical_range(motion: Motion) -> None:
     inverse dynamics would overflow to NaN on it)."""
     limits = np.array([MAX_TRANSLATION_M if name in ("pelvis_tx", "pelvis_ty", "pelvis_tz") else MAX_ROTATION_RAD
                        for name in motion.coordinate_names])
+    if motion.lumbar is not None and (np.abs(motion.lumbar) > MAX_ROTATION_RAD).any():
+        k, j = (int(i) for i in np.argwhere(np.abs(motion.lumbar) > MAX_ROTATION_RAD)[0])
+        raise ArgumentError("motion lumbar", f"{LUMBAR_COORDINATE_NAMES[j]} = {motion.lumbar[k, j]:.6g} rad at frame {k} "
+                            f"(t = {motion.time[k]:g} s) is beyond any body's range (|value| > {MAX_ROTATION_RAD:g} rad)")
     if not (np.abs(motion.q) > limits).any():  # one pass over the table; the loop below words the error
         return
     for i, name in enumerate(motion.coordinate_names):

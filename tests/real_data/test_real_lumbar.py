@@ -127,3 +127,18 @@ def test_trunk_inertia_source_refused_without_what_it_needs(tmp_path, capsys):
     assert main([*base, "--source-model", str(folder / "subject01_simbody.osim")]) == 2
     assert "--trunk-inertia: source needs --upper-body" in capsys.readouterr().err
     assert not (tmp_path / "x.sto").exists()
+
+
+def test_so_reports_the_lumbar_moments_without_optimising_them(tmp_path):
+    """``so`` with the moving trunk: summary.json carries the lumbar moments (no MTG there, no reserve)."""
+    import json
+
+    folder = shared_data("opensim_gait2354_walk1")
+    base = ["so", str(folder / "subject01_walk1_ik.mot"), "--loads", str(folder / "subject01_walk1_grf.xml"), *FLAGS]
+    assert main([*base, "-o", str(tmp_path / "so")]) == 0
+    summary = json.loads((tmp_path / "so" / "summary.json").read_text())
+    lumbar = summary["lumbar_moments"]
+    assert lumbar["lumbar_angles"].startswith("motion columns")
+    assert lumbar["lumbar_extension"]["mean"] == pytest.approx(21.7, abs=0.5)  # as lbmsk id reports it
+    assert "lumbar_extension" not in json.dumps(summary["max_reserve_Nm"])  # not an optimised DoF
+    assert read_storage(tmp_path / "so" / "activations.sto").header["lumbar_angles"].startswith("motion columns")

@@ -193,3 +193,15 @@ def test_lumbar_dynamics_refuses_bad_input(models):
     with pytest.raises(ArgumentError, match="lumbar_dd: nan for lumbar_rotation at frame 1"):
         lumbar_dynamics(model, q, q, q, zero, zero, bad)
     lumbar_dynamics(model, q, q, q, zero, zero, zero)  # the good input passes
+
+
+def test_inverse_dynamics_refuses_impossible_lumbar_angles(models):
+    model, _ = models
+    t = np.arange(10) / 100.0
+    q = np.zeros((10, 20))
+    lumbar = np.zeros((10, 3))
+    lumbar[4, 1] = 12.0  # rad: degrees passed as radians, or a corrupt frame
+    with pytest.raises(ArgumentError, match=r"motion lumbar: lumbar_bending = 12 rad at frame 4 .* beyond any body's range"):
+        inverse_dynamics(model, Motion(t, q, lumbar=lumbar), lowpass=None)
+    lumbar[4, 1] = 0.2
+    assert inverse_dynamics(model, Motion(t, q, lumbar=lumbar), lowpass=None).lumbar_moments.shape == (10, 3)
