@@ -19,6 +19,11 @@ joint is not one of the 20 coordinates. Then, per frame (vectorised):
   generalized forces J_pelvis^T (W - W_neutral) of the difference between the posed HAT's wrench and
   the neutral one's: :attr:`LumbarDynamics.correction`, exactly zero when the angles are zero.
 
+Other inertial parameters may replace the model's HAT (``upper_body``, e.g. a source model's torso,
+:func:`lbmsk.model.source_mapping.source_upper_body`, ``lbmsk id --trunk-inertia source``); such a body
+may turn about another point than the LJC (``UpperBody.joint_centre``, pelvis frame), the lumbar
+moments then being taken about that point. The welded part removed is always the model's own HAT.
+
 Forces in N, moments in N*m, ground frame unless named otherwise.
 """
 

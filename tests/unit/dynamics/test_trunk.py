@@ -31,13 +31,15 @@ def models(male):
 
 
 def _model_23(paper_model, hat) -> tuple[pin.Model, pin.Data]:
-    """The paper's model + lumbar extension (Z), bending (X), rotation (Y) at the pelvis origin; the HAT
-    on the last, its frame aligned with the pelvis at zero angles."""
+    """The paper's model + lumbar extension (Z), bending (X), rotation (Y) at the pelvis origin (or at
+    ``hat.joint_centre``); the HAT on the last, its frame aligned with the pelvis at zero angles."""
     pm = paper_model.pin_model.copy()
     parent = pm.getJointId("pelvis_rotation")
+    centre = np.asarray(hat.joint_centre, dtype=float)
     for name, joint in zip(LUMBAR_COORDINATE_NAMES, (pin.JointModelRZ(), pin.JointModelRX(), pin.JointModelRY())):
-        parent = pm.addJoint(parent, joint, pin.SE3.Identity(), name)
-        inertia = pin.Inertia(hat.mass, hat.com, hat.inertia) if name == "lumbar_rotation" else pin.Inertia.Zero()
+        placement = pin.SE3(np.eye(3), centre if name == "lumbar_extension" else np.zeros(3))
+        parent = pm.addJoint(parent, joint, placement, name)
+        inertia = pin.Inertia(hat.mass, hat.com - centre, hat.inertia) if name == "lumbar_rotation" else pin.Inertia.Zero()
         pm.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
     return pm, pm.createData()
 
@@ -90,6 +92,21 @@ def test_forward_simulated_23_dof_torques_recovered(models):
     welded = rnea_frames(model, q[:, :20], v[:, :20], a[:, :20])
     assert np.abs(welded[:, :6] - tau[:, :6]).max() > 1.0
     np.testing.assert_allclose(welded[:, 6:], tau[:, 6:20], rtol=0, atol=1e-6)
+
+
+def test_other_trunk_about_another_joint_centre_recovered(models):
+    """A replacement upper body (another mass, COM, inertia) turning about a point 8 cm above the LJC,
+    as ``--trunk-inertia source`` builds it: the 23-DoF model with its lumbar joint there agrees."""
+    model, paper = models
+    own = model.anthropometry.upper_body
+    other = dataclasses.replace(own, mass=33.0, com=np.array([-0.01, 0.42, 0.0]), inertia=np.diag([1.42, 0.73, 1.38]),
+                                joint_centre=(0.025, 0.077, 0.0))
+    pm, pd = _model_23(paper, other)
+    q, v, a, tau = _simulate(pm, pd, frames=40)
+    trunk = lumbar_dynamics(model, q[:, :20], v[:, :20], a[:, :20], q[:, 20:], v[:, 20:], a[:, 20:], upper_body=other)
+    ours = rnea_frames(model, q[:, :20], v[:, :20], a[:, :20]) + trunk.correction
+    np.testing.assert_allclose(ours, tau[:, :20], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(trunk.moments, tau[:, 20:], rtol=0, atol=1e-6)  # about the joint centre
 
 
 def _polynomial_motion(frames: int = 201, rate: float = 200.0):
