@@ -1,6 +1,13 @@
 """``lbmsk track``: tracking dynamic optimisation of a measured trial (Eqs. 10-16, paper §6.2):
 the MTG-driven model follows the motion under the measured ground reactions, with six small pelvis
-residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`."""
+residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`.
+
+With the upper body (the default here) the trunk moves on a PRESCRIBED lumbar joint: it follows the
+motion's lumbar angles (lumbar_extension, lumbar_bending, lumbar_rotation; filtered and differentiated
+as the coordinates are), or stands neutral when the motion has none. No MTG acts at the lumbar joint
+(the model has no trunk muscles): the torque it needs is reported (lumbar_moments table, summary.json),
+as an ideal actuator tracking the measured trunk would give it, and not left to the pelvis residuals.
+The kinematics tables carry the prescribed lumbar angles after the model's coordinates."""
 
 from __future__ import annotations
 
@@ -181,6 +188,9 @@ def run(args: argparse.Namespace) -> int:
         raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line} "
                           "(the *_not_converged files; an earlier converged result there is kept)")
     print("wrote " + line)
+    if summary["lumbar"] is not None:
+        peaks = ", ".join(f"{name} {v['peak']:.1f}" for name, v in summary["lumbar"]["moments_Nm"].items())
+        print(f"  lumbar joint prescribed ({summary['lumbar']['source']}): peak moments (N*m) {peaks}")
     for note in summary["notes"]:
         print(f"  note: {note}")
     return EXIT_OK

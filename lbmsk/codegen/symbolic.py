@@ -229,6 +229,8 @@ class _Kinematics:
     parent: list[int]  # parent joint index, -1 for ground
     S: list[Any]  # motion subspace in ground (pairs)
     Y: list[Any]  # body inertia in ground, or None (massless link)
+    rot: list[Any] = dataclasses.field(default_factory=list)  # child link orientation in ground (3x3 lists)
+    pos: list[Any] = dataclasses.field(default_factory=list)  # child link origin in ground, m
 
 
 def _tree(skeleton: Skeleton) -> list[int]:
@@ -273,19 +275,23 @@ def _kinematics(skeleton: Skeleton, q: Sequence[Any]) -> _Kinematics:
             S.append((_cross(o_w, a_w), a_w))
         rot.append(R_i)
         pos.append(p_i)
-        link = links[joint.child]
-        inertia = np.asarray(link.inertia, dtype=float)
-        if link.mass == 0.0 and not np.any(inertia):
-            Y.append(None)
-            continue
-        m = float(link.mass)
-        c_w = _vadd(p_i, _matvec(R_i, _const_vec(link.com)))
-        rotated = _matmul(_matmul(R_i, _const_mat(inertia)), _transpose(R_i))
-        cc = _dot(c_w, c_w)
-        i_o = [[_add(rotated[r][k], _mul(m, _sub(cc if r == k else 0.0, _mul(c_w[r], c_w[k])))) for k in range(3)]
-               for r in range(3)]
-        Y.append((m, _vscale(c_w, m), i_o))
-    return _Kinematics(parents, S, Y)
+        Y.append(_body_inertia(links[joint.child], R_i, p_i))
+    return _Kinematics(parents, S, Y, rot, pos)
+
+
+def _body_inertia(link: Any, R: Any, p: Any) -> Any:
+    """The spatial inertia (m, h, I_o) in ground of ``link`` whose frame is at ``p`` with orientation
+    ``R`` in ground; None for a massless link."""
+    inertia = np.asarray(link.inertia, dtype=float)
+    if link.mass == 0.0 and not np.any(inertia):
+        return None
+    m = float(link.mass)
+    c_w = _vadd(p, _matvec(R, _const_vec(link.com)))
+    rotated = _matmul(_matmul(R, _const_mat(inertia)), _transpose(R))
+    cc = _dot(c_w, c_w)
+    i_o = [[_add(rotated[r][k], _mul(m, _sub(cc if r == k else 0.0, _mul(c_w[r], c_w[k])))) for k in range(3)]
+           for r in range(3)]
+    return (m, _vscale(c_w, m), i_o)
 
 
 def _elements(x: Any, n: int, name: str) -> list[Any]:
@@ -309,7 +315,56 @@ def _column(entries: Sequence[Any]):
 def rnea_expr(skeleton: Skeleton, q: Any, qd: Any, qdd: Any | None = None, gravity: bool = True):
     """Inverse dynamics RNEA(q, q̇, q̈) as a (20, 1) SX: M q̈ + C q̇ + g (without g if ``gravity``
     is False; q̈ = 0 when None). q, q̇, q̈ are SX columns of 20 (or sequences of scalars)."""
+    return _rnea(skeleton, q, qd, qdd, gravity)[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class PrescribedBranch:
+    """A chain of revolute joints whose angles are given (not coordinates of the model), carrying one
+    rigid body, on a link of the skeleton: e.g. the lumbar joint and the upper body
+    (:func:`lumbar_branch`). ``origin`` (m) is the chain's joint centre in the parent link's frame;
+    ``axes`` the unit axes of its rotations in order, each in the frame the previous rotations leave
+    (the first in the parent link's frame: a body-fixed sequence); ``body`` the carried link, its
+    COM and inertia in the frame after the last rotation."""
+
+    parent: str
+    origin: tuple[float, float, float]
+    axes: tuple[tuple[float, float, float], ...]
+    body: Any  # lbmsk.model.skeleton.Link
+
+
+def rnea_branch_expr(skeleton: Skeleton, branch: PrescribedBranch, q: Any, qd: Any, qdd: Any,
+                     angles: Any, rates: Any, accelerations: Any, gravity: bool = True):
+    """RNEA of the skeleton with ``branch`` moving as prescribed: ``(tau (20, 1), branch_tau (k, 1))``
+    SX. ``tau`` are the model's generalized forces (N, N·m) with the branch's reaction carried by its
+    parent link; ``branch_tau`` the generalized forces of the branch's own rotations (N·m: the torque
+    each joint transmits to keep the prescribed motion, the moment about its axis). ``angles``,
+    ``rates``, ``accelerations`` (k entries each, rad, rad/s, rad/s²) are the branch's motion.
+    The same recursion as :func:`rnea_expr` (module doc), the branch visited after its parent link."""
     require_casadi()
+    k = len(branch.axes)
+    motion = (_elements(angles, k, "angles"), _elements(rates, k, "rates"), _elements(accelerations, k, "accelerations"))
+    tau, branch_tau = _rnea(skeleton, q, qd, qdd, gravity, (branch, motion))
+    return tau, _column(branch_tau)
+
+
+def branch_wrench_expr(skeleton: Skeleton, branch: PrescribedBranch, q: Any, qd: Any, qdd: Any,
+                       angles: Any, rates: Any, accelerations: Any, gravity: bool = True):
+    """(6, 1) SX: the wrench the branch's body needs at its joint centre to move as prescribed with the
+    skeleton -- force (N) then moment about the joint centre (N·m), both in the parent link's frame --
+    i.e. minus the reaction it applies to the parent link. The same recursion as :func:`rnea_branch_expr`."""
+    require_casadi()
+    k = len(branch.axes)
+    motion = (_elements(angles, k, "angles"), _elements(rates, k, "rates"), _elements(accelerations, k, "accelerations"))
+    return _column(_rnea(skeleton, q, qd, qdd, gravity, (branch, motion), wrench=True)[1])
+
+
+def _rnea(skeleton: Skeleton, q: Any, qd: Any, qdd: Any | None, gravity: bool,
+          branch: tuple[PrescribedBranch, tuple[list[Any], list[Any], list[Any]]] | None = None,
+          wrench: bool = False) -> tuple[Any, list[Any]]:
+    """(tau (20, 1) SX, the branch's joint torques (or, with ``wrench``, its joint-centre wrench in the
+    parent frame) as a list of scalars)."""
+    cs = require_casadi()
     n = N_COORDINATES
     q_s, v_s = _elements(q, n, "q"), _elements(qd, n, "qd")
     a_s = [0.0] * n if qdd is None else _elements(qdd, n, "qdd")
@@ -333,13 +388,63 @@ def rnea_expr(skeleton: Skeleton, q: Any, qd: Any, qdd: Any | None = None, gravi
             force.append(_ZERO_PAIR)
         else:
             force.append(_pair_add(_inertia_apply(Y, a_i), _force_cross(v_i, _inertia_apply(Y, v_i))))
+    extra: list[Any] = []
+    if branch is not None:
+        spec, (angles, rates, accels) = branch
+        carrier = next((i for i, joint in enumerate(skeleton.joints) if joint.child == spec.parent), None)
+        if carrier is None:
+            raise InputError(f"prescribed branch: parent link '{spec.parent}' is not moved by a joint of the skeleton")
+        R, p = kin.rot[carrier], kin.pos[carrier]
+        centre = _vadd(p, _matvec(R, _const_vec(spec.origin)))
+        v_b, a_b = vel[carrier], acc[carrier]
+        subspaces = []
+        for j, axis in enumerate(spec.axes):
+            u = _const_vec(axis)
+            a_w = _matvec(R, u)
+            S = (_cross(centre, a_w), a_w)
+            a_b = _pair_add(_pair_add(a_b, _pair_scale(S, accels[j])), _pair_scale(_motion_cross(v_b, S), rates[j]))
+            v_b = _pair_add(v_b, _pair_scale(S, rates[j]))
+            R = _matmul(R, _rotation(u, cs.cos(angles[j]), cs.sin(angles[j])))
+            subspaces.append(S)
+        Y = _body_inertia(spec.body, R, centre)
+        f_b = _ZERO_PAIR if Y is None else _pair_add(_inertia_apply(Y, a_b), _force_cross(v_b, _inertia_apply(Y, v_b)))
+        force[carrier] = _pair_add(force[carrier], f_b)
+        if wrench:  # about the joint centre, in the parent link's frame
+            R_p = _transpose(kin.rot[carrier])
+            moment = _vsub(f_b[1], _cross(centre, f_b[0]))
+            extra = _matvec(R_p, f_b[0]) + _matvec(R_p, moment)
+        else:
+            extra = [_pair_dot(S, f_b) for S in subspaces]
     tau: list[Any] = [0.0] * n
     for i in reversed(range(n)):
         tau[i] = _pair_dot(kin.S[i], force[i])
         lam = kin.parent[i]
         if lam >= 0:
             force[lam] = _pair_add(force[lam], force[i])
-    return _column(tau)
+    return _column(tau), extra
+
+
+def lumbar_branch(skeleton: Skeleton) -> tuple[Skeleton, PrescribedBranch]:
+    """The lumbar joint as a prescribed branch: ``(skeleton without the upper body, branch)``.
+
+    ``skeleton`` carries the upper body welded to the pelvis (``Subject(upper_body=True)``,
+    :func:`lbmsk.model.skeleton.build_skeleton` merges its inertia into the pelvis link); the returned
+    skeleton has the pelvis link with its own inertia only, and the branch is the lumbar joint of
+    :mod:`lbmsk.model.lumbar` (body-fixed Z-X-Y at the LJC = pelvis origin) carrying the upper body.
+    At zero lumbar angles, rates and accelerations the two give the welded skeleton's RNEA exactly.
+    Raises :class:`InputError` for a skeleton without the upper body."""
+    # deferred for start-up: lbmsk.model.lumbar 1 ms, lbmsk.model.upper_body 2 ms
+    from lbmsk.model.lumbar import LUMBAR_AXES
+    from lbmsk.model.upper_body import UPPER_BODY_LINK
+
+    hat = next((body for body in skeleton.fixed_bodies if body.link.name == UPPER_BODY_LINK), None)
+    if hat is None:
+        raise InputError("the lumbar joint needs the upper body (Subject(upper_body=True)): this skeleton has none")
+    links = tuple(hat.parent_own if link.name == hat.parent else link for link in skeleton.links)
+    rest = tuple(body for body in skeleton.fixed_bodies if body is not hat)
+    own = dataclasses.replace(skeleton, links=links, fixed_bodies=rest)
+    origin = tuple(float(x) for x in hat.origin)
+    return own, PrescribedBranch(hat.parent, origin, LUMBAR_AXES, hat.link)  # type: ignore[arg-type]
 
 
 def mass_matrix_expr(skeleton: Skeleton, q: Any):

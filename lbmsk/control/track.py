@@ -14,6 +14,19 @@ them is their MTGs' (reported). An ideal constraint torque, as ``so`` uses, woul
 cost does not see: measured on the shared walk it grew to 45 N·m at ankle eversion where static
 optimisation's lock needs 3 N·m, so the MTGs hold the joint instead.
 
+**The lumbar joint is prescribed.** With the upper body (``Subject(upper_body=True)``, the default of
+``lbmsk track``) the head, arms and trunk (HAT) move on the lumbar joint (:mod:`lbmsk.model.lumbar`)
+as the motion gives it: at every node the lumbar angles, and their first and second time derivatives
+taken as the reference's are (low-pass, quintic spline), are parameters of the NLP; the pelvis link
+carries its own inertia only and the HAT's reaction at the LJC (:func:`lbmsk.codegen.symbolic.rnea_branch_expr`)
+enters the implicit dynamics (:mod:`lbmsk.control.transcription`). A motion without lumbar angles
+holds the trunk at a constant posture (``lumbar_posture``, default neutral: the welded trunk). No MTG
+acts at the lumbar joint (the paper has none for the trunk, and its muscles are not part of the model):
+prescribing the joint and reporting the torque it needs (:attr:`TrackingResult.lumbar_moments`) is
+what an ideal, residual-free torque actuator that tracks the measured trunk would do, and the trunk's
+motion is then the measured one, not another unknown the residuals could trade against. On the shared
+walk the trunk welded 19 deg off the measured posture left a 23 N·m RMS pelvis tilt residual.
+
 Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
 
 1. inverse dynamics (:func:`lbmsk.dynamics.inverse.inverse_dynamics`: low-pass, spline derivatives,
@@ -28,7 +41,8 @@ Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
    KKT system); see :data:`ACCEPTABLE` for when a stalled solve counts as converged.
 
 Arrays on the mesh: time (N+1,) s; q, qd, qdd (N+1, 20) in model coordinate order (m, rad, ...);
-per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m.
+per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m; lumbar (N+1, 9) the
+lumbar angles (rad), rates (rad/s) and accelerations (rad/s²), lumbar moments (N+1, 3) N·m.
 """
 
 from __future__ import annotations
@@ -164,6 +178,10 @@ class TrackingProblem:
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
     locked: tuple[str, ...] = ()  # joint coordinates held at their reference mean (module doc)
+    # (N+1, 9): the prescribed lumbar angles, rates, accelerations at the nodes (rad, rad/s, rad/s²), or
+    # None when the model has no upper body (module doc); ``lumbar_source`` says where they came from
+    lumbar: np.ndarray | None = None
+    lumbar_source: str = ""
 
     def __post_init__(self) -> None:
         self.tolerance = _validate.positive(self.tolerance, "tolerance", high=1.0)
@@ -176,6 +194,13 @@ class TrackingProblem:
                 raise ArgumentError(name, f"must have shape ({n}, {N_COORDINATES}), got {getattr(self, name).shape}")
         if self.wrenches.shape != (n, 6 * len(self.load_bodies)):
             raise ArgumentError("wrenches", f"must have shape ({n}, {6 * len(self.load_bodies)}), got {self.wrenches.shape}")
+        if self.lumbar is not None:
+            self.lumbar = np.asarray(self.lumbar, dtype=float)
+            if not has_upper_body(self.model):
+                raise ArgumentError("lumbar", "the model has no upper body to move on the lumbar joint "
+                                    "(Subject(upper_body=True))")
+            if self.lumbar.shape != (n, 9) or not np.isfinite(self.lumbar).all():
+                raise ArgumentError("lumbar", f"must be finite with shape ({n}, 9), got {self.lumbar.shape}")
         if self.bounds is None:
             self.bounds = eq16_bounds(self.model, self.params, self.q_ref)
 
@@ -211,6 +236,11 @@ class TrackingResult:
     wall_time_s: float
     timing: dict[str, Any] = dataclasses.field(default_factory=dict)  # s; "ipopt_stats": IPOPT's own timings and counts
     excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
+    # (N+1, 3) N·m: the generalized forces of the prescribed lumbar rotations (extension, bending,
+    # rotation), and (N+1, 6) the upper body's wrench at the LJC (force N, moment N·m, pelvis frame);
+    # None without the upper body
+    lumbar_moments: np.ndarray | None = None
+    lumbar_wrench: np.ndarray | None = None
 
     def max_locked_torques(self) -> dict[str, float]:
         """Peak |joint torque| (N·m, its MTGs') that holds each locked coordinate."""
@@ -231,6 +261,42 @@ class TrackingResult:
         return summary(self)
 
 
+def has_upper_body(model: Any) -> bool:
+    """Whether the model carries the upper body (then tracking moves it on the prescribed lumbar joint)."""
+    # deferred for start-up: lbmsk.model.upper_body 2 ms
+    from lbmsk.model.upper_body import UPPER_BODY_LINK
+
+    return any(body.link.name == UPPER_BODY_LINK for body in model.skeleton.fixed_bodies)
+
+
+def lumbar_reference(motion: Any, lowpass: float | None, time_range: tuple[float | None, float | None] | None,
+                     t: np.ndarray, filter_order: int | None = None) -> np.ndarray:
+    """(len(t), 9): the motion's lumbar angles (``motion.lumbar`` (n, 3) rad) and their first and second
+    derivatives at times ``t``, taken as inverse dynamics takes the coordinates' (the same uniform time
+    base, zero-lag low-pass at ``lowpass`` Hz, quintic spline derivatives, window after filtering),
+    then interpolated linearly onto ``t`` as the reference is."""
+    # deferred for start-up: lbmsk.signal.filtering 3 ms, lbmsk.dynamics.inverse 177 ms
+    from lbmsk.conventions import DEFAULT_FILTER_ORDER
+    from lbmsk.dynamics.inverse import window_mask
+    from lbmsk.signal.filtering import lowpass as lowpass_filter
+    from lbmsk.signal.filtering import resample, sample_rate, spline_derivatives, uniform_time_base
+
+    angles = np.asarray(motion.lumbar, dtype=float)
+    if angles.shape != (motion.time.size, 3) or not np.isfinite(angles).all():
+        raise ArgumentError("motion lumbar", f"must be finite with shape ({motion.time.size}, 3) rad, got {angles.shape}")
+    base = uniform_time_base(motion.time)
+    time = motion.time if base.kind == "exact" else base.time
+    if base.kind == "resampled":
+        angles = resample(motion.time, angles, base.time)
+    if lowpass:
+        angles = lowpass_filter(angles, sample_rate(time), lowpass, filter_order or DEFAULT_FILTER_ORDER)
+    angles, rates, accels = spline_derivatives(time, angles)
+    if time_range is not None:
+        keep = window_mask(time, time_range, warn=False)
+        time, angles, rates, accels = time[keep], angles[keep], rates[keep], accels[keep]
+    return _window(time, np.hstack([angles, rates, accels]), t)
+
+
 def _window(values_time: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Columns of ``values`` (n, k) linearly interpolated at ``t``."""
     return np.column_stack([np.interp(t, values_time, values[:, j]) for j in range(values.shape[1])])
@@ -242,7 +308,8 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                      weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
                      max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
                      free_floating: bool = False, accept_loads: Collection[str] = (),
-                     locked: Collection[str] | None = None) -> TrackingProblem:
+                     locked: Collection[str] | None = None,
+                     lumbar_posture: np.ndarray | None = None) -> TrackingProblem:
     """The tracking problem of a trial: ``motion`` and ``external_loads`` as
     :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion; None or a list of
     ExternalForce/ExternalWrench, read from files by :mod:`lbmsk.io`), ``time_range`` (t0, t1) s the
@@ -251,7 +318,9 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     and the initial guess (module doc). Without loads the body floats free (its weight carried by
     the pelvis residuals): refused unless ``free_floating``. ``accept_loads`` as inverse dynamics takes it.
     ``locked``: joint coordinates held at their reference mean (default: those the motion does not
-    determine, ``motion.unmeasured``; ``()`` locks nothing)."""
+    determine, ``motion.unmeasured``; ``()`` locks nothing). With the upper body the lumbar joint is
+    prescribed (module doc): from ``motion.lumbar`` when the motion has it, else held at
+    ``lumbar_posture`` (3,) rad (extension, bending, rotation; default neutral, the welded trunk)."""
     # deferred for start-up: lbmsk.dynamics.inverse 177 ms, lbmsk.muscle.parameters 30 ms, lbmsk.optimisation.static 392 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.muscle.parameters import mtg_parameters
@@ -297,9 +366,13 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     a = np.clip(_window(ident.time, a_frames, t), 0.0, 1.0)
     guess = {"q": q_ref.copy(), "qd": qd_ref.copy(), "qdd": _window(ident.time, ident.qdd, t), "a": a,
              "adot": np.gradient(a, t, axis=0), "r": _window(ident.time, ident.generalized_forces[:, :6], t)}
+    lumbar, lumbar_source, lumbar_notes = _prescribed_lumbar(model, motion, lowpass, time_range, t, lumbar_posture)
     problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
                               weights or TrackingWeights(), None, tolerance, max_iter,
-                              notes=list(ident.notes), locked=lock)
+                              notes=list(ident.notes) + lumbar_notes, locked=lock, lumbar=lumbar,
+                              lumbar_source=lumbar_source)
+    if lumbar is not None:  # the residuals' guess from this model's own balance (the ID's has the trunk welded)
+        problem.guess["r"] = reference_residuals(problem, guess["q"], guess["qd"], guess["qdd"])
     assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
     if outside:
@@ -317,6 +390,49 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     problem.guess["adot"] = np.clip(problem.guess["adot"], problem.bounds.rate_lower, problem.bounds.rate_upper)
     problem.timing = timing
     return problem
+
+
+def _prescribed_lumbar(model: Any, motion: Any, lowpass: float | None,
+                       time_range: tuple[float | None, float | None] | None, t: np.ndarray,
+                       posture: np.ndarray | None) -> tuple[np.ndarray | None, str, list[str]]:
+    """(the (N+1, 9) lumbar parameters or None, their source, notes) of :func:`tracking_problem`."""
+    measured = getattr(motion, "lumbar", None)
+    if not has_upper_body(model):
+        if posture is not None:
+            raise ArgumentError("lumbar_posture", "the model has no upper body (Subject(upper_body=True))")
+        notes = ["the motion's lumbar angles are not used: the model has no upper body"] if measured is not None else []
+        return None, "", notes
+    if measured is not None:
+        if posture is not None:
+            raise ArgumentError("lumbar_posture", "the motion has lumbar angles of its own: give one or the other")
+        return lumbar_reference(motion, lowpass, time_range, t), "motion", [
+            "lumbar joint prescribed from the motion's lumbar angles (no MTG acts there; lumbar_moments is the torque it needs)"]
+    angles = np.zeros(3) if posture is None else np.asarray(posture, dtype=float)
+    if angles.shape != (3,) or not np.isfinite(angles).all():
+        raise ArgumentError("lumbar_posture", f"must be 3 finite angles in rad (extension, bending, rotation), got {angles!r}")
+    values = np.zeros((t.size, 9))
+    values[:, :3] = angles
+    source = "neutral" if posture is None else "constant"
+    what = "neutral (the upper body as welded)" if posture is None else \
+        "constant at " + ", ".join(f"{np.degrees(a):.1f}" for a in angles) + " deg"
+    return values, source, [f"the motion has no lumbar angles: the lumbar joint is held {what}"]
+
+
+def reference_residuals(problem: TrackingProblem, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """(N+1, 6) N, N·m: the pelvis residuals that balance the problem's model (with the prescribed lumbar
+    joint, its loads) at the nodes for the kinematics q, q̇, q̈ (N+1, 20): the first six rows of
+    :func:`lbmsk.control.transcription.implicit_dynamics_function` with r = 0 (they do not depend on a)."""
+    # deferred for start-up: lbmsk.control.transcription 2 ms
+    from lbmsk.control import transcription as T
+
+    n1 = problem.time.size
+    lumbar = problem.lumbar is not None
+    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, 1.0, lumbar=lumbar)
+    args = [q.T, qd.T, qdd.T, np.zeros((T.N_MTG, n1)), np.zeros((T.N_RESIDUALS, n1)), problem.wrenches.T]
+    if lumbar:
+        assert problem.lumbar is not None
+        args.append(problem.lumbar.T)
+    return np.asarray(dyn.map(n1)(*args)).T[:, :T.N_RESIDUALS].copy()
 
 
 def _node_wrenches(loads, t: np.ndarray, lowpass_hz: float | None) -> tuple[tuple[str, ...], np.ndarray]:
@@ -359,14 +475,19 @@ def _nlp(problem: TrackingProblem):
     z = cs.SX.sym("z", T.NODE_SIZE)
     q, qd, a, qdd, adot, r = (z[sl[name]] for name, _ in T.NODE_LAYOUT)
     n_w = problem.wrenches.shape[1]
-    p = cs.SX.sym("p", 2 * N_COORDINATES + n_w)  # q_ref, qd_ref, the loads' wrenches
-    q_ref, qd_ref, w = p[:N_COORDINATES], p[N_COORDINATES:2 * N_COORDINATES], p[2 * N_COORDINATES:]
-    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight)
-    path = cs.vertcat(dyn(q, qd, qdd, a, r, w), T.rate_constraints_expr(a, adot, b.t_act, b.t_deact))
+    lumbar = problem.lumbar is not None
+    n_l = T.N_LUMBAR_PARAMETERS if lumbar else 0
+    p = cs.SX.sym("p", 2 * N_COORDINATES + n_w + n_l)  # q_ref, qd_ref, the loads' wrenches, the lumbar motion
+    q_ref, qd_ref = p[:N_COORDINATES], p[N_COORDINATES:2 * N_COORDINATES]
+    w = p[2 * N_COORDINATES:2 * N_COORDINATES + n_w]
+    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight, lumbar=lumbar)
+    dyn_args = [q, qd, qdd, a, r, w] + ([p[2 * N_COORDINATES + n_w:]] if lumbar else [])
+    path = cs.vertcat(dyn(*dyn_args), T.rate_constraints_expr(a, adot, b.t_act, b.t_deact))
     integrand = T.cost_integrand_function(problem.weights, weight)
     node_cost = cs.Function("node_cost", [z, p], [integrand(q, qd, a, adot, r, q_ref, qd_ref)])
     node_path = cs.Function("node_path", [z, p], [path])
-    data = np.vstack([problem.q_ref.T, problem.qd_ref.T, problem.wrenches.T])
+    data = np.vstack([problem.q_ref.T, problem.qd_ref.T, problem.wrenches.T]
+                     + ([problem.lumbar.T] if problem.lumbar is not None else []))
     duration = float(problem.time[-1] - problem.time[0])
     rows = lambda names: [i for k in names for i in range(sl[k].start, sl[k].stop)]  # noqa: E731
     states, derivatives = rows(("q", "qd", "a")), rows(("qd", "qdd", "adot"))
@@ -433,10 +554,16 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     clip = float(np.maximum(u_raw - 1.0, -u_raw).max(initial=0.0))
     mtg = T.mtg_torque_function(problem.params).map(problem.time.size)
     tau, per = (np.asarray(v).T for v in mtg(part["q"].T, part["qd"].T, np.clip(a, 0.0, 1.0).T))
+    lumbar_moments = lumbar_wrench = None
+    if problem.lumbar is not None:
+        moments = T.lumbar_moment_function(problem.model.skeleton).map(problem.time.size)
+        lumbar_moments, lumbar_wrench = (np.asarray(v).T for v in moments(part["q"].T, part["qd"].T, part["qdd"].T,
+                                                                         problem.lumbar.T))
     result = TrackingResult(
         problem, problem.time.copy(), part["q"], part["qd"], part["qdd"], per_mtg(np.clip(a, 0.0, 1.0)), per_mtg(adot),
         per_mtg(np.clip(u_raw, 0.0, 1.0)), per_mtg(per), tau, part["r"], status, success,
-        int(stats.get("iter_count", -1)), float(solution["f"]), timing["build_s"] + timing["solve_s"], timing, max(clip, 0.0))
+        int(stats.get("iter_count", -1)), float(solution["f"]), timing["build_s"] + timing["solve_s"], timing, max(clip, 0.0),
+        lumbar_moments, lumbar_wrench)
     if not success and raise_on_failure:
         error = SolverError(f"IPOPT did not converge ({status}) after {result.iterations} iterations")
         error.result = result  # type: ignore[attr-defined]

@@ -1,7 +1,8 @@
 """The summary of a tracking result (:class:`lbmsk.control.track.TrackingResult`, ``lbmsk track``'s
 summary.json): tracking RMS per coordinate (degrees, or m for translations), residual RMS and peaks
 (forces in N and % body weight, moments in N*m and % body weight x height:
-:mod:`lbmsk.dynamics.residual_report`), solver status, iterations, wall time, weights and notes."""
+:mod:`lbmsk.dynamics.residual_report`), solver status, iterations, wall time, weights and notes; with the upper body, the prescribed lumbar
+joint: where its angles came from, their range, and the torque it needs (RMS and peak, N*m)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from lbmsk._version import __version__
 from lbmsk.dynamics.residual_report import residual_figures
 from lbmsk.model.coordinates import PELVIS_NAMES
 
+LUMBAR_NOTE = ("prescribed: the upper body follows the lumbar angles as given (no MTG acts at the lumbar joint); "
+               "the moments are the torque an ideal actuator there needs, not a residual")
 ACCEPTABLE_NOTE = ("IPOPT stopped at its acceptable level (lbmsk.control.track.ACCEPTABLE): the dynamics and "
                    "defects hold to 1e-6 and the cost had stopped moving, but the dual infeasibility stayed above "
                    "1e-6, as when a joint rests on Eq. 8's kink at zero velocity")
@@ -49,6 +52,28 @@ def summary(result: Any) -> dict[str, Any]:
         "excitation_outside_0_1_before_clipping": result.excitation_clip,
         "locked": list(problem.locked),
         "max_locked_torque_Nm": result.max_locked_torques(),
+        "lumbar": lumbar_summary(result),
         "weights": problem.weights.to_dict(),
         "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
+    }
+
+
+def lumbar_summary(result: Any) -> dict[str, Any] | None:
+    """The prescribed lumbar joint of a result (None without the upper body): the angles' source
+    ("motion", "neutral" or "constant") and range (deg), and per rotation the RMS and peak |moment| (N*m)."""
+    # deferred for start-up: lbmsk.model.lumbar 1 ms
+    from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
+
+    problem = result.problem
+    if problem.lumbar is None or result.lumbar_moments is None:
+        return None
+    angles = np.degrees(problem.lumbar[:, :3])
+    moments = result.lumbar_moments
+    return {
+        "joint": LUMBAR_NOTE,
+        "source": problem.lumbar_source,
+        "angles_deg": {name: {"min": float(angles[:, i].min()), "max": float(angles[:, i].max())}
+                       for i, name in enumerate(LUMBAR_COORDINATE_NAMES)},
+        "moments_Nm": {name: {"rms": float(np.sqrt(np.mean(moments[:, i] ** 2))), "peak": float(np.abs(moments[:, i]).max())}
+                       for i, name in enumerate(LUMBAR_COORDINATE_NAMES)},
     }

@@ -103,14 +103,24 @@ def _zero(x: Any) -> bool:
     return isinstance(x, float) and x == 0.0
 
 
-def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str] = (), scale: float = 1.0):
+N_LUMBAR_PARAMETERS = 9  # lumbar angles (rad), rates (rad/s), accelerations (rad/s²), 3 each
+
+
+def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str] = (), scale: float = 1.0,
+                               lumbar: bool = False):
     """CasADi Function ``implicit_dynamics(q, qd, qdd, a, r, w) -> defect`` (20,): Eq. 10 with
     Eq. 12 as the joint forces, (RNEA(q, q̇, q̈) - J(q)ᵀ w - [r; τ_MTG(θ, ω, a)]) / ``scale``
     (N and N·m over ``scale``, e.g. the body weight in N). ``a`` (28,) as ``a.reshape(2, 14)``;
     ``r`` (6,) pelvis residual forces (N, along ground X, Y, Z) and moments (N·m, about the pelvis
-    axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads)."""
+    axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads).
+
+    ``lumbar``: the upper body moves on the prescribed lumbar joint instead of being welded to the
+    pelvis (``skeleton`` must carry it, :func:`lbmsk.codegen.symbolic.lumbar_branch`); the function
+    then takes a seventh input ``lumbar`` (9,): the lumbar angles, rates and accelerations
+    (:data:`N_LUMBAR_PARAMETERS`), and the RNEA is the pelvis-only skeleton's with the upper body's
+    reaction at the LJC added (:func:`lbmsk.codegen.symbolic.rnea_branch_expr`)."""
     # deferred for start-up: lbmsk.codegen.symbolic 33 ms
-    from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi, rnea_expr
+    from lbmsk.codegen.symbolic import lumbar_branch, mtg_torque_expr, require_casadi, rnea_branch_expr, rnea_expr
 
     cs = require_casadi()
     q, qd, qdd = (cs.SX.sym(name, N_COORDINATES) for name in ("q", "qd", "qdd"))
@@ -118,12 +128,39 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     r = cs.SX.sym("r", N_RESIDUALS)
     w = cs.SX.sym("w", 6 * len(bodies))
     m = N_JOINT_COORDINATES
-    inverse = rnea_expr(skeleton, q, qd, qdd)
+    inputs, names = [q, qd, qdd, a, r, w], ["q", "qd", "qdd", "a", "r", "w"]
+    if lumbar:
+        own, branch = lumbar_branch(skeleton)
+        p = cs.SX.sym("lumbar", N_LUMBAR_PARAMETERS)
+        inverse, _ = rnea_branch_expr(own, branch, q, qd, qdd, p[0:3], p[3:6], p[6:9])
+        inputs.append(p)
+        names.append("lumbar")
+    else:
+        inverse = rnea_expr(skeleton, q, qd, qdd)
     if bodies:
+        # the loads act on the legs' bodies: the same Jacobian with or without the branch
         inverse = inverse - external_generalized_forces_expr(skeleton, q, bodies, w)
     tau_mtg = mtg_torque_expr(params, q[6:], qd[6:], a[:m], a[m:])
     defect = (inverse - cs.vertcat(r, tau_mtg)) / float(scale)
-    return cs.Function("implicit_dynamics", [q, qd, qdd, a, r, w], [defect], ["q", "qd", "qdd", "a", "r", "w"], ["defect"])
+    return cs.Function("implicit_dynamics", inputs, [defect], names, ["defect"])
+
+
+def lumbar_moment_function(skeleton: Any):
+    """CasADi Function ``lumbar(q, qd, qdd, lumbar) -> (moments (3,), wrench (6,))``: the generalized
+    forces of the prescribed lumbar rotations (N·m, extension, bending, rotation: the torque an ideal
+    actuator at each gives to move the upper body as prescribed) and the upper body's wrench at the
+    LJC (force N, moment N·m about the LJC, pelvis frame; what the pelvis gives it), for ``lumbar``
+    (9,) as :func:`implicit_dynamics_function` takes it."""
+    # deferred for start-up: lbmsk.codegen.symbolic 33 ms
+    from lbmsk.codegen.symbolic import branch_wrench_expr, lumbar_branch, require_casadi, rnea_branch_expr
+
+    cs = require_casadi()
+    own, branch = lumbar_branch(skeleton)
+    q, qd, qdd = (cs.SX.sym(name, N_COORDINATES) for name in ("q", "qd", "qdd"))
+    p = cs.SX.sym("lumbar", N_LUMBAR_PARAMETERS)
+    _, moments = rnea_branch_expr(own, branch, q, qd, qdd, p[0:3], p[3:6], p[6:9])
+    wrench = branch_wrench_expr(own, branch, q, qd, qdd, p[0:3], p[3:6], p[6:9])
+    return cs.Function("lumbar", [q, qd, qdd, p], [moments, wrench], ["q", "qd", "qdd", "lumbar"], ["moments", "wrench"])
 
 
 def mtg_torque_function(params: Any):

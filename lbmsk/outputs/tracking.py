@@ -11,8 +11,13 @@ converged result, which it never replaces; its summary says ``"status": "not con
   N·m) -- columns ``<coordinate>_pos`` / ``_neg``;
 * ``joint_torques`` -- Eq. 12 (MTGs plus passive), N·m, ``<coordinate>_moment``;
 * ``residuals`` -- the six pelvis residual actuators, ``pelvis_t*_force`` (N) and ``*_moment`` (N·m);
+* ``lumbar_moments`` (with the upper body only) -- the torque the prescribed lumbar joint needs,
+  ``lumbar_extension_moment`` etc. (N·m), and the upper body's wrench at the LJC in the pelvis frame,
+  ``lumbar_force_x`` ... (N) and ``lumbar_moment_x`` ... (N·m); the kinematics tables then end with the
+  lumbar angles (``lumbar_extension``, ``lumbar_bending``, ``lumbar_rotation``, degrees), prescribed;
 * ``summary.json`` -- tracking RMS per coordinate (degrees, or m for translations), residual RMS and
-  peaks (N, N·m and % body weight), solver status, iterations, wall time, weights, notes.
+  peaks (N and % body weight, N·m and % body weight x height), the lumbar joint, solver status,
+  iterations, wall time, weights, notes.
 """
 
 from __future__ import annotations
@@ -31,19 +36,24 @@ from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
-                "residuals")
+                "residuals", "lumbar_moments")
+LUMBAR_STEM = "lumbar_moments"  # written only when the model carries the upper body
+LUMBAR_WRENCH_LABELS = [f"lumbar_{kind}_{axis}" for kind in ("force", "moment") for axis in "xyz"]
 NOT_CONVERGED_SUFFIX = "_not_converged"
 SUMMARY = "summary.json"
 
 
-def output_names(fmt: str, converged: bool) -> list[str]:
-    """The file names of one result set (``fmt`` "sto" or "csv"); the not-converged set has names
-    of its own throughout, so that it never lands on a converged result."""
+def output_names(fmt: str, converged: bool, lumbar: bool = True) -> list[str]:
+    """The file names of one result set (``fmt`` "sto" or "csv"; ``lumbar``: with the lumbar moments
+    table); the not-converged set has names of its own throughout, so that it never lands on a
+    converged result."""
     suffix = "" if converged else NOT_CONVERGED_SUFFIX
-    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [f"summary{suffix}.json"]
+    stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
+    return [f"{stem}{suffix}.{fmt}" for stem in stems] + [f"summary{suffix}.json"]
 
 
 def all_output_names(fmt: str) -> list[str]:
@@ -72,10 +82,17 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     out = Path(out_dir)
     items = {**dict(header or {}), "solver_status": "converged" if result.success else f"NOT CONVERGED ({result.status})"}
     joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
+    lumbar = result.lumbar_moments is not None
+    q_names, q, q_ref = list(COORDINATE_NAMES), _degrees(result.q), _degrees(result.problem.q_ref)
+    if lumbar:  # the prescribed lumbar angles after the model's coordinates, degrees as theirs
+        angles = np.degrees(result.problem.lumbar[:, :3])
+        q_names += list(LUMBAR_COORDINATE_NAMES)
+        q, q_ref = np.hstack([q, angles]), np.hstack([q_ref, angles])
     pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
     tables = {
-        "kinematics": (list(COORDINATE_NAMES), _degrees(result.q), True, "tracked coordinates: deg, pelvis translations m"),
-        "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
+        "kinematics": (q_names, q, True, "tracked coordinates: deg, pelvis translations m"
+                       + ("; lumbar angles prescribed" if lumbar else "")),
+        "reference_kinematics": (q_names, q_ref, True, "reference coordinates: deg, m"),
         "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
         "excitations": (mtg_columns(), interleave(result.excitations), False,
                         "MTG excitations (0-1), Eq. 9 inverted at the nodes"),
@@ -83,10 +100,16 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
-    names = output_names(fmt, result.success)
+    if lumbar:
+        tables[LUMBAR_STEM] = (
+            [generalized_force_label(name, False) for name in LUMBAR_COORDINATE_NAMES] + LUMBAR_WRENCH_LABELS,
+            np.hstack([result.lumbar_moments, result.lumbar_wrench]), False,
+            "prescribed lumbar joint: torque it needs (N*m); upper body's wrench at the LJC, pelvis frame (N, N*m)")
+    names = output_names(fmt, result.success, lumbar)
     finals = [out / name for name in names]
+    stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
     with staged_outputs() as staged:
-        for stem, final in zip(OUTPUT_STEMS, finals):
+        for stem, final in zip(stems, finals):
             labels, data, degrees, what = tables[stem]
             write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
                           header={**items, "contents": what})
