@@ -31,12 +31,20 @@ JOINTS = tuple(f"{j}_{s}" for s in "rl" for j in ("hip_flexion", "hip_adduction"
 
 
 def walk_motion(folder: Path, model):
-    """The walk mapped through its own .osim, with the motion's lumbar angles (Motion.lumbar)."""
+    """The walk mapped through its own .osim, with the motion's lumbar angles (Motion.lumbar). Until
+    read_motion fills Motion.lumbar, the file's lumbar_* columns (Gait2354's back joint: the same
+    body-fixed Z-X-Y of the torso in the pelvis frame as lbmsk.model.lumbar) are taken as they are."""
     from lbmsk.io.motion import read_motion
+    from lbmsk.io.storage_reader import read_storage
+    from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 
     motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
     if getattr(motion, "lumbar", None) is None:
-        raise SystemExit("this lbmsk's read_motion gives no Motion.lumbar (the lumbar-id branch adds it)")
+        table = read_storage(folder / ID_KINEMATICS)
+        columns = [table.column_names.index(name) for name in LUMBAR_COORDINATE_NAMES]
+        assert np.allclose(table.time, motion.time)
+        motion.lumbar = np.radians(table.data[:, columns]) if table.in_degrees else table.data[:, columns]
+        motion.lumbar_origin = "motion columns"
     return motion
 
 

@@ -7,7 +7,9 @@ solves Eq. 15 under Eq. 16 over the next T seconds (``--nodes`` intervals, defau
 state, warm-started from its previous solution, and applies the first excitations for one period.
 The pelvis is fixed (a seated or suspended task: there is no contact model); the ``--coordinates``
 move and track REFERENCE (an OpenSim .mot/.sto, angles in the unit its header states), every
-other joint is held at the reference's first value.
+other joint is held at the reference's first value. A reference with lumbar angles (lumbar_extension,
+lumbar_bending, lumbar_rotation) is accepted: with the pelvis fixed the trunk's motion loads only the
+pelvis and changes nothing for the legs, so the angles are not used (summary.json says so).
 
 The plant can differ from the controller's model: ``--plant-strength 0.8`` (peak torques x0.8),
 ``--push BODY,FX,FY,FZ,T0,T1`` (a force in N, ground axes, through the body's centre of mass
@@ -175,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     if push is not None and push.body not in model.body_joint:
         raise ArgumentError("--push", f"unknown body '{push.body}' (bodies: {', '.join(model.body_joint)})")
     motion = read_reference_motion(args.reference, model, coordinates, args.units)
-    reference = Reference(motion.time, motion.q)
+    reference = Reference(motion.time, motion.q, lumbar=getattr(motion, "lumbar", None))
     problem = NMPCProblem(model, params, reference, horizon=args.horizon, period=args.period, nodes=nodes,
                           coordinates=coordinates, duration=args.duration, weights=weights,
                           plant_strength=args.plant_strength, push=push, noise_sd=noise, seed=args.seed,

@@ -9,6 +9,11 @@ interval's excitations, held over the period. The API follows qpsolvers' style: 
 * **Task**: the pelvis is fixed (a seated or suspended task: no contact model, as in the paper);
   the joints in ``coordinates`` move and track the reference, every other joint is held at the
   reference's first value in the plant and the controller alike.
+* **Lumbar joint**: a reference may carry lumbar angles (``Reference.lumbar``); they are accepted and
+  not used. With the pelvis fixed, the trunk's motion (its wrench at the lumbar joint centre) goes into
+  the fixed pelvis and changes neither the legs' dynamics nor their torques: every leg joint's torque
+  is the balance of the bodies distal to it (tests/unit/control/test_nmpc_lumbar.py checks both the
+  equations and a closed-loop run). The summary says so.
 * **Measurements**: q and q̇ of the free joints (with the plant's sensor noise). Activations are
   not measured: the controller integrates Eq. 9 with the excitations it sent (an efference copy),
   which is exact when the plant's activation dynamics are the model's.
@@ -45,16 +50,20 @@ if TYPE_CHECKING:  # annotations only: no import at run time
     from lbmsk.muscle.parameters import MTGParameters
 
 FAILURE_MODES = ("continue", "raise")
+LUMBAR_NOTE = ("the reference's lumbar angles are not used: the pelvis is fixed, so the trunk's motion loads only the "
+               "fixed pelvis and does not change the legs' dynamics or torques")
 
 
 @dataclasses.dataclass
 class Reference:
     """The motion to track: ``time`` (s, (n,)), ``q`` (n, 20) in coordinate order (m, rad) and
-    optionally ``qd`` (n, 20) (default: the derivative of q, second-order differences)."""
+    optionally ``qd`` (n, 20) (default: the derivative of q, second-order differences) and ``lumbar``
+    (n, 3) rad, the lumbar angles (accepted, not used: the pelvis is fixed, module doc)."""
 
     time: np.ndarray
     q: np.ndarray
     qd: np.ndarray | None = None
+    lumbar: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.time = np.asarray(self.time, float)
@@ -66,6 +75,11 @@ class Reference:
         if self.qd is None:
             self.qd = np.gradient(self.q, self.time, axis=0, edge_order=2 if self.time.size > 2 else 1)
         self.qd = np.asarray(self.qd, float)
+        if self.lumbar is not None:
+            self.lumbar = np.asarray(self.lumbar, float)
+            if self.lumbar.shape != (self.time.size, 3) or not np.isfinite(self.lumbar).all():
+                raise ArgumentError("reference", f"lumbar angles must be finite with shape ({self.time.size}, 3) rad, "
+                                    f"got {self.lumbar.shape}")
 
     def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) at times ``t`` (m,), linear interpolation; after the end the last q at rest."""
@@ -206,6 +220,7 @@ class NMPCResult:
     violation: np.ndarray
     setup_s: float = 0.0
     cpu_s: np.ndarray | None = None  # process CPU time per step (s): the solve time without the machine's load
+    lumbar_note: str | None = None  # said when the reference carried lumbar angles (module doc)
 
     def rms_error_deg(self) -> dict[str, float]:
         """RMS of q - q_ref per tracked coordinate over the run, degrees."""
@@ -237,6 +252,7 @@ class NMPCResult:
             "iterations": {"median": float(np.median(self.iterations)), "max": int(np.max(self.iterations))},
             "solver_statuses": statuses, "failed_steps": self.failures,
             "max_constraint_violation": float(np.max(self.violation)), "setup_s": self.setup_s,
+            "lumbar": self.lumbar_note,
         }
 
 
@@ -340,4 +356,5 @@ def solve_nmpc(problem: NMPCProblem, progress=None) -> NMPCResult:
     Q[steps], QD[steps], A[steps] = plant.state
     q_ref_all, _ = ref.at(times)
     return NMPCResult(times, Q, QD, A, U, q_ref_all, free, problem.period, problem.horizon, N, solve_s, eval_s, qp_s,
-                      iterations, status, success, violation, setup_s, cpu_s)
+                      iterations, status, success, violation, setup_s, cpu_s,
+                      LUMBAR_NOTE if ref.lumbar is not None else None)
