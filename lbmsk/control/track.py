@@ -205,6 +205,15 @@ class TrackingProblem:
             self.bounds = eq16_bounds(self.model, self.params, self.q_ref)
 
     @property
+    def lumbar_moving(self) -> bool:
+        """Whether the lumbar joint leaves the neutral posture anywhere. When it does not, the NLP is
+        built with the upper body welded (the branch at zero is that model exactly,
+        tests/unit/codegen/test_lumbar_branch.py), so that a motion without lumbar angles gives the
+        welded model's NLP byte for byte (the branch at zero has the same values but a larger graph),
+        and its iterates."""
+        return self.lumbar is not None and bool(np.any(self.lumbar))
+
+    @property
     def nodes(self) -> int:
         """Mesh intervals N."""
         return self.time.size - 1
@@ -371,7 +380,7 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                               weights or TrackingWeights(), None, tolerance, max_iter,
                               notes=list(ident.notes) + lumbar_notes, locked=lock, lumbar=lumbar,
                               lumbar_source=lumbar_source)
-    if lumbar is not None:  # the residuals' guess from this model's own balance (the ID's has the trunk welded)
+    if problem.lumbar_moving:  # the residuals' guess from this model's own balance (the ID's has the trunk welded)
         problem.guess["r"] = reference_residuals(problem, guess["q"], guess["qd"], guess["qdd"])
     assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
@@ -426,7 +435,7 @@ def reference_residuals(problem: TrackingProblem, q: np.ndarray, qd: np.ndarray,
     from lbmsk.control import transcription as T
 
     n1 = problem.time.size
-    lumbar = problem.lumbar is not None
+    lumbar = problem.lumbar_moving
     dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, 1.0, lumbar=lumbar)
     args = [q.T, qd.T, qdd.T, np.zeros((T.N_MTG, n1)), np.zeros((T.N_RESIDUALS, n1)), problem.wrenches.T]
     if lumbar:
@@ -475,7 +484,7 @@ def _nlp(problem: TrackingProblem):
     z = cs.SX.sym("z", T.NODE_SIZE)
     q, qd, a, qdd, adot, r = (z[sl[name]] for name, _ in T.NODE_LAYOUT)
     n_w = problem.wrenches.shape[1]
-    lumbar = problem.lumbar is not None
+    lumbar = problem.lumbar_moving
     n_l = T.N_LUMBAR_PARAMETERS if lumbar else 0
     p = cs.SX.sym("p", 2 * N_COORDINATES + n_w + n_l)  # q_ref, qd_ref, the loads' wrenches, the lumbar motion
     q_ref, qd_ref = p[:N_COORDINATES], p[N_COORDINATES:2 * N_COORDINATES]
@@ -487,7 +496,7 @@ def _nlp(problem: TrackingProblem):
     node_cost = cs.Function("node_cost", [z, p], [integrand(q, qd, a, adot, r, q_ref, qd_ref)])
     node_path = cs.Function("node_path", [z, p], [path])
     data = np.vstack([problem.q_ref.T, problem.qd_ref.T, problem.wrenches.T]
-                     + ([problem.lumbar.T] if problem.lumbar is not None else []))
+                     + ([problem.lumbar.T] if lumbar and problem.lumbar is not None else []))
     duration = float(problem.time[-1] - problem.time[0])
     rows = lambda names: [i for k in names for i in range(sl[k].start, sl[k].stop)]  # noqa: E731
     states, derivatives = rows(("q", "qd", "a")), rows(("qd", "qdd", "adot"))

@@ -3,7 +3,9 @@ independent computation: Pinocchio's RNEA of a 23-DoF model built here -- the 20
 pelvis carrying its own inertia, plus three revolute joints Z, X, Y at the pelvis origin (the lumbar
 sequence of lbmsk.model.lumbar) carrying the upper body's inertia -- at 200 random states, to 1e-9
 relative (|delta| <= 1e-9 max(|reference|, 1)). Also: zero lumbar motion gives the welded model's RNEA
-exactly; the wrench at the LJC is the Newton-Euler balance of the upper body."""
+exactly; the wrench at the LJC is the Newton-Euler balance of the upper body; and the symbolic branch
+equals the numpy Newton-Euler module lbmsk.dynamics.trunk (lumbar moments, the wrench at the LJC, and
+the welded model's RNEA plus its pelvis correction) to 1e-9."""
 
 from __future__ import annotations
 
@@ -122,3 +124,22 @@ def test_refuses_a_skeleton_without_the_upper_body():
     skeleton = build_model(Subject("male", 30, 1.72, 70.0)).skeleton
     with pytest.raises(InputError, match="upper body"):
         lumbar_branch(skeleton)
+
+
+def test_branch_equals_the_numpy_trunk_module():
+    """Two writings of the same physics: lbmsk.dynamics.trunk (numpy Newton-Euler over the pelvis chain)
+    and the symbolic RNEA branch; moments, wrench and generalized forces agree to 1e-9."""
+    from lbmsk.dynamics.trunk import lumbar_dynamics
+
+    model = build_model(Subject("male", 30, 1.72, 70.0, upper_body=True))
+    own, branch, f, _ = _functions(model.skeleton)
+    q, v, a, l, ld, ldd = _states(9)
+    tau, lumbar, wrench = (x.full().T for x in f.map(N)(q.T, v.T, a.T, l.T, ld.T, ldd.T))
+    numpy = lumbar_dynamics(model, q, v, a, l, ld, ldd)
+    assert worst_error(lumbar, numpy.moments) <= TOL
+    R = np.stack([_pelvis_rotation(x) for x in q])  # ground_R_pelvis
+    to_pelvis = lambda x: np.einsum("nji,nj->ni", R, x)  # noqa: E731
+    assert worst_error(wrench[:, :3], to_pelvis(numpy.force)) <= TOL
+    assert worst_error(wrench[:, 3:], to_pelvis(numpy.moment)) <= TOL
+    welded_tau = np.stack([model.rnea(q[k], v[k], a[k]) for k in range(N)])
+    assert worst_error(tau, welded_tau + numpy.correction) <= TOL
