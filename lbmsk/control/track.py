@@ -62,7 +62,7 @@ from lbmsk import _validate
 from lbmsk.control.bounds import Bounds
 from lbmsk.control.bounds import bounds as eq16_bounds
 from lbmsk.control.weights import TrackingWeights
-from lbmsk.conventions import DEFAULT_LOWPASS_HZ
+from lbmsk.conventions import DEFAULT_FILTER_ORDER, DEFAULT_LOWPASS_HZ
 from lbmsk.errors import ArgumentError, SolverError, refuse_path
 from lbmsk.model.coordinates import COORDINATE_NAMES, N_COORDINATES, N_JOINT_COORDINATES
 
@@ -285,7 +285,6 @@ def lumbar_reference(motion: Any, lowpass: float | None, time_range: tuple[float
     base, zero-lag low-pass at ``lowpass`` Hz, quintic spline derivatives, window after filtering),
     then interpolated linearly onto ``t`` as the reference is."""
     # deferred for start-up: lbmsk.signal.filtering 3 ms, lbmsk.dynamics.inverse 177 ms
-    from lbmsk.conventions import DEFAULT_FILTER_ORDER
     from lbmsk.dynamics.inverse import window_mask
     from lbmsk.signal.filtering import lowpass as lowpass_filter
     from lbmsk.signal.filtering import resample, sample_rate, spline_derivatives, uniform_time_base

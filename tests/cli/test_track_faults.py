@@ -49,7 +49,8 @@ def test_a_failed_track_rerun_keeps_the_earlier_converged_result(tmp_path, capsy
     failed = sorted(set(after) - set(converged))
     assert failed == sorted([f"{stem}_not_converged.sto" for stem in ("kinematics", "reference_kinematics", "activations",
                                                                         "excitations", "mtg_torques", "joint_torques",
-                                                                        "residuals")] + ["summary_not_converged.json"])
+                                                                        "residuals", "lumbar_moments")]
+                            + ["summary_not_converged.json"])  # lumbar_moments: the example subject has the upper body
     assert b'"status": "not converged"' in after["summary_not_converged.json"]
 
 
