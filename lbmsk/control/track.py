@@ -279,30 +279,24 @@ def has_upper_body(model: Any) -> bool:
 
 
 def lumbar_reference(motion: Any, lowpass: float | None, time_range: tuple[float | None, float | None] | None,
-                     t: np.ndarray, filter_order: int | None = None) -> np.ndarray:
+                     t: np.ndarray, filter_order: int = DEFAULT_FILTER_ORDER) -> np.ndarray:
     """(len(t), 9): the motion's lumbar angles (``motion.lumbar`` (n, 3) rad) and their first and second
-    derivatives at times ``t``, taken as inverse dynamics takes the coordinates' (the same uniform time
-    base, zero-lag low-pass at ``lowpass`` Hz, quintic spline derivatives, window after filtering),
-    then interpolated linearly onto ``t`` as the reference is."""
-    # deferred for start-up: lbmsk.signal.filtering 3 ms, lbmsk.dynamics.inverse 177 ms
-    from lbmsk.dynamics.inverse import window_mask
-    from lbmsk.signal.filtering import lowpass as lowpass_filter
-    from lbmsk.signal.filtering import resample, sample_rate, spline_derivatives, uniform_time_base
+    derivatives at times ``t``, exactly as inverse dynamics takes them and the coordinates'
+    (:func:`lbmsk.dynamics.inverse.kinematics`: uniform time base, zero-lag low-pass at ``lowpass`` Hz,
+    quintic spline derivatives, window after filtering), then interpolated linearly onto ``t`` as the
+    reference is."""
+    # deferred for start-up: lbmsk.dynamics.inverse 177 ms
+    from lbmsk.dynamics.inverse import kinematics, window_mask
 
-    angles = np.asarray(motion.lumbar, dtype=float)
-    if angles.shape != (motion.time.size, 3) or not np.isfinite(angles).all():
-        raise ArgumentError("motion lumbar", f"must be finite with shape ({motion.time.size}, 3) rad, got {angles.shape}")
-    base = uniform_time_base(motion.time)
-    time = motion.time if base.kind == "exact" else base.time
-    if base.kind == "resampled":
-        angles = resample(motion.time, angles, base.time)
-    if lowpass:
-        angles = lowpass_filter(angles, sample_rate(time), lowpass, filter_order or DEFAULT_FILTER_ORDER)
-    angles, rates, accels = spline_derivatives(time, angles)
+    if getattr(motion, "lumbar", None) is None:
+        raise ArgumentError("motion", "has no lumbar angles (Motion.lumbar is None)")
+    kin = kinematics(motion, lowpass, filter_order)
+    assert kin.lumbar is not None and kin.lumbar_d is not None and kin.lumbar_dd is not None
+    values, time = np.hstack([kin.lumbar, kin.lumbar_d, kin.lumbar_dd]), kin.time
     if time_range is not None:
         keep = window_mask(time, time_range, warn=False)
-        time, angles, rates, accels = time[keep], angles[keep], rates[keep], accels[keep]
-    return _window(time, np.hstack([angles, rates, accels]), t)
+        time, values = time[keep], values[keep]
+    return _window(time, values, t)
 
 
 def _window(values_time: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

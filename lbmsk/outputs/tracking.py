@@ -35,9 +35,10 @@ from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
-from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
+from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
+from lbmsk.outputs.motion_table import motion_table
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
                 "residuals", "lumbar_moments")
@@ -62,15 +63,6 @@ def all_output_names(fmt: str) -> list[str]:
     return list(dict.fromkeys(output_names(fmt, True) + output_names(fmt, False)))
 
 
-def _degrees(q: np.ndarray) -> np.ndarray:
-    out = q.copy()
-    rotations = [not c.translational for c in COORDINATES]
-    out[:, rotations] = np.degrees(out[:, rotations])
-    return out
-
-
-
-
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, object] | None = None) -> list[Path]:
     """Write the tables and summary (module doc) into ``out_dir``: staged in a folder inside it
     (:func:`lbmsk.io.atomic.staged_outputs`), then moved in together, so that a failure (a full
@@ -83,16 +75,13 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     items = {**dict(header or {}), "solver_status": "converged" if result.success else f"NOT CONVERGED ({result.status})"}
     joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
     lumbar = result.lumbar_moments is not None
-    q_names, q, q_ref = list(COORDINATE_NAMES), _degrees(result.q), _degrees(result.problem.q_ref)
-    if lumbar:  # the prescribed lumbar angles after the model's coordinates, degrees as theirs
-        angles = np.degrees(result.problem.lumbar[:, :3])
-        q_names += list(LUMBAR_COORDINATE_NAMES)
-        q, q_ref = np.hstack([q, angles]), np.hstack([q_ref, angles])
+    # the prescribed lumbar angles (rad) after the model's coordinates, as lbmsk id reads them back
+    angles = result.problem.lumbar[:, :3] if lumbar else None
     pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
     tables = {
-        "kinematics": (q_names, q, True, "tracked coordinates: deg, pelvis translations m"
+        "kinematics": (*motion_table(result.q, angles), True, "tracked coordinates: deg, pelvis translations m"
                        + ("; lumbar angles prescribed" if lumbar else "")),
-        "reference_kinematics": (q_names, q_ref, True, "reference coordinates: deg, m"),
+        "reference_kinematics": (*motion_table(result.problem.q_ref, angles), True, "reference coordinates: deg, m"),
         "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
         "excitations": (mtg_columns(), interleave(result.excitations), False,
                         "MTG excitations (0-1), Eq. 9 inverted at the nodes"),

@@ -26,8 +26,6 @@ from lbmsk import Subject  # noqa: E402
 from lbmsk.control.track import solve_tracking, tracking_problem  # noqa: E402
 from lbmsk.io.external_loads import read_external_loads  # noqa: E402
 from lbmsk.io.motion import read_motion  # noqa: E402
-from lbmsk.io.storage_reader import read_storage  # noqa: E402
-from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES  # noqa: E402
 from lbmsk.model.multibody import build_model  # noqa: E402
 
 JOINTS = tuple(f"{j}_{s}" for s in "rl" for j in ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle"))
@@ -37,10 +35,7 @@ TILT_RMS_NM = 7.0
 def _walk(folder, model):
     motion = read_motion(folder / "subject01_walk1_ik.mot", model, profile="opensim",
                          source_model=folder / "subject01_simbody.osim")
-    if motion.lumbar is None:  # the reader does not fill Motion.lumbar yet: the back joint's columns as they are
-        table = read_storage(folder / "subject01_walk1_ik.mot")
-        columns = [table.column_names.index(name) for name in LUMBAR_COORDINATE_NAMES]
-        motion.lumbar = np.radians(table.data[:, columns])
+    assert motion.lumbar is not None, motion.notes  # from the source model's torso on its pelvis
     return motion
 
 
