@@ -7,7 +7,7 @@ with the lumbar joint, pelvis_tilt residual RMS <= 10 N*m and hip, knee, ankle t
 The welded run is the same problem with ``lumbar_posture=0`` forced through a motion without lumbar
 angles (the branch at zero is the welded model to 1e-9, tests/unit/codegen/test_lumbar_branch.py).
 
-    python benchmarks/bench_track_lumbar.py [--quick] [--nodes N] [--json out.json]
+    python benchmarks/bench_track_lumbar.py [--quick] [--nodes N] [--lumbar-only] [--json out.json]
 
 ``--quick``: 0.6-1.2 s at 20 intervals (tests/real_data/test_real_track_lumbar.py's window); default
 the whole 0.4-1.6 s at 50. Numbers: benchmarks/README.md.
@@ -71,6 +71,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="0.6-1.2 s at 20 intervals")
     parser.add_argument("--nodes", type=int, help="mesh intervals (default 20 quick, 50 otherwise)")
     parser.add_argument("--json", type=Path, help="write the numbers here")
+    parser.add_argument("--lumbar-only", action="store_true", help="skip the welded run (on the whole walk at 50 "
+                        "intervals it takes IPOPT 1000 iterations)")
     args = parser.parse_args()
     quiet_warnings()
     from lbmsk.io.external_loads import read_external_loads
@@ -83,9 +85,11 @@ def main() -> None:
     motion = walk_motion(folder, model)
     loads = read_external_loads(folder / ID_LOADS)
     out = {"window_s": window, "nodes": nodes}
-    out["welded"] = run(model, dataclasses.replace(motion, lumbar=None), loads, nodes, window)
+    cases = ("lumbar",) if args.lumbar_only else ("welded", "lumbar")
+    if not args.lumbar_only:
+        out["welded"] = run(model, dataclasses.replace(motion, lumbar=None), loads, nodes, window)
     out["lumbar"] = run(model, motion, loads, nodes, window)
-    for name in ("welded", "lumbar"):
+    for name in cases:
         r = out[name]
         tilt = r["pelvis_moment_residuals"]["pelvis_tilt"]
         print(f"{name:7s} {r['status']}, {r['iterations']} it, {r['wall_s']:.1f} s: pelvis_tilt residual RMS "
