@@ -7,11 +7,15 @@
 from lbmsk._lazy import lazy_exports
 
 _EXPORTS = {
+    "PrescribedBranch": "lbmsk.codegen.symbolic",
     "SymbolicModel": "lbmsk.codegen.symbolic",
+    "branch_wrench_expr": "lbmsk.codegen.symbolic",
     "check_urdf": "lbmsk.codegen.urdf_check",
     "compiled_excitation_rk4": "lbmsk.codegen.compiled_forward",
     "export_equations": "lbmsk.codegen.export",
     "load_functions": "lbmsk.codegen.export",
+    "lumbar_branch": "lbmsk.codegen.symbolic",
+    "rnea_branch_expr": "lbmsk.codegen.symbolic",
     "symbolic_model": "lbmsk.codegen.symbolic",
     "urdf_string": "lbmsk.codegen.urdf",
 }

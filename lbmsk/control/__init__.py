@@ -12,6 +12,7 @@ _EXPORTS = {
     "TrackingProblem": "lbmsk.control.track",
     "TrackingResult": "lbmsk.control.track",
     "TrackingWeights": "lbmsk.control.weights",
+    "lumbar_reference": "lbmsk.control.track",
     "solve_nmpc": "lbmsk.control.nmpc",
     "solve_tracking": "lbmsk.control.track",
     "tracking_problem": "lbmsk.control.track",

@@ -62,5 +62,8 @@ def test_walk_converges_within_bounds():
         i = COORDINATE_NAMES.index(name)
         assert np.ptp(result.q[:, i]) < 1e-9 and np.abs(result.qd[:, i]).max() < 1e-9, name
         assert abs(result.q[0, i] - problem.q_ref[:, i].mean()) < 1e-9, name
-        assert 0.5 < peaks[name] < 40.0, (name, peaks)
+        # lower bound: the MTGs do hold a load. ankle_adduction_l's is small in this window (the left
+        # foot leaves the ground at 0.78 s with its COP near the adduction axis): peak 0.37 N*m with the
+        # prescribed lumbar joint, 1.68 with the trunk welded (at the first node only); the others 4-19
+        assert 0.1 < peaks[name] < 40.0, (name, peaks)
         assert np.allclose(peaks[name], np.abs(result.joint_torques[:, i - 6]).max()), name
