@@ -121,6 +121,15 @@ def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | Non
     return (args.start, args.stop)
 
 
+def _lumbar_header(problem, motion) -> str:
+    """How the prescribed lumbar joint was posed, for the outputs' header."""
+    if problem.lumbar is None:
+        return "none (no upper body)"
+    if problem.lumbar_source == "motion":
+        return f"prescribed from the motion ({getattr(motion, 'lumbar_origin', '') or 'lumbar angles'})"
+    return "prescribed, neutral (the motion has no lumbar angles)"
+
+
 def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.codegen.symbolic 177 ms, lbmsk.control.track 142 ms, lbmsk.control.weights 85 ms
     # deferred for start-up: lbmsk.model.multibody 198 ms, lbmsk.model.subject 37 ms, lbmsk.outputs.provenance 269 ms
@@ -178,7 +187,8 @@ def run(args: argparse.Namespace) -> int:
     result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args),
-                               nodes=problem.nodes)
+                               nodes=problem.nodes,
+                               lumbar_joint=_lumbar_header(problem, motion))
     paths = write_tracking(result, args.output, args.format, header)
     summary = result.summary()
     line = (f"{len(paths)} files in {args.output}: {result.status} after {result.iterations} iterations, "

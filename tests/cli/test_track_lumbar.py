@@ -51,6 +51,7 @@ def runs(tmp_path_factory):
 def test_outputs_carry_the_prescribed_lumbar_joint(runs):
     kin = read_storage(runs["lumbar"] / "kinematics.sto")
     assert kin.column_names[-3:] == ("lumbar_extension", "lumbar_bending", "lumbar_rotation")
+    assert kin.header["lumbar_joint"].startswith("prescribed from the motion (motion columns"), kin.header
     np.testing.assert_allclose(kin.data[:, -3], FLEXION_DEG, atol=1e-9)
     ref = read_storage(runs["lumbar"] / "reference_kinematics.sto")
     np.testing.assert_allclose(ref.data[:, -3:], kin.data[:, -3:])
