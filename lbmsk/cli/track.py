@@ -1,6 +1,13 @@
 """``lbmsk track``: tracking dynamic optimisation of a measured trial (Eqs. 10-16, paper §6.2):
 the MTG-driven model follows the motion under the measured ground reactions, with six small pelvis
-residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`."""
+residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`.
+
+With the upper body (the default here) the trunk moves on a PRESCRIBED lumbar joint: it follows the
+motion's lumbar angles (lumbar_extension, lumbar_bending, lumbar_rotation; filtered and differentiated
+as the coordinates are), or stands neutral when the motion has none. No MTG acts at the lumbar joint
+(the model has no trunk muscles): the torque it needs is reported (lumbar_moments table, summary.json),
+as an ideal actuator tracking the measured trunk would give it, and not left to the pelvis residuals.
+The kinematics tables carry the prescribed lumbar angles after the model's coordinates."""
 
 from __future__ import annotations
 
@@ -122,6 +129,15 @@ def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | Non
     return (args.start, args.stop)
 
 
+def _lumbar_header(problem, motion) -> str:
+    """How the prescribed lumbar joint was posed, for the outputs' header."""
+    if problem.lumbar is None:
+        return "none (no upper body)"
+    if problem.lumbar_source == "motion":
+        return f"prescribed from the motion ({getattr(motion, 'lumbar_origin', '') or 'lumbar angles'})"
+    return "prescribed, neutral (the motion has no lumbar angles)"
+
+
 def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.codegen.symbolic 177 ms, lbmsk.control.track 142 ms, lbmsk.control.weights 85 ms
     # deferred for start-up: lbmsk.model.multibody 198 ms, lbmsk.model.subject 37 ms, lbmsk.outputs.provenance 269 ms
@@ -181,7 +197,8 @@ def run(args: argparse.Namespace) -> int:
         result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args),
-                               nodes=problem.nodes, activation_time_constants=activation_time_constants_note(args, params))
+                               nodes=problem.nodes, activation_time_constants=activation_time_constants_note(args, params),
+                               lumbar_joint=_lumbar_header(problem, motion))
     paths = write_tracking(result, args.output, args.format, header)
     summary = result.summary()
     line = (f"{len(paths)} files in {args.output}: {result.status} after {result.iterations} iterations, "
@@ -191,6 +208,9 @@ def run(args: argparse.Namespace) -> int:
         raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line} "
                           "(the *_not_converged files; an earlier converged result there is kept)")
     print("wrote " + line)
+    if summary["lumbar"] is not None:
+        peaks = ", ".join(f"{name} {v['peak']:.1f}" for name, v in summary["lumbar"]["moments_Nm"].items())
+        print(f"  lumbar joint prescribed ({summary['lumbar']['source']}): peak moments (N*m) {peaks}")
     for note in summary["notes"]:
         print(f"  note: {note}")
     return EXIT_OK

@@ -13,8 +13,13 @@ converged result, which it never replaces; its summary says ``"status": "not con
   N·m) -- columns ``<coordinate>_pos`` / ``_neg``;
 * ``joint_torques`` -- Eq. 12 (MTGs plus passive), N·m, ``<coordinate>_moment``;
 * ``residuals`` -- the six pelvis residual actuators, ``pelvis_t*_force`` (N) and ``*_moment`` (N·m);
+* ``lumbar_moments`` (with the upper body only) -- the torque the prescribed lumbar joint needs,
+  ``lumbar_extension_moment`` etc. (N·m), and the upper body's wrench at the LJC in the pelvis frame,
+  ``lumbar_force_x`` ... (N) and ``lumbar_moment_x`` ... (N·m); the kinematics tables then end with the
+  lumbar angles (``lumbar_extension``, ``lumbar_bending``, ``lumbar_rotation``, degrees), prescribed;
 * ``summary.json`` -- tracking RMS per coordinate (degrees, or m for translations), residual RMS and
-  peaks (N, N·m and % body weight), solver status, iterations, wall time, weights, notes.
+  peaks (N and % body weight, N·m and % body weight x height), the lumbar joint, solver status,
+  iterations, wall time, weights, notes.
 """
 
 from __future__ import annotations
@@ -32,36 +37,32 @@ from lbmsk.errors import InputError
 from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
-from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES, JOINT_NAMES
+from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
 from lbmsk.outputs.motion_table import motion_table
 
 OUTPUT_STEMS = ("kinematics", "reference_kinematics", "activations", "excitations", "mtg_torques", "joint_torques",
-                "residuals")
+                "residuals", "lumbar_moments")
+LUMBAR_STEM = "lumbar_moments"  # written only when the model carries the upper body
+LUMBAR_WRENCH_LABELS = [f"lumbar_{kind}_{axis}" for kind in ("force", "moment") for axis in "xyz"]
 NOT_CONVERGED_SUFFIX = "_not_converged"
 SUMMARY = "summary.json"
 
 
-def output_names(fmt: str, converged: bool) -> list[str]:
-    """The file names of one result set (``fmt`` "sto" or "csv"); the not-converged set has names
-    of its own throughout, so that it never lands on a converged result."""
+def output_names(fmt: str, converged: bool, lumbar: bool = True) -> list[str]:
+    """The file names of one result set (``fmt`` "sto" or "csv"; ``lumbar``: with the lumbar moments
+    table); the not-converged set has names of its own throughout, so that it never lands on a
+    converged result."""
     suffix = "" if converged else NOT_CONVERGED_SUFFIX
-    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [f"summary{suffix}.json"]
+    stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
+    return [f"{stem}{suffix}.{fmt}" for stem in stems] + [f"summary{suffix}.json"]
 
 
 def all_output_names(fmt: str) -> list[str]:
     """Both sets (a converged run removes an earlier run's not-converged files; a run that does not
     converge leaves an earlier converged set as it is)."""
     return list(dict.fromkeys(output_names(fmt, True) + output_names(fmt, False)))
-
-
-def _degrees(q: np.ndarray) -> np.ndarray:
-    out = q.copy()
-    rotations = [not c.translational for c in COORDINATES]
-    out[:, rotations] = np.degrees(out[:, rotations])
-    return out
-
-
 
 
 def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: Mapping[str, object] | None = None) -> list[Path]:
@@ -75,11 +76,14 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
     out = Path(out_dir)
     items = {**dict(header or {}), "solver_status": "converged" if result.success else f"NOT CONVERGED ({result.status})"}
     joint_moments = [generalized_force_label(name, False) for name in JOINT_NAMES]
+    lumbar = result.lumbar_moments is not None
+    # the prescribed lumbar angles (rad) after the model's coordinates, as lbmsk id reads them back
+    angles = result.problem.lumbar[:, :3] if lumbar else None
     pelvis_labels = [generalized_force_label(c.name, c.translational) for c in COORDINATES[:6]]
     tables = {
-        "kinematics": (*motion_table(result.q, getattr(result, "lumbar", None)), True,
-                       "tracked coordinates: deg, pelvis translations m"),
-        "reference_kinematics": (list(COORDINATE_NAMES), _degrees(result.problem.q_ref), True, "reference coordinates: deg, m"),
+        "kinematics": (*motion_table(result.q, angles), True, "tracked coordinates: deg, pelvis translations m"
+                       + ("; lumbar angles prescribed" if lumbar else "")),
+        "reference_kinematics": (*motion_table(result.problem.q_ref, angles), True, "reference coordinates: deg, m"),
         "activations": (mtg_columns(), interleave(result.activations), False, "MTG activations (0-1)"),
         "excitations": (mtg_columns(), interleave(result.held_excitations()), False,
                         "MTG excitations (0-1), each held over the interval before its node (excitation_rows)"),
@@ -87,10 +91,16 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
-    names = output_names(fmt, result.success)
+    if lumbar:
+        tables[LUMBAR_STEM] = (
+            [generalized_force_label(name, False) for name in LUMBAR_COORDINATE_NAMES] + LUMBAR_WRENCH_LABELS,
+            np.hstack([result.lumbar_moments, result.lumbar_wrench]), False,
+            "prescribed lumbar joint: torque it needs (N*m); upper body's wrench at the LJC, pelvis frame (N, N*m)")
+    names = output_names(fmt, result.success, lumbar)
     finals = [out / name for name in names]
+    stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
     with staged_outputs() as staged:
-        for stem, final in zip(OUTPUT_STEMS, finals):
+        for stem, final in zip(stems, finals):
             labels, data, degrees, what = tables[stem]
             extra = {EXCITATION_ROWS_KEY: EXCITATION_ROWS_HELD} if stem == "excitations" else {}
             write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
