@@ -255,9 +255,24 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     from lbmsk.io.storage_reader import read_storage
 
     in_degrees = None if args.units is None else args.units == "deg"
-    return motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
-                               in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
-                               source_model=args.source_model, allow_small_angles=getattr(args, "allow_small_angles", False))
+    motion = motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
+                                 in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
+                                 source_model=args.source_model, allow_small_angles=getattr(args, "allow_small_angles", False))
+    return hold_static_trunk(args, motion)
+
+
+def hold_static_trunk(args: argparse.Namespace, motion):
+    """A motion without lumbar angles held at the static posture of a calibrated subject marker file
+    given as --subject (its [lumbar] table), with a note; otherwise unchanged."""
+    path = getattr(args, "subject", None)
+    if motion.lumbar is not None or path is None:
+        return motion
+    # deferred for start-up: lbmsk.kinematics.marker_map 183 ms, lbmsk.kinematics.trunk 0 ms
+    from lbmsk.kinematics.marker_map import read_static_lumbar
+    from lbmsk.kinematics.trunk import hold_static_lumbar
+
+    angles = read_static_lumbar(path)
+    return motion if angles is None else hold_static_lumbar(motion, angles, path)
 
 
 def is_marker_motion(args: argparse.Namespace) -> bool:

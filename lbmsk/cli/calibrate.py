@@ -30,7 +30,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="register a marker map on a static trial (subject marker file)",
                               description="Solve the static pose from the anatomical markers (Table 2 landmarks) "
                               "and a-priori placed ones, place the technical markers in their segments, report "
-                              "each marker's residual.", epilog=EXAMPLES,
+                              "each marker's residual. With torso markers, also the static lumbar angles (written "
+                              "to the output's [lumbar] table: commands given the output as --subject, or as "
+                              "--markers for a .trc/.c3d motion, hold the trunk there when the motion has no "
+                              "lumbar angles).", epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("static", type=Path, nargs="+", metavar="STATIC",
                    help="static trial(s): .trc or .c3d; several are registered one by one and averaged, and each "
@@ -87,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(subject_from_args(args))
     trials = [read_marker_file(path, args.lab_axes, args.marker_units) for path in statics]
     # the map is a prior here: a subject marker file of another geometry may seed a new calibration
-    marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height, check_subject=False)
+    marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height, check_subject=False,
+                                 sex=model.subject.sex)
     result = calibrate(model, trials, marker_map, estimate_height=args.estimate_height,
                        register_landmarks=not args.keep_landmarks, scale_segments=segments)
     subject = result.subject or model.subject
@@ -103,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
     if result.height_estimate is not None:
         comments.append(f"height estimated from the static trial: {result.height_estimate:.3f} m "
                         f"(given {model.subject.height:g} m, {100 * (result.height_estimate / model.subject.height - 1):+.1f} %)")
+    trunk_lines = _trunk_lines(result)
+    comments += trunk_lines
     scale_lines = _scale_lines(result.segment_scales)
     movement_lines = _movement_lines(result.movement)
     comments += scale_lines + movement_lines
@@ -115,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     if result.height_estimate is not None:
         print(f"  height from the markers: {result.height_estimate:.3f} m (subject: {model.subject.height:g} m, "
               f"{100 * (result.height_estimate / model.subject.height - 1):+.1f} %)")
-    for line in scale_lines + movement_lines:
+    for line in trunk_lines + scale_lines + movement_lines:
         print(f"  {line}")
     if result.segment_scales:
         print(f"  the scaled subject is {args.output}'s [subject] table: give --subject {args.output} to ik, id, ...")
@@ -131,6 +137,21 @@ def _segments(scale: bool, only: str | None) -> bool | list[str]:
     if not names:
         raise ArgumentError("--scale-only", f"'{only}' names no segment (e.g. pelvis,thigh,leg)")
     return names
+
+
+def _trunk_lines(result) -> list[str]:
+    """The static lumbar angles (what later commands hold the trunk at) and how they were solved."""
+    # deferred for start-up: lbmsk.model.lumbar 0 ms
+    import math
+
+    from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
+
+    lines = [result.trunk_note] if result.trunk_note else []
+    if result.lumbar_static is not None:
+        angles = ", ".join(f"{name} {math.degrees(float(a)):.2f}" for name, a in zip(LUMBAR_COORDINATE_NAMES, result.lumbar_static))
+        lines.append(f"static lumbar angles (deg): {angles}; torso pose RMS residual "
+                     f"{1000 * (result.trunk_pose_rms or 0.0):.1f} mm")
+    return lines
 
 
 def _scale_lines(scales) -> list[str]:

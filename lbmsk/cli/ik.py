@@ -22,6 +22,7 @@ from lbmsk.errors import ArgumentError, ForeignInputWarning
 # the defaults (m) of lbmsk.kinematics.ik, repeated so that --help does not import the solver
 DEFAULT_MAX_MARKER_RMS_M = 0.030
 DEFAULT_MAX_MARKER_OFFSET_M = 0.050
+DEFAULT_MAX_TORSO_MARKER_RMS_M = 0.080
 
 OUTPUT_SUFFIXES = (".mot", ".sto")
 EXAMPLES = """examples:
@@ -34,7 +35,9 @@ EXAMPLES = """examples:
 def register(subparsers) -> None:
     p = subparsers.add_parser("ik", help="inverse kinematics: joint angles from marker trajectories",
                               description="Per frame, the 20 coordinates minimising the weighted squared distances "
-                              "between measured and model markers within Table 4's range of motion.",
+                              "between measured and model markers within Table 4's range of motion; with 3 or more "
+                              "torso markers (segment upper_body) in the map and the trial, also the 3 lumbar angles "
+                              "(lumbar_* columns, +-90 deg), fitted after the pelvis.",
                               epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("marker_file", type=Path, metavar="MARKERS", help="marker trajectories: .trc or .c3d")
     add_subject_arguments(p)
@@ -51,6 +54,9 @@ def register(subparsers) -> None:
     fit = p.add_argument_group("fit checks and range of motion (each use is recorded in the output header)")
     fit.add_argument("--max-marker-rms", type=float, default=1000 * DEFAULT_MAX_MARKER_RMS_M, metavar="MM",
                      help="a frame whose marker RMS exceeds this is an error (default %(default)g mm)")
+    fit.add_argument("--max-torso-marker-rms", type=float, default=1000 * DEFAULT_MAX_TORSO_MARKER_RMS_M, metavar="MM",
+                     help="a frame whose torso markers (the lumbar fit) have an RMS above this is an error (default "
+                     "%(default)g mm: shoulder and head markers move on the lumped upper body)")
     fit.add_argument("--max-marker-offset", type=float, default=1000 * DEFAULT_MAX_MARKER_OFFSET_M, metavar="MM",
                      help="a calibrated marker further than this from its landmark is an error (default %(default)g mm)")
     fit.add_argument("--widen-bound", action="append", default=[], metavar="COORD=DEG",
@@ -130,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
                                           *subject_inputs(args)])
     max_rms = _check_limit(args.max_marker_rms, "--max-marker-rms")
     max_offset = _check_limit(args.max_marker_offset, "--max-marker-offset")
+    max_torso = _check_limit(args.max_torso_marker_rms, "--max-torso-marker-rms")
     widen, fix = _assignments(args.widen_bound, "--widen-bound"), _assignments(args.lock, "--lock")
     model = build_model(subject_from_args(args))
     bounds = adjusted_bounds(model, widen, args.free_bound, fix, options=("--widen-bound", "--free-bound", "--lock"))
@@ -139,9 +146,10 @@ def run(args: argparse.Namespace) -> int:
         if markers.n_frames == 0:
             raise ArgumentError("--time-range", f"no frames of {args.marker_file} between {args.time_range[0]:g} "
                                 f"and {args.time_range[1]:g} s")
-    marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height)
+    marker_map = read_marker_map(args.markers, model.skeleton, model.subject.height, sex=model.subject.sex)
     result = inverse_kinematics(model, markers, marker_map, progress=progress_printer("inverse kinematics"),
-                                bounds=bounds, max_marker_rms=max_rms, max_marker_offset=max_offset)
+                                bounds=bounds, max_marker_rms=max_rms, max_marker_offset=max_offset,
+                                max_torso_marker_rms=max_torso)
     motion_from_ik(result)  # refuses gaps before anything is written
     _warn_other_subject(args.markers, model.subject, result)
     header = provenance_header(model, [("markers", args.marker_file), ("subject_markers", args.markers)])
@@ -150,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.output} and {errors}: {result.time.size} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"marker RMS mean {1000 * result.marker_rms.mean():.1f} mm, worst frame {1000 * result.marker_rms.max():.1f} mm, "
           f"largest marker error {1000 * result.marker_max.max():.1f} mm")
+    print(result.trunk_note)
     for contact in result.bound_contacts:
         print(f"on a range-of-motion bound: {contact.describe()} (--widen-bound / --free-bound to let it go)")
     return EXIT_OK
@@ -158,7 +167,8 @@ def run(args: argparse.Namespace) -> int:
 def fit_header(args: argparse.Namespace, widen: dict[str, float], fix: dict[str, float]) -> dict[str, object]:
     """What the run was allowed: the fit limits, and every bound it changed."""
     items: dict[str, object] = {"ik_max_marker_rms_mm": f"{args.max_marker_rms:g}",
-                                "ik_max_marker_offset_mm": f"{args.max_marker_offset:g}"}
+                                "ik_max_marker_offset_mm": f"{args.max_marker_offset:g}",
+                                "ik_max_torso_marker_rms_mm": f"{args.max_torso_marker_rms:g}"}
     if args.marker_units is not None:
         items["ik_marker_units"] = args.marker_units
     for name, amount in widen.items():

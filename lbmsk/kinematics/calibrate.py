@@ -36,6 +36,15 @@ the subject's factor (1: height-scaled). The model is then rebuilt with the fact
 inertia with the length squared), the a-priori marker places of each segment are scaled with it, and
 the markers are registered on that model.
 
+The trunk (markers on segment ``upper_body``, :mod:`lbmsk.kinematics.trunk`): after the legs' static
+pose, the static lumbar angles are solved from the torso markers with a place (the acromion and head
+vertex landmarks, or a-priori positions; at least 2, the LJC being the third point) about the pelvis
+of that pose, and the torso markers are registered in the upper body's frame at that posture like the
+others (technical ones always, landmark ones with ``register_landmarks``). The angles are the
+result's ``lumbar_static`` and the subject marker file's ``[lumbar] static_deg``; torso markers that the
+static trial lacks are left out (``trunk_note`` says so). The legs' registration does not depend on
+them.
+
 Several static trials: each is registered separately (on the same, scaled, model) and the marker
 places (segment frames) are averaged; the scale factors and height estimates are the means of the
 trials'. Each marker's movement between trials is the distance between its mean place in its
@@ -55,6 +64,8 @@ from lbmsk.errors import ArgumentError, MarkerFileError, PlausibilityWarning
 from lbmsk.kinematics.ik import coordinate_bounds, kabsch, kinematics_for_map, measured_for_map, pelvis_start
 from lbmsk.kinematics.marker_map import MarkerMap, MarkerSpec
 from lbmsk.kinematics.solver import fit_frame
+from lbmsk.kinematics.trunk import MIN_VISIBLE, TORSO_SEGMENT, fit_lumbar, ground_pose_of_pelvis
+from lbmsk.model.lumbar import pelvis_R_upper_body
 from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import Model, build_model
 from lbmsk.model.subject import SCALED_SEGMENTS, Subject
@@ -122,12 +133,20 @@ class CalibrationResult:
     movement: tuple[MarkerMovement, ...] = ()  # with several trials, every marker
     trials: int = 1
     height_estimates: tuple[float, ...] = ()  # m, per trial
+    lumbar_static: np.ndarray | None = None  # (3,) rad, the static lumbar angles (mean over the trials); None: no trunk
+    trunk_note: str = ""
 
     @property
     def pose_rms(self) -> float:
-        """m, RMS residual of the markers the pose was solved from."""
-        values = [r.residual for r in self.residuals if r.kind != "technical"]
+        """m, RMS residual of the markers the legs' pose was solved from."""
+        values = [r.residual for r in self.residuals if r.kind != "technical" and r.segment != TORSO_SEGMENT]
         return float(np.sqrt(np.mean(np.square(values)))) if values else 0.0
+
+    @property
+    def trunk_pose_rms(self) -> float | None:
+        """m, RMS residual of the torso markers the static lumbar angles were solved from (None: no trunk)."""
+        values = [r.residual for r in self.residuals if r.kind != "technical" and r.segment == TORSO_SEGMENT]
+        return float(np.sqrt(np.mean(np.square(values)))) if values else None
 
 
 def _mean_positions(static: MarkerTrajectories, marker_map: MarkerMap) -> tuple[np.ndarray, np.ndarray]:
@@ -198,6 +217,8 @@ def calibrate(model: Model, static: MarkerTrajectories | Sequence[MarkerTrajecto
     trials = [static] if isinstance(static, MarkerTrajectories) else list(static)
     if not trials:
         raise ArgumentError("static", "no static trial given")
+    full_map = marker_map
+    marker_map = full_map.body()
     means, spreads = zip(*(_mean_positions(trial, marker_map) for trial in trials))
     subject = model.subject
     heights: list[float] = []
@@ -231,12 +252,13 @@ def calibrate(model: Model, static: MarkerTrajectories | Sequence[MarkerTrajecto
         model = scaled
     results, local = zip(*(_register(model, mean, spread, marker_map, register_landmarks, regularisation)
                            for mean, spread in zip(means, spreads)))
+    results, local = _with_trunk(model, trials, full_map.torso(), list(results), list(local), register_landmarks)
     first = results[0]
     if len(results) == 1:
         return dataclasses.replace(first, height_estimate=heights[0] if heights else None,
                                    segment_scales=scales, height_estimates=tuple(heights))
-    places = np.mean([[np.nan if m.position is None else m.position for m in r.marker_map.markers] for r in results],
-                     axis=0)
+    places = np.mean(np.array([[np.full(3, np.nan) if m.position is None else m.position for m in r.marker_map.markers]
+                               for r in results], dtype=float), axis=0)
     specs = tuple(dataclasses.replace(m, position=None if m.position is None else places[k])
                   for k, m in enumerate(first.marker_map.markers))
     residuals = [dataclasses.replace(r, residual=float(np.mean([other.residuals[k].residual for other in results])))
@@ -244,9 +266,60 @@ def calibrate(model: Model, static: MarkerTrajectories | Sequence[MarkerTrajecto
     movement = tuple(MarkerMovement(spec.name, spec.segment,
                                     tuple(float(np.linalg.norm(trial[k] - local[0][k])) for trial in local[1:]))
                      for k, spec in enumerate(first.marker_map.markers))
-    return CalibrationResult(MarkerMap(specs, first.marker_map.source), first.q_static, residuals,
+    lumbar = None if first.lumbar_static is None else np.mean(np.array([r.lumbar_static for r in results], dtype=float), axis=0)
+    return CalibrationResult(MarkerMap(specs, first.marker_map.source, lumbar), first.q_static, residuals,
                              float(np.mean(heights)) if heights else None, model.subject, scales, movement,
-                             len(results), tuple(heights))
+                             len(results), tuple(heights), lumbar, first.trunk_note)
+
+
+def _with_trunk(model: Model, trials: list[MarkerTrajectories], torso: MarkerMap, results: list[CalibrationResult],
+                local: list[np.ndarray], register_landmarks: bool) -> tuple[list[CalibrationResult], list[np.ndarray]]:
+    """Each trial's result with its static lumbar angles and torso markers (see the module doc)."""
+    if not torso.markers:
+        return results, local
+    present = torso.subset(m for m in torso.markers if all(m.name in trial.labels for trial in trials))
+    left_out = [m.name for m in torso.markers if m.name not in present.names]
+    placed = [k for k, m in enumerate(present.markers) if m.position is not None]
+    if not present.markers:
+        note = f"trunk not calibrated: the static trial has none of the map's torso markers ({', '.join(left_out)})"
+        return [dataclasses.replace(r, trunk_note=note) for r in results], local
+    if len(placed) < MIN_VISIBLE:
+        raise MarkerFileError(torso.source or "marker map", f"{len(placed)} torso marker(s) with a place "
+                              f"({', '.join(present.names[k] for k in placed) or 'none'}): the static lumbar angles need "
+                              f"{MIN_VISIBLE} (landmark r_AC, l_AC or HV, or a position on segment {TORSO_SEGMENT})",
+                              column=present.names[0])
+    out, places = [], []
+    for trial, result, body_local in zip(trials, results, local):
+        mean, spread = _mean_positions(trial, present)
+        R, p = ground_pose_of_pelvis(result.q_static[None])
+        weights = np.array([present.markers[k].weight for k in placed])
+        fit = fit_lumbar(R, p, np.array([present.markers[k].position for k in placed]), mean[None, placed], weights)
+        angles = fit.angles[0]
+        if not np.all(np.isfinite(angles)):
+            raise MarkerFileError(trial.source or "static trial", "too few torso markers with a place are seen to "
+                                  "solve the static lumbar angles", column=present.names[placed[0]])
+        ground_R_upper = R[0] @ pelvis_R_upper_body(angles)
+        trunk_local = (mean - p[0]) @ ground_R_upper  # rows: ground_R_upper^T (mean - p)
+        specs, residuals = list(result.marker_map.markers), list(result.residuals)
+        errors = dict(zip((present.names[k] for k in placed), fit.error[0]))
+        for k, spec in enumerate(present.markers):
+            if spec.position is None or (spec.landmark is None) or (register_landmarks and not spec.static_only):
+                registered = dataclasses.replace(spec, position=trunk_local[k])
+            else:
+                registered = spec
+            specs.append(registered)
+            if spec.name in errors:
+                residuals.append(MarkerResidual(spec.name, "landmark" if spec.landmark else "a priori", spec.segment,
+                                                float(errors[spec.name])))
+            else:
+                residuals.append(MarkerResidual(spec.name, "technical", spec.segment, spec_spread(spread, k)))
+        note = (f"trunk calibrated from {len(placed)} torso markers with a place "
+                f"({', '.join(present.names[k] for k in placed)}), {len(present.markers)} registered"
+                + (f"; not in the static trial: {', '.join(left_out)}" if left_out else ""))
+        out.append(dataclasses.replace(result, marker_map=MarkerMap(tuple(specs), result.marker_map.source, angles),
+                                       residuals=residuals, lumbar_static=angles, trunk_note=note))
+        places.append(np.vstack([body_local, trunk_local]))
+    return out, places
 
 
 def rescaled_map(marker_map: MarkerMap, model: Model, scaled: Model) -> MarkerMap:

@@ -15,6 +15,16 @@ landmark marker further than ``max_marker_offset`` (default 50 mm) from its land
 bound is reported (:class:`BoundContact`: share of frames, which bound, and how far the markers pull
 beyond it: the frame re-solved with that bound removed); :func:`adjusted_bounds` widens, frees or fixes
 bounds for a run.
+
+The trunk: when the map has at least :data:`~lbmsk.kinematics.trunk.MIN_TORSO_MARKERS` markers on the
+upper body that the trial carries, the three lumbar angles are solved after the 20 coordinates, from
+the pelvis pose (:mod:`lbmsk.kinematics.trunk`; the legs' result does not depend on them), with the
+same checks: the torso markers' RMS per frame against ``max_torso_marker_rms`` (default 80 mm: the
+acromion markers ride on the shoulder girdle and the head on the neck, which the lumped upper body does
+not model; on OpenSim's Gait2354 example the walk's acromion markers are 77 mm further apart than the
+static trial's, so its torso markers fit with 49 mm RMS, the legs' with 10 mm), a frame with fewer than 2 of
+them visible a gap, the angles' bounds (+-90 deg) reported like the joints'. ``trunk_note`` says what
+was done, or why the trunk was not solved.
 """
 
 from __future__ import annotations
@@ -30,7 +40,9 @@ from lbmsk.errors import ArgumentError, MarkerFileError
 from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap, read_marker_map
 from lbmsk.kinematics.solver import fit_frame
+from lbmsk.kinematics.trunk import MIN_TORSO_MARKERS, MIN_VISIBLE, TORSO_SEGMENT, fit_lumbar, ground_pose_of_pelvis, lumbar_bounds
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.markers import MarkerTrajectories
 from lbmsk.model.multibody import Model
 
@@ -39,6 +51,7 @@ MIN_MARKERS = {"pelvis": 3, "thigh": 2, "leg": 1, "foot": 2}
 _JOINT_SEGMENT = {"hip": "thigh", "knee": "leg", "ankle": "foot"}
 DEFAULT_MAX_MARKER_RMS_M = 0.030
 DEFAULT_MAX_MARKER_OFFSET_M = 0.050
+DEFAULT_MAX_TORSO_MARKER_RMS_M = 0.080
 BOUND_TOLERANCE_RAD = 1e-7  # the solver clips onto a bound exactly: a coordinate this close sits on it
 
 
@@ -89,6 +102,13 @@ class InverseKinematicsResult:
     gaps: list[Gap]
     source: Path | None = None
     bound_contacts: list[BoundContact] = dataclasses.field(default_factory=list)
+    # The trunk (see the module doc): lumbar angles (n, 3) rad or None when not solved; the torso
+    # markers used, their errors (n, k) m (NaN where missing) and RMS (n,) m; what was done.
+    lumbar: np.ndarray | None = None
+    lumbar_marker_names: tuple[str, ...] = ()
+    lumbar_marker_error: np.ndarray | None = None
+    lumbar_marker_rms: np.ndarray | None = None
+    trunk_note: str = ""
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -211,18 +231,23 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
                        progress: Callable[[int, int], None] | None = None,
                        bounds: tuple[np.ndarray, np.ndarray] | None = None,
                        max_marker_rms: float | None = DEFAULT_MAX_MARKER_RMS_M,
-                       max_marker_offset: float | None = DEFAULT_MAX_MARKER_OFFSET_M) -> InverseKinematicsResult:
+                       max_marker_offset: float | None = DEFAULT_MAX_MARKER_OFFSET_M,
+                       max_torso_marker_rms: float | None = DEFAULT_MAX_TORSO_MARKER_RMS_M) -> InverseKinematicsResult:
     """Joint angles of a marker trial with a subject marker map (every marker with a position).
 
     ``lanes``: 1 solves the frames one after the other through Pinocchio (:mod:`.solver`); more cut
     the trial into that many pieces solved together (:mod:`.lanes`); default one lane per
     ``FRAMES_PER_LANE`` frames (a trial under 12 frames is sequential). ``q0`` starts the first frame
     (sequential only). ``bounds`` (lower, upper) in rad/m replace :func:`coordinate_bounds` (see
-    :func:`adjusted_bounds`). ``max_marker_rms`` / ``max_marker_offset`` (m, None: no check): see the
-    module docstring; the result's ``bound_contacts`` lists the coordinates that sit on a bound."""
+    :func:`adjusted_bounds`). ``max_marker_rms`` / ``max_marker_offset`` / ``max_torso_marker_rms`` (m,
+    None: no check): see the module docstring; the result's ``bound_contacts`` lists the coordinates
+    (and lumbar angles) that sit on a bound."""
     marker_map = marker_map.for_motion()
     if max_marker_offset is not None:
         check_marker_offsets(model, marker_map, max_marker_offset)
+    torso = marker_map.torso()
+    torso = torso.subset(m for m in torso.markers if m.name in markers.labels)  # the trial's torso markers
+    marker_map = marker_map.body()
     kin = kinematics_for_map(model, marker_map)
     measured = measured_for_map(markers, marker_map)
     weights = np.array([m.weight for m in marker_map.markers])
@@ -279,7 +304,58 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     if max_marker_rms is not None:
         check_marker_rms(result, max_marker_rms)
     result.bound_contacts = bound_contacts(kin, measured, weights, q_out, lower, upper, result.time)
+    solve_trunk(result, markers, torso, max_torso_marker_rms)
     return result
+
+
+def solve_trunk(result: InverseKinematicsResult, markers: MarkerTrajectories, torso: MarkerMap,
+                max_marker_rms: float | None) -> None:
+    """The lumbar angles of ``result`` from the trial's ``torso`` markers (see the module doc), in place."""
+    if len(torso.markers) < MIN_TORSO_MARKERS:
+        have = f"{len(torso.markers)} ({', '.join(torso.names)})" if torso.markers else "none"
+        result.trunk_note = (f"trunk not solved (lumbar angles not written): the marker map and trial share {have} "
+                             f"of the {MIN_TORSO_MARKERS} torso markers (segment {TORSO_SEGMENT}) it needs")
+        return
+    torso.check_complete("inverse kinematics of the trunk")
+    measured = measured_for_map(markers, torso)
+    pelvis_known = np.isfinite(result.q[:, :6]).all(axis=1)
+    measured[~pelvis_known] = np.nan  # no pelvis, no trunk (the frame is a gap already)
+    R, p = ground_pose_of_pelvis(np.nan_to_num(result.q))
+    weights = np.array([m.weight for m in torso.markers])
+    fit = fit_lumbar(R, p, np.array([m.position for m in torso.markers]), measured, weights)
+    for frame in np.flatnonzero(pelvis_known & (fit.visible < MIN_VISIBLE)):
+        result.gaps.append(Gap(int(frame), float(result.time[frame]), TORSO_SEGMENT, int(fit.visible[frame]), MIN_VISIBLE))
+    result.lumbar, result.lumbar_marker_names = fit.angles, torso.names
+    result.lumbar_marker_error, result.lumbar_marker_rms = fit.error, fit.rms
+    if max_marker_rms is not None:
+        check_rms(result.source, result.time, fit.rms, fit.error, torso.names, max_marker_rms, "torso ",
+                  "--max-torso-marker-rms MM', max_torso_marker_rms=")
+    result.bound_contacts += lumbar_bound_contacts(R, p, torso, measured, fit.angles, result.time)
+    result.trunk_note = (f"trunk solved from {len(torso.markers)} torso markers ({', '.join(torso.names)}): "
+                         f"RMS mean {1000 * float(np.nanmean(fit.rms)):.1f} mm, worst frame "
+                         f"{1000 * float(np.nanmax(fit.rms)):.1f} mm")
+
+
+def lumbar_bound_contacts(R: np.ndarray, p: np.ndarray, torso: MarkerMap, measured: np.ndarray, angles: np.ndarray,
+                          time: np.ndarray) -> list[BoundContact]:
+    """The lumbar angles that sit on a bound (:func:`bound_contacts` for the trunk)."""
+    lower, upper = lumbar_bounds()
+    u = np.array([m.position for m in torso.markers])
+    weights = np.array([m.weight for m in torso.markers])
+    contacts = []
+    for j, name in enumerate(LUMBAR_COORDINATE_NAMES):
+        for side, bound in (("lower", lower), ("upper", upper)):
+            frames = np.flatnonzero(np.abs(angles[:, j] - bound[j]) <= BOUND_TOLERANCE_RAD)
+            if not frames.size:
+                continue
+            freed_lower, freed_upper = lower.copy(), upper.copy()
+            (freed_lower if side == "lower" else freed_upper)[j] = -math.pi if side == "lower" else math.pi
+            free = fit_lumbar(R[frames], p[frames], u, measured[frames], weights, (freed_lower, freed_upper))
+            pulls = np.abs(free.angles[:, j] - bound[j])
+            worst = int(np.argmax(pulls))
+            contacts.append(BoundContact(name, side, float(bound[j]), tuple(int(f) for f in frames),
+                                         frames.size / angles.shape[0], float(pulls[worst]), float(time[frames[worst]])))
+    return contacts
 
 
 def check_marker_offsets(model: Model, marker_map: MarkerMap, limit_m: float) -> None:
@@ -301,17 +377,24 @@ def check_marker_offsets(model: Model, marker_map: MarkerMap, limit_m: float) ->
 def check_marker_rms(result: InverseKinematicsResult, limit_m: float) -> None:
     """MarkerFileError naming the worst frame (time) and its worst marker when a frame's marker RMS
     exceeds ``limit_m``: such a fit is not a measurement (wrong units, wrong lab axes, another subject)."""
-    over = np.flatnonzero(result.marker_rms > limit_m)
+    check_rms(result.source, result.time, result.marker_rms, result.marker_error, result.marker_names, limit_m)
+
+
+def check_rms(source: Path | None, time: np.ndarray, rms: np.ndarray, error: np.ndarray, names: tuple[str, ...],
+              limit_m: float, what: str = "", options: str = "--max-marker-rms MM', max_marker_rms=") -> None:
+    """:func:`check_marker_rms` for one set of markers (``what`` names them in the message)."""
+    with np.errstate(invalid="ignore"):
+        over = np.flatnonzero(rms > limit_m)
     if not over.size:
         return
-    worst = int(over[np.argmax(result.marker_rms[over])])
-    marker = result.marker_names[int(np.nanargmax(result.marker_error[worst]))]
-    raise MarkerFileError(result.source or "marker data", f"{over.size} of {result.time.size} frames fit the "
-                          f"markers with RMS above {1000 * limit_m:g} mm; worst frame {worst + 1} (t = "
-                          f"{result.time[worst]:g} s): RMS {1000 * result.marker_rms[worst]:.1f} mm, marker "
-                          f"{marker} {1000 * np.nanmax(result.marker_error[worst]):.1f} mm off (check the units "
+    worst = int(over[np.argmax(rms[over])])
+    marker = names[int(np.nanargmax(error[worst]))]
+    raise MarkerFileError(source or "marker data", f"{over.size} of {time.size} frames fit the "
+                          f"{what}markers with RMS above {1000 * limit_m:g} mm; worst frame {worst + 1} (t = "
+                          f"{time[worst]:g} s): RMS {1000 * rms[worst]:.1f} mm, marker "
+                          f"{marker} {1000 * np.nanmax(error[worst]):.1f} mm off (check the units "
                           "(--marker-units), lab axes and subject, or accept a larger RMS with 'lbmsk ik "
-                          "--max-marker-rms MM', max_marker_rms= in the library)", column=marker)
+                          f"{options} in the library)", column=marker)
 
 
 def bound_contacts(kin: MarkerKinematics, measured: np.ndarray, weights: np.ndarray, q: np.ndarray,
@@ -363,7 +446,10 @@ def motion_from_ik(result: InverseKinematicsResult):
                   notes=[f"inverse kinematics of {len(result.marker_names)} markers: marker RMS mean "
                          f"{1000 * float(np.mean(result.marker_rms)):.1f} mm, worst frame "
                          f"{1000 * float(np.max(result.marker_rms)):.1f} mm"]
-                  + [f"inverse kinematics: {contact.describe()}" for contact in result.bound_contacts])
+                  + [f"inverse kinematics: {contact.describe()}" for contact in result.bound_contacts]
+                  + ([f"inverse kinematics: {result.trunk_note}"] if result.trunk_note else []),
+                  lumbar=None if result.lumbar is None else result.lumbar.copy(),
+                  lumbar_origin="" if result.lumbar is None else "inverse kinematics")
 
 
 def motion_from_marker_file(model: Model, marker_path: str | Path, subject_markers: str | Path, *,
@@ -388,5 +474,11 @@ def motion_from_markers(model: Model, markers: MarkerTrajectories, subject_marke
     """Inverse kinematics of marker trajectories (:class:`~lbmsk.model.markers.MarkerTrajectories`)
     with a subject marker file; the Motion."""
 
-    marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height)
-    return motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))
+    # deferred for start-up: lbmsk.kinematics.trunk 0 ms (ik imports it)
+    from lbmsk.kinematics.trunk import hold_static_lumbar
+
+    marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height, sex=model.subject.sex)
+    motion = motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))
+    if motion.lumbar is None and marker_map.static_lumbar is not None:
+        hold_static_lumbar(motion, marker_map.static_lumbar, subject_markers)
+    return motion

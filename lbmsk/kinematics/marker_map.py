@@ -12,6 +12,13 @@ A map has one ``[markers."NAME"]`` table per marker, NAME as the marker file lab
 - ``static = true``: in the static trial only (knee and ankle markers removed before walking); IK
   does not ask for it.
 
+Torso markers sit on segment ``upper_body`` (the lumped head, arms and trunk, which turns about the
+LJC by the lumbar angles, :mod:`lbmsk.kinematics.trunk`), in its frame (the pelvis frame at zero lumbar
+angles); its landmarks are ``r_AC``/``l_AC`` (acromions) and ``HV`` (head vertex) of
+:func:`lbmsk.model.upper_body.upper_body_landmarks`, which depend on the subject's sex (``sex=``).
+A subject marker file records the static lumbar angles calibration solved (``[lumbar] static_deg``),
+:attr:`MarkerMap.static_lumbar`: commands hold the trunk there when a motion has no lumbar angles.
+
 A subject marker file (what ``lbmsk calibrate`` writes) is a map in which every marker has
 ``segment`` and ``position`` (m); ``landmark`` stays as a record of where it came from. Its
 ``[subject]`` table is the subject the markers were registered on (with ``[subject.segment_scale]``
@@ -33,13 +40,16 @@ import numpy as np
 
 from lbmsk.errors import MarkerFileError, SubjectError
 from lbmsk.io.result_origin import SUBJECT_KEY
+from lbmsk.kinematics.trunk import TORSO_SEGMENT
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.skeleton import Skeleton
 from lbmsk.resources import data_dir, read_toml_table
 
 if TYPE_CHECKING:
     from lbmsk.model.subject import Subject
 
-SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")
+SEGMENTS = ("pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l")  # the model's (Pinocchio) segments
+MAP_SEGMENTS = SEGMENTS + (TORSO_SEGMENT,)  # and the upper body, whose markers give the lumbar angles
 SHIPPED_MAPS = ("gait2354", "plug_in_gait")
 _KEYS = {"landmark", "segment", "position", "position_per_height", "weight", "static"}
 # The model of a command may differ from the registered subject by this much at a landmark (m): the
@@ -67,18 +77,31 @@ class MarkerSpec:
 class MarkerMap:
     markers: tuple[MarkerSpec, ...]
     source: Path | None = None
+    # The static lumbar angles (3,) rad that calibration solved ([lumbar] static_deg), or None.
+    static_lumbar: np.ndarray | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.markers)
 
+    def subset(self, markers) -> MarkerMap:
+        return MarkerMap(tuple(markers), self.source, self.static_lumbar)
+
     def for_motion(self) -> MarkerMap:
         """The markers IK uses (not the static-only ones)."""
-        return MarkerMap(tuple(m for m in self.markers if not m.static_only), self.source)
+        return self.subset(m for m in self.markers if not m.static_only)
 
     def placed(self) -> MarkerMap:
         """The markers whose place is known (landmarks and a-priori positions)."""
-        return MarkerMap(tuple(m for m in self.markers if m.position is not None), self.source)
+        return self.subset(m for m in self.markers if m.position is not None)
+
+    def body(self) -> MarkerMap:
+        """The markers on the model's segments (pelvis and legs): what the joint fit uses."""
+        return self.subset(m for m in self.markers if m.segment != TORSO_SEGMENT)
+
+    def torso(self) -> MarkerMap:
+        """The markers on the upper body: what the lumbar fit uses."""
+        return self.subset(m for m in self.markers if m.segment == TORSO_SEGMENT)
 
     def check_complete(self, what: str) -> None:
         missing = [m.name for m in self.markers if m.position is None]
@@ -93,12 +116,14 @@ def shipped_map_path(name: str) -> Path:
 
 
 def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: float, *,
-                    check_subject: bool = True) -> MarkerMap:
+                    check_subject: bool = True, sex: str | None = None) -> MarkerMap:
     """Read a marker map (or a shipped one by name: 'gait2354', 'plug_in_gait'), resolved for a
     subject: landmarks become (segment, position in m), ``position_per_height`` is scaled by
-    ``height`` (m). Raises :class:`~lbmsk.errors.MarkerFileError` naming the file and marker, and
-    (``check_subject``) when the file records the subject it was registered on ([subject]) and the
-    ``skeleton``'s segments are not that subject's (a different height or segment scale)."""
+    ``height`` (m); the upper body's landmarks need the subject's ``sex`` ('male'/'female') unless the
+    file gives their position (a subject marker file). Raises :class:`~lbmsk.errors.MarkerFileError`
+    naming the file and marker, and (``check_subject``) when the file records the subject it was
+    registered on ([subject]) and the ``skeleton``'s segments are not that subject's (a different
+    height or segment scale)."""
 
     text = os.fspath(path)
     path = shipped_map_path(text) if text in SHIPPED_MAPS and not Path(text).exists() else Path(text)
@@ -106,13 +131,44 @@ def read_marker_map(path: str | os.PathLike[str], skeleton: Skeleton, height: fl
     table = document.get("markers")
     if not isinstance(table, dict) or not table:
         raise MarkerFileError(path, "no [markers.\"NAME\"] tables (see data/markers/README.md)")
-    landmarks = {lm.name: lm for lm in skeleton.landmarks}
+    landmarks: dict[str, tuple[str, np.ndarray | None]] = {
+        lm.name: (lm.parent, np.array(lm.position, dtype=float)) for lm in skeleton.landmarks}
+    landmarks.update(_torso_landmarks(height, sex))
     if check_subject and isinstance(document.get("subject"), dict):
         check_registered_geometry(path, document["subject"], skeleton)
     specs = []
     for name, entry in table.items():
         specs.append(_spec(path, name, entry, landmarks, height))
-    return MarkerMap(tuple(specs), path)
+    return MarkerMap(tuple(specs), path, _static_lumbar(path, document.get("lumbar")))
+
+
+def _torso_landmarks(height: float, sex: str | None) -> dict[str, tuple[str, np.ndarray | None]]:
+    """The upper body's landmarks (segment, position m; None without the sex)."""
+    # deferred for start-up: lbmsk.model.upper_body 1 ms
+    from lbmsk.model.upper_body import upper_body_landmark_names, upper_body_landmarks
+
+    if sex is None:
+        return {name: (TORSO_SEGMENT, None) for name in upper_body_landmark_names("male")}
+    return {name: (TORSO_SEGMENT, np.array(p)) for name, p in upper_body_landmarks(sex, height).items()}
+
+
+def read_static_lumbar(path: str | os.PathLike[str]) -> np.ndarray | None:
+    """The static lumbar angles (3,) rad of a subject marker file (its [lumbar] table), None for a file
+    without them (a subject file, a marker map)."""
+    document = read_toml_table(Path(path), "subject marker file", error=_toml_error)
+    return _static_lumbar(Path(path), document.get("lumbar"))
+
+
+def _static_lumbar(path: Path, table: object) -> np.ndarray | None:
+    """The [lumbar] table of a subject marker file: static_deg = [extension, bending, rotation]."""
+    if table is None:
+        return None
+    value = table.get("static_deg") if isinstance(table, dict) else None
+    if not isinstance(value, list) or len(value) != 3 or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and abs(x) <= 90 for x in value):
+        raise MarkerFileError(path, f"[lumbar] static_deg must be three angles within +-90 deg "
+                              f"({', '.join(LUMBAR_COORDINATE_NAMES)}), got {value!r}")
+    return np.radians(np.array(value, dtype=float))
 
 
 def registered_subject(path: str | os.PathLike[str], table: dict) -> Subject:
@@ -200,16 +256,19 @@ def _spec(path: Path, name: str, entry: object, landmarks: dict, height: float) 
     if landmark is not None:
         if landmark not in landmarks:
             raise fail(f"landmark '{landmark}' is not one of the model's ({', '.join(sorted(landmarks))})")
-        frame = landmarks[landmark]
-        if segment is not None and segment != frame.parent:
-            raise fail(f"landmark '{landmark}' is on {frame.parent}, not on segment '{segment}'")
-        segment = frame.parent
+        parent, place = landmarks[landmark]
+        if segment is not None and segment != parent:
+            raise fail(f"landmark '{landmark}' is on {parent}, not on segment '{segment}'")
+        segment = parent
         if position is None:
-            position = np.array(frame.position, dtype=float)
+            if place is None:
+                raise fail(f"landmark '{landmark}' of the upper body depends on the subject's sex: read the map "
+                           "with sex= (read_marker_map(..., sex=subject.sex))")
+            position = place.copy()
     if segment is None:
         raise fail("needs 'landmark' (a Table 2 landmark) or 'segment' (a technical marker)")
-    if segment not in SEGMENTS:
-        raise fail(f"segment '{segment}' is not one of {', '.join(SEGMENTS)}")
+    if segment not in MAP_SEGMENTS:
+        raise fail(f"segment '{segment}' is not one of {', '.join(MAP_SEGMENTS)}")
     return MarkerSpec(name, segment, landmark, position, float(weight), static)
 
 
@@ -222,10 +281,15 @@ def _vector(value: object, fail, key: str) -> np.ndarray:
 
 def marker_map_toml(marker_map: MarkerMap, comments: list[str], subject: Subject | None = None) -> str:
     """A subject marker file: every marker with its segment and position (m); with ``subject``, the
-    subject they are registered on as its [subject] table (the file is then a subject file too)."""
+    subject they are registered on as its [subject] table (the file is then a subject file too); the
+    map's static lumbar angles as its [lumbar] table."""
     lines = [f"# {c}" for c in comments] + [""]
     if subject is not None:
         lines += [subject.to_toml()]
+    if marker_map.static_lumbar is not None:
+        degrees = ", ".join(f"{math.degrees(float(a)):.4f}" for a in marker_map.static_lumbar)
+        lines += ["[lumbar]", f"static_deg = [{degrees}]  # {', '.join(LUMBAR_COORDINATE_NAMES)}: the static posture",
+                  ""]
     for spec in marker_map.markers:
         if spec.position is None:
             raise MarkerFileError(marker_map.source or "marker map", "no position to write", column=spec.name)

@@ -14,6 +14,12 @@ by the same factor, which leaves the COM unchanged.
 
 Positions in m in the pelvis frame (ISB: X anterior, Y superior, Z right); inertia in kg*m^2 about
 the HAT COM, pelvis axes.
+
+Landmarks on the upper body (:func:`upper_body_landmarks`, ``data/upper_body_landmarks.csv``): the
+acromions ``r_AC``/``l_AC`` and the head vertex ``HV``, placed from the CJC with Dumas' parts (the SJC,
+the head-neck length) and Rab et al. 2002's acromion-to-glenohumeral offset, for marker maps. They are
+in the upper body's own frame (:data:`UPPER_BODY_LINK`), which is the pelvis frame when the lumbar
+angles (:mod:`lbmsk.model.lumbar`) are zero.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ if TYPE_CHECKING:
 
 Point = tuple[float, float, float]
 TABLE = "upper_body.csv"
+LANDMARK_TABLE = "upper_body_landmarks.csv"
 # Torso and head-neck once; arm, forearm and hand per side, each chained to its parent.
 PARTS = ("torso", "head_neck", "arm", "forearm", "hand")
 LIMB_PARTS = ("arm", "forearm", "hand")
@@ -196,3 +203,26 @@ def upper_body(sex: str, height: float, body_mass: float, lower_body_mass: float
         parts.append(Part(p.name, scale * p.mass, p.length, np.array(p.origin), np.array(p.com), scale * inertia))
     _, com, inertia = combine([p.mass for p in parts], [p.com for p in parts], [p.inertia for p in parts])
     return UpperBody(remaining, com, inertia, tuple(parts), scale)
+
+
+def upper_body_landmark_names(sex: str) -> tuple[str, ...]:
+    """The landmarks of ``data/upper_body_landmarks.csv`` for a sex ('male'/'female')."""
+    return tuple(row["landmark"] for row in read_table(LANDMARK_TABLE) if row["sex"] == sex)
+
+
+def upper_body_landmarks(sex: str, height: float) -> dict[str, Point]:
+    """{landmark: position (m) in the upper body's frame (origin LJC, pelvis axes at zero lumbar angles)}
+    for a subject of ``sex`` and ``height`` (m): the CJC (torso length above the LJC, as
+    :func:`upper_body` builds the torso) plus the table's offset scaled by height / its stature."""
+    torso = _row("torso", sex)
+    cjc_y = parse_float(torso, "length_mm", TABLE) / parse_float(torso, "stature_mm", TABLE) * height
+    out: dict[str, Point] = {}
+    for row in read_table(LANDMARK_TABLE):
+        if row["sex"] != sex:
+            continue
+        scale = height / parse_float(row, "stature_mm", LANDMARK_TABLE)  # mm / mm * m
+        x, y, z = (parse_float(row, f"{axis}_mm", LANDMARK_TABLE) * scale for axis in "XYZ")
+        out[row["landmark"]] = (x, cjc_y + y, z)
+    if not out:
+        raise DataFileError(f"data/{LANDMARK_TABLE}: no row for sex '{sex}'")
+    return out

@@ -12,26 +12,38 @@ from lbmsk.io.atomic import staged_outputs
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.kinematics.ik import InverseKinematicsResult
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 
 
 def write_inverse_kinematics(result: InverseKinematicsResult, path: str | Path, errors_path: str | Path | None,
                              header: Mapping[str, object] | None = None) -> None:
     """The coordinates as an OpenSim motion file (angles in degrees, translations in m, lbmsk's
     coordinate names: what ``lbmsk id`` reads) and, at ``errors_path``, the per-frame marker RMS and
-    max error and each marker's distance (m). Both appear together or neither (a full disk, Ctrl-C)."""
+    max error and each marker's distance (m). Both appear together or neither (a full disk, Ctrl-C).
+    With the trunk solved, the lumbar angles follow the 20 coordinates (``lumbar_*``, degrees) and the
+    errors file has the torso markers' RMS and distances after the others'."""
     values = result.q.copy()
     rotational = np.array([not c.translational for c in COORDINATES])
     values[:, rotational] = np.degrees(values[:, rotational])
+    names: tuple[str, ...] = COORDINATE_NAMES
+    if result.lumbar is not None:
+        values, names = np.column_stack([values, np.degrees(result.lumbar)]), names + LUMBAR_COORDINATE_NAMES
     items = dict(header or {})
     items["marker_rms_mean_m"] = f"{float(np.mean(result.marker_rms)):.6g}"
     items["marker_rms_max_m"] = f"{float(np.max(result.marker_rms)):.6g}"
+    if result.trunk_note:
+        items["ik_trunk"] = result.trunk_note
     for contact in result.bound_contacts:
         items[f"ik_bound_{contact.coordinate}_{contact.side}"] = contact.describe()
     with staged_outputs():
-        write_storage(path, result.time, COORDINATE_NAMES, values, name="lbmsk_ik", in_degrees=True, header=items)
+        write_storage(path, result.time, names, values, name="lbmsk_ik", in_degrees=True, header=items)
         if errors_path is not None:
             columns = ("marker_rms", "marker_max", *(f"{name}_error" for name in result.marker_names))
             table = np.column_stack([result.marker_rms, result.marker_max, np.nan_to_num(result.marker_error, nan=-1.0)])
+            if result.lumbar_marker_rms is not None and result.lumbar_marker_error is not None:
+                columns += ("torso_marker_rms", *(f"{name}_error" for name in result.lumbar_marker_names))
+                table = np.column_stack([table, result.lumbar_marker_rms,
+                                         np.nan_to_num(result.lumbar_marker_error, nan=-1.0)])
             # the same provenance as the coordinates: lbmsk recognises the file as its own (a re-run replaces it)
             write_storage(errors_path, result.time, columns, table, name="lbmsk_ik_marker_errors", in_degrees=False,
                           header=items, comments=("marker distances in m; -1 where the marker was missing",))
