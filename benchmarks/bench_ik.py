@@ -102,7 +102,8 @@ def run_lbmsk(folder: Path, work: Path, frames: int, repeats: int) -> dict:
     model = build_model(subject())
     static = read_trc(folder / STATIC)
     start = time.perf_counter()
-    calibrated = calibrate(model, static, read_marker_map("gait2354", model.skeleton, model.subject.height))
+    calibrated = calibrate(model, static, read_marker_map("gait2354", model.skeleton, model.subject.height,
+                                                                 sex=model.subject.sex))
     calibrate_s = time.perf_counter() - start
     (work / "subject_markers.toml").write_text(marker_map_toml(calibrated.marker_map, ["lbmsk_version=bench"]))
     walk_all = read_trc(folder / WALK)

@@ -56,7 +56,7 @@ def register(subparsers) -> None:
                      help="a frame whose marker RMS exceeds this is an error (default %(default)g mm)")
     fit.add_argument("--max-torso-marker-rms", type=float, default=1000 * DEFAULT_MAX_TORSO_MARKER_RMS_M, metavar="MM",
                      help="a frame whose torso markers (the lumbar fit) have an RMS above this is an error (default "
-                     "%(default)g mm: shoulder and head markers move on the lumped upper body)")
+                     "%(default)g mm, or --max-marker-rms if larger: shoulder and head markers move on the lumped upper body)")
     fit.add_argument("--max-marker-offset", type=float, default=1000 * DEFAULT_MAX_MARKER_OFFSET_M, metavar="MM",
                      help="a calibrated marker further than this from its landmark is an error (default %(default)g mm)")
     fit.add_argument("--widen-bound", action="append", default=[], metavar="COORD=DEG",

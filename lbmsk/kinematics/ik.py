@@ -22,7 +22,8 @@ the pelvis pose (:mod:`lbmsk.kinematics.trunk`; the legs' result does not depend
 same checks: the torso markers' RMS per frame against ``max_torso_marker_rms`` (default 80 mm: the
 acromion markers ride on the shoulder girdle and the head on the neck, which the lumped upper body does
 not model; on OpenSim's Gait2354 example the walk's acromion markers are 77 mm further apart than the
-static trial's, so its torso markers fit with 49 mm RMS, the legs' with 10 mm), a frame with fewer than 2 of
+static trial's, so its torso markers fit with 49 mm RMS, the legs' with 10 mm; a ``max_marker_rms``
+above it raises it too), a frame with fewer than 2 of
 them visible a gap, the angles' bounds (+-90 deg) reported like the joints'. ``trunk_note`` says what
 was done, or why the trunk was not solved.
 """
@@ -304,6 +305,8 @@ def inverse_kinematics(model: Model, markers: MarkerTrajectories, marker_map: Ma
     if max_marker_rms is not None:
         check_marker_rms(result, max_marker_rms)
     result.bound_contacts = bound_contacts(kin, measured, weights, q_out, lower, upper, result.time)
+    if max_torso_marker_rms is not None and max_marker_rms is not None:
+        max_torso_marker_rms = max(max_torso_marker_rms, max_marker_rms)  # never stricter than the legs' limit
     solve_trunk(result, markers, torso, max_torso_marker_rms)
     return result
 

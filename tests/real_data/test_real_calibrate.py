@@ -43,7 +43,7 @@ def test_real_static_trial(capsys, tmp_path):
     subject_map = read_marker_map(out, model.skeleton, 1.75)
     subject_map.check_complete("test")
     static = read_trc(folder / "subject01_static.trc")
-    result = calibrate(model, static, read_marker_map("gait2354", model.skeleton, 1.75))
+    result = calibrate(model, static, read_marker_map("gait2354", model.skeleton, 1.75, sex="male"))
     assert result.pose_rms < 0.04  # m: model landmarks vs skin markers on a real subject
 
 

@@ -124,9 +124,10 @@ def test_marker_missing_in_the_static_trial(model):
 
 @pytest.mark.parametrize("name", ["gait2354", "plug_in_gait"])
 def test_shipped_maps_load(model, name):
-    marker_map = read_marker_map(name, model.skeleton, 1.8)
+    marker_map = read_marker_map(name, model.skeleton, 1.8, sex="male")
     assert len(marker_map.markers) >= 16
-    assert {m.segment for m in marker_map.markers} == {"pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l"}
+    assert {m.segment for m in marker_map.markers} == {"pelvis", "thigh_r", "leg_r", "foot_r", "thigh_l", "leg_l", "foot_l",
+                                                       "upper_body"}
     assert (REPO / "data" / "markers" / f"{name}.toml").exists()
 
 
