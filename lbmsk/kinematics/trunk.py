@@ -93,10 +93,12 @@ def fit_lumbar(ground_R_pelvis: np.ndarray, ground_p_pelvis: np.ndarray, upper_b
     visible = seen.sum(axis=1)
     angles[visible < MIN_VISIBLE] = np.nan
     model = model_markers(ground_R_pelvis, ground_p_pelvis, np.nan_to_num(angles), u)
-    error = np.where(seen, np.linalg.norm(model - np.where(seen[..., None], y, 0.0), axis=2), np.nan)
+    # no error where a frame has no angles (fewer than MIN_VISIBLE markers): that frame is a gap
+    error = np.where(seen & (visible >= MIN_VISIBLE)[:, None],
+                     np.linalg.norm(model - np.where(seen[..., None], y, 0.0), axis=2), np.nan)
     with np.errstate(invalid="ignore"):
         rms = np.sqrt(np.nansum(error**2, axis=1) / np.maximum(visible, 1))
-    rms[visible == 0] = np.nan
+    rms[visible < MIN_VISIBLE] = np.nan
     return LumbarFit(angles, model, error, rms, iterations, visible)
 
 
