@@ -258,14 +258,15 @@ def read_motion_from_args(args: argparse.Namespace, model, window: tuple[float |
     motion = motion_from_storage(read_storage(args.motion), model, profile=args.profile, missing=args.missing,
                                  in_degrees=in_degrees, source_hip_offset=args.source_hip_offset,
                                  source_model=args.source_model, allow_small_angles=getattr(args, "allow_small_angles", False))
-    return hold_static_trunk(args, motion)
+    return hold_static_trunk(args, model, motion)
 
 
-def hold_static_trunk(args: argparse.Namespace, motion):
+def hold_static_trunk(args: argparse.Namespace, model, motion):
     """A motion without lumbar angles held at the static posture of a calibrated subject marker file
-    given as --subject (its [lumbar] table), with a note; otherwise unchanged."""
+    given as --subject (its [lumbar] table), with a note, when the model has the upper body to pose;
+    otherwise unchanged."""
     path = getattr(args, "subject", None)
-    if motion.lumbar is not None or path is None:
+    if motion.lumbar is not None or path is None or model.anthropometry.upper_body is None:
         return motion
     # deferred for start-up: lbmsk.kinematics.marker_map 183 ms, lbmsk.kinematics.trunk 0 ms
     from lbmsk.kinematics.marker_map import read_static_lumbar

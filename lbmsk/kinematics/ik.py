@@ -475,13 +475,14 @@ def motion_from_marker_file(model: Model, marker_path: str | Path, subject_marke
 def motion_from_markers(model: Model, markers: MarkerTrajectories, subject_markers: str | Path, *,
                         progress: Callable[[int, int], None] | None = None):
     """Inverse kinematics of marker trajectories (:class:`~lbmsk.model.markers.MarkerTrajectories`)
-    with a subject marker file; the Motion."""
+    with a subject marker file; the Motion. Without torso markers, a model with the upper body holds
+    the trunk at the file's static lumbar angles (its [lumbar] table), with a note."""
 
     # deferred for start-up: lbmsk.kinematics.trunk 0 ms (ik imports it)
     from lbmsk.kinematics.trunk import hold_static_lumbar
 
     marker_map = read_marker_map(subject_markers, model.skeleton, model.subject.height, sex=model.subject.sex)
     motion = motion_from_ik(inverse_kinematics(model, markers, marker_map, progress=progress))
-    if motion.lumbar is None and marker_map.static_lumbar is not None:
+    if motion.lumbar is None and marker_map.static_lumbar is not None and model.anthropometry.upper_body is not None:
         hold_static_lumbar(motion, marker_map.static_lumbar, subject_markers)
     return motion

@@ -7,6 +7,7 @@ angles; the bounded refinement against scipy's least_squares."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 
@@ -16,6 +17,7 @@ from _ik_synthetic import markers_at, random_trajectory, synthetic_map
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from lbmsk.cli._common import hold_static_trunk
 from lbmsk.errors import MarkerFileError
 from lbmsk.io.trc import write_trc
 from lbmsk.kinematics.calibrate import calibrate
@@ -188,15 +190,24 @@ def test_calibrate_recovers_the_static_lumbar_angles(model, tmp_path):
     np.testing.assert_allclose(again.static_lumbar, static_lumbar[0], atol=1e-6)
     q = random_trajectory(model, 12, seed=30)
     walk = markers_at(model, legs, q, np.arange(12) * 0.01)
-    motion = motion_from_markers(model, walk, path)
+    assert motion_from_markers(model, walk, path).lumbar is None  # no upper body to hold
+    hat = build_model(dataclasses.replace(model.subject, upper_body=True))
+    motion = motion_from_markers(hat, walk, path)
     np.testing.assert_allclose(motion.lumbar, np.tile(static_lumbar[0], (12, 1)), atol=1e-6)
     assert motion.lumbar_origin == f"static posture ({path})"
     assert any("held at the static posture" in note and "lumbar_extension -6.88 deg" in note for note in motion.notes)
     # with torso markers, IK's own angles win (to 1e-5 rad: the file prints positions to the micrometre)
     lumbar = lumbar_trajectory(12)
     _, with_markers = with_torso(model, legs, walk, q, lumbar, truth)
-    motion = motion_from_markers(model, with_markers, path)
+    motion = motion_from_markers(hat, with_markers, path)
     assert np.abs(motion.lumbar - lumbar).max() < 1e-5 and motion.lumbar_origin == "inverse kinematics"
+    # a coordinate file without lumbar columns, the calibrated file as --subject: held there too
+    args = argparse.Namespace(subject=path)
+    plain = Motion(np.arange(3) * 0.01, np.zeros((3, 20)))
+    held = hold_static_trunk(args, hat, plain)
+    np.testing.assert_allclose(held.lumbar, np.tile(static_lumbar[0], (3, 1)), atol=1e-6)
+    assert hold_static_trunk(args, model, Motion(np.arange(3) * 0.01, np.zeros((3, 20)))).lumbar is None
+    assert hold_static_trunk(argparse.Namespace(subject=None), hat, Motion(np.arange(3) * 0.01, np.zeros((3, 20)))).lumbar is None
 
 
 def test_static_lumbar_table_is_checked(model, tmp_path):
