@@ -10,8 +10,9 @@ solve alone, best of ``--repeats``), and the ``lbmsk ik`` command in a subproces
 with its scaled model ``subject01_simbody.osim`` (its marker set, weights and accuracy 1e-5), the
 marker file and time range replaced per trial; ``tool.run()`` timed (model loading apart).
 
-**The models differ** (Gait2354: 23 DoF with a torso and arm markers; lbmsk: 20 DoF, lower-body
-markers only), so the ratio compares the cost of answering the same question on the same data.
+**The models differ** (Gait2354: 23 DoF with a torso and arm markers; lbmsk: 20 DoF, then the three
+lumbar angles from the torso markers, arm markers unused), so the ratio compares the cost of
+answering the same question on the same data.
 
 OpenSim runs in a separate interpreter: ``--opensim-python`` or ``$LBMSK_OPENSIM_PYTHON``, else this
 interpreter if it can import opensim. The data are read in place (no licence: never copied into the
