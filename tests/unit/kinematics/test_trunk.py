@@ -300,3 +300,38 @@ def test_synthetic_trial_file_round_trip(model, tmp_path):
     assert main(["ik", str(plain), *flags, "--markers", str(subject_markers), "-o", str(legs_only)]) == 0
     assert "lumbar_extension" not in read_storage(legs_only).column_names
     assert "ik_trunk=trunk not solved (lumbar angles not written)" in legs_only.read_text()
+
+
+def test_calibrate_without_torso_markers_in_the_static_trial(model):
+    legs = synthetic_map(model)
+    q_static = np.zeros((2, 20))
+    q_static[:, 1] = 0.95
+    static = markers_at(model, legs, q_static, np.arange(2) * 0.01)
+    marker_map = MarkerMap(legs.markers + torso_specs(model, technical_known=False))
+    result = calibrate(model, static, marker_map, regularisation=0.0)
+    assert result.lumbar_static is None and result.marker_map.static_lumbar is None
+    assert result.trunk_note.startswith("trunk not calibrated: the static trial has none of the map's torso markers")
+    assert {m.segment for m in result.marker_map.markers} == {m.segment for m in legs.markers}
+    assert "[lumbar]" not in marker_map_toml(result.marker_map, ["test"])
+    # the legs' registration is the same as without torso markers in the map
+    plain = calibrate(model, static, legs, regularisation=0.0)
+    np.testing.assert_array_equal(result.q_static, plain.q_static)
+    assert result.pose_rms == plain.pose_rms
+
+
+def test_calibrate_refuses_a_trunk_without_two_placed_markers(model):
+    legs = synthetic_map(model)
+    q_static = np.zeros((2, 20))
+    q_static[:, 1] = 0.95
+    plain = markers_at(model, legs, q_static, np.arange(2) * 0.01)
+    specs = torso_specs(model, technical_known=False)
+    one_placed = (specs[0],) + specs[3:]
+    marker_map, static = with_torso(model, legs, plain, q_static, np.zeros((2, 3)), one_placed,
+                                    (specs[0],) + torso_specs(model)[3:])
+    with pytest.raises(MarkerFileError, match=r"column 'r_AC_marker': 1 torso marker\(s\) with a place \(r_AC_marker\): "
+                       "the static lumbar angles need 2"):
+        calibrate(model, static, marker_map)
+    two = (specs[0], specs[2]) + specs[3:]
+    marker_map, static = with_torso(model, legs, plain, q_static, np.zeros((2, 3)), two,
+                                    (specs[0], specs[2]) + torso_specs(model)[3:])
+    np.testing.assert_allclose(calibrate(model, static, marker_map, regularisation=0.0).lumbar_static, 0.0, atol=1e-9)
