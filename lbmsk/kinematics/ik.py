@@ -25,7 +25,9 @@ not model; on OpenSim's Gait2354 example the walk's acromion markers are 77 mm f
 static trial's, so its torso markers fit with 49 mm RMS, the legs' with 10 mm; a ``max_marker_rms``
 above it raises it too), a frame with fewer than 2 of
 them visible a gap, the angles' bounds (+-90 deg) reported like the joints'. ``trunk_note`` says what
-was done, or why the trunk was not solved.
+was done, or why the trunk was not solved. ``max_marker_offset`` checks Table 2's landmarks only: the
+upper body's (acromions, head vertex) are mean places, 67-126 mm from the registered skin markers on
+OpenSim's example.
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ _EXPORTS = {
     "lumbar_angles": "lbmsk.model.lumbar",
     "map_source_coordinates": "lbmsk.model.source_mapping",
     "pelvis_R_upper_body": "lbmsk.model.lumbar",
+    "upper_body_landmarks": "lbmsk.model.upper_body",
     "model_summary": "lbmsk.model.info",
 }
 __all__ = sorted(_EXPORTS)
