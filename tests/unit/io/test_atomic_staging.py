@@ -86,9 +86,6 @@ def test_full_disk_leaves_no_partial_output_and_names_the_users_path(tmp_path, m
         marker_error = np.full((3, 2), 0.01)
         marker_names = ("RASI", "LASI")
         bound_contacts = ()
-        lumbar = lumbar_marker_rms = lumbar_marker_error = None  # the trunk not solved (issue 25)
-        lumbar_marker_names = ()
-        trunk_note = ""
 
     out = tmp_path / "out"
     _disk_full_after(monkeypatch, good=1)  # ik.mot is written, its marker errors are not
