@@ -25,6 +25,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from _quick import add_quick, apply_quick, exit_code
+
 REPO = Path(__file__).resolve().parent.parent
 
 CHILD = r'''
@@ -66,7 +68,7 @@ forces = []
 for side, phase in (("r", 0.0), ("l", np.pi)):
     load = np.clip(np.sin(stride + phase), 0.0, None)
     force = np.zeros((n, 3))
-    force[:, 1] = subject.mass * 9.81 * load
+    force[:, 1] = subject.mass * 9.81 * load * np.pi / 2  # the two feet carry the body weight on average
     force[:, 0] = 80.0 * np.sin(2 * (stride + phase)) * load
     point = np.zeros((n, 3))
     point[:, 0] = q[:, 0] + 0.1 * np.cos(stride + phase)
@@ -74,7 +76,8 @@ for side, phase in (("r", 0.0), ("l", np.pi)):
     forces.append(ExternalForce(f"grf_{side}", f"foot_{side}", t, force, point, None, None, None, None))
 motion = Motion(t, q)
 start = time.perf_counter()
-identified = inverse_dynamics(model, motion, forces, lowpass=6.0)
+# the synthetic centres of pressure follow the pelvis, not the feet: accepted as what they are (issue 24's check)
+identified = inverse_dynamics(model, motion, forces, lowpass=6.0, accept_loads=("cop_off_foot",))
 t_id = time.perf_counter() - start
 rss_id = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 start = time.perf_counter()
@@ -95,7 +98,8 @@ def main() -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--default-allocator", action="store_true",
                         help="leave glibc's allocator as it is (default: tuned as the lbmsk command tunes it, lbmsk.cli.allocator)")
-    args = parser.parse_args()
+    add_quick(parser, frames=[2000])
+    args = apply_quick(parser.parse_args())
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     runs = []
     for n in args.frames:
@@ -122,4 +126,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code(main()))

@@ -4,7 +4,7 @@ goes wrong to one line ``lbmsk: error: ...`` on stderr and an exit code (never a
 Each command lives in its own module with ``register(subparsers)`` (adding the sub-command and
 its handler) and ``run(args) -> exit code``; the helpers they share are in :mod:`lbmsk.cli._common`.
 Warnings (e.g. a subject outside the paper's reference range) print one line
-``lbmsk: warning: ...`` each.
+``lbmsk: warning: ...`` each, once per command.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 
 from lbmsk._version import __version__
-from lbmsk.cli._common import Parser
+from lbmsk.cli._common import Parser, add_examples
 from lbmsk.cli.allocator import tune_allocator
 from lbmsk.cli.exit_codes import (
     EXIT_BAD_INPUT,
@@ -33,7 +33,8 @@ from lbmsk.errors import LbmskError
 # Command modules, in the order of ``lbmsk --help``.
 COMMAND_MODULES = ("lbmsk.cli.urdf", "lbmsk.cli.info", "lbmsk.cli.calibrate", "lbmsk.cli.ik", "lbmsk.cli.id",
                    "lbmsk.cli.so", "lbmsk.cli.strength", "lbmsk.cli.simulate", "lbmsk.cli.track", "lbmsk.cli.nmpc",
-                   "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot", "lbmsk.cli.export_equations")
+                   "lbmsk.cli.dynamometer", "lbmsk.cli.batch", "lbmsk.cli.plot", "lbmsk.cli.view",
+                   "lbmsk.cli.export_equations")
 
 # Commands with no array work, for which the allocator is not worth tuning (importing ctypes costs ~5 ms).
 LIGHT_COMMANDS = frozenset({"info", "urdf"})
@@ -41,24 +42,24 @@ LIGHT_COMMANDS = frozenset({"info", "urdf"})
 EPILOG = """exit codes:
   0    success
   1    the work ran but part of it failed (a batch with failed trials), or an internal error
-  2    bad input: a file, field, option or argument that cannot be used, or an output that would
-       replace a user's data (an input, or a file lbmsk did not write)
+  2    bad input: an unusable file, field, option or argument, or an output that would replace a user's data
+       (an input, or a file lbmsk did not write)
   3    an optimisation solver failed or did not converge
   4    a simulation diverged or left the model's range
   5    out of memory (or threads), a full disk, or a request beyond the documented limits
   130  interrupted (Ctrl-C, SIGTERM)
-Errors print one line 'lbmsk: error: ...' on stderr; 'lbmsk COMMAND --help' ends with examples.
 
-examples:
-  lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto
-  lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so"""
+Errors print one line 'lbmsk: error: ...' on stderr. 'lbmsk COMMAND --help' ends with examples that run as
+written from the repository's folder, on the example files in data/examples (made by lbmsk itself)."""
+
+EXAMPLES = ("lbmsk id data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_id.sto",
+            "lbmsk so data/examples/squat.mot --loads data/examples/squat_loads.xml --subject data/examples/subject.toml -o out/squat_so")
 
 
 def build_parser() -> Parser:
-    import argparse
-
     parser = Parser(prog="lbmsk", description="Subject-scaled lower-body musculoskeletal dynamics (Nasr & McPhee model).",
-                    epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                    epilog=EPILOG)
+    add_examples(parser, *EXAMPLES)
     parser.add_argument("--version", action="version", version=f"lbmsk {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
@@ -67,8 +68,15 @@ def build_parser() -> Parser:
     return parser
 
 
+_SHOWN_WARNINGS: set[str] = set()  # the lines printed by this command: each once, however often the library warns it
+
+
 def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"lbmsk: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    text = f"lbmsk: warning: {' '.join(str(message).split())}"
+    if text in _SHOWN_WARNINGS:
+        return
+    _SHOWN_WARNINGS.add(text)
+    print(text, file=sys.stderr)
 
 
 def _error(message: str, code: int) -> int:
@@ -130,6 +138,7 @@ def _out_of_memory_message(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _print_warning  # before parsing: a renamed option warns while parsed
+    _SHOWN_WARNINGS.clear()  # once per command (tests run several in one process)
     parser = build_parser()
     args = parser.parse_args(joined_dashed_values(sys.argv[1:] if argv is None else argv))
     if args.command not in LIGHT_COMMANDS:  # this process is lbmsk's: keep numpy's freed temporaries for reuse

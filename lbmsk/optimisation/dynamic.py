@@ -16,7 +16,10 @@ f(0, ā_k) <= (a_k - a_{k-1}) / h_k <= f(1, ā_k) -- the fastest fall (u = 0) an
 and the excitations follow from Eq. 9's exact inverse (decision 11) with the same backward
 differences at the same ā_k, u_k = ā + ȧ t_act (0.5 + 1.5 ā) (ȧ >= 0) or ā + ȧ t_deact / (0.5 + 1.5 ā):
 in [0, 1] by construction (to the solver's tolerance). u_k is the excitation held over
-(t_{k-1}, t_k]; the first frame takes the second's.
+(t_{k-1}, t_k]; the first frame takes the second's. The excitation files say so in their header
+(``excitation_rows = held_over_preceding_step``, :data:`lbmsk.conventions.EXCITATION_ROWS_HELD`),
+and ``lbmsk simulate --level excitation`` reads them that way (issue 25: read as linearly
+interpolated, the replay missed the activations by 0.019 on the real trial; held, by 4e-5).
 
 Transcription: the implicit midpoint rule is second order for an excitation held over each step,
 so integrating Eq. 9 from these excitations reproduces the activations -- measured on the real
@@ -71,7 +74,7 @@ import numpy as np
 
 from lbmsk.errors import ArgumentError, SolverError
 from lbmsk.muscle import equations as E
-from lbmsk.muscle.activation import excitation_from_activation
+from lbmsk.muscle.activation import held_excitations
 from lbmsk.optimisation.problem import Problem, Solution
 
 RESERVE_PENALTY = 1e3  # W: cost of a reserve of the DoF's peak capacity, in fully active MTGs
@@ -198,9 +201,6 @@ def _ipopt_available() -> bool:
 def excitations_from_backward_differences(activations: np.ndarray, dt: np.ndarray, t_act: float, t_deact: float) -> np.ndarray:
     """u_k from Eq. 9's exact inverse at ā_k with ȧ_k = (a_k - a_{k-1}) / h_k (the solver's
     transcription): the excitation held over (t_{k-1}, t_k]; the first frame takes the second's.
-    (2, n, m) -> (2, n, m)."""
-
-    rate = np.diff(activations, axis=1) / dt[None, :, None]
-    mean = THETA * activations[:, 1:] + (1.0 - THETA) * activations[:, :-1]
-    u = excitation_from_activation(mean, rate, t_act, t_deact)
-    return np.concatenate([u[:, :1], u], axis=1)
+    (2, n, m) -> (2, n, m). One definition: :func:`lbmsk.muscle.activation.held_excitations`
+    (THETA = 0.5, the midpoint)."""
+    return held_excitations(activations, dt, t_act, t_deact)

@@ -32,7 +32,11 @@ class RenderedFigure:
 
 
 def event_notes(trial: TrialData) -> list[str]:
-    """One line per foot: the events found and the cycles the trial's series cover."""
+    """One line per foot: the events found and the cycles the trial's series cover; then what the
+    % gait cycle figures leave out (:func:`lbmsk.report.panels.cycle_notes`)."""
+    # deferred for start-up: lbmsk.report.panels 6 ms
+    from lbmsk.report.panels import cycle_notes
+
     notes = []
     series = trial.moments or trial.activations
     for side, events in trial.events.items():
@@ -47,7 +51,7 @@ def event_notes(trial: TrialData) -> list[str]:
         if series is not None:
             text += f", {len(inside)} inside the data's {series.time[0]:g} to {series.time[-1]:g} s"
         notes.append(text)
-    return notes
+    return notes + cycle_notes(trial)
 
 
 def _safe(name: str) -> str:
@@ -89,9 +93,11 @@ def report_title(trials: Sequence[TrialData]) -> str:
     return f"lbmsk report: {trials[0].name}" if len(trials) == 1 else f"lbmsk report: {len(trials)} trials"
 
 
-def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = ()) -> list[Path]:
-    """Write the PNGs and ``report.html`` (the same images inlined), staged and moved in together
-    (all or none: a full disk or Ctrl-C leaves no figure behind); returns the paths."""
+def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: str, notes: Sequence[str] = (),
+                 viewer: str | None = None) -> list[Path]:
+    """Write the PNGs and ``report.html`` (the same images inlined, and ``viewer``, the trial's 3D
+    view, when given), staged and moved in together (all or none: a full disk or Ctrl-C leaves no
+    figure behind); returns the paths."""
     # deferred for start-up: lbmsk.io.atomic 8 ms, lbmsk.report.html 4 ms
     from lbmsk.io.atomic import atomic_write_bytes, atomic_write_text, staged_outputs
     from lbmsk.report.html import report_page
@@ -102,7 +108,8 @@ def write_report(out_dir: str | Path, figures: Sequence[RenderedFigure], title: 
         for figure in figures:
             atomic_write_bytes(out / figure.file_name, figure.png)
             paths.append(out / figure.file_name)
-        atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes))
+        atomic_write_text(out / HTML_NAME, report_page(title, [(f.file_name, f.caption, f.png) for f in figures], notes,
+                                                          viewer))
         paths.append(out / HTML_NAME)
     return paths
 
