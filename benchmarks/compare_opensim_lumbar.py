@@ -11,7 +11,7 @@ after removing it. Timings (best of ``--repeats``): IK with and without the tors
 difference is the trunk's cost), and the lumbar fit alone. The legs' coordinates are checked to be
 identical with and without the torso markers. The data are read in place (no licence).
 
-    python benchmarks/compare_opensim_lumbar.py [--repeats 5] [--json out.json]
+    python benchmarks/compare_opensim_lumbar.py [--repeats 5] [--json out.json] [--quick]
 """
 
 from __future__ import annotations
@@ -20,11 +20,13 @@ import argparse
 import dataclasses
 import json
 import pathlib
+import sys
 import time
 import warnings
 
 import numpy as np
 from _gait_data import GAIT2354, default_data_dir
+from _quick import add_quick, apply_quick, exit_code, skip_all
 
 COMPARED = ("lumbar_extension", "lumbar_bending", "lumbar_rotation")
 TIME_RANGE = (0.4, 1.6)
@@ -87,16 +89,16 @@ def run(folder, repeats: int = 5) -> dict:
             "comparison": lumbar_comparison(ours_deg, reference_deg), "timings": timings}
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None, help="shared data folder (default $LBMSK_SHARED_DATA or ../shared/data)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", default=None, help="write the figures here")
-    args = parser.parse_args()
+    add_quick(parser, repeats=1)
+    args = apply_quick(parser.parse_args())
     folder = (default_data_dir() if args.data is None else pathlib.Path(args.data)) / GAIT2354
     if not folder.exists():
-        print(f"skipped: {folder} is absent")
-        return
+        return skip_all(f"{folder} is absent (the shared OpenSim data)")
     report = run(folder, args.repeats)
     print(f"{report['frames']} frames; static lumbar angles {report['static_lumbar_deg']} deg "
           f"(torso pose RMS {report['trunk_pose_rms_mm']:.1f} mm); torso marker RMS mean "
@@ -112,7 +114,8 @@ def main() -> None:
     if args.json:
         with open(args.json, "w", encoding="utf-8") as stream:
             json.dump(report, stream, indent=2)
+    return exit_code(0)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -181,14 +181,15 @@ MARKER_RESOLUTION_M = 1e-5  # written to 0.01 mm, a motion-capture system's reso
 
 
 def squat_marker_map(model: Model):
-    """The shipped 'gait2354' map with every marker placed on ``model``: landmarks and a-priori pelvis
-    places as the map gives them, technical markers at SQUAT_TECHNICAL_MARKERS_PER_HEIGHT."""
+    """The shipped 'gait2354' map's pelvis and leg markers placed on ``model``: landmarks and a-priori
+    pelvis places as the map gives them, technical markers at SQUAT_TECHNICAL_MARKERS_PER_HEIGHT."""
     # deferred for start-up: lbmsk.kinematics.marker_map 31 ms
     from lbmsk.kinematics.marker_map import MarkerMap, read_marker_map
 
     h = model.subject.height
     specs = []
-    for spec in read_marker_map("gait2354", model.skeleton, h).markers:
+    # the legs and pelvis only: the example trials carry no torso markers (their IK leaves the trunk unsolved)
+    for spec in read_marker_map("gait2354", model.skeleton, h, sex=model.subject.sex).body().markers:
         if spec.position is None:
             kind, per_height = SQUAT_TECHNICAL_MARKERS_PER_HEIGHT[spec.name.split(".", 1)[1]]
             side = spec.segment.rsplit("_", 1)[1]
