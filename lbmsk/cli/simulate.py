@@ -45,8 +45,11 @@ Other columns are ignored (reported in the output header). The simulation runs f
 first time (or --t-start) to --t-end, from the neutral posture at rest or from --initial FILE (a
 motion or an earlier simulation output: q, and _speed / _pos / _neg columns where present). The
 output lists q, qd and the activations in radians (--units deg for degrees) and reads back with
-'lbmsk id'. There is no contact model: without --loads/--grf or --lock pelvis the body falls
-freely. A coordinate that leaves its range of motion is reported (first time, value) on stderr
+'lbmsk id'. --contact puts the feet on a floor (y = 0 in ground; smooth sphere-floor contact,
+4 spheres per foot, data/contact.csv): the model stands or falls on it, starting standing (feet on
+the floor) unless --initial gives the state, and the contact forces are written beside the output
+as <stem>_grf.mot (OpenSim's GRF columns). Without --contact, --loads/--grf or --lock pelvis the
+body falls freely. A coordinate that leaves its range of motion is reported (first time, value) on stderr
 and in the output header; a simulation that diverges stops with exit code 4."""
 
 
@@ -62,7 +65,9 @@ def register(subparsers) -> None:
     p.add_argument("--initial", type=Path, metavar="FILE", help="initial state from a motion or simulation file (default: neutral, at rest)")
     p.add_argument("--initial-time", type=float, metavar="T", help="s, time of the initial state in --initial (default: its first row)")
     p.add_argument("--lock", metavar="COORDS", help="comma-separated coordinates held fixed at their initial values ('pelvis' for all six)")
-    add_loads_arguments(p, "prescribed external loads (no contact model): ")
+    add_loads_arguments(p, "prescribed external loads (added to --contact's): ")
+    p.add_argument("--contact", action="store_true",
+                   help="foot-floor contact (floor y = 0): spheres on the feet; writes <stem>_grf.mot beside the output")
     p.add_argument("--method", default="RK45", choices=list(INTEGRATION_METHODS),
                    help="rk4 (fixed step) or a scipy solve_ivp method (default RK45)")
     p.add_argument("--rtol", type=float, default=1e-6, help="solve_ivp relative tolerance (default 1e-6)")
@@ -104,9 +109,10 @@ def run(args: argparse.Namespace) -> int:
     from lbmsk.outputs.simulation import write_simulation
 
     check_output_suffix(args.output, OUTPUT_SUFFIXES)
+    grf_path = args.output.with_name(args.output.stem + "_grf.mot") if args.contact else None
     if args.initial_time is not None and args.initial is None:
         raise ArgumentError("--initial-time", "needs --initial FILE")
-    check_outputs([args.output], [("inputs", args.inputs), ("initial", args.initial), *loads_inputs(args.loads),
+    check_outputs([args.output, *([grf_path] if grf_path else [])], [("inputs", args.inputs), ("initial", args.initial), *loads_inputs(args.loads),
                                   ("grf", args.grf), *subject_inputs(args), ("mtg-params", args.mtg_params)])
     if args.max_angle < 0:
         raise ArgumentError("--max-angle", f"must be >= 0 deg (0: no limit), got {args.max_angle:g}")
@@ -117,6 +123,12 @@ def run(args: argparse.Namespace) -> int:
     subject = subject_from_args(args, uses_strength=args.level in ("activation", "excitation"))
     model = build_model(subject)
     params = mtg_parameters_from_args(args, subject)
+    contact = None
+    if args.contact:
+        # deferred for start-up: lbmsk.dynamics.foot_contact 5 ms
+        from lbmsk.dynamics.foot_contact import model_contact, standing_pelvis_height
+
+        contact = model_contact(model)
     storage = read_storage(args.inputs)
     signal, notes = inputs_from_storage(storage, args.level, clip=args.clip)
     q0 = qd0 = a0 = None
@@ -126,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
         for name in locked:
             qd0[model.q_index[name]] = 0.0  # a held coordinate starts at rest
         inputs.append(("initial", args.initial))
+    elif contact is not None:  # standing: the lowest spheres touch the floor
+        q0 = model.neutral()
+        q0[model.q_index["pelvis_ty"]] = standing_pelvis_height(model, contact)
     loads = None
     forces = external_loads_from_args(args)
     if forces is not None:
@@ -133,16 +148,21 @@ def run(args: argparse.Namespace) -> int:
         inputs.append(("loads", args.loads) if args.loads is not None else ("grf", args.grf))
     result = simulate(model, args.level, signal, args.t_end, params=params, t0=args.t_start, q0=q0, qd0=qd0,
                       a0=a0 if args.level == "excitation" else None, passive=not args.no_passive, loads=loads,
-                      locked=locked, integrator=integrator)
+                      locked=locked, integrator=integrator, contact=contact)
     result.notes.extend(notes)
     exits = range_of_motion_exits(model, result.time, result.q, skip=locked)
     result.notes.extend(exit.describe() for exit in exits)
     warn_range_exits(exits, str(args.output))
     header = provenance_header(model, inputs)
     write_simulation(result, args.output, header, in_degrees=args.units == "deg")
+    if grf_path is not None and result.contact_wrenches is not None:
+        # deferred for start-up: lbmsk.outputs.grf 3 ms
+        from lbmsk.outputs.grf import write_grf
+
+        write_grf(result.time, result.contact_wrenches, grf_path, header)
     within = (f"{len(exits)} coordinate(s) left the range of motion, first {exits[0].coordinate} at t = {exits[0].time:.6g} s"
               if exits else "every coordinate within its range of motion")
-    print(f"wrote {args.output}: {args.level} level, {result.n_frames} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
+    print(f"wrote {args.output}{' and ' + str(grf_path) if grf_path else ''}: {args.level} level, {result.n_frames} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"{integrator.describe()}, {result.nfev} evaluations, {result.wall_time_s:.3g} s "
           f"({result.real_time_factor:.3g}x real time); {within}")
     for note in result.notes:

@@ -229,6 +229,8 @@ class _Kinematics:
     parent: list[int]  # parent joint index, -1 for ground
     S: list[Any]  # motion subspace in ground (pairs)
     Y: list[Any]  # body inertia in ground, or None (massless link)
+    rot: list[Any] = dataclasses.field(default_factory=list)  # ground_R_link per joint (3x3 nested lists)
+    pos: list[Any] = dataclasses.field(default_factory=list)  # link origin in ground per joint (3 entries)
 
 
 def _tree(skeleton: Skeleton) -> list[int]:
@@ -285,7 +287,7 @@ def _kinematics(skeleton: Skeleton, q: Sequence[Any]) -> _Kinematics:
         i_o = [[_add(rotated[r][k], _mul(m, _sub(cc if r == k else 0.0, _mul(c_w[r], c_w[k])))) for k in range(3)]
                for r in range(3)]
         Y.append((m, _vscale(c_w, m), i_o))
-    return _Kinematics(parents, S, Y)
+    return _Kinematics(parents, S, Y, rot, pos)
 
 
 def _elements(x: Any, n: int, name: str) -> list[Any]:

@@ -16,10 +16,13 @@ rad/s otherwise; activations are ordered as ``a.reshape(2, 14)`` -- row 0 the "+
 held with ``locked=`` are ideal constraints instead (zero velocity and acceleration) and the free
 ones follow M_FF q̈_F = Q_F - h_F(q, qd, f_ext), with M from CRBA and h from RNEA.
 
-**There is no contact model** (the paper has none either): without prescribed external loads the
-body is in free flight and falls under gravity. Ground reaction forces enter only as prescribed
-loads (``loads=``, as in inverse dynamics: force and moment about the ground origin, in ground), or
-the pelvis is held (``locked=PELVIS_NAMES``) for limb movements.
+**Ground contact** (the paper has none): ``contact=`` a :class:`lbmsk.dynamics.foot_contact.ContactModel`
+(:func:`lbmsk.dynamics.foot_contact.model_contact`) adds smooth sphere-floor forces on the feet
+(floor y = 0 in ground), so that the model can stand or fall on the floor; the result then holds
+the per-foot contact wrenches (:attr:`SimulationResult.contact_wrenches`). Without it and without
+prescribed external loads the body is in free flight and falls under gravity. Prescribed loads
+(``loads=``, as in inverse dynamics: force and moment about the ground origin, in ground) add to
+contact; or the pelvis is held (``locked=PELVIS_NAMES``) for limb movements.
 
 Inputs
 ------
@@ -114,6 +117,10 @@ class SimulationResult:
     kernel: str = "none"
     notes: list[str] = dataclasses.field(default_factory=list)
     coordinate_names: tuple[str, ...] = COORDINATE_NAMES
+    # with contact: (n, bodies, 6) per foot the contact force (N) and moment about the ground origin
+    # (N·m), in ground, on ``contact_bodies``
+    contact_wrenches: np.ndarray | None = None
+    contact_bodies: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:
@@ -145,7 +152,8 @@ class ForwardDynamics:
     passive torques (active, activation and excitation levels); ``loads`` a
     :class:`PrescribedLoads` (or ExternalLoads XML path / ExternalForce list); ``locked`` names
     coordinates held fixed at their initial values; ``extra_torque(t, q, qd) -> (20,)`` adds
-    generalized forces (N, N·m) on top of the level's (a servo, a controller).
+    generalized forces (N, N·m) on top of the level's (a servo, a controller); ``contact`` a
+    :class:`lbmsk.dynamics.foot_contact.ContactModel` (feet on the floor y = 0).
 
     The state holds only the free coordinates: x = [q_F, qd_F (+ a (28))] with F =
     :attr:`free` (all 20 when nothing is locked)."""
@@ -153,8 +161,9 @@ class ForwardDynamics:
     def __init__(self, model: Model, level: str, inputs: Any, params: MTGParameters | None = None, *,
                  passive: bool = True, loads: Any = None, locked: Sequence[str] = (),
                  extra_torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
-                 kernel: str = "auto"):
+                 kernel: str = "auto", contact: Any = None):
         self.model = model
+        self.contact = contact
         self.level = check_level(level)
         self.signal = as_signal(self.level, inputs)
         self.passive = bool(passive) and self.level != "torque"
@@ -197,6 +206,19 @@ class ForwardDynamics:
             for _ in range(pm.njoints):
                 self._fext.append(pin.Force.Zero())
             self._load_joints = [(body_joint[b], self.loads.signals[b]) for b in self.loads.bodies]
+        self._contact_joints: list[int] = []
+        if contact is not None:
+            body_joint = model.body_joint
+            unknown = [b for b in contact.bodies if b not in body_joint]
+            if unknown:
+                raise InputError(f"contact spheres on unknown bodies: {', '.join(unknown)}")
+            if self._fext is None:
+                self._fext = pin.StdVec_Force()
+                for _ in range(pm.njoints):
+                    self._fext.append(pin.Force.Zero())
+                self._load_joints = []
+            self._contact_joints = [body_joint[b] for b in contact.bodies]
+            self._membership = contact.membership()
         self._actuate = {"torque": self._actuate_torque, "active": self._actuate_active,
                          "activation": self._actuate_activation, "excitation": self._actuate_excitation}[self.level]
         self.nfev = 0
@@ -327,14 +349,36 @@ class ForwardDynamics:
         self._v[self.free] = x[nf: 2 * nf]
         return self._q, self._v
 
-    def _external_forces(self, t: float, q: np.ndarray):
+    def _external_forces(self, t: float, q: np.ndarray, v: np.ndarray):
         pm, pd, fext = self._pm, self._pd, self._fext
-        pin.forwardKinematics(pm, pd, q)
+        if self.contact is None:
+            pin.forwardKinematics(pm, pd, q)
+        else:
+            pin.forwardKinematics(pm, pd, q, v)
         for jid, signal in self._load_joints:
             w = signal(t)
             # The wrench about the ground origin, in ground, expressed in the joint's frame.
             fext[jid] = pd.oMi[jid].actInv(pin.Force(w[:3], w[3:]))
+        if self.contact is not None:
+            loaded = {jid for jid, _ in self._load_joints}
+            for k, w in enumerate(self._contact_wrenches(pd).T):
+                jid = self._contact_joints[k]
+                force = pd.oMi[jid].actInv(pin.Force(w[:3], w[3:]))
+                fext[jid] = fext[jid] + force if jid in loaded else force
         return fext
+
+    def _contact_wrenches(self, pd) -> np.ndarray:
+        """(6, bodies) contact wrenches from the kinematics already in ``pd`` (positions and velocities)."""
+        b = len(self._contact_joints)
+        rot, org, v0, om = np.empty((1, b, 3, 3)), np.empty((1, b, 3)), np.empty((1, b, 3)), np.empty((1, b, 3))
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for k, jid in enumerate(self._contact_joints):
+            placement = pd.oMi[jid]
+            rot[0, k], org[0, k] = placement.rotation, placement.translation
+            velocity = pin.getVelocity(self._pm, pd, jid, world)
+            om[0, k] = velocity.angular
+            v0[0, k] = velocity.linear - np.cross(velocity.angular, placement.translation)
+        return self.contact.sphere_wrenches_in_ground(rot, org, v0, om)[0] @ self._membership
 
     def rhs_into(self, t: float, x: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Writes x' (same layout as x) into ``out`` and returns it; a non-finite x' raises
@@ -353,7 +397,7 @@ class ForwardDynamics:
         if self.extra_torque is not None:
             tau += self.extra_torque(t, q, v)
         nf = self.n_free
-        fext = self._external_forces(t, q) if self._fext is not None else None
+        fext = self._external_forces(t, q, v) if self._fext is not None else None
         if self._all_free:
             if fext is None:
                 out[nf: 2 * nf] = pin.aba(self._pm, self._pd, q, v, tau)
@@ -431,18 +475,20 @@ def simulate(model: Model, level: str, inputs: Any, t_end: float, *, params: MTG
              t0: float | None = None, q0: np.ndarray | None = None, qd0: np.ndarray | None = None,
              a0: np.ndarray | None = None, passive: bool = True, loads: Any = None, locked: Sequence[str] = (),
              extra_torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
-             integrator: Integrator | None = None, kernel: str = "auto") -> SimulationResult:
+             integrator: Integrator | None = None, kernel: str = "auto", contact: Any = None) -> SimulationResult:
     """Integrate one model level from ``t0`` (default: the inputs' first sample time, or 0 for a
     callable) to ``t_end`` (s).
 
     ``q0``, ``qd0`` (20,): initial coordinates and speeds (default 0: the neutral posture at rest,
     pelvis origin at the ground origin); ``a0`` (2, 14): initial activations at the excitation
     level (default 0, relaxed). Locked coordinates are held at ``q0`` (their ``qd0`` must be 0).
-    Other arguments as :class:`ForwardDynamics` and :class:`Integrator`. Raises
+    ``contact``: a :class:`lbmsk.dynamics.foot_contact.ContactModel` (feet on the floor y = 0; the
+    result holds the contact wrenches). Other arguments as :class:`ForwardDynamics` and
+    :class:`Integrator`. Raises
     :class:`SimulationError` when the state diverges, :class:`LbmskError` for bad arguments."""
     integrator = integrator or Integrator()
     system = ForwardDynamics(model, level, inputs, params, passive=passive, loads=loads, locked=locked,
-                             extra_torque=extra_torque, kernel=kernel)
+                             extra_torque=extra_torque, kernel=kernel, contact=contact)
     span = system.signal.span
     t0 = float(span[0] if (t0 is None and span is not None) else (0.0 if t0 is None else t0))
     t_end = float(t_end)
@@ -530,7 +576,10 @@ def _record(system: ForwardDynamics, times: np.ndarray, states: np.ndarray, q_ho
         inputs = system.signal.sample(times, q, qd)
         a, u = (inputs, None) if system.level == "activation" else (states[:, 2 * nf:], inputs)
     per_mtg = (lambda arr: None if arr is None else arr.reshape(n, 2, N_JOINTS).transpose(1, 0, 2).copy())
+    contact = system.contact
+    wrenches = None if contact is None else contact.wrenches(system.model, q, qd)
     return SimulationResult(times.copy(), q, qd, qdd, tau, per_mtg(a), per_mtg(u), system.level, integrator,
                             locked=system.locked, passive=system.passive, nfev=nfev, wall_time_s=wall,
-                            kernel=system.kernel)
+                            kernel=system.kernel, contact_wrenches=wrenches,
+                            contact_bodies=() if contact is None else tuple(contact.bodies))
 

@@ -44,7 +44,8 @@ def write_simulation(result: SimulationResult, path: str | Path, header: Mapping
         blocks.append(interleave(result.a))
     items = {"lbmsk_version": __version__, "level": result.level, "integrator": result.integrator.describe(),
              "passive_torques": "on" if result.passive and result.level != "torque" else "off",
-             "contact_model": "none (external loads are prescribed inputs only)"}
+             "contact_model": "none (external loads are prescribed inputs only)" if result.contact_wrenches is None
+             else "smooth sphere-floor contact (floor y = 0), data/contact.csv"}
     if result.locked:
         items["locked"] = " ".join(result.locked)
     items.update({str(k): str(v) for k, v in (header or {}).items()})
