@@ -27,6 +27,21 @@ Pipeline (:func:`tracking_problem`, then :func:`solve_tracking`):
    solved by IPOPT with MUMPS (METIS ordering: measured twice as fast as the default on this banded
    KKT system); see :data:`ACCEPTABLE` for when a stalled solve counts as converged.
 
+**Foot-floor contact** (``contact=``, a :class:`lbmsk.dynamics.foot_contact.ContactModel`; ``lbmsk
+track --contact``): the ground reactions are the feet's smooth sphere-floor contact forces, functions
+of (q, q̇) in the dynamics (:func:`lbmsk.control.transcription.contact_generalized_forces_expr`),
+instead of prescribed; the measured loads, when given, only enter the cost (Wg, the
+``ground_reaction`` weight of :mod:`lbmsk.control.weights`) and give the initial guess. The
+reference's pelvis height is shifted so that the feet carry the body's weight on the floor
+(:func:`lbmsk.dynamics.foot_contact.weight_bearing_shift`; ``pelvis_shift``), since a measured
+pelvis height belongs to another model's feet. Without given weights, contact uses
+:data:`CONTACT_WEIGHTS`: velocity tracking Wω = 1 instead of 0.01, because the contact forces
+depend on velocities (Hunt-Crossley damping, the slip of the smooth friction) and trapezoidal
+collocation leaves node-to-node alternations of q̇ almost free: on a motion lbmsk simulated with
+contact, Wω = 0.01 let the fore-aft force ring by ±150 N from node to node (12 % body weight RMS),
+Wω = 1 recovers every force component within 1.6 % body weight. The result holds the contact wrenches at the nodes
+(:attr:`TrackingResult.ground_reactions`), written as ``grf.mot``.
+
 Arrays on the mesh: time (N+1,) s; q, qd, qdd (N+1, 20) in model coordinate order (m, rad, ...);
 per-MTG (2, N+1, 14) with index 0 the "+" MTG; residuals (N+1, 6) N and N·m.
 """
@@ -72,6 +87,7 @@ CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
               "acceptable_compl_inf_tol": 1e-6, "acceptable_obj_change_tol": 1e-7}
 _M = N_JOINT_COORDINATES
+CONTACT_WEIGHTS = TrackingWeights(velocity=1.0)  # the default weights with contact (module doc)
 # IPOPT's statuses when its callbacks were stopped: CasADi turns a KeyboardInterrupt in a callback
 # into a C++ exception that IPOPT reports as "NonIpopt_Exception_Thrown" (measured: CasADi 3.8.2,
 # its IPOPT 3.14), or, from an intermediate callback, "User_Requested_Stop" (lbmsk installs none).
@@ -164,6 +180,10 @@ class TrackingProblem:
     ipopt_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
     locked: tuple[str, ...] = ()  # joint coordinates held at their reference mean (module doc)
+    # foot-floor contact (module doc): then ``load_bodies`` are contact.bodies and ``wrenches`` the
+    # measured loads for the cost (zero columns without them); ``pelvis_shift_m`` the reference's shift
+    contact: Any = None
+    pelvis_shift_m: float = 0.0
 
     def __post_init__(self) -> None:
         self.tolerance = _validate.positive(self.tolerance, "tolerance", high=1.0)
@@ -211,6 +231,8 @@ class TrackingResult:
     wall_time_s: float
     timing: dict[str, Any] = dataclasses.field(default_factory=dict)  # s; "ipopt_stats": IPOPT's own timings and counts
     excitation_clip: float = 0.0  # how far the unclipped excitations left [0, 1]
+    # with contact: (N+1, feet, 6) contact force (N) and moment about the ground origin (N·m), in ground
+    ground_reactions: np.ndarray | None = None
 
     def max_locked_torques(self) -> dict[str, float]:
         """Peak |joint torque| (N·m, its MTGs') that holds each locked coordinate."""
@@ -242,7 +264,8 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                      weights: TrackingWeights | None = None, tolerance: float = DEFAULT_TOLERANCE,
                      max_iter: int = DEFAULT_MAX_ITER, progress: Callable[[str], None] | None = None,
                      free_floating: bool = False, accept_loads: Collection[str] = (),
-                     locked: Collection[str] | None = None) -> TrackingProblem:
+                     locked: Collection[str] | None = None, contact: Any = None,
+                     pelvis_shift: float | str = "auto") -> TrackingProblem:
     """The tracking problem of a trial: ``motion`` and ``external_loads`` as
     :func:`lbmsk.dynamics.inverse.inverse_dynamics` takes them (a Motion; None or a list of
     ExternalForce/ExternalWrench, read from files by :mod:`lbmsk.io`), ``time_range`` (t0, t1) s the
@@ -251,7 +274,9 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     and the initial guess (module doc). Without loads the body floats free (its weight carried by
     the pelvis residuals): refused unless ``free_floating``. ``accept_loads`` as inverse dynamics takes it.
     ``locked``: joint coordinates held at their reference mean (default: those the motion does not
-    determine, ``motion.unmeasured``; ``()`` locks nothing)."""
+    determine, ``motion.unmeasured``; ``()`` locks nothing). ``contact``: foot-floor contact
+    (module doc; the loads are then optional and tracked, not prescribed), ``pelvis_shift`` m added
+    to the reference's pelvis_ty, or "auto" (the feet carry the weight)."""
     # deferred for start-up: lbmsk.dynamics.inverse 177 ms, lbmsk.muscle.parameters 30 ms, lbmsk.optimisation.static 392 ms
     from lbmsk.dynamics.inverse import inverse_dynamics
     from lbmsk.muscle.parameters import mtg_parameters
@@ -272,7 +297,9 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     refuse_path(motion, "motion", "tracking_problem", "lbmsk.io.motion.read_motion(path, model)")
     refuse_path(external_loads, "external_loads", "tracking_problem", "lbmsk.io.external_loads.read_external_loads(path)")
     loads = None if external_loads is None else list(external_loads)
-    if not loads and not free_floating:
+    if contact is not None and free_floating:
+        raise ArgumentError("free_floating", "contradicts contact (the feet stand on the floor)")
+    if not loads and not free_floating and contact is None:
         raise ArgumentError("external_loads", "none given: tracking without ground reactions has the pelvis residuals "
                             "carry the body's weight; give the loads (--loads/--grf), or free_floating=True "
                             "(--free-floating) to ask for a free-floating body")
@@ -280,10 +307,15 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
                              accept_loads=accept_loads)
     if ident.time.size < 2:
         raise ArgumentError("time_range", f"keeps {ident.time.size} frame(s) of the motion: tracking needs at least two")
+    shift = 0.0
+    if contact is not None:
+        ident, shift = _contact_reference(model, ident, contact, pelvis_shift, measured=bool(loads))
     timing = {"inverse_dynamics_s": _time.perf_counter() - start}
     t = np.linspace(ident.time[0], ident.time[-1], int(nodes) + 1)
     q_ref, qd_ref = _window(ident.time, ident.q, t), _window(ident.time, ident.qd, t)
     bodies, wrenches = _node_wrenches(loads, t, lowpass if filter_loads else None)
+    if contact is not None:
+        bodies, wrenches = _measured_on_feet(contact, bodies, wrenches, t.size)
     say("dynamic static optimisation (initial guess)")
     start = _time.perf_counter()
     lock = tuple(getattr(motion, "unmeasured", ())) if locked is None else tuple(locked)
@@ -297,9 +329,15 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     a = np.clip(_window(ident.time, a_frames, t), 0.0, 1.0)
     guess = {"q": q_ref.copy(), "qd": qd_ref.copy(), "qdd": _window(ident.time, ident.qdd, t), "a": a,
              "adot": np.gradient(a, t, axis=0), "r": _window(ident.time, ident.generalized_forces[:, :6], t)}
+    default = TrackingWeights() if contact is None else CONTACT_WEIGHTS
     problem = TrackingProblem(model, params, t, q_ref, qd_ref, bodies, wrenches, guess,
-                              weights or TrackingWeights(), None, tolerance, max_iter,
-                              notes=list(ident.notes), locked=lock)
+                              weights or default, None, tolerance, max_iter,
+                              notes=list(ident.notes), locked=lock, contact=contact, pelvis_shift_m=shift)
+    if contact is not None:
+        problem.notes.append(f"foot-floor contact ({contact.n_spheres} spheres, data/contact.csv): the reference's "
+                             f"pelvis_ty shifted by {1000.0 * shift:+.1f} mm so that the feet carry the weight"
+                             + ("; the measured loads are tracked (weight ground_reaction), not prescribed" if loads
+                                else "; no measured loads"))
     assert problem.bounds is not None  # __post_init__ sets it
     outside = problem.bounds.outside_range(q_ref, COORDINATE_NAMES)
     if outside:
@@ -317,6 +355,53 @@ def tracking_problem(model: Any, motion: Any, external_loads: Any = None, *, nod
     problem.guess["adot"] = np.clip(problem.guess["adot"], problem.bounds.rate_lower, problem.bounds.rate_upper)
     problem.timing = timing
     return problem
+
+
+def _contact_reference(model: Any, ident: Any, contact: Any, pelvis_shift: float | str, measured: bool):
+    """(inverse dynamics on the shifted reference, shift m): pelvis_ty shifted (module doc); without
+    measured loads the generalized forces are recomputed with the contact wrenches of the shifted
+    reference (the initial guess of the residuals and, through static optimisation, of a)."""
+    # deferred for start-up: lbmsk.dynamics.foot_contact 5 ms, pinocchio 150 ms
+    import pinocchio as pin
+
+    from lbmsk.dynamics.foot_contact import weight_bearing_shift
+
+    if isinstance(pelvis_shift, str):
+        if pelvis_shift != "auto":
+            raise ArgumentError("pelvis_shift", f"must be a number (m) or 'auto', got {pelvis_shift!r}")
+        shift = weight_bearing_shift(model, contact, ident.time, ident.q, ident.qd)
+    else:
+        shift = _validate.real(pelvis_shift, "pelvis_shift", unit="m", low=-1.0, high=1.0)
+    q = ident.q.copy()
+    q[:, COORDINATE_NAMES.index("pelvis_ty")] += shift
+    forces = ident.generalized_forces
+    if not measured:
+        w = contact.wrenches(model, q, ident.qd)  # (n, feet, 6)
+        pm, pd = model.pin_model, model.pin_model.createData()
+        joints = [model.body_joint[body] for body in contact.bodies]
+        forces = np.empty_like(q)
+        for k in range(q.shape[0]):
+            pin.forwardKinematics(pm, pd, q[k])
+            fext = pin.StdVec_Force()
+            for _ in range(pm.njoints):
+                fext.append(pin.Force.Zero())
+            for b, jid in enumerate(joints):
+                fext[jid] = pd.oMi[jid].actInv(pin.Force(w[k, b, :3], w[k, b, 3:]))
+            forces[k] = pin.rnea(pm, pd, q[k], ident.qd[k], ident.qdd[k], fext)
+    return dataclasses.replace(ident, q=q, generalized_forces=forces), float(shift)
+
+
+def _measured_on_feet(contact: Any, bodies: tuple[str, ...], wrenches: np.ndarray, n: int) -> tuple[tuple[str, ...], np.ndarray]:
+    """The measured wrenches (N+1, 6 per body) rearranged onto ``contact.bodies`` (zeros without loads);
+    a load on another body is an :class:`ArgumentError` (contact replaces the loads on the feet)."""
+    out = np.zeros((n, 6 * len(contact.bodies)))
+    for b, body in enumerate(bodies):
+        if body not in contact.bodies:
+            raise ArgumentError("external_loads", f"a load on '{body}': with contact only loads on the feet "
+                                f"({', '.join(contact.bodies)}) can be tracked")
+        k = contact.bodies.index(body)
+        out[:, 6 * k: 6 * k + 6] += wrenches[:, 6 * b: 6 * b + 6]
+    return tuple(contact.bodies), out
 
 
 def _node_wrenches(loads, t: np.ndarray, lowpass_hz: float | None) -> tuple[tuple[str, ...], np.ndarray]:
@@ -361,10 +446,21 @@ def _nlp(problem: TrackingProblem):
     n_w = problem.wrenches.shape[1]
     p = cs.SX.sym("p", 2 * N_COORDINATES + n_w)  # q_ref, qd_ref, the loads' wrenches
     q_ref, qd_ref, w = p[:N_COORDINATES], p[N_COORDINATES:2 * N_COORDINATES], p[2 * N_COORDINATES:]
-    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, problem.load_bodies, weight)
-    path = cs.vertcat(dyn(q, qd, qdd, a, r, w), T.rate_constraints_expr(a, adot, b.t_act, b.t_deact))
+    contact = problem.contact
+    prescribed = problem.load_bodies if contact is None else ()
+    dyn = T.implicit_dynamics_function(problem.model.skeleton, problem.params, prescribed, weight, contact=contact)
+    path = cs.vertcat(dyn(q, qd, qdd, a, r, w if contact is None else cs.SX(0, 1)),
+                      T.rate_constraints_expr(a, adot, b.t_act, b.t_deact))
     integrand = T.cost_integrand_function(problem.weights, weight)
-    node_cost = cs.Function("node_cost", [z, p], [integrand(q, qd, a, adot, r, q_ref, qd_ref)])
+    node_l = integrand(q, qd, a, adot, r, q_ref, qd_ref)
+    if contact is not None and problem.weights.ground_reaction > 0.0 and np.any(problem.wrenches):
+        # deferred for start-up: lbmsk.control.weights 2 ms
+        from lbmsk.control.weights import GROUND_REACTION_SCALE_BW
+
+        grf = T.ground_reaction_cost_function(problem.model.skeleton, contact, problem.weights.ground_reaction,
+                                              GROUND_REACTION_SCALE_BW * weight)
+        node_l = node_l + grf(q, qd, w)
+    node_cost = cs.Function("node_cost", [z, p], [node_l])
     node_path = cs.Function("node_path", [z, p], [path])
     data = np.vstack([problem.q_ref.T, problem.qd_ref.T, problem.wrenches.T])
     duration = float(problem.time[-1] - problem.time[0])
@@ -431,12 +527,14 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     per_mtg = lambda v: np.stack([v[:, :_M], v[:, _M:]])  # noqa: E731 - (n, 28) -> (2, n, 14)
     u_raw = excitation_from_activation(np.clip(a, 0.0, 1.0), adot, problem.params.t_act, problem.params.t_deact)
     clip = float(np.maximum(u_raw - 1.0, -u_raw).max(initial=0.0))
+    grf = None if problem.contact is None else problem.contact.wrenches(problem.model, part["q"], part["qd"])
     mtg = T.mtg_torque_function(problem.params).map(problem.time.size)
     tau, per = (np.asarray(v).T for v in mtg(part["q"].T, part["qd"].T, np.clip(a, 0.0, 1.0).T))
     result = TrackingResult(
         problem, problem.time.copy(), part["q"], part["qd"], part["qdd"], per_mtg(np.clip(a, 0.0, 1.0)), per_mtg(adot),
         per_mtg(np.clip(u_raw, 0.0, 1.0)), per_mtg(per), tau, part["r"], status, success,
-        int(stats.get("iter_count", -1)), float(solution["f"]), timing["build_s"] + timing["solve_s"], timing, max(clip, 0.0))
+        int(stats.get("iter_count", -1)), float(solution["f"]), timing["build_s"] + timing["solve_s"], timing, max(clip, 0.0),
+        grf)
     if not success and raise_on_failure:
         error = SolverError(f"IPOPT did not converge ({status}) after {result.iterations} iterations")
         error.result = result  # type: ignore[attr-defined]

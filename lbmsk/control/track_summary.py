@@ -51,4 +51,26 @@ def summary(result: Any) -> dict[str, Any]:
         "max_locked_torque_Nm": result.max_locked_torques(),
         "weights": problem.weights.to_dict(),
         "notes": list(problem.notes) + ([ACCEPTABLE_NOTE] if result.status == "Solved_To_Acceptable_Level" else []),
+        **({} if result.ground_reactions is None else {"ground_reactions": ground_reaction_figures(result)}),
     }
+
+
+def ground_reaction_figures(result: Any) -> dict[str, Any]:
+    """With contact: per foot the peak vertical contact force (N, % body weight) and, when loads were
+    measured, the vertical force's correlation r with them and the RMS of the difference (vertical and
+    all three components, % body weight) over the nodes; the pelvis shift applied to the reference."""
+    problem = result.problem
+    bw = problem.body_weight_n
+    grf = result.ground_reactions
+    measured = problem.wrenches.reshape(grf.shape[0], -1, 6)
+    out: dict[str, Any] = {"pelvis_shift_m": problem.pelvis_shift_m, "unit": "N, % body weight", "feet": {}}
+    for b, body in enumerate(problem.contact.bodies):
+        fy = grf[:, b, 1]
+        foot: dict[str, Any] = {"peak_vertical_N": float(fy.max()), "peak_vertical_percent_bw": float(100.0 * fy.max() / bw)}
+        if np.any(problem.wrenches):
+            my = measured[:, b, 1]
+            foot["vertical_r"] = float(np.corrcoef(fy, my)[0, 1]) if fy.std() > 0 and my.std() > 0 else float("nan")
+            foot["vertical_rms_percent_bw"] = float(100.0 * np.sqrt(np.mean((fy - my) ** 2)) / bw)
+            foot["force_rms_percent_bw"] = float(100.0 * np.sqrt(np.mean(np.sum((grf[:, b, :3] - measured[:, b, :3]) ** 2, axis=1))) / bw)
+        out["feet"][body] = foot
+    return out

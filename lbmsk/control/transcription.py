@@ -12,7 +12,9 @@ Per node (one column of the decision matrix, :data:`NODE_LAYOUT`): q (20), q̇ (
   the prescribed external wrenches (force and moment about the ground origin, in ground, per loaded
   body) and J(q)ᵀ w_ext their generalized forces from the joints' motion subspaces S_i(q) (the same
   spatial algebra as the RNEA). The residual is scaled by the body weight so that IPOPT sees O(1)
-  rows.
+  rows. With foot-floor contact (``contact=``, :func:`contact_generalized_forces_expr`) the feet's
+  wrenches are functions of (q, q̇) instead (:mod:`lbmsk.dynamics.contact_force`), and measured
+  loads, when given, enter only the cost (:func:`ground_reaction_cost_function`).
 * **Controls: the activation rates ȧ** (not the excitations u). Eq. 9 switches branch at u = a (an
   ``if_else``, a kink IPOPT handles badly); because Eq. 9 is monotonic in u, u in [0, 1] is the
   same as f(0, a) <= ȧ <= f(1, a) (:func:`lbmsk.control.bounds.activation_rate_limits`), two smooth
@@ -103,12 +105,41 @@ def _zero(x: Any) -> bool:
     return isinstance(x, float) and x == 0.0
 
 
-def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str] = (), scale: float = 1.0):
+def contact_generalized_forces_expr(skeleton: Any, contact: Any, q: Any, qd: Any):
+    """J(q)ᵀ w_contact(q, q̇) (20, 1) SX: the generalized forces of the foot-floor contact wrenches
+    (:func:`lbmsk.codegen.contact_expr.contact_wrench_expr`, ``contact`` a
+    :class:`lbmsk.dynamics.foot_contact.ContactModel`)."""
+    # deferred for start-up: lbmsk.codegen.contact_expr 35 ms
+    from lbmsk.codegen.contact_expr import contact_wrench_expr
+
+    return external_generalized_forces_expr(skeleton, q, contact.bodies, contact_wrench_expr(skeleton, contact, q, qd))
+
+
+def ground_reaction_cost_function(skeleton: Any, contact: Any, weight: float, scale_n: float):
+    """CasADi Function ``grf_cost(q, qd, w_measured) -> L``: ``weight`` Σ ((f_contact - f_measured) /
+    ``scale_n``)² over the feet's three force components (N), ``w_measured`` (6 per foot, in
+    ``contact.bodies`` order: force then moment about the ground origin; the moments are not used)."""
+    # deferred for start-up: lbmsk.codegen.contact_expr 35 ms, lbmsk.codegen.symbolic 33 ms
+    from lbmsk.codegen.contact_expr import contact_wrench_expr
+    from lbmsk.codegen.symbolic import require_casadi
+
+    cs = require_casadi()
+    q, qd = cs.SX.sym("q", N_COORDINATES), cs.SX.sym("qd", N_COORDINATES)
+    measured = cs.SX.sym("w_measured", 6 * len(contact.bodies))
+    error = contact_wrench_expr(skeleton, contact, q, qd) - measured
+    forces = [6 * b + k for b in range(len(contact.bodies)) for k in range(3)]
+    cost = float(weight) * cs.sumsqr(error[forces] / float(scale_n))
+    return cs.Function("grf_cost", [q, qd, measured], [cost], ["q", "qd", "w_measured"], ["L"])
+
+
+def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str] = (), scale: float = 1.0,
+                               contact: Any = None):
     """CasADi Function ``implicit_dynamics(q, qd, qdd, a, r, w) -> defect`` (20,): Eq. 10 with
     Eq. 12 as the joint forces, (RNEA(q, q̇, q̈) - J(q)ᵀ w - [r; τ_MTG(θ, ω, a)]) / ``scale``
     (N and N·m over ``scale``, e.g. the body weight in N). ``a`` (28,) as ``a.reshape(2, 14)``;
     ``r`` (6,) pelvis residual forces (N, along ground X, Y, Z) and moments (N·m, about the pelvis
-    axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads)."""
+    axes); ``w`` (6 len(bodies),) the prescribed wrenches (zero-length without loads). ``contact``
+    adds the foot-floor contact wrenches, functions of (q, q̇) (:func:`contact_generalized_forces_expr`)."""
     # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import mtg_torque_expr, require_casadi, rnea_expr
 
@@ -121,6 +152,8 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     inverse = rnea_expr(skeleton, q, qd, qdd)
     if bodies:
         inverse = inverse - external_generalized_forces_expr(skeleton, q, bodies, w)
+    if contact is not None:
+        inverse = inverse - contact_generalized_forces_expr(skeleton, contact, q, qd)
     tau_mtg = mtg_torque_expr(params, q[6:], qd[6:], a[:m], a[m:])
     defect = (inverse - cs.vertcat(r, tau_mtg)) / float(scale)
     return cs.Function("implicit_dynamics", [q, qd, qdd, a, r, w], [defect], ["q", "qd", "qdd", "a", "r", "w"], ["defect"])

@@ -5,14 +5,16 @@ numbers. lbmsk writes each term over a scale, so that a weight of 1 means "this 
 and the defaults read in units people think in::
 
     J = (1/T) ∫ Σ_i Wθ_i ((q_i - qd_i) / sθ_i)² + Σ_i Wω_i ((q̇_i - q̇d_i) / sω_i)²
-              + Wa Σ_j a_j² + Wȧ Σ_j (ȧ_j sȧ)² + Wr Σ_p (r_p / sr_p)² dt
+              + Wa Σ_j a_j² + Wȧ Σ_j (ȧ_j sȧ)² + Wr Σ_p (r_p / sr_p)² [+ Wg Σ (Δf / sg)²] dt
 
 * sθ = 1 degree (rotations) or 1 cm (pelvis translations); sω = 10 degree/s or 0.1 m/s;
 * sȧ = 0.1 s (so that ȧ = 10 /s, the rise of a fully excited MTG from ~0.5 in ~50 ms, costs 1);
 * sr = 1 % of body weight (N) for the three pelvis residual forces, 1 % of body weight times 1 m
   (N·m) for the three residual moments (the six pelvis residual actuators, not in the paper: its
   model has no contact, so measured ground reactions need them to close the pelvis's balance);
-* Wθ = 1, Wω = 0.01, Wa = 1 (the 28 activations summed), Wȧ = 0.01, Wr = 1 by default: 1° of
+* with foot-floor contact and measured loads only: Δf the contact force minus the measured one
+  per foot and component (N), sg = 5 % of body weight (``ground_reaction``, Wg; lbmsk.control.track);
+* Wθ = 1, Wω = 0.01, Wa = 1 (the 28 activations summed), Wȧ = 0.01, Wr = 1, Wg = 1 by default: 1° of
   tracking error costs as much as a 1 % body-weight residual or a fully active MTG.
 
 A TOML file (``lbmsk track --weights FILE.toml``) changes any of these::
@@ -23,6 +25,7 @@ A TOML file (``lbmsk track --weights FILE.toml``) changes any of these::
     activation = 1.0        # Wa
     activation_rate = 0.01  # Wȧ
     residual = 1.0          # Wr
+    ground_reaction = 1.0   # Wg (with --contact and measured loads)
     [weights.coordinates]   # Wθ per coordinate (multiplies nothing: replaces the default)
     knee_angle_r = 2.0
     [weights.velocities]    # Wω per coordinate
@@ -52,8 +55,9 @@ ANGULAR_VELOCITY_SCALE = math.radians(10.0)  # sω, rad/s
 LINEAR_VELOCITY_SCALE = 0.1  # sω, m/s
 ACTIVATION_RATE_SCALE_S = 0.1  # sȧ
 RESIDUAL_SCALE_BW = 0.01  # sr: this share of body weight (N, or N·m per m of lever)
+GROUND_REACTION_SCALE_BW = 0.05  # sg: contact force minus measured, this share of body weight (N)
 
-SCALAR_FIELDS = ("tracking", "velocity", "activation", "activation_rate", "residual")
+SCALAR_FIELDS = ("tracking", "velocity", "activation", "activation_rate", "residual", "ground_reaction")
 TABLE_FIELDS = ("coordinates", "velocities")
 
 
@@ -76,19 +80,20 @@ def residual_scales(body_weight_n: float) -> np.ndarray:
 class TrackingWeights:
     """The weights of Eq. 15 (module doc for the scales): ``tracking`` Wθ and ``velocity`` Wω, each
     a number for every coordinate or a (20,) array in coordinate order; ``activation`` Wa,
-    ``activation_rate`` Wȧ and ``residual`` Wr numbers. All must be finite and >= 0."""
+    ``activation_rate`` Wȧ, ``residual`` Wr and ``ground_reaction`` Wg numbers. All must be finite and >= 0."""
 
     tracking: Any = 1.0
     velocity: Any = 0.01
     activation: float = 1.0
     activation_rate: float = 0.01
     residual: float = 1.0
+    ground_reaction: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("tracking", "velocity"):
             value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (N_COORDINATES,)).copy()
             object.__setattr__(self, name, _validate.weights(value, f"weights.{name}", COORDINATE_NAMES))
-        for name in ("activation", "activation_rate", "residual"):
+        for name in ("activation", "activation_rate", "residual", "ground_reaction"):
             object.__setattr__(self, name, _validate.weight(getattr(self, name), f"weights.{name}"))
 
     @classmethod
@@ -119,7 +124,8 @@ class TrackingWeights:
         """The weights as written to summary.json (per-coordinate tables)."""
         return {"tracking": dict(zip(COORDINATE_NAMES, map(float, self.tracking))),
                 "velocity": dict(zip(COORDINATE_NAMES, map(float, self.velocity))),
-                "activation": self.activation, "activation_rate": self.activation_rate, "residual": self.residual}
+                "activation": self.activation, "activation_rate": self.activation_rate, "residual": self.residual,
+                "ground_reaction": self.ground_reaction}
 
 
 def _number(value: Any, source: str, field: str) -> float:

@@ -63,7 +63,7 @@ class ArrayOps:
         return cls(cs.tanh, cs.sqrt, cs.fmin, lambda rows: cs.vertcat(*rows), const)
 
 
-NUMPY_OPS = ArrayOps(np.tanh, np.sqrt, np.minimum, lambda rows: np.vstack(np.broadcast_arrays(*rows)), np.asarray)
+NUMPY_OPS = ArrayOps(np.tanh, np.sqrt, np.minimum, np.stack, np.asarray)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -91,12 +91,13 @@ class ContactModel:
         ``omega`` (frames, n bodies, 3) rad/s, all in ground (Plücker form: v_p = v0 + ω × p)."""
         b = self.body_index
         frames = rotations.shape[0]
-        centre = np.einsum("fsij,js->fis", rotations[:, b], self.centres) + origins[:, b].transpose(0, 2, 1)
-        w = omega[:, b].transpose(0, 2, 1)  # (frames, 3, n)
-        velocity = v0[:, b].transpose(0, 2, 1) + np.cross(w, centre, axis=1)
-        flat = lambda x: x.transpose(1, 0, 2).reshape(3, -1)  # noqa: E731 - (frames, 3, n) -> (3, frames n)
+        # (3, frames, n): components first, so the formula sees (3, frames n) after one reshape
+        centre = np.einsum("fsij,js->ifs", rotations[:, b], self.centres) + origins[:, b].transpose(2, 0, 1)
+        w = omega[:, b].transpose(2, 0, 1)
+        velocity = v0[:, b].transpose(2, 0, 1) + _cross(w, centre)
         params, radii = self._over_frames(frames)
-        force, point = sphere_floor_forces(NUMPY_OPS, flat(centre), flat(velocity), flat(w), radii, params)
+        force, point = sphere_floor_forces(NUMPY_OPS, centre.reshape(3, -1), velocity.reshape(3, -1), w.reshape(3, -1),
+                                           radii, params)
         return wrenches_about_origin(NUMPY_OPS, force, point).reshape(6, frames, -1).transpose(1, 0, 2)
 
     def wrenches(self, model: Any, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -108,6 +109,11 @@ class ContactModel:
         per_sphere = self.sphere_wrenches_in_ground(rot, org, v0, om)  # (frames, 6, n)
         out = np.einsum("fks,sb->fbk", per_sphere, self.membership())
         return out[0] if np.ndim(q) == 1 else out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the first axis (3, ...): np.cross costs more than the arithmetic at these sizes."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def body_motion(model: Any, bodies: Sequence[str], q: np.ndarray, qd: np.ndarray):
@@ -183,3 +189,40 @@ def standing_pelvis_height(model: Any, contact: ContactModel) -> float:
     b = contact.body_index
     lowest = np.einsum("sij,js->is", rot[0, b], contact.centres)[1] + org[0, b, 1] - contact.radii
     return float(-lowest.min())
+
+
+MAX_HEIGHT_SHIFT_M = 0.3
+
+
+def weight_bearing_shift(model: Any, contact: ContactModel, time: np.ndarray, q: np.ndarray, qd: np.ndarray) -> float:
+    """Δ (m) to add to pelvis_ty so that the feet's mean vertical contact force over the motion
+    equals what the centre of mass needs, m (g + (v_com,y(T) - v_com,y(0)) / T): a measured motion
+    carried onto the model's feet (its pelvis height comes from another model, whose soles lie
+    elsewhere). Raises :class:`InputError` when no shift within ±0.3 m balances the weight."""
+    # deferred for start-up: pinocchio 150 ms, scipy.optimize 60 ms
+    import pinocchio as pin
+    from scipy.optimize import brentq
+
+    q, qd = np.atleast_2d(q), np.atleast_2d(qd)
+    rot, org, v0, om = body_motion(model, contact.bodies, q, qd)
+    pm, pd = model.pin_model, model.pin_model.createData()
+    vcom = []
+    for k in (0, -1):
+        pin.centerOfMass(pm, pd, q[k], qd[k])
+        vcom.append(float(pd.vcom[0][1]))
+    span = float(time[-1] - time[0])
+    g = float(np.linalg.norm(model.skeleton.gravity))
+    target = model.total_mass * (g + ((vcom[1] - vcom[0]) / span if span > 0 else 0.0))
+    up = np.array([0.0, 1.0, 0.0])
+
+    def excess(shift: float) -> float:
+        # a rigid lift: the origins rise and v0 = v_origin - ω × origin changes by -ω × (shift ŷ)
+        moved_v0 = v0 - np.cross(om, shift * up)
+        w = contact.sphere_wrenches_in_ground(rot, org + shift * up, moved_v0, om)
+        return float(w[:, 1, :].sum(axis=1).mean() - target)
+
+    low, high = -MAX_HEIGHT_SHIFT_M, MAX_HEIGHT_SHIFT_M
+    if excess(low) < 0.0 or excess(high) > 0.0:
+        raise InputError(f"the motion's feet cannot carry its weight on the floor y = 0 with a pelvis height shift "
+                         f"within ±{MAX_HEIGHT_SHIFT_M:g} m: check the motion's pelvis_ty and the floor")
+    return float(brentq(excess, low, high, xtol=1e-6))

@@ -377,7 +377,8 @@ class ForwardDynamics:
             rot[0, k], org[0, k] = placement.rotation, placement.translation
             velocity = pin.getVelocity(self._pm, pd, jid, world)
             om[0, k] = velocity.angular
-            v0[0, k] = velocity.linear - np.cross(velocity.angular, placement.translation)
+            w, o = velocity.angular, placement.translation
+            v0[0, k] = velocity.linear - (w[1] * o[2] - w[2] * o[1], w[2] * o[0] - w[0] * o[2], w[0] * o[1] - w[1] * o[0])
         return self.contact.sphere_wrenches_in_ground(rot, org, v0, om)[0] @ self._membership
 
     def rhs_into(self, t: float, x: np.ndarray, out: np.ndarray) -> np.ndarray:

@@ -11,6 +11,8 @@ converged result, which it never replaces; its summary says ``"status": "not con
   N·m) -- columns ``<coordinate>_pos`` / ``_neg``;
 * ``joint_torques`` -- Eq. 12 (MTGs plus passive), N·m, ``<coordinate>_moment``;
 * ``residuals`` -- the six pelvis residual actuators, ``pelvis_t*_force`` (N) and ``*_moment`` (N·m);
+* ``grf.mot`` (``grf.csv``), with contact only -- the feet's contact forces in OpenSim's GRF
+  columns (:mod:`lbmsk.outputs.grf`: right foot unprefixed, left ``1_``);
 * ``summary.json`` -- tracking RMS per coordinate (degrees, or m for translations), residual RMS and
   peaks (N, N·m and % body weight), solver status, iterations, wall time, weights, notes.
 """
@@ -39,11 +41,16 @@ NOT_CONVERGED_SUFFIX = "_not_converged"
 SUMMARY = "summary.json"
 
 
-def output_names(fmt: str, converged: bool) -> list[str]:
+GRF_STEM = "grf"
+
+
+def output_names(fmt: str, converged: bool, contact: bool = True) -> list[str]:
     """The file names of one result set (``fmt`` "sto" or "csv"); the not-converged set has names
-    of its own throughout, so that it never lands on a converged result."""
+    of its own throughout, so that it never lands on a converged result. ``contact``: with the
+    ground reactions (``grf.mot``, or ``grf.csv``), before the summary."""
     suffix = "" if converged else NOT_CONVERGED_SUFFIX
-    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + [f"summary{suffix}.json"]
+    grf = [f"{GRF_STEM}{suffix}.{'mot' if fmt == 'sto' else fmt}"] if contact else []
+    return [f"{stem}{suffix}.{fmt}" for stem in OUTPUT_STEMS] + grf + [f"summary{suffix}.json"]
 
 
 def all_output_names(fmt: str) -> list[str]:
@@ -83,13 +90,19 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
-    names = output_names(fmt, result.success)
+    contact = getattr(result, "ground_reactions", None) is not None
+    names = output_names(fmt, result.success, contact)
     finals = [out / name for name in names]
     with staged_outputs() as staged:
         for stem, final in zip(OUTPUT_STEMS, finals):
             labels, data, degrees, what = tables[stem]
             write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
                           header={**items, "contents": what})
+        if contact:
+            # deferred for start-up: lbmsk.outputs.grf 3 ms
+            from lbmsk.outputs.grf import write_grf
+
+            write_grf(result.time, result.ground_reactions, finals[len(OUTPUT_STEMS)], items)
         text = json.dumps({**summary(result), "inputs": {k: v for k, v in items.items() if k != "solver_status"}}, indent=2)
         atomic_write_text(finals[-1], text + "\n")
         if result.success:
