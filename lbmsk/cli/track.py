@@ -1,6 +1,8 @@
 """``lbmsk track``: tracking dynamic optimisation of a measured trial (Eqs. 10-16, paper §6.2):
 the MTG-driven model follows the motion under the measured ground reactions, with six small pelvis
-residual actuators; CasADi + IPOPT. Library: :mod:`lbmsk.control.track`."""
+residual actuators; CasADi + IPOPT. With --contact the ground reactions come from foot-floor
+contact (spheres on the feet, floor y = 0) instead, the measured loads (optional) are tracked, and
+grf.mot holds the contact forces. Library: :mod:`lbmsk.control.track`."""
 
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weig
   activation = 1.0        # per activation squared, 28 MTGs
   activation_rate = 0.01  # per (10 /s) squared
   residual = 1.0          # per (1 % body weight) squared
+  ground_reaction = 1.0   # --contact with loads: per (5 % body weight) of force error squared
   [weights.coordinates]
   knee_angle_r = 2.0
 exit codes: 0 converged, 2 bad input or an output folder that cannot be written (nothing written,
@@ -52,6 +55,10 @@ examples:
   lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
       --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
       --start 0.4 --stop 1.6 --nodes 50 --weights weights.toml -o walk_track
+  # the walk with foot-floor contact: the measured loads are tracked, not prescribed
+  lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
+      --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
+      --start 0.4 --stop 1.6 --nodes 50 --contact --compile -o walk_contact
   # the same at 100 nodes with the derivatives compiled to C (cached for the next run)
   lbmsk track subject01_walk1_ik.mot --loads subject01_walk1_grf.xml --profile opensim \\
       --source-model subject01_simbody.osim --sex male --age 25 --height 1.75 --mass 72.6 \\
@@ -68,6 +75,12 @@ def register(subparsers) -> None:
     p.add_argument("--free-floating", action="store_true",
                    help="track without --loads/--grf (refused otherwise): the pelvis residuals carry the body; recorded "
                    "in the outputs")
+    p.add_argument("--contact", action="store_true",
+                   help="foot-floor contact (4 spheres per foot, floor y = 0): the ground reactions come from the contact "
+                   "model, --loads/--grf (optional) are tracked (weight ground_reaction); writes grf.mot. Without "
+                   "--weights the velocity weight is 1 (contact forces depend on velocities)")
+    p.add_argument("--pelvis-shift", default="auto", metavar="M|auto",
+                   help="with --contact: m added to the motion's pelvis_ty, or 'auto' (default): the feet carry the weight")
     p.add_argument("--start", type=float, metavar="T0", help="s, first time of the window (or --time-range)")
     p.add_argument("--stop", type=float, metavar="T1", help="s, last time of the window")
     p.add_argument("--nodes", type=int, default=50, metavar="N", help="mesh intervals over the window (default 50)")
@@ -89,12 +102,31 @@ def register(subparsers) -> None:
 def _free_floating(args: argparse.Namespace) -> bool:
     """--free-floating, which asks for tracking without ground reactions (and contradicts them)."""
     loads = args.loads is not None or args.grf is not None
+    if args.free_floating and args.contact:
+        raise ArgumentError("--free-floating", "contradicts --contact (the feet stand on the floor)")
+    if args.contact:
+        return False
     if args.free_floating and loads:
         raise ArgumentError("--free-floating", "contradicts --loads/--grf (a free-floating body has no ground reactions)")
     if not args.free_floating and not loads:
         raise ArgumentError("--loads/--grf", "none given: the pelvis residuals would carry the body's weight; give the "
                             "ground reactions, or --free-floating to track a free-floating body")
     return bool(args.free_floating)
+
+
+def _pelvis_shift(args: argparse.Namespace) -> float | str:
+    """--pelvis-shift as 'auto' or metres (only with --contact)."""
+    if args.pelvis_shift == "auto":
+        return "auto"
+    if not args.contact:
+        raise ArgumentError("--pelvis-shift", "needs --contact")
+    try:
+        value = float(args.pelvis_shift)
+    except ValueError:
+        raise ArgumentError("--pelvis-shift", f"must be 'auto' or a number in m, got {args.pelvis_shift!r}") from None
+    if not (math.isfinite(value) and abs(value) <= 1.0):
+        raise ArgumentError("--pelvis-shift", f"must be within +-1 m, got {args.pelvis_shift}")
+    return value
 
 
 def _window(args: argparse.Namespace) -> tuple[float | None, float | None] | None:
@@ -120,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     # deferred for start-up: lbmsk.outputs.tracking 134 ms
     from lbmsk.codegen.symbolic import require_casadi
     from lbmsk.control.track import MAX_NODES, MIN_NODES, solve_tracking, tracking_problem
-    from lbmsk.control.weights import TrackingWeights, weights_from_toml
+    from lbmsk.control.weights import weights_from_toml
     from lbmsk.model.multibody import build_model
     from lbmsk.model.subject import Subject
     from lbmsk.outputs.provenance import provenance_header
@@ -128,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
 
     window = _window(args)
     _free_floating(args)
+    shift = _pelvis_shift(args)
     check_output_folder(args.output, writable=True)
     if args.compile:  # before any work: the compiler is needed only at the NLP build
         # deferred for start-up: lbmsk.codegen.export 136 ms
@@ -146,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(directory_outputs(args.output, all_output_names(args.format)),
                   [*motion_inputs(args), *subject_inputs(args), ("mtg-params", args.mtg_params), ("weights", args.weights)])
     require_casadi()
-    weights = weights_from_toml(args.weights) if args.weights else TrackingWeights()
+    weights = weights_from_toml(args.weights) if args.weights else None  # None: the library's (contact's) defaults
     subject = subject_from_args(args)
     if not args.no_upper_body and not subject.upper_body:
         subject = Subject.from_mapping({**subject.to_dict(), "upper_body": True}, source="command line")
@@ -158,11 +191,18 @@ def run(args: argparse.Namespace) -> int:
     params = mtg_parameters_from_args(args, subject)
     motion = read_motion_from_args(args, model, window, "--time-range" if args.time_range else "--start/--stop", min_frames=2)
     loads = external_loads_from_args(args)
+    contact = None
+    if args.contact:
+        # deferred for start-up: lbmsk.dynamics.foot_contact 5 ms
+        from lbmsk.dynamics.foot_contact import model_contact
+
+        contact = model_contact(model)
     say = (lambda message: print(f"lbmsk track: {message}", file=sys.stderr, flush=True))
     problem = tracking_problem(model, motion, loads, nodes=args.nodes, time_range=window, lowpass=args.lowpass,
                                filter_loads=not args.no_filter_loads, params=params, weights=weights,
                                tolerance=args.tolerance, max_iter=args.max_iter, progress=say,
-                               free_floating=args.free_floating, accept_loads=load_checks_accepted(args))
+                               free_floating=args.free_floating, accept_loads=load_checks_accepted(args),
+                               contact=contact, pelvis_shift=shift)
     problem.print_level = 5 if args.verbose else 0
     problem.compile = bool(args.compile)
     if args.compile:
@@ -171,12 +211,20 @@ def run(args: argparse.Namespace) -> int:
     result = solve_tracking(problem)
     header = provenance_header(model, loads_provenance(args), profile=args.profile, lowpass_hz=args.lowpass or "none",
                                overruled=overruled_options(args),
-                               nodes=problem.nodes)
+                               nodes=problem.nodes,
+                               **({} if contact is None else {"contact_model": f"smooth sphere-floor contact, {contact.n_spheres} "
+                                                               "spheres (data/contact.csv), floor y = 0",
+                                                               "pelvis_shift_m": f"{problem.pelvis_shift_m:.6f}"}))
     paths = write_tracking(result, args.output, args.format, header)
     summary = result.summary()
     line = (f"{len(paths)} files in {args.output}: {result.status} after {result.iterations} iterations, "
             f"{result.wall_time_s:.1f} s; tracking RMS max {summary['tracking_rms_max_deg']:.2f} deg, "
             f"max residual force {summary['max_residual_force_percent_body_weight']:.2f} % body weight")
+    if result.ground_reactions is not None:
+        feet = summary["ground_reactions"]["feet"]
+        line += "; contact " + ", ".join(f"{body} peak {foot['peak_vertical_percent_bw']:.0f} % BW" + (
+            f" (vertical r {foot['vertical_r']:.2f}, RMS {foot['vertical_rms_percent_bw']:.1f} % BW vs measured)"
+            if "vertical_r" in foot else "") for body, foot in feet.items())
     if not result.success:
         raise SolverError(f"IPOPT did not converge ({result.status}); the last iterate is in {line} "
                           "(the *_not_converged files; an earlier converged result there is kept)")
