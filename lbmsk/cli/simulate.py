@@ -162,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
         write_grf(result.time, result.contact_wrenches, grf_path, header)
     within = (f"{len(exits)} coordinate(s) left the range of motion, first {exits[0].coordinate} at t = {exits[0].time:.6g} s"
               if exits else "every coordinate within its range of motion")
-    print(f"wrote {args.output}{' and ' + str(grf_path) if grf_path else ''}: {args.level} level, {result.n_frames} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
+    also = f" and {grf_path}" if grf_path else ""
+    print(f"wrote {args.output}{also}: {args.level} level, {result.n_frames} frames, {result.time[0]:g} to {result.time[-1]:g} s; "
           f"{integrator.describe()}, {result.nfev} evaluations, {result.wall_time_s:.3g} s "
           f"({result.real_time_factor:.3g}x real time); {within}")
     for note in result.notes:

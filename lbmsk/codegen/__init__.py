@@ -1,5 +1,5 @@
 """Code generated from the model (stage 6): the equations of motion and Eq. 12 as CasADi expressions
-(:mod:`.symbolic`, :mod:`.symbolic_aba`), their export as serialised functions and C code
+(:mod:`.symbolic`, :mod:`.symbolic_aba`; the foot-floor contact wrenches, :mod:`.contact_expr`), their export as serialised functions and C code
 (:mod:`.export`), the compiled excitation-driven runs (:mod:`.compiled_forward`,
 :mod:`.compiled_rosenbrock`, :mod:`.cpu_level`) and the URDF description (:mod:`.urdf`,
 :mod:`.urdf_check`). CasADi is needed only for the symbolic parts (``lbmsk[symbolic]``)."""
@@ -9,6 +9,7 @@ from lbmsk._lazy import lazy_exports
 _EXPORTS = {
     "SymbolicModel": "lbmsk.codegen.symbolic",
     "check_urdf": "lbmsk.codegen.urdf_check",
+    "contact_wrench_expr": "lbmsk.codegen.contact_expr",
     "compiled_excitation_rk4": "lbmsk.codegen.compiled_forward",
     "export_equations": "lbmsk.codegen.export",
     "load_functions": "lbmsk.codegen.export",

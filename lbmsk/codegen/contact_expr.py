@@ -21,7 +21,7 @@ def contact_wrench_expr(skeleton: Any, contact: Any, q: Any, qd: Any):
     kin = _kinematics(skeleton, _elements(q, N_COORDINATES, "q"))
     speeds = _elements(qd, N_COORDINATES, "qd")
     joint_of = {j.child: i for i, j in enumerate(skeleton.joints)}
-    columns = {"centre": [], "velocity": [], "omega": []}
+    columns: dict[str, list[Any]] = {"centre": [], "velocity": [], "omega": []}
     for s in range(contact.n_spheres):
         body = contact.bodies[int(contact.body_index[s])]
         i = joint_of[body]

@@ -3,11 +3,17 @@
 (:mod:`.forward`, :mod:`.integrators`, inputs in :mod:`.signals`, :mod:`.simulation_inputs`,
 :mod:`.prescribed_loads`), analytic derivatives (:mod:`.derivatives`), energy (:mod:`.energy`) and
 range-of-motion exits (:mod:`.range_of_motion`); the ground reactions checked against the body and
-the motion before any of it (:mod:`.load_plausibility`). Forces in N, moments in N·m, ground frame."""
+the motion before any of it (:mod:`.load_plausibility`); foot-floor contact (:mod:`.contact_force`,
+the smooth sphere-floor force for numpy and CasADi; :mod:`.foot_contact`, the spheres on the feet;
+:mod:`.ground_reactions`, OpenSim's GRF columns). Forces in N, moments in N·m, ground frame."""
 
 from lbmsk._lazy import lazy_exports
 
 _EXPORTS = {
+    "ContactModel": "lbmsk.dynamics.foot_contact",
+    "ContactParameters": "lbmsk.dynamics.contact_force",
+    "model_contact": "lbmsk.dynamics.foot_contact",
+    "sphere_floor_forces": "lbmsk.dynamics.contact_force",
     "ExternalWrench": "lbmsk.dynamics.inverse",
     "ForwardDynamics": "lbmsk.dynamics.forward",
     "Integrator": "lbmsk.dynamics.integrators",

@@ -22,7 +22,7 @@ lbmsk's external loads are; the floor is y = 0 in ground.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -140,7 +140,7 @@ def body_motion(model: Any, bodies: Sequence[str], q: np.ndarray, qd: np.ndarray
     return rot, org, v0, om
 
 
-def contact_model(skeleton: Any, subject: Any, table: Sequence[Mapping[str, str]] | None = None,
+def contact_model(skeleton: Any, subject: Any, table: Sequence[dict[str, str]] | None = None,
                   spheres: Sequence[str] | None = None) -> ContactModel:
     """The spheres of ``data/contact.csv`` (or ``table``, rows of the same columns) on both feet of
     a subject's skeleton (module doc); ``spheres`` keeps only those rows (by name). Sphere names

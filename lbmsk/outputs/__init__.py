@@ -1,5 +1,5 @@
 """Writers of lbmsk's results, one module per kind of result (inverse dynamics, static optimisation,
-inverse kinematics, simulation, tracking, NMPC, strength, dynamometer, URDF) and the provenance
+inverse kinematics, simulation, tracking, ground reactions, NMPC, strength, dynamometer, URDF) and the provenance
 header they share. Computations return result objects; only this package (and the file formats in
 :mod:`lbmsk.io` it uses) writes files. Nothing below this layer imports it."""
 
@@ -8,6 +8,7 @@ from lbmsk._lazy import lazy_exports
 _EXPORTS = {
     "provenance_header": "lbmsk.outputs.provenance",
     "write_dynamometer_report": "lbmsk.outputs.dynamometer",
+    "write_grf": "lbmsk.outputs.grf",
     "write_inverse_dynamics": "lbmsk.outputs.inverse_dynamics",
     "write_inverse_kinematics": "lbmsk.outputs.inverse_kinematics",
     "write_nmpc": "lbmsk.outputs.nmpc",
