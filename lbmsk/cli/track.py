@@ -39,7 +39,7 @@ EXAMPLES = """weights.toml (Eq. 15; every field optional, see lbmsk.control.weig
   activation = 1.0        # per activation squared, 28 MTGs
   activation_rate = 0.01  # per (10 /s) squared
   residual = 1.0          # per (1 % body weight) squared
-  ground_reaction = 1.0   # --contact with loads: per (5 % body weight) of force error squared
+  ground_reaction = 1.0   # --contact with loads: per (2 % body weight) of force error squared
   [weights.coordinates]
   knee_angle_r = 2.0
 exit codes: 0 converged, 2 bad input or an output folder that cannot be written (nothing written,

@@ -13,7 +13,7 @@ and the defaults read in units people think in::
   (N·m) for the three residual moments (the six pelvis residual actuators, not in the paper: its
   model has no contact, so measured ground reactions need them to close the pelvis's balance);
 * with foot-floor contact and measured loads only: Δf the contact force minus the measured one
-  per foot and component (N), sg = 5 % of body weight (``ground_reaction``, Wg; lbmsk.control.track);
+  per foot and component (N), sg = 2 % of body weight (``ground_reaction``, Wg; lbmsk.control.track);
 * Wθ = 1, Wω = 0.01, Wa = 1 (the 28 activations summed), Wȧ = 0.01, Wr = 1, Wg = 1 by default: 1° of
   tracking error costs as much as a 1 % body-weight residual or a fully active MTG.
 
@@ -55,7 +55,7 @@ ANGULAR_VELOCITY_SCALE = math.radians(10.0)  # sω, rad/s
 LINEAR_VELOCITY_SCALE = 0.1  # sω, m/s
 ACTIVATION_RATE_SCALE_S = 0.1  # sȧ
 RESIDUAL_SCALE_BW = 0.01  # sr: this share of body weight (N, or N·m per m of lever)
-GROUND_REACTION_SCALE_BW = 0.05  # sg: contact force minus measured, this share of body weight (N)
+GROUND_REACTION_SCALE_BW = 0.02  # sg: contact force minus measured, this share of body weight (N)
 
 SCALAR_FIELDS = ("tracking", "velocity", "activation", "activation_rate", "residual", "ground_reaction")
 TABLE_FIELDS = ("coordinates", "velocities")
