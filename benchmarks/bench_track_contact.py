@@ -36,7 +36,7 @@ def run(folder: Path, nodes: int, window: tuple[float, float], compile: bool, we
     from lbmsk.model.multibody import build_model
 
     model = build_model(subject(upper_body=True))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
     problem = tracking_problem(model, motion, read_external_loads(folder / ID_LOADS), nodes=nodes, time_range=window,
                                lowpass=ID_LOWPASS_HZ, contact=model_contact(model), weights=weights)
@@ -50,6 +50,7 @@ def run(folder: Path, nodes: int, window: tuple[float, float], compile: bool, we
     return {"nodes": nodes, "window_s": list(window), "compile": compile, "status": result.status,
             "iterations": result.iterations, "setup_s": setup, "build_s": result.timing["build_s"],
             "solve_s": result.timing["solve_s"], "total_s": setup + result.wall_time_s,
+            "cpu_s": time.process_time() - cpu,  # this process's CPU time: the wall time on a shared machine says little
             "pelvis_shift_m": problem.pelvis_shift_m, "ground_reactions": summary["ground_reactions"]["feet"],
             "joint_tracking_rms_max_deg": max(joints.values()), "joint_tracking_rms_deg": joints,
             "pelvis_residual_force_rms_percent_bw": (100.0 * residual_rms / bw).tolist(),
@@ -65,7 +66,8 @@ def verdict(out: dict) -> list[str]:
     lines.append("pelvis residual force RMS " + ", ".join(f"{v:.2f}" for v in out["pelvis_residual_force_rms_percent_bw"])
                  + " % BW (target <= 5)")
     lines.append(f"{out['status']}, {out['iterations']} iterations, set-up {out['setup_s']:.1f} s, build {out['build_s']:.1f} s, "
-                 f"IPOPT {out['solve_s']:.1f} s, total {out['total_s']:.1f} s (target <= 60 s with --compile cached); "
+                 f"IPOPT {out['solve_s']:.1f} s, total {out['total_s']:.1f} s (target <= 60 s with --compile cached), "
+                 f"CPU {out['cpu_s']:.1f} s; "
                  f"pelvis shift {1000 * out['pelvis_shift_m']:+.1f} mm")
     return lines
 
