@@ -28,7 +28,8 @@ WINDOW = (0.4, 1.6)
 QUICK_WINDOW = (0.4, 1.0)
 
 
-def run(folder: Path, nodes: int, window: tuple[float, float], compile: bool, weights=None) -> dict:
+def run(folder: Path, nodes: int, window: tuple[float, float], compile: bool, weights=None, ipopt=None,
+        max_iter: int = 1000) -> dict:
     from lbmsk.control.track import solve_tracking, tracking_problem
     from lbmsk.dynamics.foot_contact import model_contact
     from lbmsk.io.external_loads import read_external_loads
@@ -39,12 +40,13 @@ def run(folder: Path, nodes: int, window: tuple[float, float], compile: bool, we
     start, cpu = time.perf_counter(), time.process_time()
     motion = read_motion(folder / ID_KINEMATICS, model, profile="opensim", source_model=folder / ID_MODEL)
     problem = tracking_problem(model, motion, read_external_loads(folder / ID_LOADS), nodes=nodes, time_range=window,
-                               lowpass=ID_LOWPASS_HZ, contact=model_contact(model), weights=weights)
+                               lowpass=ID_LOWPASS_HZ, contact=model_contact(model), weights=weights, max_iter=max_iter)
+    problem.ipopt_options.update(ipopt or {})
     setup = time.perf_counter() - start
     problem.compile = compile
     result = solve_tracking(problem)
     summary = result.summary()
-    joints = {k: v for k, v in summary["tracking_rms"].items() if k != "unit" and not k.startswith("pelvis_t")}
+    joints = {k: v for k, v in summary["tracking_rms"].items() if k not in ("unit", "pelvis_tx", "pelvis_ty", "pelvis_tz")}
     bw = problem.body_weight_n
     residual_rms = np.sqrt(np.mean(result.residuals[:, :3] ** 2, axis=0))
     return {"nodes": nodes, "window_s": list(window), "compile": compile, "status": result.status,
@@ -79,13 +81,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-compile", action="store_true")
     parser.add_argument("--quick", action="store_true", help="0.4-1.0 s at 15 intervals, not compiled")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--max-iter", type=int, default=1000)
+    parser.add_argument("--ipopt", action="append", default=[], metavar="KEY=VALUE", help="an IPOPT option (repeatable)")
     args = parser.parse_args(argv)
     quiet_warnings()
     folder = data_folder(args, GAIT2354)
+    ipopt = {}
+    for item in args.ipopt:
+        key, _, value = item.partition("=")
+        ipopt[key] = float(value) if value.replace(".", "", 1).replace("e-", "", 1).isdigit() else value
     if args.quick:
-        out = run(folder, 15, QUICK_WINDOW, compile=False)
+        out = run(folder, 15, QUICK_WINDOW, compile=False, ipopt=ipopt, max_iter=args.max_iter)
     else:
-        out = run(folder, args.nodes, WINDOW, compile=not args.no_compile)
+        out = run(folder, args.nodes, WINDOW, compile=not args.no_compile, ipopt=ipopt, max_iter=args.max_iter)
     for line in verdict(out):
         print(line)
     if args.json:

@@ -83,7 +83,8 @@ CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 # Monotone barrier updates: on the Gait2354 walk with compiled derivatives, 31 iterations and 3.9 s at 50
 # intervals and 39 and 14.3 s at 100, against 24 and 5.6 s and 48 and 20.4 s with the adaptive strategy
 # (its quality-function oracle solves the KKT system several times per iteration; the probing and LOQO
-# oracles took 62 iterations at 50 and did not converge at 100).
+# oracles took 62 iterations at 50 and did not converge at 100). With foot-floor contact the other way
+# round: the walk at 50 intervals, monotone: 1000 iterations without converging; adaptive: converged in 224.
 ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
               "acceptable_compl_inf_tol": 1e-6, "acceptable_obj_change_tol": 1e-7}
 _M = N_JOINT_COORDINATES
@@ -507,7 +508,8 @@ def solve_tracking(problem: TrackingProblem, *, raise_on_failure: bool = False) 
     options = {**nlp.options, "print_time": False,
                "ipopt": {"print_level": int(problem.print_level), "sb": "yes", "linear_solver": "mumps",
                          "tol": float(problem.tolerance), "max_iter": int(problem.max_iter),
-                         "mu_strategy": "monotone", "mumps_pivot_order": 5, **ACCEPTABLE, **problem.ipopt_options}}
+                         "mu_strategy": "monotone" if problem.contact is None else "adaptive", "mumps_pivot_order": 5,
+                         **ACCEPTABLE, **problem.ipopt_options}}
     solver = cs.nlpsol("lbmsk_track", "ipopt", nlp.nlp, options)
     timing["build_s"] = _time.perf_counter() - start
     start = _time.perf_counter()
