@@ -12,7 +12,9 @@ Per node (one column of the decision matrix, :data:`NODE_LAYOUT`): q (20), q̇ (
   the prescribed external wrenches (force and moment about the ground origin, in ground, per loaded
   body) and J(q)ᵀ w_ext their generalized forces from the joints' motion subspaces S_i(q) (the same
   spatial algebra as the RNEA). The residual is scaled by the body weight so that IPOPT sees O(1)
-  rows.
+  rows. With foot-floor contact (``contact=``, :func:`contact_generalized_forces_expr`) the feet's
+  wrenches are functions of (q, q̇) instead (:mod:`lbmsk.dynamics.contact_force`), and measured
+  loads, when given, enter only the cost (:func:`ground_reaction_cost_function`).
 * **Controls: the activation rates ȧ** (not the excitations u). Eq. 9 switches branch at u = a (an
   ``if_else``, a kink IPOPT handles badly); because Eq. 9 is monotonic in u, u in [0, 1] is the
   same as f(0, a) <= ȧ <= f(1, a) (:func:`lbmsk.control.bounds.activation_rate_limits`), two smooth
@@ -103,11 +105,38 @@ def _zero(x: Any) -> bool:
     return isinstance(x, float) and x == 0.0
 
 
+def contact_generalized_forces_expr(skeleton: Any, contact: Any, q: Any, qd: Any):
+    """J(q)ᵀ w_contact(q, q̇) (20, 1) SX: the generalized forces of the foot-floor contact wrenches
+    (:func:`lbmsk.codegen.contact_expr.contact_wrench_expr`, ``contact`` a
+    :class:`lbmsk.dynamics.foot_contact.ContactModel`)."""
+    # deferred for start-up: lbmsk.codegen.contact_expr 35 ms
+    from lbmsk.codegen.contact_expr import contact_wrench_expr
+
+    return external_generalized_forces_expr(skeleton, q, contact.bodies, contact_wrench_expr(skeleton, contact, q, qd))
+
+
+def ground_reaction_cost_function(skeleton: Any, contact: Any, weight: float, scale_n: float):
+    """CasADi Function ``grf_cost(q, qd, w_measured) -> L``: ``weight`` Σ ((f_contact - f_measured) /
+    ``scale_n``)² over the feet's three force components (N), ``w_measured`` (6 per foot, in
+    ``contact.bodies`` order: force then moment about the ground origin; the moments are not used)."""
+    # deferred for start-up: lbmsk.codegen.contact_expr 35 ms, lbmsk.codegen.symbolic 33 ms
+    from lbmsk.codegen.contact_expr import contact_wrench_expr
+    from lbmsk.codegen.symbolic import require_casadi
+
+    cs = require_casadi()
+    q, qd = cs.SX.sym("q", N_COORDINATES), cs.SX.sym("qd", N_COORDINATES)
+    measured = cs.SX.sym("w_measured", 6 * len(contact.bodies))
+    error = contact_wrench_expr(skeleton, contact, q, qd) - measured
+    forces = [6 * b + k for b in range(len(contact.bodies)) for k in range(3)]
+    cost = float(weight) * cs.sumsqr(error[forces] / float(scale_n))
+    return cs.Function("grf_cost", [q, qd, measured], [cost], ["q", "qd", "w_measured"], ["L"])
+
+
 N_LUMBAR_PARAMETERS = 9  # lumbar angles (rad), rates (rad/s), accelerations (rad/s²), 3 each
 
 
 def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str] = (), scale: float = 1.0,
-                               lumbar: bool = False):
+                               lumbar: bool = False, contact: Any = None):
     """CasADi Function ``implicit_dynamics(q, qd, qdd, a, r, w) -> defect`` (20,): Eq. 10 with
     Eq. 12 as the joint forces, (RNEA(q, q̇, q̈) - J(q)ᵀ w - [r; τ_MTG(θ, ω, a)]) / ``scale``
     (N and N·m over ``scale``, e.g. the body weight in N). ``a`` (28,) as ``a.reshape(2, 14)``;
@@ -118,7 +147,10 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     pelvis (``skeleton`` must carry it, :func:`lbmsk.codegen.symbolic.lumbar_branch`); the function
     then takes a seventh input ``lumbar`` (9,): the lumbar angles, rates and accelerations
     (:data:`N_LUMBAR_PARAMETERS`), and the RNEA is the pelvis-only skeleton's with the upper body's
-    reaction at the LJC added (:func:`lbmsk.codegen.symbolic.rnea_branch_expr`)."""
+    reaction at the LJC added (:func:`lbmsk.codegen.symbolic.rnea_branch_expr`).
+
+    ``contact`` adds the foot-floor contact wrenches, functions of (q, q̇)
+    (:func:`contact_generalized_forces_expr`)."""
     # deferred for start-up: lbmsk.codegen.symbolic 33 ms
     from lbmsk.codegen.symbolic import lumbar_branch, mtg_torque_expr, require_casadi, rnea_branch_expr, rnea_expr
 
@@ -140,6 +172,8 @@ def implicit_dynamics_function(skeleton: Any, params: Any, bodies: Sequence[str]
     if bodies:
         # the loads act on the legs' bodies: the same Jacobian with or without the branch
         inverse = inverse - external_generalized_forces_expr(skeleton, q, bodies, w)
+    if contact is not None:
+        inverse = inverse - contact_generalized_forces_expr(skeleton, contact, q, qd)
     tau_mtg = mtg_torque_expr(params, q[6:], qd[6:], a[:m], a[m:])
     defect = (inverse - cs.vertcat(r, tau_mtg)) / float(scale)
     return cs.Function("implicit_dynamics", inputs, [defect], names, ["defect"])

@@ -17,6 +17,8 @@ converged result, which it never replaces; its summary says ``"status": "not con
   ``lumbar_extension_moment`` etc. (N·m), and the upper body's wrench at the LJC in the pelvis frame,
   ``lumbar_force_x`` ... (N) and ``lumbar_moment_x`` ... (N·m); the kinematics tables then end with the
   lumbar angles (``lumbar_extension``, ``lumbar_bending``, ``lumbar_rotation``, degrees), prescribed;
+* ``grf.mot`` (``grf.csv``), with contact only -- the feet's contact forces in OpenSim's GRF
+  columns (:mod:`lbmsk.outputs.grf`: right foot unprefixed, left ``1_``);
 * ``summary.json`` -- tracking RMS per coordinate (degrees, or m for translations), residual RMS and
   peaks (N and % body weight, N·m and % body weight x height), the lumbar joint, solver status,
   iterations, wall time, weights, notes.
@@ -50,13 +52,17 @@ NOT_CONVERGED_SUFFIX = "_not_converged"
 SUMMARY = "summary.json"
 
 
-def output_names(fmt: str, converged: bool, lumbar: bool = True) -> list[str]:
+GRF_STEM = "grf"
+
+
+def output_names(fmt: str, converged: bool, lumbar: bool = True, contact: bool = True) -> list[str]:
     """The file names of one result set (``fmt`` "sto" or "csv"; ``lumbar``: with the lumbar moments
-    table); the not-converged set has names of its own throughout, so that it never lands on a
-    converged result."""
+    table; ``contact``: with the ground reactions, ``grf.mot`` or ``grf.csv``, before the summary); the
+    not-converged set has names of its own throughout, so that it never lands on a converged result."""
     suffix = "" if converged else NOT_CONVERGED_SUFFIX
     stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
-    return [f"{stem}{suffix}.{fmt}" for stem in stems] + [f"summary{suffix}.json"]
+    grf = [f"{GRF_STEM}{suffix}.{'mot' if fmt == 'sto' else fmt}"] if contact else []
+    return [f"{stem}{suffix}.{fmt}" for stem in stems] + grf + [f"summary{suffix}.json"]
 
 
 def all_output_names(fmt: str) -> list[str]:
@@ -91,12 +97,8 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
-    if lumbar:
-        tables[LUMBAR_STEM] = (
-            [generalized_force_label(name, False) for name in LUMBAR_COORDINATE_NAMES] + LUMBAR_WRENCH_LABELS,
-            np.hstack([result.lumbar_moments, result.lumbar_wrench]), False,
-            "prescribed lumbar joint: torque it needs (N*m); upper body's wrench at the LJC, pelvis frame (N, N*m)")
-    names = output_names(fmt, result.success, lumbar)
+    contact = getattr(result, "ground_reactions", None) is not None
+    names = output_names(fmt, result.success, lumbar, contact)
     finals = [out / name for name in names]
     stems = [stem for stem in OUTPUT_STEMS if lumbar or stem != LUMBAR_STEM]
     with staged_outputs() as staged:
@@ -105,6 +107,11 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
             extra = {EXCITATION_ROWS_KEY: EXCITATION_ROWS_HELD} if stem == "excitations" else {}
             write_storage(final, result.time, labels, data, name=f"lbmsk track {stem}", in_degrees=degrees,
                           header={**items, "contents": what, **extra})
+        if contact:
+            # deferred for start-up: lbmsk.outputs.grf 3 ms
+            from lbmsk.outputs.grf import write_grf
+
+            write_grf(result.time, result.ground_reactions, finals[len(stems)], items)
         text = json.dumps({**summary(result), "inputs": {k: v for k, v in items.items() if k != "solver_status"}}, indent=2)
         atomic_write_text(finals[-1], text + "\n")
         if result.success:
