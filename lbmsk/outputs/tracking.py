@@ -31,8 +31,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from lbmsk.control.track_summary import summary
 from lbmsk.conventions import EXCITATION_ROWS_HELD, EXCITATION_ROWS_KEY, generalized_force_label
 from lbmsk.errors import InputError
@@ -40,7 +38,6 @@ from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
-from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
 from lbmsk.outputs.motion_table import motion_table
 
