@@ -31,6 +31,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from lbmsk.control.track_summary import summary
 from lbmsk.conventions import EXCITATION_ROWS_HELD, EXCITATION_ROWS_KEY, generalized_force_label
 from lbmsk.errors import InputError
@@ -38,6 +40,7 @@ from lbmsk.io.atomic import atomic_write_text, staged_outputs
 from lbmsk.io.output_paths import with_sidecars
 from lbmsk.io.storage_writer import write_storage
 from lbmsk.model.coordinates import COORDINATES, JOINT_NAMES
+from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.muscle.labels import interleave, mtg_columns
 from lbmsk.outputs.motion_table import motion_table
 
@@ -94,6 +97,11 @@ def write_tracking(result: Any, out_dir: str | Path, fmt: str = "sto", header: M
         "joint_torques": (joint_moments, result.joint_torques, False, "Eq. 12 joint torques (MTGs + passive) in N*m"),
         "residuals": (pelvis_labels, result.residuals, False, "pelvis residual actuators: forces N, moments N*m"),
     }
+    if lumbar:
+        tables[LUMBAR_STEM] = (
+            [generalized_force_label(name, False) for name in LUMBAR_COORDINATE_NAMES] + LUMBAR_WRENCH_LABELS,
+            np.hstack([result.lumbar_moments, result.lumbar_wrench]), False,
+            "prescribed lumbar joint: torque it needs (N*m); upper body's wrench at the LJC, pelvis frame (N, N*m)")
     contact = getattr(result, "ground_reactions", None) is not None
     names = output_names(fmt, result.success, lumbar, contact)
     finals = [out / name for name in names]
