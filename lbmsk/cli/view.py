@@ -53,8 +53,13 @@ def register(subparsers) -> None:
     p.add_argument("--no-recorded", action="store_true", help="do not use the files an lbmsk header or folder records")
     p.add_argument("--title", help="the page's title (default: the motion and subject)")
     p.set_defaults(func=run)
-    add_examples(p, "lbmsk view data/examples/squat.mot data/examples/subject.toml --loads data/examples/squat_loads.xml -o squat.html",
-                 "lbmsk view squat_track -o squat_track.html")
+    add_examples(p, "lbmsk view data/examples/squat.mot data/examples/subject.toml --loads data/examples/squat_loads.xml -o out/squat.html",
+                 "# an ik (or track) output: the motion, subject and markers come from its headers",
+                 "lbmsk calibrate data/examples/squat_static.trc --subject data/examples/subject.toml --markers gait2354 "
+                 "-o out/subject_markers.toml",
+                 "lbmsk ik data/examples/squat.trc --subject out/subject_markers.toml --markers out/subject_markers.toml "
+                 "-o out/squat_ik.mot",
+                 "lbmsk view out/squat_ik.mot -o out/squat_ik.html")
 
 
 def _marker_map(found, markers, model):
