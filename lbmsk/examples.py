@@ -289,6 +289,7 @@ velocity = 0.01         # per (10 deg/s or 0.1 m/s) squared
 activation = 1.0        # per activation squared, 28 MTGs
 activation_rate = 0.01  # per (10 /s) squared
 residual = 1.0          # per (1 % body weight) squared
+ground_reaction = 1.0   # --contact with loads: per (2 % body weight) of force error squared
 [weights.coordinates]
 knee_angle_r = 2.0
 """

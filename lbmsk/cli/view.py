@@ -68,9 +68,10 @@ def _marker_map(found, markers, model):
     from lbmsk.kinematics.marker_map import SHIPPED_MAPS, read_marker_map
 
     if found.marker_map is not None:
-        chosen = read_marker_map(found.marker_map, model.skeleton, model.subject.height, check_subject=False)
+        chosen = read_marker_map(found.marker_map, model.skeleton, model.subject.height, check_subject=False,
+                                 sex=model.subject.sex)
     else:
-        candidates = [read_marker_map(name, model.skeleton, model.subject.height) for name in SHIPPED_MAPS]
+        candidates = [read_marker_map(name, model.skeleton, model.subject.height, sex=model.subject.sex) for name in SHIPPED_MAPS]
         chosen = max(candidates, key=lambda m: len(set(m.names) & set(markers.labels)))
         if not set(chosen.names) & set(markers.labels):
             return [], f"no shipped marker map names the markers of {found.markers}: no model markers (give --marker-map)"

@@ -139,8 +139,9 @@ def marker_tracks(model: Model, motion: Motion, markers: MarkerTrajectories,
     """The measured markers at the motion's frames (the nearest marker frame, none interpolated;
     NaN outside the marker file's time or in a gap) and the model counterparts of ``placed``
     ((marker name, segment, position in the segment frame in m), from a marker map)."""
-    # deferred for start-up: lbmsk.kinematics.marker_kinematics 2 ms
+    # deferred for start-up: lbmsk.kinematics.marker_kinematics 2 ms, lbmsk.kinematics.trunk 2 ms
     from lbmsk.kinematics.marker_kinematics import MarkerKinematics
+    from lbmsk.kinematics.trunk import TORSO_SEGMENT, ground_pose_of_pelvis, model_markers
 
     index, inside = _nearest_frames(markers.time, motion.time)
     measured = markers.ground_p_markers[index].copy()
@@ -149,9 +150,19 @@ def marker_tracks(model: Model, motion: Motion, markers: MarkerTrajectories,
     on_model = [(name, segment, position) for name, segment, position in placed if name in markers.labels]
     if not on_model:
         return measured_track, None
-    kin = MarkerKinematics(model, [s for _, s, _ in on_model], np.array([p for _, _, p in on_model]))
-    positions = np.stack([kin.positions(q) for q in motion.q])
-    return measured_track, PointTrack(tuple(name for name, _, _ in on_model), positions)
+    # the torso markers ride on the upper body, which turns on the lumbar angles (not a Pinocchio body)
+    legs = [m for m in on_model if m[1] != TORSO_SEGMENT]
+    torso = [m for m in on_model if m[1] == TORSO_SEGMENT]
+    columns = []
+    if legs:
+        kin = MarkerKinematics(model, [s for _, s, _ in legs], np.array([p for _, _, p in legs]))
+        columns.append(np.stack([kin.positions(q) for q in motion.q]))
+    if torso:
+        angles = getattr(motion, "lumbar", None)
+        angles = np.zeros((motion.n_frames, 3)) if angles is None else angles
+        columns.append(model_markers(*ground_pose_of_pelvis(motion.q), angles, np.array([p for _, _, p in torso])))
+    names = tuple(name for name, _, _ in legs + torso)
+    return measured_track, PointTrack(names, np.concatenate(columns, axis=1))
 
 
 def force_tracks(model: Model, motion: Motion, forces: Sequence) -> list[ForceTrack]:
