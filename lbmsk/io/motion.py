@@ -40,6 +40,7 @@ from lbmsk.errors import ArgumentError, CoordinateMappingError, InputError, Moti
 from lbmsk.model.coordinates import BY_NAME, N_COORDINATES
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.motion import Motion
+from lbmsk.model.rotations import zxy_matrix
 from lbmsk.model.source_model import SourceModel
 
 if TYPE_CHECKING:
@@ -88,18 +89,7 @@ def _vector(text: str | None, path: Path, what: str) -> np.ndarray:
 
 def pelvis_rotation_matrices(tilt: np.ndarray, list_: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """ground_R_pelvis, shape (n, 3, 3), for body-fixed rotations Z (tilt), X (list), Y (rotation)."""
-    def rot(axis: int, angle: np.ndarray) -> np.ndarray:
-        c, s = np.cos(angle), np.sin(angle)
-        out = np.zeros(angle.shape + (3, 3))
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        out[..., axis, axis] = 1.0
-        out[..., i, i] = c
-        out[..., j, j] = c
-        out[..., i, j] = -s
-        out[..., j, i] = s
-        return out
-
-    return rot(2, tilt) @ rot(0, list_) @ rot(1, rotation)
+    return zxy_matrix(np.stack([tilt, list_, rotation], axis=-1))
 
 
 def motion_from_storage(storage, model: Model, *, profile: str = "none", missing: str = "error",

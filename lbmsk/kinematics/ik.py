@@ -44,6 +44,7 @@ from lbmsk.kinematics.marker_kinematics import MarkerKinematics
 from lbmsk.kinematics.marker_map import SEGMENTS, MarkerMap, read_marker_map
 from lbmsk.kinematics.solver import fit_frame
 from lbmsk.kinematics.trunk import MIN_TORSO_MARKERS, MIN_VISIBLE, TORSO_SEGMENT, fit_lumbar, ground_pose_of_pelvis, lumbar_bounds
+from lbmsk.model import rotations
 from lbmsk.model.coordinates import COORDINATE_NAMES, COORDINATES
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES
 from lbmsk.model.markers import MarkerTrajectories
@@ -187,8 +188,8 @@ def kinematics_for_map(model: Model, marker_map: MarkerMap) -> MarkerKinematics:
 
 def zxy_angles(R: np.ndarray) -> tuple[float, float, float]:
     """(tilt, list, rotation) with R = Rz(tilt) Rx(list) Ry(rotation) (the pelvis's body-fixed order)."""
-    list_ = math.asin(max(-1.0, min(1.0, R[2, 1])))
-    return math.atan2(-R[0, 1], R[1, 1]), list_, math.atan2(-R[2, 0], R[2, 2])
+    tilt, list_, rotation = (float(x) for x in rotations.zxy_angles(R))
+    return tilt, list_, rotation
 
 
 def kabsch(local: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from lbmsk.model.lumbar import LUMBAR_COORDINATE_NAMES, lumbar_angles, lumbar_joint_axes, pelvis_R_upper_body
+from lbmsk.model.rotations import zxy_matrix
 
 TORSO_SEGMENT = "upper_body"  # marker-map segment of the upper body (lbmsk.model.upper_body.UPPER_BODY_LINK)
 MIN_TORSO_MARKERS = 3  # in the map and the trial, for inverse kinematics to solve the trunk
@@ -46,7 +47,7 @@ def ground_pose_of_pelvis(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(ground_R_pelvis (n, 3, 3), ground_p_pelvis (n, 3) m) from q (n, 20): the pelvis translation and
     its body-fixed Z-X-Y rotations (decision 2; the lumbar joint's sequence too)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    return pelvis_R_upper_body(q[:, 3:6]), q[:, :3].copy()
+    return zxy_matrix(q[:, 3:6]), q[:, :3].copy()
 
 
 @dataclasses.dataclass

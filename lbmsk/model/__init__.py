@@ -2,7 +2,8 @@
 anthropometry (Tables 2-3, Eqs. 1-3), the kinematic tree (:mod:`.skeleton`), the Pinocchio model
 (:class:`Model`, :func:`build_model`), the coordinates (:mod:`.coordinates`), an OpenSim source
 model's joints and posing (:class:`SourceModel`) and the mapping of its coordinates onto lbmsk's
-(:func:`map_source_coordinates`), the lumbar joint's rotations (:mod:`.lumbar`), and the data types the
+(:func:`map_source_coordinates`), the lumbar joint's rotations (:mod:`.lumbar`; the Z-X-Y sequence it shares with the pelvis in
+:mod:`.rotations`), and the data types the
 pipeline passes between stages: :class:`Motion` (q(t), m and rad), :class:`MarkerTrajectories`
 (m, ground) and :class:`ExternalForce` (N, m, N·m, ground)."""
 

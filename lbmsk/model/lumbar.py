@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from lbmsk.model.rotations import zxy_angles, zxy_factors, zxy_matrix
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -24,30 +26,10 @@ LUMBAR_COORDINATE_NAMES: tuple[str, str, str] = ("lumbar_extension", "lumbar_ben
 LUMBAR_AXES: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
 
 
-def _rotations(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rz(extension), Rx(bending), Ry(rotation), each (..., 3, 3)."""
-    import numpy as np
-
-    a = np.asarray(angles, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones(a.shape[:-1]), np.zeros(a.shape[:-1])
-    rz = np.stack([np.stack([c[..., 0], -s[..., 0], zero], -1),
-                   np.stack([s[..., 0], c[..., 0], zero], -1),
-                   np.stack([zero, zero, one], -1)], -2)
-    rx = np.stack([np.stack([one, zero, zero], -1),
-                   np.stack([zero, c[..., 1], -s[..., 1]], -1),
-                   np.stack([zero, s[..., 1], c[..., 1]], -1)], -2)
-    ry = np.stack([np.stack([c[..., 2], zero, s[..., 2]], -1),
-                   np.stack([zero, one, zero], -1),
-                   np.stack([-s[..., 2], zero, c[..., 2]], -1)], -2)
-    return rz, rx, ry
-
-
 def pelvis_R_upper_body(angles: np.ndarray) -> np.ndarray:
     """(..., 3, 3): the upper body's orientation in the pelvis frame for lumbar ``angles`` (..., 3) rad,
     columns (extension, bending, rotation)."""
-    rz, rx, ry = _rotations(angles)
-    return rz @ rx @ ry
+    return zxy_matrix(angles)
 
 
 def lumbar_joint_axes(angles: np.ndarray) -> np.ndarray:
@@ -57,7 +39,7 @@ def lumbar_joint_axes(angles: np.ndarray) -> np.ndarray:
     axis dotted with the moment (N*m, pelvis frame) the joint transmits."""
     import numpy as np
 
-    rz, rx, _ = _rotations(angles)
+    rz, rx, _ = zxy_factors(angles)
     shape = np.asarray(angles).shape[:-1]
     e_z = np.broadcast_to(np.array(LUMBAR_AXES[0]), shape + (3,))
     e_x = rz @ np.array(LUMBAR_AXES[1])
@@ -69,12 +51,4 @@ def lumbar_angles(pelvis_R_upper_body_matrix: np.ndarray) -> np.ndarray:
     """(..., 3) rad: the lumbar angles (extension, bending, rotation) of an upper-body orientation in the
     pelvis frame (..., 3, 3); bending in [-pi/2, pi/2] (the sequence's singular at +-90 deg, which no
     trunk reaches)."""
-    import numpy as np
-
-    r = np.asarray(pelvis_R_upper_body_matrix, dtype=float)
-    # Rz(a) Rx(b) Ry(c): r[2,1] = sin b, r[0,1] = -sin a cos b, r[1,1] = cos a cos b,
-    # r[2,0] = -cos b sin c, r[2,2] = cos b cos c.
-    bending = np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0))
-    extension = np.arctan2(-r[..., 0, 1], r[..., 1, 1])
-    rotation = np.arctan2(-r[..., 2, 0], r[..., 2, 2])
-    return np.stack([extension, bending, rotation], -1)
+    return zxy_angles(pelvis_R_upper_body_matrix)

@@ -44,6 +44,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from lbmsk.errors import CoordinateMappingError
+from lbmsk.model import rotations
 from lbmsk.model.coordinates import BY_NAME, COORDINATES, N_COORDINATES, SIDES
 from lbmsk.model.lumbar import lumbar_angles
 from lbmsk.model.source_model import SourceModel
@@ -95,10 +96,8 @@ def source_segment_bodies(source: SourceModel) -> dict[str, str]:
 
 def zxy_angles(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(a, b, c) with R = Rz(a) Rx(b) Ry(c), for R of shape (n, 3, 3); rad."""
-    b = np.arcsin(np.clip(R[:, 2, 1], -1.0, 1.0))
-    a = np.arctan2(-R[:, 0, 1], R[:, 1, 1])
-    c = np.arctan2(-R[:, 2, 0], R[:, 2, 2])
-    return a, b, c
+    angles = rotations.zxy_angles(R)
+    return angles[:, 0], angles[:, 1], angles[:, 2]
 
 
 def _sign(coordinate: str) -> float:
