@@ -61,6 +61,8 @@ PAPER_TIME_CONSTANTS = "paper"  # the paper's Eq. 9 values: t_act = 40 + 0.25 ag
 # defaults, which are also the values of the 92 Thelen muscles of OpenSim's Gait2392/Gait2354 models.
 LITERATURE_TIME_CONSTANTS_S = {"thelen2003": (0.015, 0.050), "opensim": (0.010, 0.040)}
 _MAX_TIME_CONSTANT_MS = 1000.0  # above 1 s it is not a muscle's activation (or the number is not in ms)
+# Below 1 ms it is not a muscle's either: the literature's shortest is 5 ms; "0.015,0.05" is seconds given for ms.
+_MIN_TIME_CONSTANT_MS = 1.0
 
 
 def time_constant_overrides(spec: str, where: str = "activation_time_constants") -> dict[str, float]:
@@ -84,8 +86,13 @@ def time_constant_overrides(spec: str, where: str = "activation_time_constants")
     if len(values) != 2:
         raise ArgumentError(where, f"'{spec}': expected T_ACT,T_DEACT in ms (e.g. 15,50) or one of {names}")
     for name, value in zip(("T_ACT", "T_DEACT"), values):
-        if not (np.isfinite(value) and 0.0 < value <= _MAX_TIME_CONSTANT_MS):
-            raise ArgumentError(where, f"'{spec}': {name} {value:g} ms must be > 0 and at most {_MAX_TIME_CONSTANT_MS:g} ms")
+        if not (np.isfinite(value) and _MIN_TIME_CONSTANT_MS <= value <= _MAX_TIME_CONSTANT_MS):
+            raise ArgumentError(where, f"'{spec}': {name} {value:g} ms must be from {_MIN_TIME_CONSTANT_MS:g} to "
+                                f"{_MAX_TIME_CONSTANT_MS:g} ms (the values are in ms: 15,50, not 0.015,0.05)")
+    if values[1] < values[0]:
+        # every model cited (the paper's t_deact = 4 t_act, Thelen 2003, OpenSim) deactivates more slowly
+        raise ArgumentError(where, f"'{spec}': T_DEACT {values[1]:g} ms is shorter than T_ACT {values[0]:g} ms: "
+                            "swapped? (muscles deactivate more slowly than they activate: give T_ACT,T_DEACT)")
     return {"t_act": values[0] / 1e3, "t_deact": values[1] / 1e3}
 
 

@@ -41,7 +41,9 @@ def test_choices_parse_to_overrides():
     assert time_constant_overrides("thelen2003") == {"t_act": 0.015, "t_deact": 0.05}
     assert time_constant_overrides(" OpenSim ") == {"t_act": 0.010, "t_deact": 0.040}
     assert LITERATURE_TIME_CONSTANTS_S == {"thelen2003": (0.015, 0.050), "opensim": (0.010, 0.040)}
-    for bad, needle in (("15", "expected T_ACT,T_DEACT in ms"), ("0,50", "T_ACT 0 ms must be > 0"),
+    for bad, needle in (("15", "expected T_ACT,T_DEACT in ms"), ("0,50", "T_ACT 0 ms must be from 1"),
+                        ("0.015,0.05", r"T_ACT 0.015 ms must be from 1 to 1000 ms \(the values are in ms"),
+                        ("40,10", "T_DEACT 10 ms is shorter than T_ACT 40 ms: swapped"),
                         ("15,5000", "T_DEACT 5000 ms"), ("fast", "one of paper, thelen2003, opensim"),
                         ("15,nan", "T_DEACT nan ms")):
         with pytest.raises(ArgumentError, match=needle):
