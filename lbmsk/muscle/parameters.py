@@ -308,8 +308,11 @@ def _validate(values: Mapping[str, Any]) -> None:
         ("k4", values["k4"] >= 0, "must be >= 0 1/rad"),
         ("damping", values["damping"] >= 0, "must be >= 0 N·m·s/rad"),
         ("theta_min", values["theta_min"] < values["theta_max"], "must be < theta_max"),
-        ("t_act", np.array(values["t_act"] > 0), "must be > 0 s"),
-        ("t_deact", np.array(values["t_deact"] > 0), "must be > 0 s"),
+        # 1 ms - 1 s: outside it is not a muscle's activation (15 for 0.015 is ms given for s)
+        ("t_act", np.array(1e-3 <= values["t_act"] <= 1.0), f"= {values['t_act']:g} s must be from 0.001 to 1 s"),
+        ("t_deact", np.array(1e-3 <= values["t_deact"] <= 1.0), f"= {values['t_deact']:g} s must be from 0.001 to 1 s"),
+        ("t_deact", np.array(values["t_deact"] >= values["t_act"]),
+         f"= {values['t_deact']:g} s is shorter than t_act = {values['t_act']:g} s: swapped? (muscles deactivate more slowly)"),
     )
     for field, ok, message in checks:
         bad = ~np.asarray(ok)

@@ -539,3 +539,17 @@ def test_inverse_then_forward_reproduces_activation():
     np.testing.assert_allclose(sol.y[0], a_t, atol=1e-5)
     # Not clipped: an infeasibly fast rise asks for u > 1.
     assert excitation_from_activation(0.5, 100.0, t_act, t_deact) > 1.0
+
+
+@pytest.mark.parametrize("overrides, needle", [
+    ({"t_act": 15.0, "t_deact": 50.0}, "t_act = 15 s must be from 0.001 to 1 s"),  # ms given as s
+    ({"t_act": 0.015, "t_deact": 5e-5}, "t_deact = 5e-05 s must be from 0.001"),
+    ({"t_act": 0.05, "t_deact": 0.01}, "shorter than t_act = 0.05 s: swapped"),
+])
+def test_activation_time_constants_outside_a_muscles_are_refused(overrides, needle):
+    subject = Subject("male", 25, 1.8, 75)
+    with pytest.raises(DataFileError, match=needle):
+        mtg_parameters(subject, overrides)
+    # the literature's values pass (OpenSim's 10 / 40 ms; t_act alone gives the paper's 4 t_act)
+    assert mtg_parameters(subject, {"t_act": 0.010, "t_deact": 0.040}).t_deact == pytest.approx(0.040)
+    assert mtg_parameters(subject, {"t_act": 0.010}).t_deact == pytest.approx(0.040)
